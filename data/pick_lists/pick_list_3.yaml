@@ -1,0 +1,10 @@
+test_scene_num: 3
+object_list:
+  - {name: sticky_notes, group: red}
+  - {name: book, group: red}
+  - {name: snacks, group: green}
+  - {name: biscuits, group: green}
+  - {name: eraser, group: red}
+  - {name: soap2, group: green}
+  - {name: soap, group: green}
+  - {name: glue, group: red}

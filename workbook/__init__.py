@@ -1,0 +1,25 @@
+"""Tabletop Perception Workbook: the package behind the notebooks.
+
+Data flows one way, one module per stage:
+
+    worlds / catalogue -> scene -> camera -> cloud -> (filters -> clusters ->
+    features -> classifier -> requests -> robot, in later lessons)
+
+`quick()` tells whether the quick mode for tests is on (WORKBOOK_QUICK=1).
+"""
+from __future__ import annotations
+
+import os
+
+__version__ = "0.1.0"
+
+
+def quick() -> bool:
+    """True when WORKBOOK_QUICK is set to 1/true/yes: notebooks and commands
+    then use small sizes so the test suite stays fast. Read at call time."""
+    return os.environ.get("WORKBOOK_QUICK", "").strip().lower() in ("1", "true", "yes", "on")
+
+
+from .errors import WorkbookError  # noqa: E402
+
+__all__ = ["quick", "WorkbookError", "__version__"]

@@ -1,0 +1,121 @@
+"""`python -m workbook COMMAND`: the workbook's command line.
+
+Every command takes `--json` (machine-readable output on stdout) and
+`--catalogue FILE` (your own objects instead of the built-in catalogue).
+Bad input prints one line naming the file or value and exits with status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import WorkbookError
+
+
+def _common() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    common.add_argument("--catalogue", metavar="FILE", default=None,
+                        help="object catalogue YAML (default: the built-in data/catalogue.yaml)")
+    return common
+
+
+def _table(rows, headers) -> str:
+    cells = [[str(h) for h in headers]] + [[str(c) for c in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+    line = lambda r: "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths)))
+    return "\n".join([line(cells[0]), "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]])
+
+
+def cmd_catalogue(args) -> dict:
+    from .catalogue import load_catalogue
+    cat = load_catalogue(args.catalogue)
+    objects = [{"name": o.name, "shape": o.shape, "size": [round(s, 4) for s in o.size], "mass": o.mass,
+                "palette": o.texture.palette if o.texture else None} for o in cat]
+    result = {"catalogue": str(cat.path), "objects": objects}
+    if not args.json:
+        print(f"{cat.path}: {len(objects)} objects")
+        print(_table([[o["name"], o["shape"], " x ".join(f"{s:.3f}" for s in o["size"]), o["mass"],
+                       o["palette"] or "-"] for o in objects],
+                     ["object", "shape", "size (m)", "mass (kg)", "palette"]))
+    return result
+
+
+def cmd_perceive(args) -> dict:
+    from .camera import frame_to_cloud
+    from .cloud import NOISE
+    from .plots import plot_frame_and_cloud, save_figure
+    from .scene import build_scene
+
+    timings = {}
+    t0 = time.perf_counter()
+    with build_scene(args.world, args.catalogue, gui=args.gui) as scene:
+        timings["build_ms"] = 1000 * (time.perf_counter() - t0)
+        camera = scene.camera()
+        t0 = time.perf_counter()
+        frame = camera.render(seed=args.seed)
+        timings["render_ms"] = 1000 * (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        cloud = frame_to_cloud(frame)
+        timings["cloud_ms"] = 1000 * (time.perf_counter() - t0)
+        world_name = scene.world.name
+    objects = []
+    for name in cloud.names:
+        pts = cloud.of_object(name).points
+        objects.append({"name": name, "points": int(len(pts)),
+                        "centroid": [round(float(v), 4) for v in pts.mean(axis=0)] if len(pts) else None})
+    out_dir = Path(args.out)
+    png = out_dir / f"perceive_{world_name}.png"
+    import matplotlib.pyplot as plt
+    fig = plot_frame_and_cloud(frame, cloud)
+    save_figure(fig, png)
+    plt.close(fig)
+    saved_cloud = str(cloud.save(args.cloud)) if args.cloud else None
+    result = {"world": world_name, "seed": args.seed, "image": [frame.intrinsics.width, frame.intrinsics.height],
+              "points": int(len(cloud)), "noise_points": int((cloud.labels == NOISE).sum()),
+              "objects": objects, "timings_ms": {k: round(v, 1) for k, v in timings.items()},
+              "png": str(png), "cloud": saved_cloud}
+    if not args.json:
+        print(f"{world_name}: {len(cloud)} points from a {frame.intrinsics.width}x{frame.intrinsics.height} "
+              f"frame, {result['noise_points']} of them speckle noise")
+        print(_table([[o["name"], o["points"], "-" if o["centroid"] is None else
+                       "(" + ", ".join(f"{v:.3f}" for v in o["centroid"]) + ")"] for o in objects],
+                     ["object (ground truth)", "visible points", "centroid (m)"]))
+        print("times: " + ", ".join(f"{k[:-3]} {v:.0f} ms" for k, v in timings.items()))
+        print(f"wrote {png}" + (f" and {saved_cloud}" if saved_cloud else ""))
+    return result
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = _common()
+    parser = argparse.ArgumentParser(prog="python -m workbook", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("catalogue", parents=[common], help="list (and check) the object catalogue")
+    p.set_defaults(func=cmd_catalogue)
+    p = sub.add_parser("perceive", parents=[common],
+                       help="build a world, render the torso camera, print the cloud's objects, write a PNG")
+    p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument("--out", default="out", help="folder for the PNG (default out/)")
+    p.add_argument("--cloud", metavar="FILE", default=None, help="also save the cloud (.pcd or .ply)")
+    p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    p.set_defaults(func=cmd_perceive)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.func(args)
+    except WorkbookError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result, indent=2, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
+    return 0

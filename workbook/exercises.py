@@ -1,0 +1,85 @@
+"""Graders for the notebooks' exercises.
+
+Each grader calls the learner's function on test inputs, compares it with the
+package's own (tested) function, and on a mismatch raises `ExerciseFailed`
+with one sentence saying what is wrong, recognising the usual mistakes.
+A grader that passes prints what it checked and returns True.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import depth_to_points
+
+
+class ExerciseFailed(AssertionError):
+    """The learner's answer is not right yet; the message says why."""
+
+
+def _test_depths(seed: int = 0):
+    """Small depth images with holes, and intrinsics with fx != fy and an
+    off-centre principal point, so that swapped terms show."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    for (h, w) in ((4, 6), (30, 40)):
+        depth = rng.uniform(0.5, 3.0, (h, w))
+        depth[rng.random((h, w)) < 0.2] = np.nan
+        K = np.array([[rng.uniform(300, 400), 0, w * 0.45], [0, rng.uniform(450, 550), h * 0.55], [0, 0, 1.0]])
+        cases.append((depth, K))
+    return cases
+
+
+def _mistakes(depth, K):
+    """What the usual wrong answers would return, with the hint for each."""
+    v, u = np.nonzero(np.isfinite(depth) & (depth > 0))
+    z = depth[v, u]
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    right = np.column_stack([(u - cx) * z / fx, (v - cy) * z / fy, z])
+    return [
+        (np.column_stack([(v - cx) * z / fx, (u - cy) * z / fy, z]),
+         "x and y are swapped: u is the column index (goes with x, fx, cx), v is the row index"),
+        (np.column_stack([u * z / fx, v * z / fy, z]),
+         "the principal point is missing: subtract cx from u and cy from v before dividing"),
+        (np.column_stack([(u - cx) / fx, (v - cy) / fy, z]),
+         "x and y must be scaled by the depth: x = (u - cx) * z / fx"),
+        (np.column_stack([(u - cx) * z / fy, (v - cy) * z / fx, z]),
+         "fx and fy are swapped: fx = K[0, 0] goes with x, fy = K[1, 1] with y"),
+        (np.column_stack([(u - cx) * fx / z, (v - cy) * fy / z, z]),
+         "the pinhole model divides by the focal length: x = (u - cx) * z / fx"),
+        (right[:, [0, 1, 2]] * [1, -1, 1],
+         "y points down the image in the camera frame: do not flip its sign"),
+    ]
+
+
+def grade_depth_to_points(fn) -> bool:
+    """Grade a learner's `fn(depth, K) -> (N, 3)` back-projection (see
+    `workbook.camera.depth_to_points` for the contract)."""
+    for case, (depth, K) in enumerate(_test_depths()):
+        expected = depth_to_points(depth, K)
+        got = fn(depth.copy(), K.copy())
+        if got is None:
+            raise ExerciseFailed("your function returned None: return the (N, 3) array of points")
+        got = np.asarray(got, dtype=float)
+        n_valid = len(expected)
+        if got.ndim != 2 or got.shape[1] != 3:
+            raise ExerciseFailed(f"expected an (N, 3) array, got shape {got.shape}")
+        if len(got) == depth.size and n_valid != depth.size:
+            raise ExerciseFailed(f"you returned a point for every pixel ({depth.size}); keep only the "
+                                 f"{n_valid} pixels with a depth (drop NaN)")
+        if len(got) != n_valid:
+            raise ExerciseFailed(f"expected {n_valid} points (one per valid pixel), got {len(got)}")
+        if np.allclose(got, expected, atol=1e-9):
+            continue
+        for wrong, hint in _mistakes(depth, K):
+            if np.allclose(got, wrong, atol=1e-9):
+                raise ExerciseFailed(hint)
+        order_e = np.lexsort(expected.T)
+        order_g = np.lexsort(got.T)
+        if np.allclose(got[order_g], expected[order_e], atol=1e-9):
+            raise ExerciseFailed("the right points in the wrong order: go through the pixels row by row "
+                                 "(np.nonzero does)")
+        i = int(np.argmax(np.abs(got - expected).max(axis=1)))
+        raise ExerciseFailed(f"point {i} (test {case + 1}): expected {np.round(expected[i], 4).tolist()}, "
+                             f"got {np.round(got[i], 4).tolist()}")
+    print("depth_to_points: all checks passed (two images with holes, fx != fy, off-centre principal point)")
+    return True

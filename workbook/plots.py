@@ -1,0 +1,101 @@
+"""matplotlib figures, so that a notebook cell reads `plot_frame(frame)`."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def _plt():
+    # matplotlib picks a non-interactive backend by itself when there is no display.
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_frame(frame, axes=None):
+    """The colour image, the depth image (metres) and the ground-truth labels."""
+    plt = _plt()
+    if axes is None:
+        fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    else:
+        fig = axes[0].figure
+    axes[0].imshow(frame.rgb)
+    axes[0].set_title("RGB")
+    im = axes[1].imshow(frame.depth, cmap="viridis")
+    axes[1].set_title("depth (m), white = no return")
+    fig.colorbar(im, ax=axes[1], fraction=0.035)
+    labels = np.where(frame.labels >= 0, frame.labels, np.nan)
+    axes[2].imshow(labels, cmap="tab10", vmin=0, vmax=9, interpolation="nearest")
+    axes[2].set_title("ground-truth objects (grading only)")
+    for ax in axes:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.tight_layout()
+    return fig
+
+
+def plot_cloud(cloud, ax=None, max_points: int = 30_000, seed: int = 0, box=None, elev=40, azim=180,
+               title="point cloud (world frame)"):
+    """A 3D scatter of a Cloud in its own colours, subsampled (seeded).
+    `box` ((xmin, xmax), (ymin, ymax), (zmin, zmax)) crops the view."""
+    plt = _plt()
+    points, colors = cloud.points, cloud.colors
+    if box is not None:
+        (x0, x1), (y0, y1), (z0, z1) = box
+        keep = ((points[:, 0] > x0) & (points[:, 0] < x1) & (points[:, 1] > y0) & (points[:, 1] < y1)
+                & (points[:, 2] > z0) & (points[:, 2] < z1))
+        points, colors = points[keep], colors[keep]
+    if len(points) > max_points:
+        idx = np.random.default_rng(seed).choice(len(points), max_points, replace=False)
+        points, colors = points[idx], colors[idx]
+    if ax is None:
+        fig = plt.figure(figsize=(7, 6))
+        ax = fig.add_subplot(projection="3d")
+    ax.scatter(points[:, 0], points[:, 1], points[:, 2], c=colors, s=0.5, depthshade=False)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.view_init(elev=elev, azim=azim)
+    if len(points):
+        span = (points.max(0) - points.min(0)).max() / 2
+        mid = (points.max(0) + points.min(0)) / 2
+        ax.set_xlim(mid[0] - span, mid[0] + span)
+        ax.set_ylim(mid[1] - span, mid[1] + span)
+        ax.set_zlim(mid[2] - span / 2, mid[2] + span / 2)
+    ax.set_title(title)
+    return ax.figure
+
+
+TABLE_BOX = ((0.3, 0.9), (-0.55, 0.55), (0.55, 1.0))
+
+
+def plot_frame_and_cloud(frame, cloud, box=TABLE_BOX):
+    """The README picture: the rendered colour frame beside its point cloud
+    (cropped to the table)."""
+    plt = _plt()
+    fig = plt.figure(figsize=(13, 5))
+    ax0 = fig.add_subplot(1, 2, 1)
+    ax0.imshow(frame.rgb)
+    ax0.set_title(f"rendered RGB frame, {frame.intrinsics.width}x{frame.intrinsics.height}")
+    ax0.axis("off")
+    ax1 = fig.add_subplot(1, 2, 2, projection="3d")
+    plot_cloud(cloud, ax=ax1, box=box, title="its point cloud above the table, world frame")
+    fig.tight_layout()
+    return fig
+
+
+def plot_noise_model(noise, z=None, ax=None):
+    """The depth noise's standard deviation against distance."""
+    plt = _plt()
+    z = np.linspace(0.5, 4.5, 100) if z is None else z
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    ax.plot(z, 1000 * noise.sigma(z))
+    ax.set_xlabel("distance along the optical axis (m)")
+    ax.set_ylabel("depth noise sigma (mm)")
+    ax.grid(alpha=0.3)
+    return ax.figure
+
+
+def save_figure(fig, path):
+    """Save a figure as PNG atomically."""
+    from .yamlio import atomic_write
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png"))

@@ -1,0 +1,240 @@
+"""The tabletop in PyBullet: floor, tables, drop boxes, a robot placeholder
+and the catalogue objects at their poses, settled by physics.
+
+    with build_scene(3) as scene:          # DIRECT (no window) by default
+        frame = scene.camera().render()    # see workbook.camera
+
+Object origins are the centre of each object's footprint (see
+`workbook.catalogue`); `Scene.object_pose(name)` gives that origin, not the
+centre of mass PyBullet reports.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from .catalogue import Catalogue, ObjectSpec, load_catalogue
+from .errors import WorkbookError
+from .textures import primitive_assets
+from .transforms import rpy_matrix
+from .worlds import World, load_world
+
+TIME_STEP = 1.0 / 240.0
+SETTLE_SECONDS = 1.0
+TABLE_COLOUR = (0.62, 0.47, 0.33, 1.0)
+FLOOR_COLOUR = (0.55, 0.55, 0.57, 1.0)
+ROBOT_COLOUR = (0.35, 0.36, 0.40, 1.0)
+TABLE_TOP_THICKNESS = 0.04
+LEG_SIZE = 0.05
+
+
+@dataclass
+class Scene:
+    """A built world in one PyBullet client.
+
+    `bodies` maps each object name to its body id; `labels` lists the object
+    names in the order of their ground-truth label (0, 1, ...); `static`
+    maps furniture names ('floor', 'table:main', 'box:left', 'robot') to body
+    ids. Close it (or use it as a context manager) to free the client.
+    """
+
+    client: int
+    world: World
+    catalogue: Catalogue
+    specs: dict
+    bodies: dict
+    static: dict
+    labels: list = field(default_factory=list)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        if self.client is not None and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = None
+
+    def label_lookup(self) -> np.ndarray:
+        """(max body id + 2,) int32: body id -> label index, -1 for furniture.
+        Index with `seg + 1` so that PyBullet's -1 (nothing) maps to -1."""
+        n = max(list(self.bodies.values()) + list(self.static.values())) + 2
+        table = np.full(n, -1, dtype=np.int32)
+        for i, name in enumerate(self.labels):
+            table[self.bodies[name] + 1] = i
+        return table
+
+    def object_pose(self, name: str):
+        """(position (3,), quaternion (x, y, z, w)) of the object's origin, world frame."""
+        spec = self.specs[name]
+        com, quat = pb.getBasePositionAndOrientation(self.bodies[name], physicsClientId=self.client)
+        R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        origin = np.array(com) - R @ np.array([0.0, 0.0, spec.height / 2])
+        return origin, np.array(quat)
+
+    def object_positions(self) -> dict:
+        """name -> (3,) origin position in metres, for every object."""
+        return {name: self.object_pose(name)[0] for name in self.labels}
+
+    def step(self, seconds: float):
+        for _ in range(int(round(seconds / TIME_STEP))):
+            pb.stepSimulation(physicsClientId=self.client)
+
+    def camera(self, **kwargs):
+        """The RGB-D camera on the robot's torso (see workbook.camera.Camera)."""
+        from .camera import Camera
+        return Camera.from_scene(self, **kwargs)
+
+
+def _quat(roll=0.0, pitch=0.0, yaw=0.0):
+    return pb.getQuaternionFromEuler([roll, pitch, yaw])
+
+
+def _box(client, half, colour, position=(0, 0, 0)):
+    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, collisionFramePosition=position,
+                                  physicsClientId=client)
+    vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=colour,
+                               visualFramePosition=position, physicsClientId=client)
+    return col, vis
+
+
+def _static_compound(client, parts, base_position, yaw=0.0, colour=TABLE_COLOUR):
+    """One static body made of boxes: `parts` is a list of (half extents, centre)."""
+    halves = [list(h) for h, _ in parts]
+    centres = [list(c) for _, c in parts]
+    n = len(parts)
+    col = pb.createCollisionShapeArray([pb.GEOM_BOX] * n, halfExtents=halves,
+                                       collisionFramePositions=centres, physicsClientId=client)
+    vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=halves,
+                                    visualFramePositions=centres, rgbaColors=[list(colour)] * n,
+                                    physicsClientId=client)
+    return pb.createMultiBody(0, col, vis, basePosition=base_position, baseOrientation=_quat(yaw=yaw),
+                              physicsClientId=client)
+
+
+def _table(client, table):
+    sx, sy = table.size
+    h, t = table.height, TABLE_TOP_THICKNESS
+    parts = [((sx / 2, sy / 2, t / 2), (0, 0, h - t / 2))]
+    leg_half = (LEG_SIZE / 2, LEG_SIZE / 2, (h - t) / 2)
+    for dx in (-1, 1):
+        for dy in (-1, 1):
+            parts.append((leg_half, (dx * (sx / 2 - LEG_SIZE), dy * (sy / 2 - LEG_SIZE), (h - t) / 2)))
+    return _static_compound(client, parts, (*table.centre, 0.0), table.yaw)
+
+
+def _drop_box(client, box):
+    sx, sy, sz = box.size
+    w = box.wall
+    parts = [((sx / 2, sy / 2, w / 2), (0, 0, w / 2)),
+             ((w / 2, sy / 2, sz / 2), (sx / 2 - w / 2, 0, sz / 2)),
+             ((w / 2, sy / 2, sz / 2), (-sx / 2 + w / 2, 0, sz / 2)),
+             ((sx / 2, w / 2, sz / 2), (0, sy / 2 - w / 2, sz / 2)),
+             ((sx / 2, w / 2, sz / 2), (0, -sy / 2 + w / 2, sz / 2))]
+    x, y, z = box.position
+    return _static_compound(client, parts, (x, y, z - sz), colour=(*box.colour, 1.0))
+
+
+def _robot_placeholder(client, robot):
+    bx, by, bz = robot.base_size
+    tx, ty, tz = robot.torso_origin
+    mast_top = robot.base_link_z + tz + robot.torso_lift
+    parts = [((bx / 2, by / 2, bz / 2), (0, 0, bz / 2)),
+             ((0.05, 0.05, (mast_top - bz) / 2), (tx, ty, bz + (mast_top - bz) / 2)),
+             ((0.04, 0.12, 0.03), (tx, ty, mast_top + 0.03))]
+    return _static_compound(client, parts, (0, 0, 0), colour=ROBOT_COLOUR)
+
+
+def _object_body(client, spec: ObjectSpec, placement):
+    x, y, z, yaw, roll, pitch = placement.pose
+    h = spec.height
+    shape_quat = _quat(yaw=spec.yaw)
+    if spec.shape == "mesh":
+        R_yaw = rpy_matrix(0, 0, spec.yaw)
+        frame_quat = pb.getQuaternionFromEuler([0, 0, 0])
+        # PyBullet applies meshScale, then the frame; fold our rpy and yaw into it.
+        from scipy.spatial.transform import Rotation
+        frame_quat = Rotation.from_matrix(R_yaw @ rpy_matrix(*spec.rpy)).as_quat()
+        frame_pos = R_yaw @ np.array(spec.mesh_offset)
+        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(spec.mesh), meshScale=list(spec.scale),
+                                      collisionFramePosition=frame_pos, collisionFrameOrientation=frame_quat,
+                                      physicsClientId=client)
+        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(spec.mesh), meshScale=list(spec.scale),
+                                   visualFramePosition=frame_pos, visualFrameOrientation=frame_quat,
+                                   physicsClientId=client)
+        image = spec.texture_image
+    else:
+        mesh_path, image = primitive_assets(spec)
+        if spec.shape == "box":
+            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in spec.size],
+                                          collisionFramePosition=[0, 0, h / 2],
+                                          collisionFrameOrientation=shape_quat, physicsClientId=client)
+        else:
+            col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=spec.size[0] / 2, height=h,
+                                          collisionFramePosition=[0, 0, h / 2],
+                                          collisionFrameOrientation=shape_quat, physicsClientId=client)
+        vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(mesh_path), meshScale=[1, 1, 1],
+                                   visualFramePosition=[0, 0, h / 2], visualFrameOrientation=shape_quat,
+                                   physicsClientId=client)
+    if col < 0 or vis < 0:
+        raise WorkbookError(f"PyBullet could not load the shape of {spec.name!r}", field=spec.name)
+    body = pb.createMultiBody(spec.mass, col, vis, basePosition=[x, y, z],
+                              baseOrientation=_quat(roll, pitch, yaw),
+                              baseInertialFramePosition=[0, 0, h / 2], physicsClientId=client)
+    pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001,
+                      rollingFriction=0.0001, physicsClientId=client)
+    if image is not None:
+        tex = pb.loadTexture(str(image), physicsClientId=client)
+        pb.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=client)
+    return body
+
+
+def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = SETTLE_SECONDS,
+                include_distractors: bool = True) -> Scene:
+    """Build a world in a new PyBullet client and let it settle.
+
+    `world` is 1, 2, 3, 'challenge', a path to a world YAML file, or a loaded
+    `World`; `catalogue` a path or a loaded `Catalogue` (default: built-in).
+    `gui=True` opens PyBullet's window (needs a display). `settle` is the
+    simulated time in seconds the objects get to come to rest.
+    """
+    if not isinstance(world, World):
+        world = load_world(world)
+    if not isinstance(catalogue, Catalogue):
+        catalogue = load_catalogue(catalogue)
+    distractors = load_catalogue(world.distractors) if world.distractors else None
+    world.check_names(catalogue, distractors)
+    client = pb.connect(pb.GUI if gui else pb.DIRECT)
+    if client < 0:
+        raise WorkbookError("PyBullet could not connect" + (" a GUI (is there a display?)" if gui else ""))
+    try:
+        pb.setGravity(0, 0, -9.81, physicsClientId=client)
+        pb.setTimeStep(TIME_STEP, physicsClientId=client)
+        static = {}
+        floor_col = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
+        floor_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[6, 6, 0.001], rgbaColor=FLOOR_COLOUR,
+                                         visualFramePosition=[0, 0, -0.001], physicsClientId=client)
+        static["floor"] = pb.createMultiBody(0, floor_col, floor_vis, physicsClientId=client)
+        for name, table in world.tables.items():
+            static[f"table:{name}"] = _table(client, table)
+        for box in world.boxes:
+            static[f"box:{box.name}"] = _drop_box(client, box)
+        static["robot"] = _robot_placeholder(client, world.robot)
+        specs, bodies = {}, {}
+        for placement in world.objects:
+            if placement.distractor and not include_distractors:
+                continue
+            spec = (distractors if placement.distractor else catalogue)[placement.name]
+            specs[placement.name] = spec
+            bodies[placement.name] = _object_body(client, spec, placement)
+        scene = Scene(client=client, world=world, catalogue=catalogue, specs=specs, bodies=bodies,
+                      static=static, labels=list(bodies))
+        scene.step(settle)
+        return scene
+    except BaseException:
+        pb.disconnect(client)
+        raise
