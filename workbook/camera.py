@@ -28,10 +28,10 @@ RENDER_NEAR = 0.05  # the renderer's clipping planes, metres (depth is cut to sp
 
 @dataclass(frozen=True)
 class Intrinsics:
-    """Pinhole intrinsics with square pixels and a centred principal point.
+    """Pinhole intrinsics with square pixels, for the renderer's image.
 
     `width`, `height` in pixels, `hfov` the horizontal field of view in rad.
-    Pixel (u, v) is column u, row v; its centre is at integer coordinates.
+    Pixel (u, v) is column u, row v, both integer indices from 0.
     """
 
     width: int = 640
@@ -55,13 +55,19 @@ class Intrinsics:
     def fy(self) -> float:
         return self.fx
 
+    # PyBullet's TinyRenderer samples each pixel at its corner rather than its
+    # centre (and writes rows bottom-up, then flips them), so the optical
+    # axis passes through (W/2, H/2 - 1) in pixel indices, not the image
+    # centre ((W-1)/2, (H-1)/2). Measured on a tilted plane: see
+    # tests/test_camera.py; with the centre instead, points are off by ~half a
+    # pixel (millimetres at table distance).
     @property
     def cx(self) -> float:
-        return (self.width - 1) / 2
+        return self.width / 2
 
     @property
     def cy(self) -> float:
-        return (self.height - 1) / 2
+        return self.height / 2 - 1
 
     @property
     def vfov(self) -> float:

@@ -99,3 +99,20 @@ def save_figure(fig, path):
     """Save a figure as PNG atomically."""
     from .yamlio import atomic_write
     return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png"))
+
+
+def plot_images(images, titles=None, ncols=None, size=4.0):
+    """Several images side by side (e.g. one scene under different lights)."""
+    plt = _plt()
+    n = len(images)
+    ncols = ncols or n
+    nrows = int(np.ceil(n / ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(size * ncols, size * 0.75 * nrows), squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        ax.axis("off")
+        if i < n:
+            ax.imshow(images[i])
+            if titles:
+                ax.set_title(titles[i])
+    fig.tight_layout()
+    return fig

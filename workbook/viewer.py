@@ -105,7 +105,7 @@ def _text_png(text: str, font_px: int = 48, colour=(0, 0, 0), background=(255, 2
     return buf.getvalue(), img.size
 
 
-def show_label(vis, text: str, position, path: str = "labels", height: float = 0.03,
+def show_label(vis, text: str, position, path: str = "labels", height: float = 0.04,
                facing_yaw: float = np.pi):
     """A text label at `position` (3,) metres: a small sign `height` m tall,
     facing back towards the robot (turn it with `facing_yaw`, rad)."""
@@ -173,3 +173,32 @@ def show_scene(vis, scene, path: str = "scene", opacity: float = 1.0):
             vis[f"{path}/objects/{name}"].set_transform(T @ tf.rotation_matrix(np.pi / 2, [1, 0, 0]))
         else:
             _set_box(vis, f"{path}/objects/{name}", spec.size, T, colour, opacity)
+
+
+def scene_paths(vis) -> list:
+    """The paths of the objects the meshcat server holds now (for checks and
+    debugging): e.g. ['/meshcat/cloud', '/meshcat/scene/tables/main', ...]."""
+    import base64
+    import re
+
+    import umsgpack
+    html = vis.static_html()
+    paths = []
+    for blob in re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)', html):
+        command = umsgpack.unpackb(base64.b64decode(blob))
+        if command.get("type") == "set_object":
+            paths.append(command["path"])
+    return sorted(paths)
+
+
+def set_view(vis, target=(0.6, 0.0, 0.65), eye=(-0.3, 0.0, 1.45)):
+    """Look from `eye` at `target` (metres, world frame); the default looks at
+    the main table from the robot's head. meshcat 0.3's camera always orbits
+    the origin, so this shifts the drawing (the path /meshcat) to put
+    `target` there; what you draw keeps its world coordinates under it."""
+    import meshcat.transformations as tf
+    target = np.asarray(target, dtype=float)
+    offset = np.asarray(eye, dtype=float) - target
+    vis.set_transform(tf.translation_matrix(-target))
+    # meshcat's camera sits in a y-up frame under /Cameras/default/rotated.
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])

@@ -1,0 +1,145 @@
+"""The RGB-D camera: back-projection on known geometry, noise, lighting, export."""
+import numpy as np
+import pytest
+
+from workbook.camera import (NO_NOISE, Camera, Intrinsics, Lighting, NoiseModel, depth_to_points,
+                             frame_to_cloud, look_at)
+from workbook.cloud import NOISE, load_cloud
+from workbook.errors import WorkbookError
+
+
+def test_depth_to_points_follows_the_pinhole_model():
+    K = np.array([[500.0, 0, 2.0], [0, 400.0, 1.0], [0, 0, 1]])
+    depth = np.full((3, 5), np.nan)
+    depth[1, 2] = 2.0   # on the optical axis
+    depth[2, 4] = 1.0   # two columns right, one row down
+    points = depth_to_points(depth, K)
+    np.testing.assert_allclose(points, [[0.0, 0.0, 2.0], [2 * 1.0 / 500, 1 * 1.0 / 400, 1.0]])
+
+
+def test_camera_looking_down_at_a_plane_sees_it_at_that_distance(flat_floor):
+    cam = Camera(flat_floor, look_at([0.3, 0.2, 1.5], [0.3, 0.2, 0.0], up=(1, 0, 0)), Intrinsics(320, 240, 1.2),
+                 near=0.1, far=5.0)
+    frame = cam.render(noise=NO_NOISE)
+    assert np.isfinite(frame.depth).all()
+    np.testing.assert_allclose(frame.depth, 1.5, atol=2e-4)
+    cloud = frame_to_cloud(frame)
+    np.testing.assert_allclose(cloud.points[:, 2], 0.0, atol=2e-4)
+    # The footprint of the view: the half field of view at 1.5 m.
+    half_width = 1.5 * np.tan(1.2 / 2)
+    assert np.ptp(cloud.points[:, 0]) == pytest.approx(2 * half_width * 240 / 320, rel=0.02)
+    assert np.ptp(cloud.points[:, 1]) == pytest.approx(2 * half_width, rel=0.02)
+
+
+@pytest.mark.parametrize("up", [(0, 1, 0), (0, 0, 1), (0, 1, 1)])
+def test_tilted_plane_lands_flat_so_the_principal_point_is_right(flat_floor, up):
+    """Viewed obliquely, depth varies across the image: a principal point off
+    by half a pixel would tilt or lift the floor by millimetres."""
+    cam = Camera(flat_floor, look_at([0, 0, 2], [2, 0.3, 0], up=up), Intrinsics(160, 120, 1.2), 0.1, 8.0)
+    cloud = frame_to_cloud(cam.render(noise=NO_NOISE))
+    assert np.abs(cloud.points[:, 2]).max() < 3e-4
+
+
+def test_depth_noise_grows_with_distance_as_the_model_says(flat_floor):
+    noise = NoiseModel(speckle=0.0, colour_sigma=0.0)
+    measured = {}
+    for distance in (1.0, 3.0):
+        cam = Camera(flat_floor, look_at([0, 0, distance], [0, 0, 0], up=(1, 0, 0)), Intrinsics(200, 150, 0.5),
+                     0.1, 5.0)
+        depth = cam.render(noise=noise, seed=1).depth
+        measured[distance] = np.nanstd(depth - distance)
+        assert measured[distance] == pytest.approx(noise.sigma(distance), rel=0.1)
+    assert measured[3.0] > 3 * measured[1.0]
+
+
+def test_world3_object_points_lie_on_their_objects(world3):
+    """Each object's labelled points fall inside its PyBullet bounding box:
+    this catches flipped or swapped image axes and a wrong camera pose."""
+    import pybullet as pb
+    scene, frame, cloud = world3
+    for name in scene.labels:
+        pts = cloud.of_object(name).points
+        lo, hi = (np.array(v) for v in pb.getAABB(scene.bodies[name], physicsClientId=scene.client))
+        inside = np.all((pts > lo - 0.02) & (pts < hi + 0.02), axis=1)
+        assert inside.mean() > 0.99, name
+
+
+def test_world3_shows_eight_separate_object_groups_above_the_table(world3):
+    from scipy.spatial import cKDTree
+    scene, frame, cloud = world3
+    counts = cloud.label_counts()
+    assert sorted(counts) == sorted(scene.labels) and len(counts) == 8
+    assert min(counts.values()) >= 100, counts  # even the glue behind the book shows
+    table_top = scene.world.tables["main"].height
+    for name in scene.labels:
+        assert np.median(cloud.of_object(name).points[:, 2]) > table_top + 0.01
+    # Separate: between any two objects there is a gap of at least 1 cm.
+    trees = {n: cKDTree(cloud.of_object(n).points) for n in scene.labels}
+    for i, a in enumerate(scene.labels):
+        for b in scene.labels[i + 1:]:
+            gap = trees[b].query(cloud.of_object(a).points)[0].min()
+            assert gap > 0.01, (a, b, gap)
+
+
+def test_world3_noise_gives_the_outlier_filter_real_work(world3):
+    from scipy.spatial import cKDTree
+    scene, frame, cloud = world3
+    speckle = cloud.labels == NOISE
+    assert 0.005 < speckle.mean() < 0.03
+    # Most speckles float: far from every real surface point.
+    clean = cKDTree(cloud.points[~speckle])
+    gaps = clean.query(cloud.points[speckle])[0]
+    assert np.mean(gaps > 0.01) > 0.5
+
+
+def test_same_seed_same_frame_other_seed_other_noise(world3):
+    scene, frame, cloud = world3
+    cam = scene.camera()
+    again = cam.render(seed=0)
+    np.testing.assert_array_equal(np.nan_to_num(again.depth, nan=-1), np.nan_to_num(frame.depth, nan=-1))
+    np.testing.assert_array_equal(again.rgb, frame.rgb)
+    other = cam.render(seed=1)
+    assert not np.array_equal(np.nan_to_num(other.depth, nan=-1), np.nan_to_num(frame.depth, nan=-1))
+
+
+def test_lighting_changes_colours_not_geometry(world3):
+    scene, _, _ = world3
+    cam = scene.camera()
+    a = cam.render(noise=NO_NOISE)
+    b = cam.render(noise=NO_NOISE, lighting=Lighting.random(3))
+    np.testing.assert_array_equal(np.nan_to_num(a.depth), np.nan_to_num(b.depth))
+    assert np.abs(a.rgb.astype(int) - b.rgb.astype(int)).mean() > 5
+    assert Lighting.random(3) == Lighting.random(3)
+
+
+def test_intrinsics_are_configurable(world3):
+    scene, _, _ = world3
+    frame = scene.camera(intrinsics=Intrinsics(320, 240, 1.0)).render()
+    assert frame.rgb.shape == (240, 320, 3) and frame.depth.shape == (240, 320)
+    assert frame.intrinsics.fx == pytest.approx(160 / np.tan(0.5))
+    with pytest.raises(WorkbookError, match="hfov"):
+        Intrinsics(640, 480, -1.0)
+
+
+def test_depth_is_cut_to_the_sensor_range(world3):
+    scene, frame, cloud = world3
+    d = frame.depth[np.isfinite(frame.depth)]
+    assert d.min() >= scene.world.camera.near and d.max() <= scene.world.camera.far
+
+
+@pytest.mark.parametrize("suffix", [".pcd", ".ply"])
+def test_cloud_exports_and_reads_back(world3, tmp_path, suffix):
+    _, _, cloud = world3
+    sub = cloud.select(slice(0, 5000))
+    path = sub.save(tmp_path / f"cloud{suffix}")
+    back = load_cloud(path)
+    np.testing.assert_allclose(back.points, sub.points, atol=1e-5)
+    np.testing.assert_allclose(back.colors, sub.colors, atol=1 / 255)
+    assert [p.name for p in tmp_path.iterdir()] == [f"cloud{suffix}"]  # no temporary file left
+
+
+def test_cloud_export_refuses_unknown_format(world3, tmp_path):
+    _, _, cloud = world3
+    with pytest.raises(WorkbookError, match=r"cloud\.xyz.*\.pcd or \.ply"):
+        cloud.save(tmp_path / "cloud.xyz")
+    assert list(tmp_path.iterdir()) == []

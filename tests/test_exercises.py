@@ -1,0 +1,81 @@
+"""The graders pass the reference solution and catch the usual mistakes."""
+import numpy as np
+import pytest
+
+from workbook.camera import depth_to_points
+from workbook.exercises import ExerciseFailed, grade_depth_to_points
+
+
+def test_grader_passes_the_reference(capsys):
+    assert grade_depth_to_points(depth_to_points) is True
+    assert "all checks passed" in capsys.readouterr().out
+
+
+def _valid(depth):
+    v, u = np.nonzero(np.isfinite(depth))
+    return u, v, depth[v, u]
+
+
+def swapped(depth, K):
+    u, v, z = _valid(depth)
+    return np.column_stack([(v - K[0, 2]) * z / K[0, 0], (u - K[1, 2]) * z / K[1, 1], z])
+
+
+def no_principal_point(depth, K):
+    u, v, z = _valid(depth)
+    return np.column_stack([u * z / K[0, 0], v * z / K[1, 1], z])
+
+
+def not_scaled_by_depth(depth, K):
+    u, v, z = _valid(depth)
+    return np.column_stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], z])
+
+
+def focal_lengths_swapped(depth, K):
+    u, v, z = _valid(depth)
+    return np.column_stack([(u - K[0, 2]) * z / K[1, 1], (v - K[1, 2]) * z / K[0, 0], z])
+
+
+def keeps_nan_pixels(depth, K):
+    v, u = np.indices(depth.shape).reshape(2, -1)
+    z = depth.reshape(-1)
+    return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
+
+
+def column_major(depth, K):
+    u, v = np.nonzero(np.isfinite(depth).T)
+    z = depth[v, u]
+    return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
+
+
+def flipped_y(depth, K):
+    return depth_to_points(depth, K) * [1, -1, 1]
+
+
+def transposed_output(depth, K):
+    return depth_to_points(depth, K).T
+
+
+@pytest.mark.parametrize("wrong, hint", [
+    (swapped, "x and y are swapped"),
+    (no_principal_point, "principal point is missing"),
+    (not_scaled_by_depth, "scaled by the depth"),
+    (focal_lengths_swapped, "fx and fy are swapped"),
+    (keeps_nan_pixels, "drop NaN"),
+    (column_major, "wrong order"),
+    (flipped_y, "do not flip its sign"),
+    (transposed_output, "expected an (N, 3) array"),
+    (lambda d, K: None, "returned None"),
+    (lambda d, K: depth_to_points(d, K) + 0.001, "expected"),
+])
+def test_grader_names_the_mistake(wrong, hint):
+    with pytest.raises(ExerciseFailed) as exc:
+        grade_depth_to_points(wrong)
+    assert hint in str(exc.value)
+
+
+def test_unfinished_stub_raises_not_implemented():
+    def stub(depth, K):
+        raise NotImplementedError("write depth -> points here")
+    with pytest.raises(NotImplementedError):
+        grade_depth_to_points(stub)
