@@ -24,13 +24,52 @@ CLUSTER_COLOURS = np.array([
 ])
 
 
+def _die_with_parent():  # pragma: no cover - runs in the child
+    """Linux: have the kernel stop the meshcat server when its parent dies,
+    even if the parent is killed (as Jupyter kernels are under nbval)."""
+    import ctypes
+    import signal
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def _start_server():
+    """Start meshcat's server as our child; return (process, zmq_url)."""
+    import os
+    import subprocess
+    import sys
+    import threading
+
+    from meshcat.servers.zmqserver import match_zmq_url
+    proc = subprocess.Popen([sys.executable, "-u", "-m", "meshcat.servers.zmqserver"],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=dict(os.environ),
+                            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+                            start_new_session=True)
+    line = ""
+    while "zmq_url" not in line:
+        line = proc.stdout.readline().decode("utf-8").strip()
+        if proc.poll() is not None:
+            raise RuntimeError(f"the meshcat server exited at start (code {proc.returncode})")
+    # Keep reading what it prints, so that a full pipe never blocks it.
+    threading.Thread(target=proc.stdout.read, daemon=True).start()
+    return proc, match_zmq_url(line)
+
+
 def start_viewer(new: bool = False):
     """Start (once per process) a meshcat server and return its Visualizer.
-    Call again to get the same one; `new=True` starts a fresh server."""
+    Call again to get the same one; `new=True` starts a fresh server. The
+    server stops when this Python process ends."""
     global _VIEWER
+    import atexit
+
     import meshcat
     if _VIEWER is None or new:
-        _VIEWER = meshcat.Visualizer()
+        proc, zmq_url = _start_server()
+        atexit.register(proc.kill)
+        _VIEWER = meshcat.Visualizer(zmq_url=zmq_url)
+        _VIEWER.window.server_proc = proc
     return _VIEWER
 
 
