@@ -32,7 +32,7 @@ def plot_frame(frame, axes=None):
     return fig
 
 
-def plot_cloud(cloud, ax=None, max_points: int = 30_000, seed: int = 0, box=None, elev=40, azim=180,
+def plot_cloud(cloud, ax=None, max_points: int = 30_000, seed: int = 0, box=None, elev=30, azim=195,
                title="point cloud (world frame)"):
     """A 3D scatter of a Cloud in its own colours, subsampled (seeded).
     `box` ((xmin, xmax), (ymin, ymax), (zmin, zmax)) crops the view."""
@@ -55,11 +55,11 @@ def plot_cloud(cloud, ax=None, max_points: int = 30_000, seed: int = 0, box=None
     ax.set_zlabel("z (m)")
     ax.view_init(elev=elev, azim=azim)
     if len(points):
-        span = (points.max(0) - points.min(0)).max() / 2
-        mid = (points.max(0) + points.min(0)) / 2
-        ax.set_xlim(mid[0] - span, mid[0] + span)
-        ax.set_ylim(mid[1] - span, mid[1] + span)
-        ax.set_zlim(mid[2] - span / 2, mid[2] + span / 2)
+        lo, hi = points.min(0), points.max(0)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(np.maximum(hi - lo, 1e-3), zoom=1.1)  # metres the same length on every axis
     ax.set_title(title)
     return ax.figure
 

@@ -1,0 +1,86 @@
+"""Benchmark: render a 640x480 frame and turn it into a world-frame cloud.
+
+Run side by side in one process, median milliseconds over repeats:
+
+* render: PyBullet's TinyRenderer (colour, depth, segmentation) plus noise;
+* cloud: `workbook.camera.frame_to_cloud` (vectorised NumPy) against a
+  baseline that back-projects pixel by pixel in a Python loop, as a
+  first attempt often does. The ratio is printed.
+
+    python bench/camera.py [--repeats N] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import time
+
+import numpy as np
+
+from workbook import quick
+from workbook.camera import Intrinsics, frame_to_cloud
+from workbook.scene import build_scene
+
+
+def loop_cloud(frame):
+    """Baseline: one pixel at a time."""
+    K, T = frame.intrinsics.K, frame.world_from_camera
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    points, colours = [], []
+    H, W = frame.depth.shape
+    for v in range(H):
+        for u in range(W):
+            z = frame.depth[v, u]
+            if np.isfinite(z):
+                p = np.array([(u - cx) * z / fx, (v - cy) * z / fy, z])
+                points.append(T[:3, :3] @ p + T[:3, 3])
+                colours.append(frame.rgb[v, u] / 255.0)
+    return np.array(points), np.array(colours)
+
+
+def median_ms(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(1000 * (time.perf_counter() - t0))
+    return statistics.median(times), out
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    rows = {}
+    with build_scene(3) as scene:
+        for w, h in ((640, 480), (320, 240)):
+            camera = scene.camera(intrinsics=Intrinsics(w, h, 1.5))
+            seeds = iter(range(10_000))
+            render_ms, frame = median_ms(lambda: camera.render(seed=next(seeds)), args.repeats)
+            cloud_ms, cloud = median_ms(lambda: frame_to_cloud(frame), args.repeats)
+            row = {"render_ms": round(render_ms, 1), "cloud_ms": round(cloud_ms, 2), "points": len(cloud)}
+            if (w, h) == (640, 480):
+                loop_ms, (points, _) = median_ms(lambda: loop_cloud(frame), max(1, args.repeats // 5))
+                assert np.allclose(points, cloud.points)  # the same answer, only slower
+                row["loop_cloud_ms"] = round(loop_ms, 1)
+                row["cloud_speed_ratio"] = round(loop_ms / cloud_ms, 1)
+            rows[f"{w}x{h}"] = row
+    result = {"benchmark": "camera", "world": 3, "repeats": args.repeats, "python": platform.python_version(),
+              "machine": platform.machine(), "results": rows}
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"world 3, median of {args.repeats} runs ({platform.machine()}, Python {platform.python_version()})")
+    print(f"{'image':>8} {'points':>8} {'render ms':>10} {'to cloud ms':>12} {'loop baseline ms':>17} {'ratio':>7}")
+    for size, r in rows.items():
+        loop = f"{r['loop_cloud_ms']:.0f}" if "loop_cloud_ms" in r else "-"
+        ratio = f"{r['cloud_speed_ratio']:.0f}x" if "cloud_speed_ratio" in r else "-"
+        print(f"{size:>8} {r['points']:>8} {r['render_ms']:>10.1f} {r['cloud_ms']:>12.2f} {loop:>17} {ratio:>7}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
