@@ -143,3 +143,29 @@ def test_cloud_export_refuses_unknown_format(world3, tmp_path):
     with pytest.raises(WorkbookError, match=r"cloud\.xyz.*\.pcd or \.ply"):
         cloud.save(tmp_path / "cloud.xyz")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_camera_sits_on_the_torso_pitched_down_as_in_the_original(world3):
+    scene, frame, _ = world3
+    T = frame.world_from_camera
+    # torso link at base_link (0.051) + (-0.05, 0, 0.939); the camera 0.065 forward, 0.4 up from it
+    np.testing.assert_allclose(T[:3, 3], [-0.05 + 0.065, 0.0, 0.051 + 0.939 + 0.4], atol=1e-9)
+    forward = T[:3, 2]
+    assert np.arcsin(-forward[2]) == pytest.approx(0.75)  # pitched 0.75 rad down
+    assert forward[1] == pytest.approx(0.0)  # looking straight ahead, at the main table
+    np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
+    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)  # a rotation, not a reflection
+
+
+def test_turning_the_base_turns_the_camera_about_z(world3):
+    scene, frame, _ = world3
+    left = scene.camera(base_yaw=np.pi / 2).world_from_camera
+    assert left[:3, 2][1] > 0.7  # now looking to the robot's left
+    assert left[2, 3] == pytest.approx(frame.world_from_camera[2, 3])
+
+
+def test_cloud_to_open3d_keeps_points_and_colours(world3):
+    _, _, cloud = world3
+    pcd = cloud.to_open3d()
+    np.testing.assert_array_equal(np.asarray(pcd.points), cloud.points)
+    np.testing.assert_array_equal(np.asarray(pcd.colors), cloud.colors)

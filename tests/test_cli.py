@@ -76,3 +76,11 @@ def test_own_catalogue_with_json(tmp_path):
     proc = run("perceive", "--world", str(world), "--catalogue", str(cat), "--json", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout)["objects"][0]["name"] == "mug"
+
+
+def test_same_seed_same_files_byte_for_byte(tmp_path):
+    for run_dir in ("a", "b"):
+        assert main(["perceive", "--world", "1", "--seed", "2", "--out", str(tmp_path / run_dir),
+                     "--cloud", str(tmp_path / run_dir / "w1.pcd")]) == 0
+    for name in ("perceive_world1.png", "w1.pcd"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
