@@ -17,12 +17,16 @@ def test_perceive_json_reports_every_object_and_writes_the_png(tmp_path):
     proc = run("perceive", "--world", "1", "--json", "--out", str(tmp_path), "--cloud", str(tmp_path / "w1.ply"))
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
-    assert [o["name"] for o in result["objects"]] == ["biscuits", "soap", "soap2"]
-    assert all(o["points"] > 300 for o in result["objects"])
+    assert sorted(result["visible_objects"]) == ["biscuits", "soap", "soap2"]
+    assert all(n > 300 for n in result["visible_objects"].values())
+    assert sorted(c["object"] for c in result["clusters"]) == ["biscuits", "soap", "soap2"]
+    for c in result["clusters"]:
+        assert c["purity"] >= 0.9 and c["centroid_error_m"] <= 0.02 and len(c["centroid"]) == 3 and c["points"] > 0
+    assert [s["stage"] for s in result["stages"]] == ["input", "pass_through", "ransac", "voxel", "outlier", "cluster"]
     assert result["noise_points"] > 0 and result["points"] > 10_000
     assert (tmp_path / "perceive_world1.png").stat().st_size > 10_000
     assert (tmp_path / "w1.ply").is_file()
-    assert set(result["timings_ms"]) == {"build_ms", "render_ms", "cloud_ms"}
+    assert set(result["timings_ms"]) == {"build_ms", "render_ms", "cloud_ms", "perception_ms"}
 
 
 def test_perceive_same_seed_same_result(tmp_path, capsys):
@@ -31,6 +35,8 @@ def test_perceive_same_seed_same_result(tmp_path, capsys):
         assert main(["perceive", "--world", "1", "--json", "--seed", "4", "--out", str(tmp_path)]) == 0
         result = json.loads(capsys.readouterr().out)
         result.pop("timings_ms")
+        for stage in result["stages"]:
+            stage.pop("ms")
         outputs.append(result)
     assert outputs[0] == outputs[1]
 
@@ -40,7 +46,7 @@ def test_perceive_table_output(tmp_path):
     assert proc.returncode == 0, proc.stderr
     for name in ("biscuits", "book", "glue", "soap", "soap2"):
         assert name in proc.stdout
-    assert "wrote" in proc.stdout
+    assert "5 clusters found" in proc.stdout and "wrote" in proc.stdout
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -75,7 +81,8 @@ def test_own_catalogue_with_json(tmp_path):
     world.write_text("name: mugs\ntest_scene_num: 5\nobjects:\n  - {name: mug, pose: [0.6, 0.0, 0.61, 0.0]}\n")
     proc = run("perceive", "--world", str(world), "--catalogue", str(cat), "--json", "--out", str(tmp_path))
     assert proc.returncode == 0, proc.stderr
-    assert json.loads(proc.stdout)["objects"][0]["name"] == "mug"
+    result = json.loads(proc.stdout)
+    assert [c["object"] for c in result["clusters"]] == ["mug"]
 
 
 def test_same_seed_same_files_byte_for_byte(tmp_path):

@@ -49,46 +49,56 @@ def cmd_catalogue(args) -> dict:
 def cmd_perceive(args) -> dict:
     from .camera import frame_to_cloud
     from .cloud import NOISE
+    from .perception import PerceptionParams, match_clusters, perceive
     from .plots import plot_frame_and_cloud, save_figure
     from .scene import build_scene
 
+    params = PerceptionParams(cluster_method=args.method)
+    params.validate()
     timings = {}
     t0 = time.perf_counter()
     with build_scene(args.world, args.catalogue, gui=args.gui) as scene:
         timings["build_ms"] = 1000 * (time.perf_counter() - t0)
-        camera = scene.camera()
         t0 = time.perf_counter()
-        frame = camera.render(seed=args.seed)
+        frame = scene.camera().render(seed=args.seed)
         timings["render_ms"] = 1000 * (time.perf_counter() - t0)
         t0 = time.perf_counter()
         cloud = frame_to_cloud(frame)
         timings["cloud_ms"] = 1000 * (time.perf_counter() - t0)
         world_name = scene.world.name
-    objects = []
-    for name in cloud.names:
-        pts = cloud.of_object(name).points
-        objects.append({"name": name, "points": int(len(pts)),
-                        "centroid": [round(float(v), 4) for v in pts.mean(axis=0)] if len(pts) else None})
-    out_dir = Path(args.out)
-    png = out_dir / f"perceive_{world_name}.png"
+    result = perceive(cloud, params)
+    timings["perception_ms"] = result.total_ms
+    matches = match_clusters(result, cloud)
+    clusters = [{"cluster": m.index, "points": m.points, "centroid": [round(float(v), 4) for v in m.centroid],
+                 "object": m.object, "purity": round(m.purity, 4), "table_fraction": round(m.table_fraction, 4),
+                 "centroid_error_m": None if m.centroid_error is None else round(m.centroid_error, 4)}
+                for m in matches]
+    counts = cloud.label_counts()
+    png = Path(args.out) / f"perceive_{world_name}.png"
     import matplotlib.pyplot as plt
-    fig = plot_frame_and_cloud(frame, cloud)
+    fig = plot_frame_and_cloud(frame, cloud, clusters=result.clusters)
     save_figure(fig, png)
     plt.close(fig)
     saved_cloud = str(cloud.save(args.cloud)) if args.cloud else None
-    result = {"world": world_name, "seed": args.seed, "image": [frame.intrinsics.width, frame.intrinsics.height],
-              "points": int(len(cloud)), "noise_points": int((cloud.labels == NOISE).sum()),
-              "objects": objects, "timings_ms": {k: round(v, 1) for k, v in timings.items()},
-              "png": str(png), "cloud": saved_cloud}
+    out = {"world": world_name, "seed": args.seed, "image": [frame.intrinsics.width, frame.intrinsics.height],
+           "points": int(len(cloud)), "noise_points": int((cloud.labels == NOISE).sum()),
+           "visible_objects": counts, "clusters": clusters, "stages": result.stage_table(),
+           "timings_ms": {k: round(v, 1) for k, v in timings.items()}, "png": str(png), "cloud": saved_cloud}
     if not args.json:
-        print(f"{world_name}: {len(cloud)} points from a {frame.intrinsics.width}x{frame.intrinsics.height} "
-              f"frame, {result['noise_points']} of them speckle noise")
-        print(_table([[o["name"], o["points"], "-" if o["centroid"] is None else
-                       "(" + ", ".join(f"{v:.3f}" for v in o["centroid"]) + ")"] for o in objects],
-                     ["object (ground truth)", "visible points", "centroid (m)"]))
+        print(f"{world_name}: {len(cloud)} points from a {frame.intrinsics.width}x{frame.intrinsics.height} frame "
+              f"({out['noise_points']} speckle), {len(clusters)} clusters found ({args.method})")
+        print(_table([[c["cluster"], c["points"], "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")",
+                       c["object"] or "-", f"{100 * c['purity']:.1f}%",
+                       "-" if c["centroid_error_m"] is None else f"{100 * c['centroid_error_m']:.1f}"]
+                      for c in clusters],
+                     ["cluster", "points", "centroid (m)", "ground truth", "purity", "centroid error (cm)"]))
+        missed = [n for n, k in counts.items() if k and n not in {c["object"] for c in clusters}]
+        if missed:
+            print("not found: " + ", ".join(missed))
+        print("stages: " + ", ".join(f"{s.name} {s.points} pts {s.ms:.1f} ms" for s in result.stages[1:]))
         print("times: " + ", ".join(f"{k[:-3]} {v:.0f} ms" for k, v in timings.items()))
         print(f"wrote {png}" + (f" and {saved_cloud}" if saved_cloud else ""))
-    return result
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,11 +108,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("catalogue", parents=[common], help="list (and check) the object catalogue")
     p.set_defaults(func=cmd_catalogue)
     p = sub.add_parser("perceive", parents=[common],
-                       help="build a world, render the torso camera, print the cloud's objects, write a PNG")
+                       help="build a world, render the torso camera, find one cluster per object, write a PNG")
     p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     p.add_argument("--out", default="out", help="folder for the PNG (default out/)")
     p.add_argument("--cloud", metavar="FILE", default=None, help="also save the cloud (.pcd or .ply)")
+    p.add_argument("--method", choices=("euclidean", "dbscan"), default="euclidean",
+                   help="clustering method (default euclidean)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     p.set_defaults(func=cmd_perceive)
     return parser

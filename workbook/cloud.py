@@ -10,7 +10,10 @@ A `Cloud` holds parallel arrays:
   pipeline never looks at it;
 * ``pixels``  (N,) int64, the flat index (row * width + column) of the image
   pixel each point came from, so the organised image structure stays
-  available; -1 for points that did not come from an image.
+  available; -1 for points that did not come from an image;
+* ``weights`` (N,) float64, how many raw points each point stands for: 1
+  for a camera point, the number of points merged into it after a voxel
+  grid, so that centroids stay those of the raw points.
 """
 from __future__ import annotations
 
@@ -35,6 +38,7 @@ class Cloud:
     pixels: np.ndarray | None = None
     names: list = field(default_factory=list)
     image_shape: tuple | None = None
+    weights: np.ndarray | None = None
 
     def __post_init__(self):
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
@@ -46,16 +50,28 @@ class Cloud:
                        else np.asarray(self.labels, dtype=np.int32))
         self.pixels = (np.full(n, -1, np.int64) if self.pixels is None
                        else np.asarray(self.pixels, dtype=np.int64))
-        if len(self.labels) != n or len(self.pixels) != n:
-            raise WorkbookError("labels and pixels must have one entry per point", field="labels")
+        self.weights = (np.ones(n) if self.weights is None else np.asarray(self.weights, dtype=np.float64))
+        if len(self.labels) != n or len(self.pixels) != n or len(self.weights) != n:
+            raise WorkbookError("labels, pixels and weights must have one entry per point", field="labels")
 
     def __len__(self) -> int:
         return len(self.points)
 
     def select(self, index) -> "Cloud":
-        """The sub-cloud at a boolean mask or integer indices."""
-        return Cloud(self.points[index], self.colors[index], self.labels[index], self.pixels[index],
-                     list(self.names), self.image_shape)
+        """The sub-cloud at a boolean mask, integer indices or a slice."""
+        if isinstance(index, slice):
+            index = np.arange(len(self))[index]
+        index = np.asarray(index)
+        if index.dtype == bool:
+            index = np.flatnonzero(index)
+        # np.take along axis 0 is several times faster than fancy indexing here.
+        return Cloud(np.take(self.points, index, axis=0), np.take(self.colors, index, axis=0),
+                     np.take(self.labels, index), np.take(self.pixels, index), list(self.names),
+                     self.image_shape, np.take(self.weights, index))
+
+    def centroid(self) -> np.ndarray:
+        """(3,) weighted mean point: the mean of the raw points it stands for."""
+        return np.average(self.points, axis=0, weights=self.weights)
 
     def of_object(self, name: str) -> "Cloud":
         """The points whose ground-truth label is object `name`."""

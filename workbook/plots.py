@@ -67,19 +67,46 @@ def plot_cloud(cloud, ax=None, max_points: int = 30_000, seed: int = 0, box=None
 TABLE_BOX = ((0.3, 0.9), (-0.55, 0.55), (0.55, 1.0))
 
 
-def plot_frame_and_cloud(frame, cloud, box=TABLE_BOX):
-    """The README picture: the rendered colour frame beside its point cloud
-    (cropped to the table)."""
+def plot_frame_and_cloud(frame, cloud, box=TABLE_BOX, clusters=None):
+    """The rendered colour frame beside its point cloud (cropped to the
+    table), and, given a list of cluster Clouds, the clusters each in its own
+    colour (the cluster mask)."""
     plt = _plt()
-    fig = plt.figure(figsize=(13, 5))
-    ax0 = fig.add_subplot(1, 2, 1)
+    panels = 3 if clusters is not None else 2
+    fig = plt.figure(figsize=(6.5 * panels, 5))
+    ax0 = fig.add_subplot(1, panels, 1)
     ax0.imshow(frame.rgb)
     ax0.set_title(f"rendered RGB frame, {frame.intrinsics.width}x{frame.intrinsics.height}")
     ax0.axis("off")
-    ax1 = fig.add_subplot(1, 2, 2, projection="3d")
+    ax1 = fig.add_subplot(1, panels, 2, projection="3d")
     plot_cloud(cloud, ax=ax1, box=box, title="its point cloud above the table, world frame")
+    if clusters is not None:
+        ax2 = fig.add_subplot(1, panels, 3, projection="3d")
+        plot_clusters(clusters, ax=ax2)
     fig.tight_layout()
     return fig
+
+
+def plot_clusters(clusters, ax=None, labels=None, title=None):
+    """Each cluster (a Cloud or (N, 3) array) in its own colour, with an
+    optional text label at its centroid."""
+    from .cloud import Cloud
+    from .viewer import cluster_colour
+    plt = _plt()
+    if ax is None:
+        fig = plt.figure(figsize=(7, 6))
+        ax = fig.add_subplot(projection="3d")
+    points = [c.points if isinstance(c, Cloud) else np.asarray(c) for c in clusters]
+    if points:
+        merged = np.concatenate(points)
+        colours = np.concatenate([np.tile(cluster_colour(i), (len(p), 1)) for i, p in enumerate(points)])
+        plot_cloud(Cloud(merged, colours), ax=ax, title=title or f"{len(points)} clusters")
+        for i, p in enumerate(points):
+            if labels is not None and len(p):
+                ax.text(*p.mean(axis=0) + [0, 0, 0.06], str(labels[i]), ha="center", fontsize=8)
+    else:
+        ax.set_title(title or "no clusters")
+    return ax.figure
 
 
 def plot_noise_model(noise, z=None, ax=None):

@@ -1,0 +1,78 @@
+"""Benchmark: the perception pipeline against the write-ups' order.
+
+On one frame of each of worlds 1, 2 and 3, in one process, alternating:
+
+* ours: pass-through, voxel grid, RANSAC, then the outlier filter on the
+  objects only, then Euclidean clustering (`PerceptionParams()` defaults);
+* baseline: the same stages and parameters in the write-ups' order, the
+  statistical outlier filter on the full cloud first, then voxel grid,
+  pass-through, RANSAC and clustering.
+
+Prints the median milliseconds per stage and in total (cloud in, clusters
+and centroids out; rendering excluded) and the ratio baseline / ours.
+
+    python bench/perception.py [--repeats N] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+
+from workbook import quick
+from workbook.camera import frame_to_cloud
+from workbook.perception import WRITEUP_ORDER, PerceptionParams, perceive
+from workbook.scene import build_scene
+
+STAGE_NAMES = ("input", "pass_through", "voxel", "ransac", "outlier", "cluster")
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    ours = PerceptionParams()
+    baseline = ours.with_(order=WRITEUP_ORDER)
+    clouds = {}
+    for world in (1, 2, 3):
+        with build_scene(world) as scene:
+            clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
+    perceive(clouds[1], ours)  # warm up Open3D and SciPy
+    results = {}
+    for world, cloud in clouds.items():
+        runs = {"ours": [], "baseline": []}
+        for _ in range(args.repeats):
+            for name, params in (("ours", ours), ("baseline", baseline)):
+                runs[name].append(perceive(cloud, params))
+        row = {"points": len(cloud)}
+        for name, rs in runs.items():
+            assert len({len(r.clusters) for r in rs}) == 1
+            row[name] = {
+                "clusters": len(rs[0].clusters),
+                "total_ms": round(statistics.median(r.total_ms for r in rs), 2),
+                "stages_ms": {s: round(statistics.median(next(x.ms for x in r.stages if x.name == s) for r in rs), 2)
+                              for s in STAGE_NAMES},
+            }
+        row["ratio"] = round(row["baseline"]["total_ms"] / row["ours"]["total_ms"], 1)
+        results[f"world{world}"] = row
+    out = {"benchmark": "perception", "repeats": args.repeats, "machine": platform.machine(),
+           "python": platform.python_version(), "results": results}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"median of {args.repeats} runs per world, ms ({platform.machine()}, Python {platform.python_version()})")
+    header = f"{'world':7} {'pipeline':9} " + " ".join(f"{s:>12}" for s in STAGE_NAMES) + f" {'total':>8} {'clusters':>8}"
+    print(header)
+    for world, row in results.items():
+        for name in ("ours", "baseline"):
+            r = row[name]
+            print(f"{world:7} {name:9} " + " ".join(f"{r['stages_ms'][s]:>12.1f}" for s in STAGE_NAMES)
+                  + f" {r['total_ms']:>8.1f} {r['clusters']:>8}")
+        print(f"{'':7} {'ratio':9} baseline / ours = {row['ratio']}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

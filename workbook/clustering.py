@@ -1,0 +1,88 @@
+"""Stage 4: split the objects' points into one cluster per object.
+
+* `euclidean_clusters`: PCL's Euclidean cluster extraction. Two points are
+  neighbours if they are closer than `tolerance` metres (a k-d tree finds the
+  pairs: SciPy's cKDTree); clusters are the connected components of that
+  neighbour graph (SciPy's csgraph), kept if their size is within
+  [`min_size`, `max_size`] points.
+* `dbscan_clusters`: DBSCAN (Open3D): a point with at least `min_points`
+  neighbours within `eps` is a core point; clusters grow from core points;
+  the rest is noise (-1).
+
+Both return (N,) int labels: 0, 1, ... for clusters, ordered by size (largest
+first), -1 for points in no cluster. `centroids` gives each cluster's mean.
+"""
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .errors import WorkbookError
+
+
+def _relabel_by_size(labels: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Map component ids to 0..K-1 by decreasing size (ties: first point first);
+    components not in `keep` become -1."""
+    ids = np.flatnonzero(keep)
+    sizes = np.bincount(labels)[ids]
+    first = np.full(labels.max() + 1, len(labels))
+    np.minimum.at(first, labels, np.arange(len(labels)))
+    order = ids[np.lexsort((first[ids], -sizes))]
+    new = np.full(labels.max() + 1, -1)
+    new[order] = np.arange(len(order))
+    return new[labels]
+
+
+def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
+                       max_size: int | None = None) -> np.ndarray:
+    """PCL-style Euclidean clustering of (N, 3) points (metres); see module doc."""
+    if not tolerance > 0:
+        raise WorkbookError(f"expected a positive tolerance in metres, got {tolerance}", field="cluster_tolerance")
+    max_size = len(points) if max_size is None else max_size
+    if min_size < 1:
+        raise WorkbookError(f"expected a minimum cluster size >= 1, got {min_size}", field="cluster_min_size")
+    if min_size > max_size:
+        raise WorkbookError(f"the minimum cluster size ({min_size}) is above the maximum ({max_size})",
+                            field="cluster_min_size")
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    # An unbalanced tree builds faster and queries as fast on clouds this size.
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(tolerance, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, components = connected_components(graph, directed=False)
+    sizes = np.bincount(components)
+    return _relabel_by_size(components, (sizes >= min_size) & (sizes <= max_size))
+
+
+def dbscan_clusters(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
+    """DBSCAN (Open3D) of (N, 3) points; see module doc."""
+    if not eps > 0:
+        raise WorkbookError(f"expected a positive eps in metres, got {eps}", field="dbscan_eps")
+    if min_points < 1:
+        raise WorkbookError(f"expected min_points >= 1, got {min_points}", field="dbscan_min_points")
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, dtype=float)))
+    labels = np.asarray(pcd.cluster_dbscan(float(eps), int(min_points)), dtype=np.int64)
+    if (labels >= 0).any():
+        clustered = labels >= 0
+        out = np.full(len(labels), -1)
+        out[clustered] = _relabel_by_size(labels[clustered], np.ones(labels.max() + 1, bool))
+        return out
+    return labels
+
+
+def centroids(points: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None) -> np.ndarray:
+    """(K, 3) mean point of each cluster 0..K-1 (labels -1 ignored), weighted
+    by `weights` (N,) if given (see Cloud.weights)."""
+    k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
+    mask = labels >= 0
+    w = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=float)
+    totals = np.bincount(labels[mask], w[mask], minlength=k)
+    sums = np.stack([np.bincount(labels[mask], points[mask, i] * w[mask], minlength=k) for i in range(3)], axis=1)
+    return sums / np.maximum(totals, 1e-12)[:, None]

@@ -1,0 +1,231 @@
+"""The perception pipeline: a raw cloud in, one cluster per object out.
+
+    result = perceive(cloud)                  # default PerceptionParams()
+    result.clusters, result.centroids, result.stages
+
+Stages, in the default (cheap) order: pass-through, RANSAC table removal,
+voxel grid and statistical outlier filter (both on the objects only),
+clustering.
+`PerceptionParams.order` reorders the first four, so the write-ups' order
+(`WRITEUP_ORDER`: the outlier filter on the full cloud first) can be timed
+against it. Each stage's output
+size and milliseconds are recorded in `result.stages`.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from .cloud import BACKGROUND, Cloud
+from .clustering import centroids, dbscan_clusters, euclidean_clusters
+from .errors import WorkbookError
+from .filters import check_cloud, crop, statistical_outlier, voxel_grid
+from .segmentation import ransac_plane
+
+STAGES = ("pass_through", "ransac", "voxel", "outlier")
+WRITEUP_ORDER = ("outlier", "voxel", "pass_through", "ransac")
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Every parameter of the pipeline, with its unit.
+
+    pass_x, pass_y, pass_z: (low, high) metres, world frame: the box kept by
+        the pass-through (the table top and what stands on it; y cuts the
+        drop boxes away, z the table's legs and the floor).
+    leaf: voxel grid cube side, metres.
+    outlier_k: neighbours the statistical filter looks at (count).
+    outlier_std: how many standard deviations above the mean neighbour
+        distance a point may be before it is dropped (unitless).
+    ransac_distance: metres a point may be from the table plane and still be
+        table. ransac_iterations: RANSAC samples (count).
+    cluster_method: 'euclidean' or 'dbscan'.
+    cluster_tolerance: metres between neighbours in one cluster (Euclidean).
+    cluster_min_size, cluster_max_size: points a cluster may hold (count;
+        they depend on `leaf`).
+    dbscan_eps: metres; dbscan_min_points: count.
+    order: the order of the stages before clustering (see STAGES).
+    seed: RANSAC's random seed.
+    """
+
+    pass_x: tuple = (0.3, 1.0)
+    pass_y: tuple = (-0.5, 0.5)
+    pass_z: tuple = (0.6, 1.1)
+    leaf: float = 0.0075
+    outlier_k: int = 8
+    outlier_std: float = 1.0
+    ransac_distance: float = 0.01
+    ransac_iterations: int = 100
+    cluster_method: str = "euclidean"
+    cluster_tolerance: float = 0.0125
+    cluster_min_size: int = 15
+    cluster_max_size: int = 5000
+    dbscan_eps: float = 0.0125
+    dbscan_min_points: int = 5
+    order: tuple = STAGES
+    seed: int = 0
+
+    def validate(self) -> "PerceptionParams":
+        for name in ("pass_x", "pass_y", "pass_z"):
+            low, high = getattr(self, name)
+            if not low <= high:
+                raise WorkbookError(f"expected (low, high) with low <= high, got {getattr(self, name)}", field=name)
+        for name in ("leaf", "outlier_std", "ransac_distance", "cluster_tolerance", "dbscan_eps"):
+            if not getattr(self, name) > 0:
+                raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=name)
+        for name in ("outlier_k", "ransac_iterations", "cluster_min_size", "cluster_max_size", "dbscan_min_points"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, np.integer)) and value >= 1):
+                raise WorkbookError(f"expected a whole number >= 1, got {value}", field=name)
+        if self.cluster_min_size > self.cluster_max_size:
+            raise WorkbookError(f"the minimum cluster size ({self.cluster_min_size}) is above the maximum "
+                                f"({self.cluster_max_size})", field="cluster_min_size")
+        if self.cluster_method not in ("euclidean", "dbscan"):
+            raise WorkbookError(f"expected euclidean or dbscan, got {self.cluster_method!r}", field="cluster_method")
+        if sorted(self.order) != sorted(STAGES):
+            raise WorkbookError(f"expected an order of {', '.join(STAGES)}, got {self.order}", field="order")
+        return self
+
+    def with_(self, **changes) -> "PerceptionParams":
+        return replace(self, **changes).validate()
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class Stage:
+    name: str
+    points: int
+    ms: float
+
+
+@dataclass
+class PerceptionResult:
+    """`clusters`: one Cloud per object found, largest first; `centroids`
+    (K, 3) metres, world frame; `table` and `objects`: RANSAC's inliers and
+    outliers; `plane` (4,); `stages`: size and time after each stage."""
+
+    clusters: list
+    centroids: np.ndarray
+    found_plane: object
+    objects: Cloud | None
+    labels: np.ndarray
+    stages: list = field(default_factory=list)
+    params: PerceptionParams | None = None
+
+    @property
+    def table(self) -> Cloud:
+        """RANSAC's inliers: the table's points."""
+        return self.found_plane.inliers
+
+    @property
+    def plane(self) -> np.ndarray:
+        """(4,) the table plane (a, b, c, d), unit normal up."""
+        return self.found_plane.model
+
+    @property
+    def total_ms(self) -> float:
+        return float(sum(s.ms for s in self.stages))
+
+    def stage_table(self) -> list:
+        return [{"stage": s.name, "points": s.points, "ms": round(s.ms, 2)} for s in self.stages]
+
+
+def _run_filter(name, cloud, p):
+    if name == "pass_through":
+        return crop(cloud, (p.pass_x, p.pass_y, p.pass_z))
+    if name == "voxel":
+        return voxel_grid(cloud, p.leaf)
+    return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
+
+
+def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
+    """Cluster (N, 3) points with the method and sizes of `p`."""
+    if p.cluster_method == "euclidean":
+        return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
+    labels = dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points)
+    sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, int)
+    bad = np.flatnonzero((sizes < p.cluster_min_size) | (sizes > p.cluster_max_size))
+    labels[np.isin(labels, bad)] = -1
+    if (labels >= 0).any():  # renumber 0..K-1, keeping the size order
+        _, labels[labels >= 0] = np.unique(labels[labels >= 0], return_inverse=True)
+    return labels
+
+
+def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> PerceptionResult:
+    """Run the pipeline on a world-frame cloud.
+
+    Raises WorkbookError for an empty or all-NaN cloud, bad parameters, or a
+    cloud with no plane; warns and returns no clusters when nothing stands on
+    the table.
+    """
+    p = (params or PerceptionParams()).validate()
+    stages = []
+    t = time.perf_counter()
+
+    def mark(name, n):
+        nonlocal t
+        now = time.perf_counter()
+        stages.append(Stage(name, int(n), 1000 * (now - t)))
+        t = now
+
+    cloud = check_cloud(cloud, "perception")
+    mark("input", len(cloud))
+    found = None
+    for name in p.order:
+        if name == "ransac":
+            if len(cloud) < 3:
+                raise WorkbookError(f"only {len(cloud)} points are left before RANSAC: no table to find "
+                                    "(check pass_x, pass_y, pass_z)", field="pass_z")
+            found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
+            cloud = found.outliers
+        else:
+            cloud = _run_filter(name, cloud, p)
+        mark(name, len(cloud))
+    objects = cloud
+    labels = cluster_labels(objects.points, p)
+    k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
+    clusters = [objects.select(labels == i) for i in range(k)]
+    cents = centroids(objects.points, labels, objects.weights)
+    mark("cluster", (labels >= 0).sum())
+    if k == 0:
+        warnings.warn("nothing found on the table: no clusters", stacklevel=2)
+    return PerceptionResult(clusters, cents, found, objects, labels, stages, p)
+
+
+@dataclass
+class ClusterMatch:
+    """How a cluster compares with the ground truth."""
+
+    index: int
+    points: int
+    centroid: np.ndarray
+    object: str | None
+    purity: float
+    table_fraction: float
+    centroid_error: float | None
+
+
+def match_clusters(result: PerceptionResult, cloud: Cloud) -> list:
+    """For each cluster: the ground-truth object most of its points belong
+    to, that purity, its share of table (background) points, and the distance
+    from its centroid to the centroid of that object's visible points in the
+    raw `cloud` (metres). Grading only: uses the labels the pipeline ignores."""
+    out = []
+    for i, c in enumerate(result.clusters):
+        objects = c.labels[c.labels >= 0]
+        if len(objects):
+            best = int(np.bincount(objects).argmax())
+            name = cloud.names[best]
+            purity = float(np.mean(c.labels == best))
+            truth = cloud.points[cloud.labels == best].mean(axis=0)
+            error = float(np.linalg.norm(result.centroids[i] - truth))
+        else:
+            name, purity, error = None, 0.0, None
+        out.append(ClusterMatch(i, len(c), result.centroids[i], name, purity,
+                                float(np.mean(c.labels == BACKGROUND)), error))
+    return out

@@ -1,0 +1,117 @@
+"""Stage 3: find the table's plane with RANSAC and take it away.
+
+`ransac_plane` uses Open3D's `segment_plane`. `fit_plane_ransac` is a plain
+NumPy RANSAC, the reference solution of notebook 03's exercise: it shows the
+algorithm, and the grader compares the learner's version with it.
+
+A plane is (a, b, c, d) with a x + b y + c z + d = 0 and (a, b, c) a unit
+normal, pointing up (c >= 0) by our convention.
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+from .cloud import Cloud
+from .errors import WorkbookError
+
+
+@dataclass
+class PlaneResult:
+    """`model` (4,) = (a, b, c, d), metres; `mask` (N,) marks the plane's
+    points in `cloud`. `inliers` (the plane, e.g. the table) and `outliers`
+    (the rest, e.g. the objects) are made on first use."""
+
+    cloud: Cloud
+    mask: np.ndarray
+    model: np.ndarray
+
+    @functools.cached_property
+    def inliers(self) -> Cloud:
+        return self.cloud.select(self.mask)
+
+    @functools.cached_property
+    def outliers(self) -> Cloud:
+        return self.cloud.select(~self.mask)
+
+
+def orient_up(model) -> np.ndarray:
+    model = np.asarray(model, dtype=float)
+    return -model if model[2] < 0 else model
+
+
+def point_plane_distance(points: np.ndarray, model) -> np.ndarray:
+    """(N,) distances in metres of (N, 3) points from the plane `model`."""
+    a, b, c, d = model
+    return np.abs(points @ np.array([a, b, c]) + d) / np.linalg.norm([a, b, c])
+
+
+def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inliers: float = 0.05,
+                 seed: int = 0, max_points: int | None = 4000) -> PlaneResult:
+    """Fit the dominant plane with Open3D's RANSAC.
+
+    `distance` (m): how far a point may be from the plane and still belong to
+    it. `min_inliers`: the least fraction of the cloud the plane must hold,
+    else there is no plane and WorkbookError says so. `seed` fixes the random
+    sampling. With more than `max_points` points, the plane is fitted to a
+    random subset of that many (a dominant plane shows just as well in it),
+    then every point within `distance` of it is an inlier.
+    """
+    if not distance > 0:
+        raise WorkbookError(f"expected a positive distance in metres, got {distance}", field="ransac_distance")
+    if not (isinstance(iterations, (int, np.integer)) and iterations >= 1):
+        raise WorkbookError(f"expected a whole number of iterations >= 1, got {iterations}",
+                            field="ransac_iterations")
+    if len(cloud) < 3:
+        raise WorkbookError(f"a plane needs at least 3 points, the cloud has {len(cloud)}", field="cloud")
+    points = cloud.points
+    if max_points is not None and len(points) > max_points:
+        points = points[np.random.default_rng(seed).choice(len(points), max_points, replace=False)]
+    o3d.utility.random.seed(seed)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    model, _ = pcd.segment_plane(float(distance), 3, int(iterations))
+    model = orient_up(model)
+    mask = point_plane_distance(cloud.points, model) <= distance
+    if mask.sum() < max(3, min_inliers * len(cloud)):
+        raise WorkbookError(f"no plane found: only {mask.sum()} of {len(cloud)} points lie within "
+                            f"{distance} m of the best plane (needs {min_inliers:.0%})", field="ransac_distance")
+    return PlaneResult(cloud, mask, model)
+
+
+def plane_from_points(p: np.ndarray) -> np.ndarray | None:
+    """The plane (a, b, c, d) through three (3, 3) points, or None if they are in a line."""
+    normal = np.cross(p[1] - p[0], p[2] - p[0])
+    norm = np.linalg.norm(normal)
+    if norm < 1e-12:
+        return None
+    normal /= norm
+    return orient_up(np.append(normal, -normal @ p[0]))
+
+
+def fit_plane_ransac(points: np.ndarray, distance: float, iterations: int = 200, seed: int = 0):
+    """RANSAC in NumPy: the notebook-03 reference. Returns (model (4,), inlier mask (N,)).
+
+    Repeat: pick 3 random points, make the plane through them, count the
+    points within `distance`; keep the plane with the most. Finally refit it
+    to all its inliers by least squares (SVD) and recount.
+    """
+    points = np.asarray(points, dtype=float)
+    rng = np.random.default_rng(seed)
+    best_model, best_count = None, -1
+    for _ in range(iterations):
+        model = plane_from_points(points[rng.choice(len(points), 3, replace=False)])
+        if model is None:
+            continue
+        count = int((point_plane_distance(points, model) < distance).sum())
+        if count > best_count:
+            best_model, best_count = model, count
+    if best_model is None:
+        raise WorkbookError("no plane: every sample of three points was in a line", field="points")
+    inliers = point_plane_distance(points, best_model) < distance
+    centre = points[inliers].mean(axis=0)
+    normal = np.linalg.svd(points[inliers] - centre)[2][-1]
+    model = orient_up(np.append(normal, -normal @ centre))
+    return model, point_plane_distance(points, model) < distance
