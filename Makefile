@@ -23,6 +23,7 @@ lab: setup
 
 bench: setup
 	$(PY) bench/camera.py
+	$(PY) bench/perception.py
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute

@@ -9,7 +9,8 @@ On one frame of each of worlds 1, 2 and 3, in one process, alternating:
   pass-through, RANSAC and clustering.
 
 Prints the median milliseconds per stage and in total (cloud in, clusters
-and centroids out; rendering excluded) and the ratio baseline / ours.
+and centroids out; rendering excluded), the ratio baseline / ours for each
+frame, and over the three frames together.
 
     python bench/perception.py [--repeats N] [--json]
 """
@@ -57,8 +58,10 @@ def main(argv=None):
             }
         row["ratio"] = round(row["baseline"]["total_ms"] / row["ours"]["total_ms"], 1)
         results[f"world{world}"] = row
+    total = {name: sum(r[name]["total_ms"] for r in results.values()) for name in ("ours", "baseline")}
+    overall = round(total["baseline"] / total["ours"], 1)
     out = {"benchmark": "perception", "repeats": args.repeats, "machine": platform.machine(),
-           "python": platform.python_version(), "results": results}
+           "python": platform.python_version(), "results": results, "overall_ratio": overall}
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -71,6 +74,8 @@ def main(argv=None):
             print(f"{world:7} {name:9} " + " ".join(f"{r['stages_ms'][s]:>12.1f}" for s in STAGE_NAMES)
                   + f" {r['total_ms']:>8.1f} {r['clusters']:>8}")
         print(f"{'':7} {'ratio':9} baseline / ours = {row['ratio']}x")
+    print(f"all three frames: ours {total['ours']:.1f} ms, baseline {total['baseline']:.1f} ms, "
+          f"ratio {overall}x; slowest frame of ours {max(r['ours']['total_ms'] for r in results.values()):.1f} ms")
     return 0
 
 

@@ -79,3 +79,61 @@ def test_unfinished_stub_raises_not_implemented():
         raise NotImplementedError("write depth -> points here")
     with pytest.raises(NotImplementedError):
         grade_depth_to_points(stub)
+
+
+# --- the RANSAC plane exercise ------------------------------------------------------------
+
+from workbook.exercises import grade_plane_fit  # noqa: E402
+from workbook.segmentation import fit_plane_ransac, plane_from_points, point_plane_distance  # noqa: E402
+
+
+def reference_plane(points, distance, iterations, seed):
+    return fit_plane_ransac(points, distance, iterations, seed)
+
+
+def last_sample_not_best(points, distance, iterations, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(iterations):
+        model = plane_from_points(points[rng.choice(len(points), 3, replace=False)])
+    return model, point_plane_distance(points, model) < distance
+
+
+def unnormalised(points, distance, iterations, seed):
+    model, inliers = fit_plane_ransac(points, distance, iterations, seed)
+    return model * 3, inliers
+
+
+def inverted_mask(points, distance, iterations, seed):
+    model, inliers = fit_plane_ransac(points, distance, iterations, seed)
+    return model, ~inliers
+
+
+def index_list(points, distance, iterations, seed):
+    model, inliers = fit_plane_ransac(points, distance, iterations, seed)
+    return model, np.flatnonzero(inliers)
+
+
+def wrong_offset(points, distance, iterations, seed):
+    model, _ = fit_plane_ransac(points, distance, iterations, seed)
+    model = model.copy()
+    model[3] += 0.05
+    return model, point_plane_distance(points, model) < distance
+
+
+def test_plane_grader_passes_the_reference(capsys):
+    assert grade_plane_fit(reference_plane) is True
+    assert "all checks passed" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("wrong, hint", [
+    (last_sample_not_best, "MOST inliers"),
+    (unnormalised, "normalise the plane"),
+    (inverted_mask, "inverted"),
+    (index_list, "boolean mask"),
+    (wrong_offset, "offset"),
+    (lambda p, d, i, s: fit_plane_ransac(p, d, i, s)[0], "return a pair"),
+])
+def test_plane_grader_names_the_mistake(wrong, hint):
+    with pytest.raises(ExerciseFailed) as exc:
+        grade_plane_fit(wrong)
+    assert hint in str(exc.value)

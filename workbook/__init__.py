@@ -13,6 +13,10 @@ import os
 
 __version__ = "0.1.0"
 
+# The workbook shows 3D with meshcat; keep Open3D from starting its own
+# WebRTC visualiser (and printing about it) when imported in Jupyter.
+os.environ.setdefault("OPEN3D_DISABLE_WEB_VISUALIZER", "true")
+
 
 def quick() -> bool:
     """True when WORKBOOK_QUICK is set to 1/true/yes: notebooks and commands

@@ -83,3 +83,64 @@ def grade_depth_to_points(fn) -> bool:
                              f"got {np.round(got[i], 4).tolist()}")
     print("depth_to_points: all checks passed (two images with holes, fx != fy, off-centre principal point)")
     return True
+
+
+def _plane_case(seed: int):
+    """A tilted table of 1500 points with 2 mm noise, and as many outliers above it."""
+    from .transforms import rpy_matrix
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-0.4, 0.4, (1500, 2))
+    plane = np.column_stack([xy, rng.normal(0, 0.002, 1500)])
+    outliers = rng.uniform([-0.4, -0.4, 0.03], [0.4, 0.4, 0.4], (1500, 3))
+    R = rpy_matrix(0.2, -0.1, 0.5)
+    offset = np.array([0.6, 0.0, 0.61])
+    points = np.concatenate([plane, outliers]) @ R.T + offset
+    normal = R[:, 2]
+    truth = np.append(normal, -normal @ offset)
+    is_plane = np.r_[np.ones(1500, bool), np.zeros(1500, bool)]
+    order = rng.permutation(len(points))
+    return points[order], truth, is_plane[order]
+
+
+def grade_plane_fit(fn) -> bool:
+    """Grade a learner's `fn(points, distance, iterations, seed) -> (model, inliers)`
+    RANSAC plane fit: `model` (4,) = (a, b, c, d) with a unit normal, `inliers`
+    an (N,) boolean mask (see `workbook.segmentation.fit_plane_ransac`)."""
+    from .segmentation import point_plane_distance
+    distance = 0.01
+    for seed in (0, 1):
+        points, truth, is_plane = _plane_case(seed)
+        out = fn(points.copy(), distance, 200, seed)
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise ExerciseFailed("return a pair: (model, inliers)")
+        model, inliers = np.asarray(out[0], dtype=float).ravel(), np.asarray(out[1])
+        if model.shape != (4,):
+            raise ExerciseFailed(f"the model is (a, b, c, d): expected 4 numbers, got shape {model.shape}")
+        normal_length = np.linalg.norm(model[:3])
+        if not np.isclose(normal_length, 1.0, atol=1e-6):
+            raise ExerciseFailed(f"normalise the plane: (a, b, c) should have length 1, it has {normal_length:.4g}")
+        if inliers.shape != (len(points),) or inliers.dtype != bool:
+            raise ExerciseFailed(f"inliers must be a boolean mask with one entry per point ({len(points)}), "
+                                 f"got shape {inliers.shape} and dtype {inliers.dtype}")
+        angle = np.degrees(np.arccos(min(1.0, abs(model[:3] @ truth[:3]))))
+        if angle > 2.0:
+            if inliers.sum() < 0.2 * len(points):
+                raise ExerciseFailed(f"the plane is {angle:.0f} degrees off and holds few points: keep the "
+                                     "sample with the MOST inliers, not the last one")
+            raise ExerciseFailed(f"the plane is {angle:.1f} degrees off the table's: check how you make the "
+                                 "normal (the cross product of two edges of the sampled triangle)")
+        dist = point_plane_distance(points, model)
+        if not np.array_equal(inliers, dist < distance) and not np.array_equal(inliers, dist <= distance):
+            if np.array_equal(inliers, np.abs(points @ model[:3] + model[3]) > distance):
+                raise ExerciseFailed("the mask is inverted: inliers are the points NEAR the plane")
+            raise ExerciseFailed("the inliers should be exactly the points within `distance` of your plane: "
+                                 "|a x + b y + c z + d| < distance")
+        found = inliers[is_plane].mean()
+        wrong = inliers[~is_plane].mean()
+        if found < 0.98:
+            raise ExerciseFailed(f"only {found:.0%} of the table's points are inliers: is your plane offset? "
+                                 "(d = -normal . point)")
+        if wrong > 0.1:
+            raise ExerciseFailed(f"{wrong:.0%} of the points above the table count as inliers")
+    print("fit_plane: all checks passed (a tilted, noisy table with 50% outliers, two seeds)")
+    return True

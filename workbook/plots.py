@@ -143,3 +143,50 @@ def plot_images(images, titles=None, ncols=None, size=4.0):
                 ax.set_title(titles[i])
     fig.tight_layout()
     return fig
+
+
+def plot_stages(results: dict, ax=None):
+    """Points left and milliseconds spent after each stage, for several runs
+    of the pipeline side by side: `results` maps a name to a PerceptionResult."""
+    plt = _plt()
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(13, 4))
+    width = 0.8 / len(results)
+    for i, (name, r) in enumerate(results.items()):
+        stages = r.stages[1:]
+        x = np.arange(len(stages)) + i * width
+        ax0.bar(x, [s.points for s in stages], width, label=name)
+        ax1.bar(x, [s.ms for s in stages], width, label=f"{name}: {r.total_ms:.0f} ms in all")
+        for xi, s in zip(x, stages):
+            ax0.text(xi, s.points, s.name, rotation=90, ha="center", va="bottom", fontsize=7)
+            ax1.text(xi, s.ms, s.name, rotation=90, ha="center", va="bottom", fontsize=7)
+    ax0.set_yscale("log")
+    ax0.set_ylabel("points left after the stage")
+    ax1.set_ylabel("milliseconds spent in the stage")
+    for ax in (ax0, ax1):
+        ax.set_xticks([])
+        ax.set_xlabel("stages, in the order each pipeline runs them")
+        ax.legend()
+    fig.tight_layout()
+    return fig
+
+
+def plot_sweep(values, xs, ys, xlabel, ylabel, title="", fmt="{:.0f}", cmap="viridis", good=None):
+    """A heat-map of `values` (len(ys), len(xs)) with each cell written in;
+    cells equal to `good` get a white frame."""
+    plt = _plt()
+    values = np.asarray(values, dtype=float)
+    fig, ax = plt.subplots(figsize=(1.1 * len(xs) + 2, 0.6 * len(ys) + 1.5))
+    im = ax.imshow(values, cmap=cmap, aspect="auto", origin="lower")
+    ax.set_xticks(range(len(xs)), [str(x) for x in xs])
+    ax.set_yticks(range(len(ys)), [str(y) for y in ys])
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    for i in range(len(ys)):
+        for j in range(len(xs)):
+            ax.text(j, i, fmt.format(values[i, j]), ha="center", va="center", color="w", fontsize=9)
+            if good is not None and values[i, j] == good:
+                ax.add_patch(plt.Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="white", lw=2))
+    ax.set_title(title)
+    fig.colorbar(im, ax=ax, fraction=0.04)
+    fig.tight_layout()
+    return fig
