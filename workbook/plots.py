@@ -190,3 +190,20 @@ def plot_sweep(values, xs, ys, xlabel, ylabel, title="", fmt="{:.0f}", cmap="vir
     fig.colorbar(im, ax=ax, fraction=0.04)
     fig.tight_layout()
     return fig
+
+
+def plot_ransac_iterations(fractions=(0.3, 0.5, 0.7, 0.9), n=3, max_iterations=200, ax=None):
+    """Chance that RANSAC has drawn at least one all-inlier sample of `n`
+    points after k iterations, 1 - (1 - w^n)^k, for inlier fractions w."""
+    plt = _plt()
+    k = np.arange(1, max_iterations + 1)
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 3.5))
+    for w in fractions:
+        ax.plot(k, 1 - (1 - w ** n) ** k, label=f"{w:.0%} inliers")
+    ax.set_xlabel("iterations")
+    ax.set_ylabel("P(at least one clean sample)")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return ax.figure
