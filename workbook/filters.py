@@ -52,11 +52,11 @@ def crop(cloud: Cloud, box) -> Cloud:
         if not low <= high:
             raise WorkbookError(f"the range of the {axis} pass-through is empty: {low} > {high}",
                                 field=f"pass_{axis}")
-    keep = np.arange(len(cloud))
-    for i in (2, 0, 1):
-        low, high = box[i]
-        c = cloud.points[keep, i]
-        keep = keep[(c >= low) & (c <= high)]
+    (x0, x1), (y0, y1), (z0, z1) = box
+    z = cloud.points[:, 2]
+    keep = np.flatnonzero((z >= z0) & (z <= z1))
+    sub = np.take(cloud.points, keep, axis=0)
+    keep = keep[(sub[:, 0] >= x0) & (sub[:, 0] <= x1) & (sub[:, 1] >= y0) & (sub[:, 1] <= y1)]
     return cloud.select(keep)
 
 

@@ -170,13 +170,13 @@ def plot_stages(results: dict, ax=None):
     return fig
 
 
-def plot_sweep(values, xs, ys, xlabel, ylabel, title="", fmt="{:.0f}", cmap="viridis", good=None):
+def plot_sweep(values, xs, ys, xlabel, ylabel, title="", fmt="{:.0f}", cmap="viridis", good=None, vmax=None):
     """A heat-map of `values` (len(ys), len(xs)) with each cell written in;
-    cells equal to `good` get a white frame."""
+    cells equal to `good` get a white frame; colours saturate at `vmax`."""
     plt = _plt()
     values = np.asarray(values, dtype=float)
     fig, ax = plt.subplots(figsize=(1.1 * len(xs) + 2, 0.6 * len(ys) + 1.5))
-    im = ax.imshow(values, cmap=cmap, aspect="auto", origin="lower")
+    im = ax.imshow(values, cmap=cmap, aspect="auto", origin="lower", vmax=vmax)
     ax.set_xticks(range(len(xs)), [str(x) for x in xs])
     ax.set_yticks(range(len(ys)), [str(y) for y in ys])
     ax.set_xlabel(xlabel)

@@ -69,7 +69,9 @@ def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inlie
         raise WorkbookError(f"a plane needs at least 3 points, the cloud has {len(cloud)}", field="cloud")
     points = cloud.points
     if max_points is not None and len(points) > max_points:
-        points = points[np.random.default_rng(seed).choice(len(points), max_points, replace=False)]
+        # Drawn with replacement: a repeat or two does not matter to RANSAC, and
+        # it avoids shuffling the whole cloud.
+        points = np.take(points, np.random.default_rng(seed).integers(0, len(points), max_points), axis=0)
     o3d.utility.random.seed(seed)
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     model, _ = pcd.segment_plane(float(distance), 3, int(iterations))
