@@ -209,3 +209,11 @@ def test_nothing_on_the_table_is_an_empty_result_with_a_warning(tmp_path):
     with pytest.warns(UserWarning, match="nothing found on the table"):
         result = perceive(cloud)
     assert result.clusters == [] and result.centroids.shape == (0, 3)
+
+
+def test_perceive_on_a_cloud_with_no_plane_names_the_parameter():
+    rng = np.random.default_rng(7)
+    points = rng.uniform([0.3, -0.5, 0.6], [1.0, 0.5, 1.1], (20000, 3))  # a box full of points, no surface
+    with pytest.raises(WorkbookError) as exc:
+        perceive(cloud_of(points))
+    assert exc.value.field == "ransac_distance" and "no plane found" in str(exc.value)

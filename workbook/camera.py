@@ -205,7 +205,8 @@ def frame_to_cloud(frame: Frame) -> Cloud:
     points = apply(frame.world_from_camera, depth_to_points(frame.depth, frame.intrinsics.K))
     colors = frame.rgb.reshape(-1, 3)[flat] / 255.0
     labels = frame.labels.reshape(-1)[flat]
-    return Cloud(points, colors, labels, flat, list(frame.names), frame.depth.shape)
+    return Cloud(points, colors, labels, flat, list(frame.names), frame.depth.shape,
+                 viewpoint=frame.world_from_camera[:3, 3].copy())
 
 
 def _projection_matrix(intr: Intrinsics, far: float):

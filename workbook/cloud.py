@@ -13,7 +13,9 @@ A `Cloud` holds parallel arrays:
   available; -1 for points that did not come from an image;
 * ``weights`` (N,) float64, how many raw points each point stands for: 1
   for a camera point, the number of points merged into it after a voxel
-  grid, so that centroids stay those of the raw points.
+  grid, so that centroids stay those of the raw points;
+* ``viewpoint`` (3,) metres, world frame: where the camera was (for
+  orienting surface normals towards it), or None.
 """
 from __future__ import annotations
 
@@ -39,6 +41,7 @@ class Cloud:
     names: list = field(default_factory=list)
     image_shape: tuple | None = None
     weights: np.ndarray | None = None
+    viewpoint: np.ndarray | None = None
 
     def __post_init__(self):
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
@@ -67,7 +70,7 @@ class Cloud:
         # np.take along axis 0 is several times faster than fancy indexing here.
         return Cloud(np.take(self.points, index, axis=0), np.take(self.colors, index, axis=0),
                      np.take(self.labels, index), np.take(self.pixels, index), list(self.names),
-                     self.image_shape, np.take(self.weights, index))
+                     self.image_shape, np.take(self.weights, index), self.viewpoint)
 
     def centroid(self) -> np.ndarray:
         """(3,) weighted mean point: the mean of the raw points it stands for."""

@@ -86,7 +86,7 @@ def voxel_grid(cloud: Cloud, leaf: float) -> Cloud:
     pos = np.minimum(pos, len(unique_keys) - 1)
     first = order[starts[pos]]
     return Cloud(points, np.asarray(down.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
-                 cloud.image_shape, weights[pos])
+                 cloud.image_shape, weights[pos], cloud.viewpoint)
 
 
 def _voxel_keys(points, origin, leaf) -> np.ndarray:

@@ -1,0 +1,88 @@
+"""Features on clusters with known answers, and on the test worlds."""
+import numpy as np
+import pytest
+
+from workbook.cloud import Cloud
+from workbook.errors import WorkbookError
+from workbook.features import (FeatureConfig, channel_histograms, cluster_features, colour_histogram, estimate_normals,
+                               extents, features_of, normal_histogram)
+
+
+def test_channel_histograms_count_each_column_and_sum_to_one():
+    values = np.array([[0.0, 0.5, 1.0], [0.1, 0.6, 0.99], [0.9, 0.5, 0.0]])
+    h = channel_histograms(values, 4, (0.0, 1.0))
+    np.testing.assert_allclose(h.reshape(3, 4), [[2, 0, 0, 1], [0, 0, 3, 0], [1, 0, 0, 2]] / np.array(3.0))
+    assert h.reshape(3, 4).sum(axis=1) == pytest.approx([1, 1, 1])
+
+
+def test_colour_histogram_matches_numpy_histogram_in_hsv():
+    from matplotlib.colors import rgb_to_hsv
+    colors = np.random.default_rng(0).random((500, 3))
+    hsv = rgb_to_hsv(colors)
+    expected = np.concatenate([np.histogram(hsv[:, i], bins=8, range=(0, 1))[0] for i in range(3)]) / 500
+    np.testing.assert_allclose(colour_histogram(colors, 8, "hsv"), expected)
+
+
+def test_hue_is_the_same_in_shade_and_in_light():
+    red = np.tile([0.8, 0.1, 0.1], (100, 1))
+    dim = red * 0.5
+    h_bright, h_dim = colour_histogram(red, 16, "hsv"), colour_histogram(dim, 16, "hsv")
+    np.testing.assert_array_equal(h_bright[:16], h_dim[:16])           # hue unchanged
+    assert not np.array_equal(colour_histogram(red, 16, "rgb"), colour_histogram(dim, 16, "rgb"))
+
+
+def test_normals_of_a_box_face_point_out_towards_the_camera():
+    rng = np.random.default_rng(1)
+    face = np.column_stack([np.zeros(400), rng.uniform(0, 0.1, 400), rng.uniform(0, 0.1, 400)])  # the plane x = 0
+    normals = estimate_normals(face, 0.02, 30, viewpoint=(-1.0, 0.05, 0.05))
+    np.testing.assert_allclose(normals, np.tile([-1.0, 0, 0], (400, 1)), atol=1e-6)
+    h = normal_histogram(normals, 4)
+    assert h[0] == pytest.approx(1.0)  # every x component in the lowest bin
+
+
+def test_extents_of_a_box_longest_first():
+    rng = np.random.default_rng(2)
+    points = rng.uniform(0, 1, (3000, 3)) * [0.2, 0.05, 0.1]
+    np.testing.assert_allclose(extents(points), [0.2, 0.1, 0.05], atol=0.005)
+    flat = np.column_stack([rng.uniform(0, 1, (50, 2)), np.zeros(50)])
+    assert extents(flat)[2] == 0.0
+
+
+def test_feature_vector_has_the_configured_size_and_key():
+    config = FeatureConfig(colour_bins=8, normal_bins=5, extents=False)
+    cloud = Cloud(np.random.default_rng(3).random((200, 3)) * 0.1, np.random.default_rng(4).random((200, 3)))
+    f = cluster_features(cloud, config)
+    assert f.shape == (config.size,) == (39,)
+    assert FeatureConfig().key() == FeatureConfig().key() != config.key()
+
+
+@pytest.mark.parametrize("cloud, field", [
+    (Cloud(np.zeros((2, 3)), np.zeros((2, 3))), "cluster"),
+    (Cloud(np.random.default_rng(0).random((10, 3)), np.full((10, 3), np.nan)), "colors"),
+])
+def test_bad_clusters_are_refused(cloud, field):
+    with pytest.raises(WorkbookError) as exc:
+        cluster_features(cloud)
+    assert exc.value.field == field
+
+
+def test_bad_config_is_refused():
+    with pytest.raises(WorkbookError, match="colour_space"):
+        FeatureConfig(colour_space="lab").validate()
+    with pytest.raises(WorkbookError, match="normal_bins"):
+        FeatureConfig(normal_bins=0).validate()
+
+
+def test_world3_features_tell_the_shared_palettes_apart_only_with_shape(world3):
+    """soap and soap2 share a palette: their colour histograms are closer to
+    each other than to any other object's, and their extents differ."""
+    from workbook.perception import match_clusters, perceive
+    scene, frame, cloud = world3
+    result = perceive(cloud)
+    names = [m.object for m in match_clusters(result, cloud)]
+    config = FeatureConfig()
+    F = dict(zip(names, features_of(result.clusters, config)))
+    colour = {n: f[:3 * config.colour_bins] for n, f in F.items()}
+    nearest = min((n for n in colour if n != "soap"), key=lambda n: np.abs(colour[n] - colour["soap"]).sum())
+    assert nearest == "soap2"
+    assert F["soap"][-3] > F["soap2"][-3] + 0.03  # the soap is the longer box
