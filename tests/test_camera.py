@@ -169,3 +169,25 @@ def test_cloud_to_open3d_keeps_points_and_colours(world3):
     pcd = cloud.to_open3d()
     np.testing.assert_array_equal(np.asarray(pcd.points), cloud.points)
     np.testing.assert_array_equal(np.asarray(pcd.colors), cloud.colors)
+
+
+def test_a_window_renders_exactly_the_pixels_of_the_full_image(world3):
+    scene, _, _ = world3
+    cam = scene.camera()
+    full = cam.render(noise=NO_NOISE)
+    u0, v0, w, h = cam.window_around(scene.object_positions()["soap"] + [[0, 0, 0], [0, 0, 0.1]], margin=0.5)
+    part = cam.render(noise=NO_NOISE, window=(u0, v0, w, h))
+    assert part.rgb.shape == (h, w, 3) and w < 200 and h < 200
+    np.testing.assert_array_equal(part.rgb, full.rgb[v0:v0 + h, u0:u0 + w])
+    np.testing.assert_allclose(np.nan_to_num(part.depth), np.nan_to_num(full.depth[v0:v0 + h, u0:u0 + w]), atol=1e-4)
+    # and its cloud is the same part of the full cloud, with pixels indexed in the full image
+    whole, piece = frame_to_cloud(full), frame_to_cloud(part)
+    index = {p: i for i, p in enumerate(whole.pixels)}
+    rows = np.array([index[p] for p in piece.pixels])
+    np.testing.assert_allclose(piece.points, whole.points[rows], atol=1e-4)
+
+
+def test_a_window_outside_the_image_is_refused(world3):
+    scene, _, _ = world3
+    with pytest.raises(WorkbookError, match="window"):
+        scene.camera().render(window=(600, 0, 100, 100))

@@ -140,7 +140,9 @@ class Frame:
       NaN where the sensor has no return (nothing there, or out of range);
     * ``labels`` (H, W) int32 ground-truth object label per pixel (an index
       into ``names``; -1 furniture or nothing; -2 a speckle outlier);
-    * ``intrinsics`` and ``world_from_camera`` (4, 4) pose of the optical frame.
+    * ``intrinsics`` and ``world_from_camera`` (4, 4) pose of the optical frame;
+    * ``window``: a frame may be a window of the full image (see
+      `Camera.render(window=...)`); (column, row) of its top-left pixel.
     """
 
     rgb: np.ndarray
@@ -149,6 +151,15 @@ class Frame:
     intrinsics: Intrinsics
     world_from_camera: np.ndarray
     names: list = field(default_factory=list)
+    window: tuple = (0, 0)  # (column, row) of this image's top-left pixel in the full image
+
+    @property
+    def K(self) -> np.ndarray:
+        """(3, 3) camera matrix of this image (shifted if it is a window)."""
+        K = self.intrinsics.K.copy()
+        K[0, 2] -= self.window[0]
+        K[1, 2] -= self.window[1]
+        return K
 
 
 def camera_pose(spec: CameraSpec, robot, base_yaw: float = 0.0) -> np.ndarray:
@@ -202,16 +213,34 @@ def frame_to_cloud(frame: Frame) -> Cloud:
     ground-truth labels and source pixels (see `workbook.cloud.Cloud`)."""
     valid = np.isfinite(frame.depth) & (frame.depth > 0)
     flat = np.flatnonzero(valid)
-    points = apply(frame.world_from_camera, depth_to_points(frame.depth, frame.intrinsics.K))
+    points = apply(frame.world_from_camera, depth_to_points(frame.depth, frame.K))
     colors = frame.rgb.reshape(-1, 3)[flat] / 255.0
     labels = frame.labels.reshape(-1)[flat]
-    return Cloud(points, colors, labels, flat, list(frame.names), frame.depth.shape,
+    v, u = np.divmod(flat, frame.depth.shape[1])
+    pixels = (v + frame.window[1]) * frame.intrinsics.width + u + frame.window[0]  # in the full image
+    return Cloud(points, colors, labels, pixels, list(frame.names),
+                 (frame.intrinsics.height, frame.intrinsics.width),
                  viewpoint=frame.world_from_camera[:3, 3].copy())
 
 
-def _projection_matrix(intr: Intrinsics, far: float):
-    return pb.computeProjectionMatrixFOV(fov=float(np.degrees(intr.vfov)), aspect=intr.width / intr.height,
-                                         nearVal=RENDER_NEAR, farVal=far)
+def _projection_matrix(intr: Intrinsics, far: float, window=None):
+    """OpenGL projection (column-major, 16 floats) of the window (u0, v0, w, h)
+    of the image (default: all of it). Its pixels are exactly those of the
+    full image there, so a small window renders a crop at a fraction of the cost."""
+    u0, v0, w, h = window or (0, 0, intr.width, intr.height)
+    n = RENDER_NEAR
+    # The frustum at the near plane, with the renderer's pixel-corner convention.
+    left, right = n * (u0 - intr.cx) / intr.fx, n * (u0 + w - intr.cx) / intr.fx
+    top, bottom = n * (intr.cy + 1 - v0) / intr.fy, n * (intr.cy + 1 - v0 - h) / intr.fy
+    P = np.zeros((4, 4))
+    P[0, 0] = 2 * n / (right - left)
+    P[0, 2] = (right + left) / (right - left)
+    P[1, 1] = 2 * n / (top - bottom)
+    P[1, 2] = (top + bottom) / (top - bottom)
+    P[2, 2] = -(far + n) / (far - n)
+    P[2, 3] = -2 * far * n / (far - n)
+    P[3, 2] = -1.0
+    return P.T.reshape(-1).tolist()
 
 
 def _view_matrix(world_from_camera: np.ndarray):
@@ -245,20 +274,44 @@ class Camera:
     def with_intrinsics(self, **kwargs) -> "Camera":
         return replace(self, intrinsics=replace(self.intrinsics, **kwargs))
 
+    def window_around(self, points, margin: float = 1.0, min_size: int = 32) -> tuple:
+        """(u0, v0, w, h): the image window that holds the projection of the
+        (N, 3) world `points`, grown by `margin` times its size on every side,
+        at least `min_size` pixels wide and high, clipped to the image."""
+        T = np.linalg.inv(self.world_from_camera)
+        p = apply(T, np.asarray(points, dtype=float))
+        p = p[p[:, 2] > RENDER_NEAR]
+        intr = self.intrinsics
+        if len(p) == 0:
+            return (0, 0, intr.width, intr.height)
+        u = intr.fx * p[:, 0] / p[:, 2] + intr.cx
+        v = intr.fy * p[:, 1] / p[:, 2] + intr.cy
+        du = max((u.max() - u.min()) * margin, (min_size - (u.max() - u.min())) / 2, 0)
+        dv = max((v.max() - v.min()) * margin, (min_size - (v.max() - v.min())) / 2, 0)
+        u0 = int(np.clip(np.floor(u.min() - du), 0, intr.width - 1))
+        v0 = int(np.clip(np.floor(v.min() - dv), 0, intr.height - 1))
+        u1 = int(np.clip(np.ceil(u.max() + du), u0 + 1, intr.width))
+        v1 = int(np.clip(np.ceil(v.max() + dv), v0 + 1, intr.height))
+        return (u0, v0, u1 - u0, v1 - v0)
+
     def render(self, lighting: Lighting | None = None, noise: NoiseModel | None = None,
-               seed: int | None = 0) -> Frame:
+               seed: int | None = 0, window: tuple | None = None) -> Frame:
         """Render one frame: colour, metric depth with noise, labels.
 
         `noise=NO_NOISE` gives the clean depth; `seed` fixes the noise (the
-        same seed gives the same frame).
+        same seed gives the same frame). `window` (u0, v0, w, h) renders only
+        that part of the image: the same pixels, much faster.
         """
         lighting = lighting or Lighting()
         noise = noise or NoiseModel()
         intr = self.intrinsics
-        W, H = intr.width, intr.height
+        u0, v0, W, H = window or (0, 0, intr.width, intr.height)
+        if not (0 <= u0 and 0 <= v0 and W >= 1 and H >= 1 and u0 + W <= intr.width and v0 + H <= intr.height):
+            raise WorkbookError(f"the window {window} is not inside the {intr.width}x{intr.height} image",
+                                field="window")
         far_plane = self.far + 1.0
         _, _, rgba, zbuf, seg = pb.getCameraImage(
-            W, H, _view_matrix(self.world_from_camera), _projection_matrix(intr, far_plane),
+            W, H, _view_matrix(self.world_from_camera), _projection_matrix(intr, far_plane, window),
             lightDirection=list(lighting.direction), lightColor=list(lighting.colour),
             lightAmbientCoeff=lighting.ambient, lightDiffuseCoeff=lighting.diffuse,
             lightSpecularCoeff=lighting.specular, shadow=int(lighting.shadow),
@@ -275,7 +328,7 @@ class Camera:
         rgb, depth, labels = add_noise(rgb, depth, labels, noise, np.random.default_rng(seed))
         depth[(depth < self.near) | (depth > self.far)] = np.nan
         return Frame(rgb, depth.astype(np.float32), labels.astype(np.int32), intr,
-                     self.world_from_camera.copy(), list(self.names))
+                     self.world_from_camera.copy(), list(self.names), (u0, v0))
 
 
 def add_noise(rgb, depth, labels, noise: NoiseModel, rng):

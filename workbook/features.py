@@ -135,13 +135,15 @@ def extents(points: np.ndarray) -> np.ndarray:
     return np.sort(np.asarray(box.extent))[::-1]
 
 
-def cluster_features(cloud: Cloud, config: FeatureConfig | None = None) -> np.ndarray:
-    """(config.size,) feature vector of one cluster (see the module doc)."""
+def cluster_features(cloud: Cloud, config: FeatureConfig | None = None, normals: np.ndarray | None = None) -> np.ndarray:
+    """(config.size,) feature vector of one cluster (see the module doc).
+    `normals` (N, 3), if given, are used instead of estimating them."""
     config = (config or FeatureConfig()).validate()
     _check(cloud)
+    if normals is None:
+        normals = estimate_normals(cloud.points, config.normal_radius, config.normal_max_nn, cloud.viewpoint)
     parts = [colour_histogram(cloud.colors, config.colour_bins, config.colour_space, config.colour_range),
-             normal_histogram(estimate_normals(cloud.points, config.normal_radius, config.normal_max_nn,
-                                               cloud.viewpoint), config.normal_bins)]
+             normal_histogram(normals, config.normal_bins)]
     if config.extents:
         parts.append(extents(cloud.points))
     return np.concatenate(parts)

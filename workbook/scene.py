@@ -149,15 +149,15 @@ def _robot_placeholder(client, robot):
     return _static_compound(client, parts, (0, 0, 0), colour=ROBOT_COLOUR)
 
 
-def _object_body(client, spec: ObjectSpec, placement):
-    x, y, z, yaw, roll, pitch = placement.pose
+def object_shapes(client, spec: ObjectSpec):
+    """(collision shape, visual shape, texture or None) of a catalogue object
+    in `client`. Shapes can be reused for many bodies (the capture does)."""
     h = spec.height
     shape_quat = _quat(yaw=spec.yaw)
     if spec.shape == "mesh":
-        R_yaw = rpy_matrix(0, 0, spec.yaw)
-        frame_quat = pb.getQuaternionFromEuler([0, 0, 0])
-        # PyBullet applies meshScale, then the frame; fold our rpy and yaw into it.
         from scipy.spatial.transform import Rotation
+        R_yaw = rpy_matrix(0, 0, spec.yaw)
+        # PyBullet applies meshScale, then the frame; fold our rpy and yaw into it.
         frame_quat = Rotation.from_matrix(R_yaw @ rpy_matrix(*spec.rpy)).as_quat()
         frame_pos = R_yaw @ np.array(spec.mesh_offset)
         col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(spec.mesh), meshScale=list(spec.scale),
@@ -182,14 +182,21 @@ def _object_body(client, spec: ObjectSpec, placement):
                                    physicsClientId=client)
     if col < 0 or vis < 0:
         raise WorkbookError(f"PyBullet could not load the shape of {spec.name!r}", field=spec.name)
+    texture = pb.loadTexture(str(image), physicsClientId=client) if image is not None else None
+    return col, vis, texture
+
+
+def _object_body(client, spec: ObjectSpec, placement, shapes=None):
+    """A body for `spec` at `placement`'s pose (origin = footprint centre)."""
+    x, y, z, yaw, roll, pitch = placement.pose
+    col, vis, texture = shapes or object_shapes(client, spec)
     body = pb.createMultiBody(spec.mass, col, vis, basePosition=[x, y, z],
                               baseOrientation=_quat(roll, pitch, yaw),
-                              baseInertialFramePosition=[0, 0, h / 2], physicsClientId=client)
+                              baseInertialFramePosition=[0, 0, spec.height / 2], physicsClientId=client)
     pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001,
                       rollingFriction=0.0001, physicsClientId=client)
-    if image is not None:
-        tex = pb.loadTexture(str(image), physicsClientId=client)
-        pb.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=client)
+    if texture is not None:
+        pb.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1], physicsClientId=client)
     return body
 
 

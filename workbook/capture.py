@@ -1,0 +1,274 @@
+"""Training-set capture: many views of each catalogue object, segmented by
+the same pipeline as the test scenes.
+
+Choice: each object **rests on the table**, at a random place within the
+camera's view, turned by a random yaw, standing upright or (with
+`lying_fraction`) lying on a random side, and settled by physics. The camera
+is the robot's torso camera with the same intrinsics and noise as the test
+worlds, and the light is random (`Lighting.random`). The write-ups floated
+the object alone in front of the sensor instead; notebook 06 compares.
+
+Only the part of the image around the object is rendered (`Camera.render`
+with a window): the same pixels as a full frame, at a fraction of the cost.
+Each view goes through `perception.perceive`, and the largest cluster (points,
+colours, normals and weights) is stored.
+
+Work is split into chunks of views of one object. Every view's randomness
+comes from its own seed, (seed, object, view), so a chunk's result does not
+depend on which worker ran it or when. Chunks are written atomically as
+compressed `.npz` files under `DIR/chunks/`; a capture that was killed
+resumes by skipping the chunks already there. Chunks run in parallel with
+joblib, each worker process keeping its own PyBullet DIRECT client; joblib's
+Dask or Ray backends (`with joblib.parallel_config(backend="dask"): ...`) run
+the same tasks on a cluster unchanged.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .catalogue import Catalogue, load_catalogue
+from .errors import WorkbookError
+from .yamlio import atomic_write, atomic_write_text
+
+CAPTURE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class CaptureConfig:
+    """samples_per_object: views per object (count). seed: the capture's seed.
+    chunk: views per task (count). region_x, region_y: (low, high) metres,
+    where on the main table objects are put. lying_fraction: share of views
+    with the object lying on a side. settle: simulated seconds of physics."""
+
+    samples_per_object: int = 500
+    seed: int = 0
+    chunk: int = 25
+    region_x: tuple = (0.45, 0.72)
+    region_y: tuple = (-0.3, 0.3)
+    lying_fraction: float = 0.25
+    settle: float = 0.25
+
+    def validate(self) -> "CaptureConfig":
+        if not (isinstance(self.samples_per_object, int) and self.samples_per_object >= 1):
+            raise WorkbookError(f"expected a whole number >= 1, got {self.samples_per_object!r}",
+                                field="samples_per_object")
+        if not (isinstance(self.chunk, int) and self.chunk >= 1):
+            raise WorkbookError(f"expected a whole number >= 1, got {self.chunk!r}", field="chunk")
+        if not 0.0 <= self.lying_fraction <= 1.0:
+            raise WorkbookError(f"expected a fraction in [0, 1], got {self.lying_fraction}", field="lying_fraction")
+        return self
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["version"] = CAPTURE_VERSION
+        return d
+
+
+def catalogue_hash(catalogue: Catalogue) -> str:
+    """A hash of what the catalogue says about every object."""
+    text = repr(sorted((o.name, o.shape, o.size, o.mass, o.yaw, o.texture, str(o.mesh), o.scale, o.rpy)
+                       for o in catalogue))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# --- one worker's scene --------------------------------------------------------------------
+
+_WORKER = {}
+
+
+def _worker_scene(catalogue_path):
+    """An empty tabletop in this process's own PyBullet client, built once."""
+    key = (os.getpid(), str(catalogue_path))
+    if key not in _WORKER:
+        from .scene import build_scene
+        from .worlds import load_world
+        world = load_world(1)
+        world.objects = []
+        world.name = "capture"
+        _WORKER[key] = (build_scene(world, catalogue_path, settle=0.0), load_catalogue(catalogue_path), {})
+    return _WORKER[key]
+
+
+def _random_pose(rng, spec, config, table_top):
+    """(position of the origin, quaternion) of a random resting pose."""
+    import pybullet as pb
+    yaw = rng.uniform(-np.pi, np.pi)
+    if rng.random() < config.lying_fraction:
+        roll, pitch = [(np.pi / 2, 0.0), (-np.pi / 2, 0.0), (0.0, np.pi / 2), (0.0, -np.pi / 2)][rng.integers(4)]
+    else:
+        roll, pitch = 0.0, 0.0
+    quat = pb.getQuaternionFromEuler([roll, pitch, yaw])
+    R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    # The shape's half extents along world z, to put its lowest point on the table.
+    shape_R = R @ np.array(pb.getMatrixFromQuaternion(pb.getQuaternionFromEuler([0, 0, spec.yaw]))).reshape(3, 3)
+    half_z = 0.5 * np.abs(shape_R[2]) @ np.array(spec.size)
+    centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), table_top + half_z + 0.002])
+    origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
+    return origin, quat
+
+
+def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
+    """One view: place the object, settle, render around it, segment.
+    Returns a dict of arrays (the largest cluster) or None if nothing was found."""
+    import warnings
+
+    import pybullet as pb
+
+    from .camera import Lighting, frame_to_cloud
+    from .features import estimate_normals, FeatureConfig
+    from .perception import perceive
+    from .scene import _object_body
+    from .worlds import Placement
+
+    rng = np.random.default_rng(np.random.SeedSequence(seed_words))
+    table_top = scene.world.tables["main"].height
+    origin, quat = _random_pose(rng, spec, config, table_top)
+    yaw = pb.getEulerFromQuaternion(quat)
+    body = _object_body(scene.client, spec, Placement(spec.name, (*origin, yaw[2], yaw[0], yaw[1])), shapes)
+    try:
+        scene.bodies = {spec.name: body}
+        scene.specs = {spec.name: spec}
+        scene.labels = [spec.name]
+        scene.step(config.settle)
+        camera = scene.camera()
+        lo, hi = pb.getAABB(body, physicsClientId=scene.client)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        window = camera.window_around(corners, margin=0.4)
+        frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
+        cloud = frame_to_cloud(frame)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                result = perceive(cloud, params)
+            except WorkbookError:
+                return None
+        if not result.clusters:
+            return None
+        cluster = max(result.clusters, key=len)
+        purity = float(np.mean(cluster.labels == 0))
+        normals = estimate_normals(cluster.points, FeatureConfig().normal_radius, FeatureConfig().normal_max_nn,
+                                   cluster.viewpoint)
+        return {"points": cluster.points.astype(np.float32), "colors": cluster.colors.astype(np.float32),
+                "normals": normals.astype(np.float32), "weights": cluster.weights.astype(np.float32),
+                "viewpoint": np.asarray(cluster.viewpoint, dtype=np.float32), "purity": purity}
+    finally:
+        pb.removeBody(body, physicsClientId=scene.client)
+
+
+def _chunk_path(out: Path, name: str, index: int) -> Path:
+    return out / "chunks" / f"{name}_{index:04d}.npz"
+
+
+def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig, out: str) -> str:
+    """Capture views [index*chunk, (index+1)*chunk) of object `name` into one file."""
+    out = Path(out)
+    path = _chunk_path(out, name, index)
+    if path.exists():
+        return str(path)
+    scene, catalogue, shapes = _worker_scene(catalogue_path)
+    spec = catalogue[name]
+    if name not in shapes:
+        from .scene import object_shapes
+        shapes[name] = object_shapes(scene.client, spec)
+    first = index * config.chunk
+    views = range(first, min(first + config.chunk, config.samples_per_object))
+    got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes[name]) for v in views]
+    kept = [(v, g) for v, g in zip(views, got) if g is not None]
+    arrays = {"views": np.array([v for v, _ in kept], dtype=np.int32),
+              "sizes": np.array([len(g["points"]) for _, g in kept], dtype=np.int32),
+              "purity": np.array([g["purity"] for _, g in kept], dtype=np.float32),
+              "viewpoints": np.array([g["viewpoint"] for _, g in kept], dtype=np.float32).reshape(-1, 3),
+              "missed": np.array([v for v, g in zip(views, got) if g is None], dtype=np.int32)}
+    for key in ("points", "colors", "normals", "weights"):
+        parts = [g[key] for _, g in kept]
+        arrays[key] = np.concatenate(parts) if parts else np.zeros((0, 3) if key != "weights" else 0, np.float32)
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
+    return str(path)
+
+
+def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, workers: int = -1,
+            progress: bool = True, config: CaptureConfig | None = None) -> dict:
+    """Capture `samples_per_object` views of every catalogue object into `out`.
+
+    Resumes a killed capture (chunks already written are kept) and refuses to
+    mix with a capture made with other settings. Returns the manifest.
+    """
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed)).validate()
+    catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
+    out = Path(out)
+    try:
+        (out / "chunks").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WorkbookError(f"cannot create the capture folder ({exc.strerror})", file=out) from None
+    manifest_path = out / "capture.json"
+    identity = {"config": config.as_dict(), "catalogue": str(catalogue.path),
+                "catalogue_hash": catalogue_hash(catalogue), "objects": catalogue.names}
+    if manifest_path.exists():
+        old = json.loads(manifest_path.read_text())
+        if {k: old.get(k) for k in identity} != identity:
+            raise WorkbookError("this folder holds a capture with other settings; use another --out "
+                                "or delete it", file=manifest_path)
+    atomic_write_text(manifest_path, json.dumps({**identity, "complete": False}, indent=2))
+    n_chunks = -(-config.samples_per_object // config.chunk)
+    tasks = [(name, i, c) for i, name in enumerate(catalogue.names) for c in range(n_chunks)
+             if not _chunk_path(out, name, c).exists()]
+    t0 = time.perf_counter()
+    if tasks:
+        jobs = (delayed(capture_chunk)(str(catalogue.path), name, i, c, config, str(out)) for name, i, c in tasks)
+        results = Parallel(n_jobs=workers, return_as="generator_unordered")(jobs)
+        for _ in tqdm(results, total=len(tasks), desc="capture", unit="chunk", disable=not progress):
+            pass
+    seconds = time.perf_counter() - t0
+    data = load_capture(out)
+    manifest = {**identity, "complete": True, "views": int(len(data["labels"])),
+                "missed": int(data["missed"]), "seconds_this_run": round(seconds, 2),
+                "chunks_this_run": len(tasks), "data_hash": data["hash"]}
+    atomic_write_text(manifest_path, json.dumps(manifest, indent=2))
+    return manifest
+
+
+def load_capture(out) -> dict:
+    """Every stored cluster of a capture folder: `clusters` (list of Clouds),
+    `labels` (K,) object indices, `names`, `missed` views, and `hash`."""
+    from .cloud import Cloud
+    out = Path(out)
+    manifest_path = out / "capture.json"
+    if not manifest_path.is_file():
+        raise WorkbookError("no capture here (capture.json is missing): run `python -m workbook capture` first",
+                            file=out)
+    manifest = json.loads(manifest_path.read_text())
+    names = manifest["objects"]
+    clusters, labels, missed = [], [], 0
+    digest = hashlib.sha256()
+    for path in sorted((out / "chunks").glob("*.npz")):
+        name = path.stem.rsplit("_", 1)[0]
+        if name not in names:
+            continue
+        try:
+            with np.load(path) as z:
+                arrays = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise WorkbookError(f"unreadable capture chunk ({exc}); delete it and capture again", file=path) from None
+        digest.update(path.name.encode())
+        for key in ("views", "points", "colors"):
+            digest.update(arrays[key].tobytes())
+        bounds = np.concatenate([[0], np.cumsum(arrays["sizes"])])
+        for k in range(len(arrays["sizes"])):
+            s = slice(bounds[k], bounds[k + 1])
+            clusters.append(Cloud(arrays["points"][s], arrays["colors"][s], weights=arrays["weights"][s],
+                                  viewpoint=arrays["viewpoints"][k]))
+            clusters[-1].normals = arrays["normals"][s]
+            labels.append(names.index(name))
+        missed += len(arrays["missed"])
+    return {"clusters": clusters, "labels": np.array(labels, dtype=np.int64), "names": names, "missed": missed,
+            "hash": digest.hexdigest()[:16], "manifest": manifest}
