@@ -101,6 +101,50 @@ def cmd_perceive(args) -> dict:
     return out
 
 
+def cmd_capture(args) -> dict:
+    from .capture import capture
+    t0 = time.perf_counter()
+    manifest = capture(args.out, args.samples_per_object, args.seed, args.catalogue, workers=args.workers,
+                       progress=not args.json)
+    seconds = time.perf_counter() - t0
+    result = {"out": str(args.out), "views": manifest["views"], "missed": manifest["missed"],
+              "objects": manifest["objects"], "seed": args.seed, "seconds": round(seconds, 2),
+              "data_hash": manifest["data_hash"]}
+    if not args.json:
+        print(f"{manifest['views']} views of {len(manifest['objects'])} objects in {args.out} "
+              f"({manifest['missed']} views found nothing) in {seconds:.1f} s; data hash {manifest['data_hash']}")
+    return result
+
+
+def cmd_train(args) -> dict:
+    from .capture import catalogue_hash, load_capture
+    from .catalogue import load_catalogue
+    from .classifier import train
+    if args.catalogue:
+        captured = load_capture(args.data)["manifest"]
+        if captured["catalogue_hash"] != catalogue_hash(load_catalogue(args.catalogue)):
+            from .errors import WorkbookError
+            raise WorkbookError(f"the capture in {args.data} was made with another catalogue "
+                                f"({captured['catalogue']}); capture again with this one", file=args.catalogue)
+    t0 = time.perf_counter()
+    card = train(args.data, args.out, seed=args.seed)
+    seconds = time.perf_counter() - t0
+    result = {"model": str(args.out), "seconds": round(seconds, 1), **card}
+    if not args.json:
+        cv = card["cv"]
+        print(f"trained {card['model']['kernel']} SVC, C={card['model']['C']:g} on {card['capture']['views']} views: "
+              f"CV accuracy {cv['mean']:.4f} +/- {cv['std']:.4f} ({cv['folds']} folds) in {seconds:.0f} s")
+        rows = {}
+        for r in card["grid"]:
+            rows.setdefault(r["kernel"], {})[r["C"]] = r["mean"]
+        Cs = sorted({r["C"] for r in card["grid"]})
+        print(_table([[k] + [f"{v[c]:.3f}" for c in Cs] for k, v in rows.items()], ["kernel \\ C"] + [f"{c:g}" for c in Cs]))
+        print("learning curve: " + ", ".join(f"{r['samples_per_object']}/object {r['mean']:.3f}"
+                                              for r in card["learning_curve"]))
+        print(f"wrote {args.out} and its card")
+    return result
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(prog="python -m workbook", description=__doc__.splitlines()[0])
@@ -117,6 +161,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="clustering method (default euclidean)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     p.set_defaults(func=cmd_perceive)
+    p = sub.add_parser("capture", parents=[common], help="capture views of every catalogue object for training")
+    p.add_argument("--samples-per-object", type=int, default=500, help="views per object (default 500)")
+    p.add_argument("--out", default="out/capture", help="capture folder (default out/capture; not committed)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the whole capture (default 0)")
+    p.add_argument("--workers", type=int, default=-1, help="processes (default: one per core)")
+    p.set_defaults(func=cmd_capture)
+    p = sub.add_parser("train", parents=[common], help="the SVM study on a capture; save the chosen model")
+    p.add_argument("--data", default="out/capture", help="capture folder (default out/capture)")
+    p.add_argument("--out", default="models/default.skops", help="model file (default models/default.skops)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the CV folds and the SVC (default 0)")
+    p.set_defaults(func=cmd_train)
     return parser
 
 
