@@ -85,11 +85,25 @@ def test_ransac_finds_the_plane_among_outliers():
     assert np.all(found.outliers.labels[found.outliers.points[:, 2] > 0.62] == 1)
 
 
-def test_numpy_reference_ransac_agrees_with_open3d():
+def test_ransac_is_deterministic_for_a_seed():
+    plane, outliers = plane_with_outliers(np.random.default_rng(8))
+    cloud = cloud_of(np.concatenate([plane, outliers]))
+    a, b = ransac_plane(cloud, 0.01, seed=5), ransac_plane(cloud, 0.01, seed=5)
+    np.testing.assert_array_equal(a.model, b.model)
+    np.testing.assert_array_equal(a.mask, b.mask)
+
+
+@pytest.mark.parametrize("ours", ["loop", "vectorised"])
+def test_our_ransac_agrees_with_open3d(ours):
+    from workbook.segmentation import open3d_plane
     plane, outliers = plane_with_outliers(np.random.default_rng(3))
     points = np.concatenate([plane, outliers])
-    model, mask = fit_plane_ransac(points, 0.01, seed=0)
-    o3d_model = ransac_plane(cloud_of(points), 0.01).model
+    if ours == "loop":
+        model, mask = fit_plane_ransac(points, 0.01, seed=0)
+    else:
+        found = ransac_plane(cloud_of(points), 0.01)
+        model, mask = found.model, found.mask
+    o3d_model, _ = open3d_plane(cloud_of(points), 0.01)
     assert np.dot(model[:3], o3d_model[:3]) > np.cos(np.radians(1))
     assert model[3] == pytest.approx(o3d_model[3], abs=0.003)
     assert mask[:len(plane)].mean() > 0.99 and mask[len(plane):].mean() < 0.05

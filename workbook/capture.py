@@ -14,13 +14,15 @@ Each view goes through `perception.perceive`, and the largest cluster (points,
 colours, normals and weights) is stored.
 
 Work is split into chunks of views of one object. Every view's randomness
-comes from its own seed, (seed, object, view), so a chunk's result does not
-depend on which worker ran it or when. Chunks are written atomically as
+comes from its own seed, (seed, object, view), and every chunk simulates in
+a new PyBullet client, so a chunk's result does not depend on which worker
+ran it or when. Chunks are written atomically as
 compressed `.npz` files under `DIR/chunks/`; a capture that was killed
 resumes by skipping the chunks already there. Chunks run in parallel with
 joblib, each worker process keeping its own PyBullet DIRECT client; joblib's
 Dask or Ray backends (`with joblib.parallel_config(backend="dask"): ...`) run
-the same tasks on a cluster unchanged.
+the same tasks on a cluster unchanged. Each worker process opens its own
+PyBullet DIRECT client for each chunk.
 """
 from __future__ import annotations
 
@@ -78,22 +80,17 @@ def catalogue_hash(catalogue: Catalogue) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-# --- one worker's scene --------------------------------------------------------------------
+# --- one chunk's scene ---------------------------------------------------------------------
 
-_WORKER = {}
-
-
-def _worker_scene(catalogue_path):
-    """An empty tabletop in this process's own PyBullet client, built once."""
-    key = (os.getpid(), str(catalogue_path))
-    if key not in _WORKER:
-        from .scene import build_scene
-        from .worlds import load_world
-        world = load_world(1)
-        world.objects = []
-        world.name = "capture"
-        _WORKER[key] = (build_scene(world, catalogue_path, settle=0.0), load_catalogue(catalogue_path), {})
-    return _WORKER[key]
+def _chunk_scene(catalogue_path):
+    """An empty tabletop in a new PyBullet client. Each chunk gets its own, so
+    that its physics does not depend on what the worker simulated before."""
+    from .scene import build_scene
+    from .worlds import load_world
+    world = load_world(1)
+    world.objects = []
+    world.name = "capture"
+    return build_scene(world, catalogue_path, settle=0.0)
 
 
 def _random_pose(rng, spec, config, table_top):
@@ -172,14 +169,13 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
     path = _chunk_path(out, name, index)
     if path.exists():
         return str(path)
-    scene, catalogue, shapes = _worker_scene(catalogue_path)
-    spec = catalogue[name]
-    if name not in shapes:
-        from .scene import object_shapes
-        shapes[name] = object_shapes(scene.client, spec)
+    from .scene import object_shapes
+    spec = load_catalogue(catalogue_path)[name]
     first = index * config.chunk
     views = range(first, min(first + config.chunk, config.samples_per_object))
-    got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes[name]) for v in views]
+    with _chunk_scene(catalogue_path) as scene:
+        shapes = object_shapes(scene.client, spec)
+        got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]
     arrays = {"views": np.array([v for v, _ in kept], dtype=np.int32),
               "sizes": np.array([len(g["points"]) for _, g in kept], dtype=np.int32),
@@ -211,8 +207,8 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     except OSError as exc:
         raise WorkbookError(f"cannot create the capture folder ({exc.strerror})", file=out) from None
     manifest_path = out / "capture.json"
-    identity = {"config": config.as_dict(), "catalogue": str(catalogue.path),
-                "catalogue_hash": catalogue_hash(catalogue), "objects": catalogue.names}
+    identity = json.loads(json.dumps({"config": config.as_dict(), "catalogue": str(catalogue.path),
+                                      "catalogue_hash": catalogue_hash(catalogue), "objects": catalogue.names}))
     if manifest_path.exists():
         old = json.loads(manifest_path.read_text())
         if {k: old.get(k) for k in identity} != identity:

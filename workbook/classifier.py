@@ -145,9 +145,31 @@ def save_model(path, model, card: dict) -> tuple:
     path = Path(path)
     if path.suffix != ".skops":
         raise WorkbookError(f"expected a .skops file name, got {path.name!r}", file=path)
-    atomic_write(path, lambda tmp: sio.dump(model, tmp))
+    atomic_write(path, lambda tmp: _normalised_zip(sio.dumps(model), tmp))
     atomic_write_text(card_path(path), json.dumps(card, indent=2, sort_keys=True) + "\n")
     return path, card_path(path)
+
+
+def _normalised_zip(data: bytes, out: str):
+    """Rewrite a skops archive so that the same model gives the same bytes:
+    skops names arrays and memo entries after object addresses and stamps the
+    current time; number them in order of appearance and use a fixed time."""
+    import io
+    import re
+    import zipfile
+    src = zipfile.ZipFile(io.BytesIO(data))
+    schema = src.read("schema.json").decode()
+    names = [i.filename for i in src.infolist() if i.filename != "schema.json"]
+    order = sorted(names, key=lambda n: (schema.find(f'"{n}"') if f'"{n}"' in schema else len(schema), n))
+    rename = {n: f"{k:04d}{Path(n).suffix}" for k, n in enumerate(order)}
+    schema = re.sub(r'"([^"]+\.npy)"', lambda m: f'"{rename.get(m.group(1), m.group(1))}"', schema)
+    ids = {}  # skops's memo ids are addresses too: number them in order of appearance
+    schema = re.sub(r'"__id__": (\d+)', lambda m: f'"__id__": {ids.setdefault(m.group(1), len(ids) + 1)}', schema)
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as dst:
+        for name, content in [("schema.json", schema.encode())] + [(rename[n], src.read(n)) for n in order]:
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            dst.writestr(info, content)
 
 
 _TRUSTED_PREFIXES = ("sklearn.", "numpy.", "scipy.")

@@ -1,8 +1,10 @@
 """Stage 3: find the table's plane with RANSAC and take it away.
 
-`ransac_plane` uses Open3D's `segment_plane`. `fit_plane_ransac` is a plain
-NumPy RANSAC, the reference solution of notebook 03's exercise: it shows the
-algorithm, and the grader compares the learner's version with it.
+`ransac_plane` is the pipeline's RANSAC: every iteration at once, in NumPy,
+deterministic for a seed (see its note on Open3D's `segment_plane`, which
+`open3d_plane` wraps for comparison). `fit_plane_ransac` is the same
+algorithm written as a loop, the reference solution of notebook 03's
+exercise, which the grader compares the learner's version with.
 
 A plane is (a, b, c, d) with a x + b y + c z + d = 0 and (a, b, c) a unit
 normal, pointing up (c >= 0) by our convention.
@@ -51,14 +53,21 @@ def point_plane_distance(points: np.ndarray, model) -> np.ndarray:
 
 def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inliers: float = 0.05,
                  seed: int = 0, max_points: int | None = 4000) -> PlaneResult:
-    """Fit the dominant plane with Open3D's RANSAC.
+    """Fit the dominant plane with RANSAC, vectorised over the iterations.
 
     `distance` (m): how far a point may be from the plane and still belong to
-    it. `min_inliers`: the least fraction of the cloud the plane must hold,
-    else there is no plane and WorkbookError says so. `seed` fixes the random
-    sampling. With more than `max_points` points, the plane is fitted to a
-    random subset of that many (a dominant plane shows just as well in it),
-    then every point within `distance` of it is an inlier.
+    it. `iterations`: samples of three points tried. `min_inliers`: the least
+    fraction of the cloud the plane must hold, else there is no plane and
+    WorkbookError says so. `seed` fixes the sampling. With more than
+    `max_points` points, the plane is fitted to a random subset of that many
+    (a dominant plane shows as well in it); then the best plane is refitted
+    by least squares to its inliers, and every point within `distance` of it
+    is an inlier.
+
+    Why not Open3D's `segment_plane`: with its threads it is not
+    deterministic (the same seed gave three different planes in twenty runs
+    here), and every result of the workbook must follow from its seed.
+    Notebook 03 compares the two.
     """
     if not distance > 0:
         raise WorkbookError(f"expected a positive distance in metres, got {distance}", field="ransac_distance")
@@ -67,20 +76,41 @@ def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inlie
                             field="ransac_iterations")
     if len(cloud) < 3:
         raise WorkbookError(f"a plane needs at least 3 points, the cloud has {len(cloud)}", field="cloud")
+    rng = np.random.default_rng(seed)
     points = cloud.points
     if max_points is not None and len(points) > max_points:
         # Drawn with replacement: a repeat or two does not matter to RANSAC, and
         # it avoids shuffling the whole cloud.
-        points = np.take(points, np.random.default_rng(seed).integers(0, len(points), max_points), axis=0)
-    o3d.utility.random.seed(seed)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    model, _ = pcd.segment_plane(float(distance), 3, int(iterations))
-    model = orient_up(model)
+        points = np.take(points, rng.integers(0, len(points), max_points), axis=0)
+    samples = points[rng.integers(0, len(points), (int(iterations), 3))]          # (I, 3, 3)
+    normals = np.cross(samples[:, 1] - samples[:, 0], samples[:, 2] - samples[:, 0])
+    lengths = np.linalg.norm(normals, axis=1)
+    usable = lengths > 1e-12
+    normals = normals / np.where(usable, lengths, 1.0)[:, None]
+    offsets = -np.einsum("ij,ij->i", normals, samples[:, 0])
+    counts = (np.abs(points @ normals.T + offsets) <= distance).sum(axis=0)    # inliers of each sample
+    counts[~usable] = -1
+    best = int(np.argmax(counts))
+    model = orient_up(np.append(normals[best], offsets[best]))
+    near = points[point_plane_distance(points, model) <= distance]
+    if len(near) >= 3:
+        centre = near.mean(axis=0)
+        normal = np.linalg.svd(near - centre, full_matrices=False)[2][-1]
+        model = orient_up(np.append(normal, -normal @ centre))
     mask = point_plane_distance(cloud.points, model) <= distance
     if mask.sum() < max(3, min_inliers * len(cloud)):
         raise WorkbookError(f"no plane found: only {mask.sum()} of {len(cloud)} points lie within "
                             f"{distance} m of the best plane (needs {min_inliers:.0%})", field="ransac_distance")
     return PlaneResult(cloud, mask, model)
+
+
+def open3d_plane(cloud: Cloud, distance: float, iterations: int = 100, seed: int = 0):
+    """Open3D's `segment_plane` on the cloud, for comparison: (model (4,), inlier mask)."""
+    o3d.utility.random.seed(seed)
+    model, inliers = cloud.to_open3d().segment_plane(float(distance), 3, int(iterations))
+    mask = np.zeros(len(cloud), dtype=bool)
+    mask[np.asarray(inliers, dtype=np.int64)] = True
+    return orient_up(model), mask
 
 
 def plane_from_points(p: np.ndarray) -> np.ndarray | None:

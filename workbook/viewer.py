@@ -144,19 +144,37 @@ def _text_png(text: str, font_px: int = 48, colour=(0, 0, 0), background=(255, 2
     return buf.getvalue(), img.size
 
 
+class _Plane:
+    """three.js PlaneGeometry (meshcat 0.3 has none): `width` x `height` in
+    the object's x-y plane, facing +z."""
+
+    def __new__(cls, width, height):
+        import meshcat.geometry as g
+
+        class Plane(g.Geometry):
+            def lower(self, object_data):
+                return {"uuid": self.uuid, "type": "PlaneGeometry", "width": width, "height": height}
+        return Plane()
+
+
 def show_label(vis, text: str, position, path: str = "labels", height: float = 0.04,
-               facing_yaw: float = np.pi):
-    """A text label at `position` (3,) metres: a small sign `height` m tall,
-    facing back towards the robot (turn it with `facing_yaw`, rad)."""
+               facing_yaw: float = 0.0):
+    """A text label at `position` (3,) metres: a sign `height` m tall, upright,
+    facing the robot (from +x towards -x; turn it with `facing_yaw`, rad)."""
     import meshcat.geometry as g
-    import meshcat.transformations as tf
     data, (w, h) = _text_png(text)
     width = height * w / h
-    sign = g.Mesh(g.Box([0.001, width, height]),
-                  g.MeshBasicMaterial(map=g.ImageTexture(image=g.PngImage(data)), transparent=True))
+    sign = g.Mesh(_Plane(width, height),
+                  g.MeshBasicMaterial(map=g.ImageTexture(image=g.PngImage(data)), transparent=True, side=0))
     clear(vis, path)
     vis[path].set_object(sign)
-    T = tf.translation_matrix(np.asarray(position, dtype=float)) @ tf.rotation_matrix(facing_yaw + np.pi, [0, 0, 1])
+    # The plane's x (the text's right) to the robot's right (-y), its y (up)
+    # to +z, its normal to -x: it reads the right way round from the robot.
+    c, s_ = np.cos(facing_yaw), np.sin(facing_yaw)
+    Rz = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3] = Rz @ np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    T[:3, 3] = np.asarray(position, dtype=float)
     vis[path].set_transform(T)
 
 
@@ -230,14 +248,18 @@ def scene_paths(vis) -> list:
     return sorted(paths)
 
 
-def set_view(vis, target=(0.6, 0.0, 0.65), eye=(-0.3, 0.0, 1.45)):
+def set_view(vis, target=(0.6, 0.0, 0.65), eye=(-0.3, 0.0, 1.45), grid: bool = False):
     """Look from `eye` at `target` (metres, world frame); the default looks at
     the main table from the robot's head. meshcat 0.3's camera always orbits
     the origin, so this shifts the drawing (the path /meshcat) to put
-    `target` there; what you draw keeps its world coordinates under it."""
+    `target` there; what you draw keeps its world coordinates under it. The
+    grid and axes, which would cut through the table there, are hidden
+    unless `grid`."""
     import meshcat.transformations as tf
     target = np.asarray(target, dtype=float)
     offset = np.asarray(eye, dtype=float) - target
     vis.set_transform(tf.translation_matrix(-target))
     # meshcat's camera sits in a y-up frame under /Cameras/default/rotated.
     vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])
+    vis["/Grid"].set_property("visible", grid)
+    vis["/Axes"].set_property("visible", grid)

@@ -1,0 +1,154 @@
+"""Capture (seeded, parallel, resumable) and the classifier (study, skops
+storage with a card, refusals)."""
+import json
+import pickle
+import shutil
+
+import numpy as np
+import pytest
+
+from workbook import quick
+from workbook.capture import CaptureConfig, capture, load_capture
+from workbook.catalogue import DATA_DIR, load_catalogue
+from workbook.classifier import card_path, dataset_features, load_model, save_model, train
+from workbook.errors import WorkbookError
+from workbook.features import FeatureConfig
+
+SMALL = dict(samples_per_object=6, seed=3)
+
+
+@pytest.fixture(scope="module")
+def small_capture(tmp_path_factory):
+    out = tmp_path_factory.mktemp("capture")
+    manifest = capture(out, workers=2, progress=False, config=CaptureConfig(chunk=3, **SMALL))
+    return out, manifest
+
+
+def test_capture_stores_one_cluster_per_view_of_every_object(small_capture):
+    out, manifest = small_capture
+    data = load_capture(out)
+    assert manifest["complete"] and manifest["missed"] == 0
+    assert np.bincount(data["labels"]).tolist() == [6] * 8
+    assert all(len(c) >= 20 for c in data["clusters"])
+    assert all(c.normals.shape == c.points.shape for c in data["clusters"])
+
+
+def test_the_same_seed_gives_the_same_capture_whatever_the_workers(small_capture, tmp_path):
+    out, manifest = small_capture
+    again = capture(tmp_path / "again", workers=1, progress=False, config=CaptureConfig(chunk=3, **SMALL))
+    assert again["data_hash"] == manifest["data_hash"]
+    other = capture(tmp_path / "other", workers=1, progress=False,
+                    config=CaptureConfig(chunk=3, samples_per_object=6, seed=4))
+    assert other["data_hash"] != manifest["data_hash"]
+
+
+def test_a_killed_capture_resumes_where_it_stopped(small_capture, tmp_path):
+    out, manifest = small_capture
+    copy = tmp_path / "resumed"
+    shutil.copytree(out, copy)
+    chunks = sorted((copy / "chunks").glob("*.npz"))
+    for chunk in chunks[::3]:          # as if the capture had died before these
+        chunk.unlink()
+    (copy / "capture.json").write_text(json.dumps({**json.loads((copy / "capture.json").read_text()),
+                                                   "complete": False}))
+    resumed = capture(copy, workers=1, progress=False, config=CaptureConfig(chunk=3, **SMALL))
+    assert resumed["chunks_this_run"] == len(chunks[::3])
+    assert resumed["data_hash"] == manifest["data_hash"]
+
+
+def test_a_capture_folder_refuses_other_settings(small_capture):
+    out, _ = small_capture
+    with pytest.raises(WorkbookError, match="capture.json.*other settings"):
+        capture(out, workers=1, progress=False, config=CaptureConfig(chunk=3, samples_per_object=6, seed=99))
+
+
+@pytest.fixture(scope="module")
+def small_model(small_capture, tmp_path_factory):
+    out, _ = small_capture
+    path = tmp_path_factory.mktemp("model") / "small.skops"
+    card = train(out, path, Cs=(0.1, 10.0), k=3, sizes=(3, 6))
+    return path, card
+
+
+def test_training_writes_a_model_and_its_card(small_model):
+    path, card = small_model
+    on_disk = json.loads(card_path(path).read_text())
+    assert on_disk == json.loads(json.dumps(card))
+    assert on_disk["classes"] == load_catalogue().names
+    assert on_disk["features"]["key"] == FeatureConfig().key()
+    assert len(on_disk["grid"]) == 4 * 2 and len(on_disk["cv"]["scores"]) == 3
+    assert set(on_disk["versions"]) >= {"numpy", "scikit-learn", "skops", "open3d"}
+    assert on_disk["capture"]["seed"] == 3
+
+
+def test_retraining_with_the_same_seed_gives_the_same_scores_and_bytes(small_capture, small_model, tmp_path):
+    out, _ = small_capture
+    path, card = small_model
+    again = train(out, tmp_path / "again.skops", Cs=(0.1, 10.0), k=3, sizes=(3, 6))
+    assert again["cv"] == card["cv"] and again["grid"] == card["grid"]
+    assert (tmp_path / "again.skops").read_bytes() == path.read_bytes()
+
+
+def test_loading_refuses_a_model_made_for_other_features(small_model):
+    path, _ = small_model
+    with pytest.raises(WorkbookError, match="other features.*python -m workbook train"):
+        load_model(path, FeatureConfig(colour_bins=8))
+
+
+def test_loading_refuses_a_pickle(tmp_path, small_model):
+    path, _ = small_model
+    model, _ = load_model(path)
+    bad = tmp_path / "model.pkl"
+    bad.write_bytes(pickle.dumps(model))
+    with pytest.raises(WorkbookError, match="refusing a pickle"):
+        load_model(bad)
+    disguised = tmp_path / "model.skops"
+    disguised.write_bytes(pickle.dumps(model))
+    with pytest.raises(WorkbookError, match="refusing a pickle"):
+        load_model(disguised)
+
+
+def test_loading_refuses_corrupted_and_foreign_files(tmp_path, small_model):
+    path, _ = small_model
+    broken = tmp_path / "broken.skops"
+    broken.write_bytes(path.read_bytes()[:2000])
+    shutil.copy(card_path(path), card_path(broken))
+    with pytest.raises(WorkbookError, match="corrupted"):
+        load_model(broken)
+    text = tmp_path / "text.skops"
+    text.write_text("hello")
+    with pytest.raises(WorkbookError, match="not a skops model"):
+        load_model(text)
+    lonely = tmp_path / "lonely.skops"
+    shutil.copy(path, lonely)
+    with pytest.raises(WorkbookError, match="card"):
+        load_model(lonely)
+    bad_card = tmp_path / "badcard.skops"
+    shutil.copy(path, bad_card)
+    card_path(bad_card).write_text("{not json")
+    with pytest.raises(WorkbookError, match="not valid"):
+        load_model(bad_card)
+
+
+def test_the_default_model_labels_every_object_of_the_test_worlds():
+    from workbook.camera import frame_to_cloud
+    from workbook.features import features_of
+    from workbook.perception import match_clusters, perceive
+    from workbook.scene import build_scene
+    model, card = load_model(DATA_DIR.parent / "models" / "default.skops")
+    assert card["cv"]["mean"] >= 0.97
+    for world, expected in ((1, 3), (2, 5), (3, 8)):
+        with build_scene(world) as scene:
+            cloud = frame_to_cloud(scene.camera().render(seed=0))
+        result = perceive(cloud)
+        truth = [m.object for m in match_clusters(result, cloud)]
+        predicted = [card["classes"][i] for i in model.predict(features_of(result.clusters))]
+        assert len(truth) == expected and predicted == truth, (world, predicted, truth)
+
+
+@pytest.mark.skipif(quick(), reason="the full default capture takes about a minute; run without WORKBOOK_QUICK")
+def test_the_default_model_card_matches_a_fresh_capture(tmp_path):
+    card = json.loads((DATA_DIR.parent / "models" / "default.card.json").read_text())
+    manifest = capture(tmp_path, samples_per_object=card["capture"]["samples_per_object"],
+                       seed=card["capture"]["seed"], progress=False)
+    assert manifest["data_hash"] == card["capture"]["data_hash"]
