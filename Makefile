@@ -24,6 +24,9 @@ lab: setup
 bench: setup
 	$(PY) bench/camera.py
 	$(PY) bench/perception.py
+	$(PY) bench/features.py
+	$(PY) bench/capture.py
+	$(PY) bench/train.py
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute

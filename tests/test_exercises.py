@@ -48,6 +48,12 @@ def column_major(depth, K):
     return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
 
 
+def image_centre(depth, K):
+    u, v, z = _valid(depth)
+    h, w = depth.shape
+    return np.column_stack([(u - (w - 1) / 2) * z / K[0, 0], (v - (h - 1) / 2) * z / K[1, 1], z])
+
+
 def flipped_y(depth, K):
     return depth_to_points(depth, K) * [1, -1, 1]
 
@@ -65,6 +71,8 @@ def transposed_output(depth, K):
     (column_major, "wrong order"),
     (flipped_y, "do not flip its sign"),
     (transposed_output, "expected an (N, 3) array"),
+    (lambda d, K: depth_to_points(d, K)[:, [1, 0, 2]], "columns are in the wrong order"),
+    (image_centre, "not the centre of the image"),
     (lambda d, K: None, "returned None"),
     (lambda d, K: depth_to_points(d, K) + 0.001, "expected"),
 ])

@@ -48,6 +48,12 @@ def _mistakes(depth, K):
          "the pinhole model divides by the focal length: x = (u - cx) * z / fx"),
         (right[:, [0, 1, 2]] * [1, -1, 1],
          "y points down the image in the camera frame: do not flip its sign"),
+        (right[:, [1, 0, 2]],
+         "the columns are in the wrong order: return (x, y, z), x from the column u, y from the row v"),
+    ] + [
+        (np.column_stack([(u - cx_) * z / fx, (v - cy_) * z / fy, z]),
+         "use the principal point from K (K[0, 2], K[1, 2]), not the centre of the image")
+        for cx_, cy_ in (((depth.shape[1] - 1) / 2, (depth.shape[0] - 1) / 2), (depth.shape[1] / 2, depth.shape[0] / 2))
     ]
 
 
@@ -81,7 +87,8 @@ def grade_depth_to_points(fn) -> bool:
         i = int(np.argmax(np.abs(got - expected).max(axis=1)))
         raise ExerciseFailed(f"point {i} (test {case + 1}): expected {np.round(expected[i], 4).tolist()}, "
                              f"got {np.round(got[i], 4).tolist()}")
-    print("depth_to_points: all checks passed (two images with holes, fx != fy, off-centre principal point)")
+    name = getattr(fn, "__name__", "your function")
+    print(f"{name}: all checks passed (two images with holes, fx != fy, off-centre principal point)")
     return True
 
 
@@ -142,5 +149,6 @@ def grade_plane_fit(fn) -> bool:
                                  "(d = -normal . point)")
         if wrong > 0.1:
             raise ExerciseFailed(f"{wrong:.0%} of the points above the table count as inliers")
-    print("fit_plane: all checks passed (a tilted, noisy table with 50% outliers, two seeds)")
+    print(f"{getattr(fn, '__name__', 'your function')}: all checks passed (a tilted, noisy table with 50% "
+          "outliers, two seeds)")
     return True

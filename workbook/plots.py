@@ -10,21 +10,26 @@ def _plt():
     return plt
 
 
-def plot_frame(frame, axes=None):
-    """The colour image, the depth image (metres) and the ground-truth labels."""
+def plot_frame(frame, axes=None, depth_max: float | None = 2.0):
+    """The colour image, the depth image (metres; colours saturate at
+    `depth_max`) and the ground-truth labels, with the objects' names."""
     plt = _plt()
     if axes is None:
-        fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+        fig, axes = plt.subplots(1, 3, figsize=(16, 4))
     else:
         fig = axes[0].figure
     axes[0].imshow(frame.rgb)
     axes[0].set_title("RGB")
-    im = axes[1].imshow(frame.depth, cmap="viridis")
-    axes[1].set_title("depth (m), white = no return")
+    im = axes[1].imshow(frame.depth, cmap="viridis", vmax=depth_max)
+    axes[1].set_title(f"depth (m; {depth_max:g} m and beyond share a colour; white = no return)"
+                      if depth_max else "depth (m), white = no return", fontsize=9)
     fig.colorbar(im, ax=axes[1], fraction=0.035)
     labels = np.where(frame.labels >= 0, frame.labels, np.nan)
-    axes[2].imshow(labels, cmap="tab10", vmin=0, vmax=9, interpolation="nearest")
+    n = max(len(frame.names), 1)
+    lab = axes[2].imshow(labels, cmap=plt.get_cmap("tab10", 10), vmin=-0.5, vmax=9.5, interpolation="nearest")
     axes[2].set_title("ground-truth objects (grading only)")
+    bar = fig.colorbar(lab, ax=axes[2], fraction=0.035, ticks=range(min(n, 10)))
+    bar.ax.set_yticklabels(frame.names[:10], fontsize=7)
     for ax in axes:
         ax.set_xticks([])
         ax.set_yticks([])
@@ -109,13 +114,18 @@ def plot_clusters(clusters, ax=None, labels=None, title=None):
     return ax.figure
 
 
-def plot_noise_model(noise, z=None, ax=None):
-    """The depth noise's standard deviation against distance."""
+def plot_noise_model(noise, z=None, ax=None, mark: float | None = None):
+    """The depth noise's standard deviation against distance; `mark` draws a
+    line at one distance (e.g. the table's)."""
     plt = _plt()
     z = np.linspace(0.5, 4.5, 100) if z is None else z
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
     ax.plot(z, 1000 * noise.sigma(z))
+    if mark is not None:
+        ax.axvline(mark, color="grey", ls="--")
+        ax.annotate(f"{1000 * noise.sigma(mark):.1f} mm at {mark:.2f} m", (mark, 1000 * noise.sigma(mark)),
+                    xytext=(10, 10), textcoords="offset points")
     ax.set_xlabel("distance along the optical axis (m)")
     ax.set_ylabel("depth noise sigma (mm)")
     ax.grid(alpha=0.3)
