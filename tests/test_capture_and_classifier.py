@@ -152,3 +152,24 @@ def test_the_default_model_card_matches_a_fresh_capture(tmp_path):
     manifest = capture(tmp_path, samples_per_object=card["capture"]["samples_per_object"],
                        seed=card["capture"]["seed"], progress=False)
     assert manifest["data_hash"] == card["capture"]["data_hash"]
+
+
+def test_floating_capture_sees_the_object_alone_in_mid_air(tmp_path):
+    manifest = capture(tmp_path, samples_per_object=3, seed=1, workers=1, progress=False, mode="floating")
+    data = load_capture(tmp_path)
+    assert manifest["config"]["mode"] == "floating" and manifest["missed"] == 0
+    assert np.bincount(data["labels"]).tolist() == [3] * 8
+    lowest = min(c.points[:, 2].min() for c in data["clusters"])
+    assert lowest > 0.61 + 0.02  # nothing rests on the table: there is none
+
+
+def test_capture_cli_json_and_bad_input(tmp_path):
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "workbook", "capture", "--samples-per-object", "2", "--out",
+                           str(tmp_path / "c"), "--workers", "1", "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["views"] == 16
+    proc = subprocess.run([sys.executable, "-m", "workbook", "train", "--data", str(tmp_path / "nothing"), "--json"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "capture.json is missing" in proc.stderr and proc.stdout == ""

@@ -145,3 +145,32 @@ def test_plane_grader_names_the_mistake(wrong, hint):
     with pytest.raises(ExerciseFailed) as exc:
         grade_plane_fit(wrong)
     assert hint in str(exc.value)
+
+
+# --- the normal histogram exercise ------------------------------------------------------
+
+from workbook.exercises import grade_normal_histogram  # noqa: E402
+from workbook.features import normal_histogram  # noqa: E402
+
+
+def _hist(normals, bins, rng=(-1, 1)):
+    return np.concatenate([np.histogram(normals[:, i], bins=bins, range=rng)[0] for i in range(3)]).astype(float)
+
+
+@pytest.mark.parametrize("right", [normal_histogram, lambda n, b: _hist(n, b) / len(n)])
+def test_normal_grader_passes_right_answers(right):
+    assert grade_normal_histogram(right) is True
+
+
+@pytest.mark.parametrize("wrong, hint", [
+    (lambda n, b: _hist(n, b), "divide each component"),
+    (lambda n, b: _hist(n, b) / _hist(n, b).sum(), "on its own"),
+    (lambda n, b: _hist(n, b) / _hist(n, b).reshape(3, b).max(axis=1).repeat(b), "not by the largest"),
+    (lambda n, b: _hist(n, b, (0, 1)) / len(n), "range=(-1, 1)"),
+    (lambda n, b: np.histogram(n.ravel(), bins=b, range=(-1, 1))[0] / n.size, "one histogram per component"),
+    (lambda n, b: None, "returned None"),
+])
+def test_normal_grader_names_the_mistake(wrong, hint):
+    with pytest.raises(ExerciseFailed) as exc:
+        grade_normal_histogram(wrong)
+    assert hint in str(exc.value)

@@ -1,12 +1,14 @@
 """Training-set capture: many views of each catalogue object, segmented by
 the same pipeline as the test scenes.
 
-Choice: each object **rests on the table**, at a random place within the
-camera's view, turned by a random yaw, standing upright or (with
-`lying_fraction`) lying on a random side, and settled by physics. The camera
-is the robot's torso camera with the same intrinsics and noise as the test
-worlds, and the light is random (`Lighting.random`). The write-ups floated
-the object alone in front of the sensor instead; notebook 06 compares.
+Choice (`mode="table"`, the default): each object **rests on the table**,
+at a random place within the camera's view, turned by a random yaw, standing
+upright or (with `lying_fraction`) lying on a random side, and settled by
+physics. The camera is the robot's torso camera with the same intrinsics and
+noise as the test worlds, and the light is random (`Lighting.random`).
+`mode="floating"` is the original's way: the object alone in mid-air in
+front of the sensor, in a uniformly random orientation, with no table (so
+the pipeline runs without RANSAC). Notebook 06 compares the two.
 
 Only the part of the image around the object is rendered (`Camera.render`
 with a window): the same pixels as a full frame, at a fraction of the cost.
@@ -56,6 +58,7 @@ class CaptureConfig:
     region_y: tuple = (-0.3, 0.3)
     lying_fraction: float = 0.25
     settle: float = 0.25
+    mode: str = "table"
 
     def validate(self) -> "CaptureConfig":
         if not (isinstance(self.samples_per_object, int) and self.samples_per_object >= 1):
@@ -63,6 +66,8 @@ class CaptureConfig:
                                 field="samples_per_object")
         if not (isinstance(self.chunk, int) and self.chunk >= 1):
             raise WorkbookError(f"expected a whole number >= 1, got {self.chunk!r}", field="chunk")
+        if self.mode not in ("table", "floating"):
+            raise WorkbookError(f"expected table or floating, got {self.mode!r}", field="mode")
         if not 0.0 <= self.lying_fraction <= 1.0:
             raise WorkbookError(f"expected a fraction in [0, 1], got {self.lying_fraction}", field="lying_fraction")
         return self
@@ -82,14 +87,18 @@ def catalogue_hash(catalogue: Catalogue) -> str:
 
 # --- one chunk's scene ---------------------------------------------------------------------
 
-def _chunk_scene(catalogue_path):
-    """An empty tabletop in a new PyBullet client. Each chunk gets its own, so
-    that its physics does not depend on what the worker simulated before."""
+def _chunk_scene(catalogue_path, mode: str = "table"):
+    """An empty tabletop (or, floating, an empty room) in a new PyBullet
+    client. Each chunk gets its own, so that its physics does not depend on
+    what the worker simulated before."""
     from .scene import build_scene
     from .worlds import load_world
     world = load_world(1)
     world.objects = []
     world.name = "capture"
+    if mode == "floating":
+        world.tables = {}
+        world.boxes = []
     return build_scene(world, catalogue_path, settle=0.0)
 
 
@@ -120,20 +129,28 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
 
     from .camera import Lighting, frame_to_cloud
     from .features import estimate_normals, FeatureConfig
-    from .perception import perceive
+    from .perception import PerceptionParams, perceive
     from .scene import _object_body
     from .worlds import Placement
 
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
-    table_top = scene.world.tables["main"].height
-    origin, quat = _random_pose(rng, spec, config, table_top)
-    yaw = pb.getEulerFromQuaternion(quat)
-    body = _object_body(scene.client, spec, Placement(spec.name, (*origin, yaw[2], yaw[0], yaw[1])), shapes)
+    if config.mode == "floating":
+        from scipy.spatial.transform import Rotation
+        quat = Rotation.random(random_state=rng).as_quat()
+        centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), 0.8])
+        R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
+        params = (params or PerceptionParams()).with_(order=("pass_through", "voxel", "outlier"))
+    else:
+        origin, quat = _random_pose(rng, spec, config, scene.world.tables["main"].height)
+    rpy = pb.getEulerFromQuaternion(quat)
+    body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
     try:
         scene.bodies = {spec.name: body}
         scene.specs = {spec.name: spec}
         scene.labels = [spec.name]
-        scene.step(config.settle)
+        if config.mode == "table":
+            scene.step(config.settle)
         camera = scene.camera()
         lo, hi = pb.getAABB(body, physicsClientId=scene.client)
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
@@ -173,7 +190,7 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
     spec = load_catalogue(catalogue_path)[name]
     first = index * config.chunk
     views = range(first, min(first + config.chunk, config.samples_per_object))
-    with _chunk_scene(catalogue_path) as scene:
+    with _chunk_scene(catalogue_path, config.mode) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]
@@ -190,7 +207,7 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
 
 
 def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, workers: int = -1,
-            progress: bool = True, config: CaptureConfig | None = None) -> dict:
+            progress: bool = True, config: CaptureConfig | None = None, mode: str = "table") -> dict:
     """Capture `samples_per_object` views of every catalogue object into `out`.
 
     Resumes a killed capture (chunks already written are kept) and refuses to
@@ -199,7 +216,7 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
-    config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed)).validate()
+    config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed, mode=mode)).validate()
     catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
     out = Path(out)
     try:

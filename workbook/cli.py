@@ -105,7 +105,7 @@ def cmd_capture(args) -> dict:
     from .capture import capture
     t0 = time.perf_counter()
     manifest = capture(args.out, args.samples_per_object, args.seed, args.catalogue, workers=args.workers,
-                       progress=not args.json)
+                       progress=not args.json, mode=args.mode)
     seconds = time.perf_counter() - t0
     result = {"out": str(args.out), "views": manifest["views"], "missed": manifest["missed"],
               "objects": manifest["objects"], "seed": args.seed, "seconds": round(seconds, 2),
@@ -166,6 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/capture", help="capture folder (default out/capture; not committed)")
     p.add_argument("--seed", type=int, default=0, help="seed of the whole capture (default 0)")
     p.add_argument("--workers", type=int, default=-1, help="processes (default: one per core)")
+    p.add_argument("--mode", choices=("table", "floating"), default="table",
+                   help="objects resting on the table (default) or floating alone, as the original captured them")
     p.set_defaults(func=cmd_capture)
     p = sub.add_parser("train", parents=[common], help="the SVM study on a capture; save the chosen model")
     p.add_argument("--data", default="out/capture", help="capture folder (default out/capture)")

@@ -152,3 +152,39 @@ def grade_plane_fit(fn) -> bool:
     print(f"{getattr(fn, '__name__', 'your function')}: all checks passed (a tilted, noisy table with 50% "
           "outliers, two seeds)")
     return True
+
+
+def grade_normal_histogram(fn) -> bool:
+    """Grade a learner's `fn(normals, bins) -> (3 * bins,)`: the histograms of
+    the x, y and z components of (N, 3) unit normals over [-1, 1], each
+    normalised to sum to 1, concatenated (see `workbook.features.normal_histogram`)."""
+    from .features import normal_histogram
+    rng = np.random.default_rng(0)
+    for n, bins in ((500, 8), (1234, 5)):
+        v = rng.normal(size=(n, 3)) * [1.0, 0.3, 2.0]
+        normals = v / np.linalg.norm(v, axis=1, keepdims=True)
+        expected = normal_histogram(normals, bins)
+        got = fn(normals.copy(), bins)
+        if got is None:
+            raise ExerciseFailed("your function returned None: return the concatenated histograms")
+        got = np.asarray(got, dtype=float).ravel()
+        if got.shape == (bins,):
+            raise ExerciseFailed("one histogram per component: x, y and z each get `bins` bins (3 * bins in all)")
+        if got.shape != expected.shape:
+            raise ExerciseFailed(f"expected {3 * bins} numbers (3 components x {bins} bins), got {got.size}")
+        if np.allclose(got, expected, atol=1e-9):
+            continue
+        per = got.reshape(3, bins)
+        if np.allclose(per.sum(axis=1), n):
+            raise ExerciseFailed("normalise: divide each component's counts by the number of normals")
+        if np.isclose(got.sum(), 1.0) and not np.allclose(per.sum(axis=1), 1.0):
+            raise ExerciseFailed("normalise each component's histogram on its own (each sums to 1), not all three together")
+        if np.allclose(per.max(axis=1), 1.0):
+            raise ExerciseFailed("normalise by the sum, not by the largest bin")
+        ranged = np.concatenate([np.histogram(normals[:, i], bins=bins, range=(0, 1))[0] for i in range(3)]) / n
+        if np.allclose(got, ranged, atol=1e-9):
+            raise ExerciseFailed("normal components run from -1 to 1: use range=(-1, 1)")
+        raise ExerciseFailed(f"bin values differ: expected {np.round(expected[:bins], 3).tolist()} for x, "
+                             f"got {np.round(got[:bins], 3).tolist()}")
+    print(f"{getattr(fn, '__name__', 'your function')}: all checks passed (random unit normals, two bin counts)")
+    return True

@@ -47,7 +47,8 @@ class PerceptionParams:
     cluster_min_size, cluster_max_size: points a cluster may hold (count;
         they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
-    order: the order of the stages before clustering (see STAGES).
+    order: the stages before clustering, in order (see STAGES; leaving out
+        "ransac" suits a cloud with no table, like a floating capture).
     seed: RANSAC's random seed.
     """
 
@@ -85,8 +86,9 @@ class PerceptionParams:
                                 f"({self.cluster_max_size})", field="cluster_min_size")
         if self.cluster_method not in ("euclidean", "dbscan"):
             raise WorkbookError(f"expected euclidean or dbscan, got {self.cluster_method!r}", field="cluster_method")
-        if sorted(self.order) != sorted(STAGES):
-            raise WorkbookError(f"expected an order of {', '.join(STAGES)}, got {self.order}", field="order")
+        if len(set(self.order)) != len(self.order) or not set(self.order) <= set(STAGES):
+            raise WorkbookError(f"expected distinct stages among {', '.join(STAGES)}, got {self.order}",
+                                field="order")
         return self
 
     def with_(self, **changes) -> "PerceptionParams":

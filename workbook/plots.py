@@ -217,3 +217,68 @@ def plot_ransac_iterations(fractions=(0.3, 0.5, 0.7, 0.9), n=3, max_iterations=2
     ax.grid(alpha=0.3)
     ax.legend()
     return ax.figure
+
+
+def plot_histograms(features, names, config, title=None):
+    """One row per object: its colour histograms (three channels) and its
+    normal histograms (x, y, z), from (K, D) `features` (one row per object,
+    e.g. a mean over its views), as `workbook.features` lays them out."""
+    plt = _plt()
+    features = np.asarray(features)
+    cb, nb = config.colour_bins, config.normal_bins
+    channel_names = ("hue", "saturation", "value") if config.colour_space == "hsv" else ("red", "green", "blue")
+    fig, axes = plt.subplots(len(names), 2, figsize=(12, 1.3 * len(names) + 0.8), squeeze=False, sharex="col")
+    for i, name in enumerate(names):
+        colour = features[i, :3 * cb].reshape(3, cb)
+        normal = features[i, 3 * cb:3 * cb + 3 * nb].reshape(3, nb)
+        for k in range(3):
+            axes[i, 0].bar(np.arange(cb) + k * (cb + 2), colour[k], width=1.0, color=f"C{k}",
+                           label=channel_names[k] if i == 0 else None)
+            axes[i, 1].bar(np.arange(nb) + k * (nb + 1), normal[k], width=1.0, color=f"C{k + 3}",
+                           label="n" + "xyz"[k] if i == 0 else None)
+        axes[i, 0].set_ylabel(name, rotation=0, ha="right", va="center")
+        for ax in axes[i]:
+            ax.set_yticks([])
+    axes[0, 0].set_title(f"colour ({config.colour_space.upper()}, {cb} bins per channel)")
+    axes[0, 1].set_title(f"surface normals ({nb} bins per component, -1 to 1)")
+    axes[0, 0].legend(ncol=3, fontsize=7, loc="upper right")
+    axes[0, 1].legend(ncol=3, fontsize=7, loc="upper right")
+    for ax in axes[-1]:
+        ax.set_xticks([])
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_grid(table, ax=None):
+    """CV accuracy against C for each kernel, from `classifier.study(...)['table']`."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 4))
+    for kernel in dict.fromkeys(r["kernel"] for r in table):
+        rows = sorted((r for r in table if r["kernel"] == kernel), key=lambda r: r["C"])
+        C = [r["C"] for r in rows]
+        mean = np.array([r["mean"] for r in rows])
+        std = np.array([r["std"] for r in rows])
+        ax.errorbar(C, mean, yerr=std, marker="o", capsize=3, label=kernel)
+    ax.set_xscale("log")
+    ax.set_xlabel("C")
+    ax.set_ylabel("cross-validated accuracy")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return ax.figure
+
+
+def plot_confusion(matrix, names, normalised: bool = False, ax=None, title=None):
+    """A confusion matrix (rows: true object, columns: predicted)."""
+    from sklearn.metrics import ConfusionMatrixDisplay
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 5.5))
+    display = ConfusionMatrixDisplay(np.asarray(matrix), display_labels=names)
+    display.plot(ax=ax, cmap="Blues", colorbar=False, values_format=".2f" if normalised else "d",
+                 xticks_rotation=45)
+    ax.set_title(title or ("normalised confusion matrix" if normalised else "confusion matrix"))
+    ax.figure.tight_layout()
+    return ax.figure
