@@ -59,7 +59,7 @@ class PerceptionParams:
     outlier_k: int = 8
     outlier_std: float = 1.0
     ransac_distance: float = 0.01
-    ransac_iterations: int = 100
+    ransac_iterations: int = 50
     cluster_method: str = "euclidean"
     cluster_tolerance: float = 0.0125
     cluster_min_size: int = 15

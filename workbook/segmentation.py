@@ -52,7 +52,7 @@ def point_plane_distance(points: np.ndarray, model) -> np.ndarray:
 
 
 def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inliers: float = 0.05,
-                 seed: int = 0, max_points: int | None = 4000) -> PlaneResult:
+                 seed: int = 0, max_points: int | None = 2000) -> PlaneResult:
     """Fit the dominant plane with RANSAC, vectorised over the iterations.
 
     `distance` (m): how far a point may be from the plane and still belong to
