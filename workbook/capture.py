@@ -279,8 +279,7 @@ def load_capture(out) -> dict:
         for k in range(len(arrays["sizes"])):
             s = slice(bounds[k], bounds[k + 1])
             clusters.append(Cloud(arrays["points"][s], arrays["colors"][s], weights=arrays["weights"][s],
-                                  viewpoint=arrays["viewpoints"][k]))
-            clusters[-1].normals = arrays["normals"][s]
+                                  viewpoint=arrays["viewpoints"][k], normals=arrays["normals"][s]))
             labels.append(names.index(name))
         missed += len(arrays["missed"])
     return {"clusters": clusters, "labels": np.array(labels, dtype=np.int64), "names": names, "missed": missed,

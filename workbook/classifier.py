@@ -36,7 +36,7 @@ CARD_SUFFIX = ".card.json"
 def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bool = True):
     """(X (K, D), y (K,), names, data hash) of a capture folder, for `config`.
     Features are cached in the folder as features-<config key>.npz."""
-    from .capture import CaptureConfig, load_capture
+    from .capture import load_capture
     config = (config or FeatureConfig()).validate()
     capture_dir = Path(capture_dir)
     data = load_capture(capture_dir)
@@ -50,7 +50,6 @@ def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bo
     y = data["labels"]
     if cache:
         atomic_write(path, lambda tmp: np.savez_compressed(tmp, X=X, y=y))
-    del CaptureConfig
     return X, y, list(data["names"]), data["hash"]
 
 

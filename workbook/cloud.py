@@ -15,7 +15,9 @@ A `Cloud` holds parallel arrays:
   for a camera point, the number of points merged into it after a voxel
   grid, so that centroids stay those of the raw points;
 * ``viewpoint`` (3,) metres, world frame: where the camera was (for
-  orienting surface normals towards it), or None.
+  orienting surface normals towards it), or None;
+* ``normals`` (N, 3) unit surface normals, world frame, if they have been
+  estimated (the capture stores them), else None.
 """
 from __future__ import annotations
 
@@ -42,6 +44,7 @@ class Cloud:
     image_shape: tuple | None = None
     weights: np.ndarray | None = None
     viewpoint: np.ndarray | None = None
+    normals: np.ndarray | None = None
 
     def __post_init__(self):
         self.points = np.asarray(self.points, dtype=np.float64).reshape(-1, 3)
@@ -54,8 +57,11 @@ class Cloud:
         self.pixels = (np.full(n, -1, np.int64) if self.pixels is None
                        else np.asarray(self.pixels, dtype=np.int64))
         self.weights = (np.ones(n) if self.weights is None else np.asarray(self.weights, dtype=np.float64))
-        if len(self.labels) != n or len(self.pixels) != n or len(self.weights) != n:
-            raise WorkbookError("labels, pixels and weights must have one entry per point", field="labels")
+        if self.normals is not None:
+            self.normals = np.asarray(self.normals, dtype=np.float64).reshape(-1, 3)
+        if len(self.labels) != n or len(self.pixels) != n or len(self.weights) != n or (
+                self.normals is not None and len(self.normals) != n):
+            raise WorkbookError("labels, pixels, weights and normals must have one entry per point", field="labels")
 
     def __len__(self) -> int:
         return len(self.points)
@@ -70,7 +76,8 @@ class Cloud:
         # np.take along axis 0 is several times faster than fancy indexing here.
         return Cloud(np.take(self.points, index, axis=0), np.take(self.colors, index, axis=0),
                      np.take(self.labels, index), np.take(self.pixels, index), list(self.names),
-                     self.image_shape, np.take(self.weights, index), self.viewpoint)
+                     self.image_shape, np.take(self.weights, index), self.viewpoint,
+                     None if self.normals is None else np.take(self.normals, index, axis=0))
 
     def centroid(self) -> np.ndarray:
         """(3,) weighted mean point: the mean of the raw points it stands for."""
