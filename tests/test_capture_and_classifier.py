@@ -65,9 +65,9 @@ def test_a_capture_folder_refuses_other_settings(small_capture):
 @pytest.fixture(scope="module")
 def small_model(small_capture, tmp_path_factory):
     out, _ = small_capture
-    path = tmp_path_factory.mktemp("model") / "small.skops"
-    card = train(out, path, Cs=(0.1, 10.0), k=3, sizes=(3, 6))
-    return path, card
+    folder = tmp_path_factory.mktemp("model")
+    card = train(out, folder / "small.skops", Cs=(0.1, 10.0), k=3, sizes=(3, 6), report=folder / "report")
+    return folder / "small.skops", card
 
 
 def test_training_writes_a_model_and_its_card(small_model):
@@ -79,6 +79,8 @@ def test_training_writes_a_model_and_its_card(small_model):
     assert len(on_disk["grid"]) == 4 * 2 and len(on_disk["cv"]["scores"]) == 3
     assert set(on_disk["versions"]) >= {"numpy", "scikit-learn", "skops", "open3d"}
     assert on_disk["capture"]["seed"] == 3
+    for name in ("confusion_raw.png", "confusion_normalised.png", "grid.png"):
+        assert (path.parent / "report" / name).stat().st_size > 5000
 
 
 def test_retraining_with_the_same_seed_gives_the_same_scores_and_bytes(small_capture, small_model, tmp_path):
@@ -146,12 +148,15 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
         assert len(truth) == expected and predicted == truth, (world, predicted, truth)
 
 
-@pytest.mark.skipif(quick(), reason="the full default capture takes about a minute; run without WORKBOOK_QUICK")
-def test_the_default_model_card_matches_a_fresh_capture(tmp_path):
+@pytest.mark.skipif(quick(), reason="the full default capture and training take about 90 s; run without WORKBOOK_QUICK")
+def test_retraining_the_default_model_reproduces_its_card_and_file(tmp_path):
     card = json.loads((DATA_DIR.parent / "models" / "default.card.json").read_text())
     manifest = capture(tmp_path, samples_per_object=card["capture"]["samples_per_object"],
                        seed=card["capture"]["seed"], progress=False)
     assert manifest["data_hash"] == card["capture"]["data_hash"]
+    again = train(tmp_path, tmp_path / "again.skops", seed=card["model"]["seed"])
+    assert again["cv"] == card["cv"] and again["grid"] == card["grid"]
+    assert (tmp_path / "again.skops").read_bytes() == (DATA_DIR.parent / "models" / "default.skops").read_bytes()
 
 
 def test_floating_capture_sees_the_object_alone_in_mid_air(tmp_path):

@@ -231,9 +231,10 @@ def data_hash(X, y) -> str:
 
 
 def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, kernels=KERNELS, Cs=C_VALUES,
-          k: int = 5, sizes=(5, 50, 500)) -> dict:
+          k: int = 5, sizes=(5, 50, 500), report=None) -> dict:
     """The whole study on a capture, then the chosen model saved to `out`
-    with its card. Returns the card."""
+    with its card. With `report` (a folder), also the raw and normalised
+    confusion matrices and the kernel x C plot as PNG files. Returns the card."""
     config = (config or FeatureConfig()).validate()
     X, y, names, capture_hash = dataset_features(capture_dir, config)
     if len(np.unique(y)) < 2:
@@ -264,4 +265,14 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
         "versions": library_versions(),
     }
     save_model(out, model, card)
+    if report is not None:
+        import matplotlib.pyplot as plt
+
+        from .plots import plot_confusion, plot_grid, save_figure
+        report = Path(report)
+        for name, fig in (("confusion_raw.png", plot_confusion(matrices["raw"], names)),
+                          ("confusion_normalised.png", plot_confusion(matrices["normalised"], names, normalised=True)),
+                          ("grid.png", plot_grid(grid["table"]))):
+            save_figure(fig, report / name)
+            plt.close(fig)
     return card

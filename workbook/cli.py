@@ -127,7 +127,7 @@ def cmd_train(args) -> dict:
             raise WorkbookError(f"the capture in {args.data} was made with another catalogue "
                                 f"({captured['catalogue']}); capture again with this one", file=args.catalogue)
     t0 = time.perf_counter()
-    card = train(args.data, args.out, seed=args.seed)
+    card = train(args.data, args.out, seed=args.seed, report=args.report)
     seconds = time.perf_counter() - t0
     result = {"model": str(args.out), "seconds": round(seconds, 1), **card}
     if not args.json:
@@ -141,7 +141,7 @@ def cmd_train(args) -> dict:
         print(_table([[k] + [f"{v[c]:.3f}" for c in Cs] for k, v in rows.items()], ["kernel \\ C"] + [f"{c:g}" for c in Cs]))
         print("learning curve: " + ", ".join(f"{r['samples_per_object']}/object {r['mean']:.3f}"
                                               for r in card["learning_curve"]))
-        print(f"wrote {args.out} and its card")
+        print(f"wrote {args.out} and its card, and the confusion matrices and grid plot in {args.report}/")
     return result
 
 
@@ -173,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--data", default="out/capture", help="capture folder (default out/capture)")
     p.add_argument("--out", default="models/default.skops", help="model file (default models/default.skops)")
     p.add_argument("--seed", type=int, default=0, help="seed of the CV folds and the SVC (default 0)")
+    p.add_argument("--report", default="out/train", help="folder for the confusion-matrix and grid PNGs")
     p.set_defaults(func=cmd_train)
     return parser
 

@@ -7,7 +7,7 @@ A feature vector is the concatenation of
   `colour_range`;
 * a **surface-normal histogram**: for each of the x, y and z components of
   the unit normals (world frame), a histogram of `normal_bins` bins over
-  [-1, 1]. Normals come from Open3D (`estimate_normals`, a sphere of
+  `normal_range` (default [-1, 1]). Normals come from Open3D (`estimate_normals`, a sphere of
   `normal_radius` metres holding at most `normal_max_nn` neighbours), turned
   to face the camera;
 * optionally the cluster's **extents**: the sorted side lengths (metres) of
@@ -37,7 +37,8 @@ FEATURES_VERSION = 1  # bump when the feature code changes what it computes
 class FeatureConfig:
     """colour_space: 'hsv' or 'rgb'. colour_bins: bins per channel (count).
     colour_range: (low, high) of every channel, in [0, 1] units.
-    normal_bins: bins per normal component (count). normal_radius: metres.
+    normal_bins: bins per normal component (count). normal_range: (low,
+    high) of every component, in [-1, 1]. normal_radius: metres.
     normal_max_nn: neighbours at most (count). extents: add the 3 sorted
     oriented-bounding-box side lengths (metres)."""
 
@@ -45,6 +46,7 @@ class FeatureConfig:
     colour_bins: int = 32
     colour_range: tuple = (0.0, 1.0)
     normal_bins: int = 16
+    normal_range: tuple = (-1.0, 1.0)
     normal_radius: float = 0.02
     normal_max_nn: int = 30
     extents: bool = True
@@ -59,6 +61,9 @@ class FeatureConfig:
         low, high = self.colour_range
         if not 0.0 <= low < high <= 1.0:
             raise WorkbookError(f"expected 0 <= low < high <= 1, got {self.colour_range}", field="colour_range")
+        low, high = self.normal_range
+        if not -1.0 <= low < high <= 1.0:
+            raise WorkbookError(f"expected -1 <= low < high <= 1, got {self.normal_range}", field="normal_range")
         if not self.normal_radius > 0:
             raise WorkbookError(f"expected a positive radius in metres, got {self.normal_radius}",
                                 field="normal_radius")
@@ -72,6 +77,7 @@ class FeatureConfig:
     def as_dict(self) -> dict:
         d = asdict(self)
         d["colour_range"] = list(self.colour_range)
+        d["normal_range"] = list(self.normal_range)
         d["version"] = FEATURES_VERSION
         return d
 
@@ -120,9 +126,10 @@ def estimate_normals(points: np.ndarray, radius: float, max_nn: int = 30, viewpo
     return np.asarray(pcd.normals)
 
 
-def normal_histogram(normals: np.ndarray, bins: int = 16) -> np.ndarray:
-    """(3 * bins,) histogram of the x, y, z components of (N, 3) unit normals over [-1, 1]."""
-    return channel_histograms(np.asarray(normals, dtype=float), bins, (-1.0, 1.0))
+def normal_histogram(normals: np.ndarray, bins: int = 16, value_range=(-1.0, 1.0)) -> np.ndarray:
+    """(3 * bins,) histogram of the x, y, z components of (N, 3) unit normals
+    over `value_range` (default [-1, 1])."""
+    return channel_histograms(np.asarray(normals, dtype=float), bins, value_range)
 
 
 def extents(points: np.ndarray) -> np.ndarray:
@@ -143,7 +150,7 @@ def cluster_features(cloud: Cloud, config: FeatureConfig | None = None, normals:
     if normals is None:
         normals = estimate_normals(cloud.points, config.normal_radius, config.normal_max_nn, cloud.viewpoint)
     parts = [colour_histogram(cloud.colors, config.colour_bins, config.colour_space, config.colour_range),
-             normal_histogram(normals, config.normal_bins)]
+             normal_histogram(normals, config.normal_bins, config.normal_range)]
     if config.extents:
         parts.append(extents(cloud.points))
     return np.concatenate(parts)
