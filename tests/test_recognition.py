@@ -1,0 +1,147 @@
+"""Recognition in the test worlds, the requests files, and their grader."""
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import yaml
+
+from workbook.camera import frame_to_cloud
+from workbook.catalogue import load_catalogue
+from workbook.errors import WorkbookError
+from workbook.recognition import grade, load_requests, place_slot, plan_requests, recognize, write_requests
+from workbook.scene import build_scene
+from workbook.worlds import load_boxes, load_pick_list, load_world
+
+
+@pytest.fixture(scope="module")
+def recognitions():
+    out = {}
+    for world in (1, 2, 3):
+        with build_scene(world) as scene:
+            cloud = frame_to_cloud(scene.camera().render(seed=0))
+        out[world] = recognize(cloud)
+    return out
+
+
+@pytest.mark.parametrize("world, count", [(1, 3), (2, 5), (3, 8)])
+def test_every_object_is_requested_with_the_right_arm_box_and_pick_pose(recognitions, tmp_path, world, count):
+    spec = load_world(world)
+    requests = plan_requests(recognitions[world], load_pick_list(world), spec.boxes, spec.test_scene_num)
+    assert requests["not_found"] == [] and len(requests["object_list"]) == count
+    path = write_requests(requests, tmp_path / f"output_{world}.yaml")
+    report = grade(path, world)
+    for row in report["rows"]:
+        assert row["label_correct"] and row["arm_correct"] and row["box_correct"], row
+        assert row["pick_error_cm"] <= 2.0, row
+    assert report["summary"]["strict_score"] == 1.0 and report["summary"]["original_score"] == 1.0
+
+
+def test_the_file_has_the_original_layout(recognitions, tmp_path):
+    spec = load_world(1)
+    path = write_requests(plan_requests(recognitions[1], load_pick_list(1), spec.boxes, 1), tmp_path / "o.yaml")
+    data = yaml.safe_load(path.read_text())
+    first = data["object_list"][0]
+    assert list(first) == ["test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose"]
+    assert first == {**first, "test_scene_num": 1, "arm_name": "right", "object_name": "biscuits"}
+    assert set(first["pick_pose"]) == {"position", "orientation"} and set(first["pick_pose"]["orientation"]) == set("xyzw")
+
+
+def test_the_same_seed_gives_the_same_file_byte_for_byte(tmp_path):
+    paths = []
+    for run in ("a", "b"):
+        proc = subprocess.run([sys.executable, "-m", "workbook", "recognize", "--world", "2", "--seed", "3",
+                               "--out", str(tmp_path / run), "--json"], capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        paths.append(tmp_path / run / "output_2.yaml")
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+
+
+def test_successive_objects_get_their_own_place_slots():
+    box = load_boxes()[0]
+    slots = np.array([place_slot(box, k) for k in range(6)])
+    assert len({tuple(s) for s in slots}) == 6
+    assert np.all(np.abs(slots[:, :2] - box.position[:2]) < np.array(box.size[:2]) / 2)
+
+
+def test_an_object_not_on_the_table_is_reported_and_the_rest_written(recognitions, tmp_path):
+    spec = load_world(1)  # world 1 holds biscuits, soap, soap2; pick list 3 names eight objects
+    requests = plan_requests(recognitions[1], load_pick_list(3), spec.boxes, 1)
+    assert sorted(requests["not_found"]) == ["book", "eraser", "glue", "snacks", "sticky_notes"]
+    path = write_requests(requests, tmp_path / "output_1.yaml")
+    assert [r["object_name"] for r in load_requests(path)] == ["biscuits", "soap2", "soap"]
+
+
+def test_a_pick_list_naming_an_unknown_object_is_an_error(tmp_path):
+    path = tmp_path / "p.yaml"
+    path.write_text("test_scene_num: 1\nobject_list:\n  - {name: soap, group: red}\n  - {name: teapot, group: red}\n")
+    with pytest.raises(WorkbookError, match=r"p\.yaml:4.*teapot"):
+        load_pick_list(path, load_catalogue())
+
+
+@pytest.mark.parametrize("text, where", [
+    ("test_scene_num: 1\nobject_list:\n  - {name: soap, group: red\n", ":4"),
+    ("test_scene_num: 1\nobject_list:\n  - {name: soap}\n", ":3"),
+])
+def test_a_malformed_pick_list_names_the_file_and_line(tmp_path, text, where):
+    path = tmp_path / "p.yaml"
+    path.write_text(text)
+    with pytest.raises(WorkbookError) as exc:
+        load_pick_list(path)
+    assert f"p.yaml{where}" in str(exc.value)
+
+
+def test_a_malformed_box_file_names_the_file_and_line(tmp_path):
+    path = tmp_path / "boxes.yaml"
+    path.write_text(textwrap.dedent("""\
+        boxes:
+          - name: left
+            arm: middle
+            group: red
+            colour: "#ff0000"
+            position: [0, 0.7, 0.6]
+            size: [0.4, 0.3, 0.2]
+        """))
+    with pytest.raises(WorkbookError, match=r"boxes\.yaml:3: boxes\[0\]\.arm"):
+        load_boxes(path)
+
+
+def test_an_output_folder_that_cannot_be_written_is_a_clear_error(recognitions, tmp_path):
+    blocker = tmp_path / "not_a_folder"
+    blocker.write_text("a file where the folder should be")
+    spec = load_world(1)
+    requests = plan_requests(recognitions[1], load_pick_list(1), spec.boxes, 1)
+    with pytest.raises(WorkbookError, match="not_a_folder"):
+        write_requests(requests, blocker / "output_1.yaml")
+    assert blocker.read_text() == "a file where the folder should be"
+
+
+def test_the_grader_catches_a_wrong_arm_and_a_far_pick(recognitions, tmp_path):
+    spec = load_world(1)
+    requests = plan_requests(recognitions[1], load_pick_list(1), spec.boxes, 1)
+    requests["object_list"][0]["arm_name"] = "left"
+    requests["object_list"][1]["pick_pose"]["position"]["x"] += 0.05
+    report = grade(write_requests(requests, tmp_path / "o.yaml"), 1)
+    rows = {r["object"]: r for r in report["rows"]}
+    assert rows["biscuits"]["arm_correct"] is False
+    assert rows["soap"]["pick_error_cm"] > 4.5 and rows["soap"]["strict_pass"] is False
+    assert rows["soap"]["original_pass"] is True  # the original's 17 cm would still have passed it
+    assert report["summary"]["strict_score"] == pytest.approx(1 / 3)
+
+
+def test_recognize_cli_json_and_grade_cli(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "workbook", "recognize", "--world", "3", "--out", str(tmp_path),
+                           "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert [c["label"] for c in result["clusters"]] == [c["ground_truth"] for c in result["clusters"]]
+    assert all(0 < c["confidence"] <= 1 for c in result["clusters"]) and result["not_found"] == []
+    proc = subprocess.run([sys.executable, "-m", "workbook", "grade", str(tmp_path / "output_3.yaml"), "--world", "3",
+                           "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["summary"]["strict_score"] == 1.0
+    proc = subprocess.run([sys.executable, "-m", "workbook", "grade", str(tmp_path / "nope.yaml"), "--world", "3"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "nope.yaml: file not found" in proc.stderr
