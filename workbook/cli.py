@@ -200,6 +200,28 @@ def cmd_grade(args) -> dict:
     return report
 
 
+def cmd_clutter(args) -> dict:
+    from .clutter import accuracy_by_visibility, run_clutter
+    t0 = time.perf_counter()
+    records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json)
+    rows = accuracy_by_visibility(records)
+    seconds = time.perf_counter() - t0
+    if args.png:
+        import matplotlib.pyplot as plt
+
+        from .plots import plot_visibility, save_figure
+        fig = plot_visibility(records, rows)
+        save_figure(fig, args.png)
+        plt.close(fig)
+    if not args.json:
+        print(_table([[f"{100 * r['from']:.0f}-{100 * r['to']:.0f}%" + (" (all at least 50%)" if r.get("summary") else ""),
+                       r["objects"], r["correct"], "-" if r["accuracy"] is None else f"{r['accuracy']:.1%}"]
+                      for r in rows], ["visible", "objects", "labelled correctly", "accuracy"]))
+        print(f"{args.scenes} scenes of series {args.seed}, {len(records)} objects, in {seconds:.0f} s"
+              + (f"; plot in {args.png}" if args.png else ""))
+    return {"scenes": args.scenes, "seed": args.seed, "rows": rows, "records": records, "seconds": round(seconds, 1)}
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(prog="python -m workbook", description=__doc__.splitlines()[0])
@@ -243,6 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
     p.add_argument("--seed", type=int, default=0, help="seed of the render the visible points come from")
     p.set_defaults(func=cmd_grade)
+    p = sub.add_parser("clutter", parents=[common], help="recognition accuracy against occlusion on random scenes")
+    p.add_argument("--scenes", type=int, default=50, help="how many scenes (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
+    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
+    p.set_defaults(func=cmd_clutter)
     return parser
 
 

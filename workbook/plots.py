@@ -282,3 +282,30 @@ def plot_confusion(matrix, names, normalised: bool = False, ax=None, title=None)
     ax.set_title(title or ("normalised confusion matrix" if normalised else "confusion matrix"))
     ax.figure.tight_layout()
     return ax.figure
+
+
+def plot_visibility(records, rows, ax=None):
+    """Each object's visible fraction, correct (green) or not (red), and the
+    accuracy per visibility bin (`clutter.accuracy_by_visibility`)."""
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.8))
+    rng = np.random.default_rng(0)
+    visible = np.array([r["visible"] for r in records])
+    correct = np.array([r["correct"] for r in records])
+    jitter = rng.uniform(-0.03, 0.03, len(records))
+    ax.scatter(visible[correct], 1.08 + jitter[correct], s=8, c="tab:green", label="labelled correctly")
+    ax.scatter(visible[~correct], -0.08 + jitter[~correct], s=12, c="tab:red", label="wrong or missed")
+    for r in rows:
+        if r.get("summary") or r["accuracy"] is None:
+            continue
+        ax.plot([r["from"], r["to"]], [r["accuracy"]] * 2, c="k", lw=2)
+        ax.text((r["from"] + r["to"]) / 2, r["accuracy"] - 0.07, f"{r['accuracy']:.0%} of {r['objects']}",
+                ha="center", fontsize=8)
+    ax.set_xlabel("visible fraction of the object")
+    ax.set_ylabel("accuracy in the bin")
+    ax.set_xlim(0, 1.02)
+    ax.set_ylim(-0.2, 1.2)
+    ax.legend(loc="center left", fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax.figure

@@ -1,0 +1,45 @@
+"""Random clutter: seeded scenes, visible fractions, accuracy by visibility."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from workbook.clutter import accuracy_by_visibility, clutter_scene, run_clutter
+from workbook.errors import WorkbookError
+
+
+def test_a_scene_is_the_same_for_the_same_seed_and_holds_3_to_8_objects():
+    a, b = clutter_scene(4, seed=7), clutter_scene(4, seed=7)
+    assert a == b
+    assert 3 <= len(a) <= 8 and len({r["object"] for r in a}) == len(a)
+    assert all(0.0 <= r["visible"] <= 1.0 for r in a)
+    assert clutter_scene(5, seed=7) != a
+
+
+def test_accuracy_by_visibility_bins_the_records():
+    records = [{"visible": v, "correct": c} for v, c in ((0.1, False), (0.3, True), (0.6, True), (0.9, True),
+                                                          (0.95, False), (1.0, True))]
+    rows = accuracy_by_visibility(records)
+    assert [r["objects"] for r in rows] == [1, 1, 1, 3, 4]
+    assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
+
+
+def test_at_least_95_percent_of_the_well_visible_objects_are_labelled_correctly():
+    scenes = 50  # the issue's figure; about 10 s on two cores, so quick mode runs it too
+    records = run_clutter(scenes, seed=0)
+    well_visible = accuracy_by_visibility(records)[-1]
+    assert well_visible["objects"] >= 3 * scenes
+    assert well_visible["accuracy"] >= 0.95, well_visible
+    assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
+
+
+def test_clutter_cli(tmp_path):
+    png = tmp_path / "c.png"
+    proc = subprocess.run([sys.executable, "-m", "workbook", "clutter", "--scenes", "3", "--seed", "1", "--json",
+                           "--png", str(png)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["scenes"] == 3 and len(out["rows"]) == 5 and png.stat().st_size > 5000
+    with pytest.raises(WorkbookError, match="scenes"):
+        run_clutter(0)
