@@ -25,6 +25,7 @@ bench: setup
 	$(PY) bench/camera.py
 	$(PY) bench/perception.py
 	$(PY) bench/features.py
+	$(PY) bench/recognition.py
 	$(PY) bench/capture.py
 	$(PY) bench/train.py
 

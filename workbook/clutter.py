@@ -51,9 +51,11 @@ def _place(scene, specs, rng, tries: int = 40):
     return placed
 
 
-def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None) -> list:
+def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, details: bool = False):
     """Build, recognise and score scene `index` of the series `seed`.
-    Returns one record per placed object: name, visible fraction, label, correct."""
+    Returns one record per placed object: name, visible fraction, label,
+    correct. With `details`, returns (records, {"frame", "cloud",
+    "recognition", "matches"}) for a closer look."""
     import pybullet as pb
 
     from .camera import NO_NOISE, frame_to_cloud
@@ -104,6 +106,8 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None) -
         label = label_of.get(name)
         records.append({"scene": index, "object": name, "visible": round(min(fraction, 1.0), 4),
                         "label": label, "correct": label == name})
+    if details:
+        return records, {"frame": frame, "cloud": cloud, "recognition": rec, "matches": matches}
     return records
 
 

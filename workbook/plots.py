@@ -309,3 +309,34 @@ def plot_visibility(records, rows, ax=None):
     ax.legend(loc="center left", fontsize=8)
     ax.grid(alpha=0.3)
     return ax.figure
+
+
+def plot_failure(frame, pixels, title, features=None, reference=None, config=None, names=None):
+    """A failure, side by side: the part of the colour image around `pixels`
+    (flat indices into the full image), and, given `features` (D,) and the
+    mean `reference` (2, D) of the true and the predicted class, their colour
+    and normal histograms."""
+    plt = _plt()
+    H, W = frame.intrinsics.height, frame.intrinsics.width
+    v, u = np.divmod(np.asarray(pixels), W)
+    pad = 12
+    v0, v1 = max(v.min() - pad, 0), min(v.max() + pad, H)
+    u0, u1 = max(u.min() - pad, 0), min(u.max() + pad, W)
+    crop = frame.rgb[v0 - frame.window[1]:v1 - frame.window[1], u0 - frame.window[0]:u1 - frame.window[0]]
+    panels = 1 if features is None else 3
+    fig, axes = plt.subplots(1, panels, figsize=(4 + 4.5 * (panels - 1), 3.2), squeeze=False)
+    axes[0, 0].imshow(crop)
+    axes[0, 0].set_title(title, fontsize=9)
+    axes[0, 0].axis("off")
+    if features is not None:
+        cb, nb = config.colour_bins, config.normal_bins
+        for ax, part, label in ((axes[0, 1], slice(0, 3 * cb), "colour histograms"),
+                                (axes[0, 2], slice(3 * cb, 3 * cb + 3 * nb), "normal histograms")):
+            ax.step(np.arange(part.stop - part.start), features[part], where="mid", label="this cluster", c="k")
+            for row, name, c in zip(reference, names, ("tab:green", "tab:red")):
+                ax.step(np.arange(part.stop - part.start), row[part], where="mid", label=f"mean {name}", c=c, alpha=0.7)
+            ax.set_title(label, fontsize=9)
+            ax.set_yticks([])
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,92 @@
+"""Benchmark: the whole frame, cloud in, labelled centroids out.
+
+On one frame of each of worlds 1, 2 and 3, in one process, alternating:
+
+* ours: `recognition.recognize` (the perception pipeline, then features
+  and the default SVM);
+* baseline: a per-frame callback in the style of the write-ups: the same
+  stages in their order (the outlier filter on the full cloud first), then
+  for each cluster the colour and normal histograms built point by point in
+  Python loops (matplotlib's rgb_to_hsv per point), then the same SVM.
+
+Prints median milliseconds per frame and the ratio.
+
+    python bench/recognition.py [--repeats N] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from features import loop_features  # noqa: E402  (the baseline's per-point histograms)
+
+from workbook import quick  # noqa: E402
+from workbook.camera import frame_to_cloud  # noqa: E402
+from workbook.classifier import DEFAULT_MODEL, load_model  # noqa: E402
+from workbook.features import FeatureConfig, estimate_normals, extents  # noqa: E402
+from workbook.perception import WRITEUP_ORDER, PerceptionParams, perceive  # noqa: E402
+from workbook.recognition import recognize  # noqa: E402
+from workbook.scene import build_scene  # noqa: E402
+
+
+def baseline(cloud, model, card, config):
+    result = perceive(cloud, PerceptionParams(order=WRITEUP_ORDER))
+    rows = []
+    for c in result.clusters:
+        normals = estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint)
+        rows.append(np.concatenate([loop_features(c.colors, normals, config), extents(c.points)]))
+    labels = model.predict(np.stack(rows)) if rows else []
+    return [card["classes"][i] for i in labels], result.centroids
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    model, card = load_model(DEFAULT_MODEL)
+    config = FeatureConfig()
+    clouds = {}
+    for world in (1, 2, 3):
+        with build_scene(world) as scene:
+            clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
+    recognize(clouds[1], model, card)  # warm up
+    results = {}
+    for world, cloud in clouds.items():
+        ours_t, base_t = [], []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            rec = recognize(cloud, model, card)
+            t1 = time.perf_counter()
+            labels, _ = baseline(cloud, model, card, config)
+            t2 = time.perf_counter()
+            ours_t.append(1000 * (t1 - t0))
+            base_t.append(1000 * (t2 - t1))
+        assert sorted(labels) == sorted(rec.labels)  # the same answer
+        results[f"world{world}"] = {"objects": len(rec.labels), "ours_ms": round(statistics.median(ours_t), 1),
+                                    "baseline_ms": round(statistics.median(base_t), 1)}
+        results[f"world{world}"]["ratio"] = round(statistics.median(base_t) / statistics.median(ours_t), 1)
+    total = {k: sum(r[f"{k}_ms"] for r in results.values()) for k in ("ours", "baseline")}
+    out = {"benchmark": "recognition", "repeats": args.repeats, "results": results,
+           "overall_ratio": round(total["baseline"] / total["ours"], 1)}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"cloud in, labelled centroids out; median of {args.repeats} runs per world")
+    for world, r in results.items():
+        print(f"{world}: {r['objects']} objects, ours {r['ours_ms']:.1f} ms, baseline {r['baseline_ms']:.1f} ms, "
+              f"ratio {r['ratio']}x")
+    print(f"all three frames: ours {total['ours']:.1f} ms, baseline {total['baseline']:.1f} ms, "
+          f"ratio {out['overall_ratio']}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
