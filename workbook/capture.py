@@ -130,7 +130,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     from .camera import Lighting, frame_to_cloud
     from .features import estimate_normals, FeatureConfig
     from .perception import PerceptionParams, perceive
-    from .scene import _object_body
+    from .scene import _object_body, aabb_corners
     from .worlds import Placement
 
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
@@ -152,8 +152,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         if config.mode == "table":
             scene.step(config.settle)
         camera = scene.camera()
-        lo, hi = pb.getAABB(body, physicsClientId=scene.client)
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=0.4)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
         cloud = frame_to_cloud(frame)

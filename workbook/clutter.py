@@ -60,6 +60,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
 
     from .camera import NO_NOISE, frame_to_cloud
     from .capture import _chunk_scene
+    from .scene import aabb_corners
     from .classifier import DEFAULT_MODEL, load_model
     from .perception import match_clusters
     from .recognition import recognize
@@ -86,8 +87,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
             for other, body in placed.items():
                 if other != name:
                     pb.resetBasePositionAndOrientation(body, [0, 0, -10], [0, 0, 0, 1], physicsClientId=scene.client)
-            lo, hi = pb.getAABB(placed[name], physicsClientId=scene.client)
-            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            corners = aabb_corners(scene, placed[name])
             solo = camera.render(noise=NO_NOISE, window=camera.window_around(corners, margin=0.1))
             alone[k] = np.sum(solo.labels == k)
             for other, body in placed.items():

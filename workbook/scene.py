@@ -127,16 +127,28 @@ def _table(client, table):
     return _static_compound(client, parts, (*table.centre, 0.0), table.yaw)
 
 
-def _drop_box(client, box):
+def drop_box_panels(box) -> dict:
+    """The five panels of an open drop box: name -> (size (3,), centre (3,)),
+    metres, the centre relative to the middle of the box's floor."""
     sx, sy, sz = box.size
     w = box.wall
-    parts = [((sx / 2, sy / 2, w / 2), (0, 0, w / 2)),
-             ((w / 2, sy / 2, sz / 2), (sx / 2 - w / 2, 0, sz / 2)),
-             ((w / 2, sy / 2, sz / 2), (-sx / 2 + w / 2, 0, sz / 2)),
-             ((sx / 2, w / 2, sz / 2), (0, sy / 2 - w / 2, sz / 2)),
-             ((sx / 2, w / 2, sz / 2), (0, -sy / 2 + w / 2, sz / 2))]
+    return {"bottom": ((sx, sy, w), (0, 0, w / 2)),
+            "front": ((w, sy, sz), (sx / 2 - w / 2, 0, sz / 2)),
+            "back": ((w, sy, sz), (-sx / 2 + w / 2, 0, sz / 2)),
+            "left": ((sx, w, sz), (0, sy / 2 - w / 2, sz / 2)),
+            "right": ((sx, w, sz), (0, -sy / 2 + w / 2, sz / 2))}
+
+
+def _drop_box(client, box):
+    parts = [(tuple(v / 2 for v in size), centre) for size, centre in drop_box_panels(box).values()]
     x, y, z = box.position
-    return _static_compound(client, parts, (x, y, z - sz), colour=(*box.colour, 1.0))
+    return _static_compound(client, parts, (x, y, z - box.size[2]), colour=(*box.colour, 1.0))
+
+
+def aabb_corners(scene, body) -> np.ndarray:
+    """(8, 3) corners of a body's axis-aligned bounding box, metres, world frame."""
+    lo, hi = pb.getAABB(body, physicsClientId=scene.client)
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
 
 def _robot_placeholder(client, robot):

@@ -197,24 +197,17 @@ def show_scene(vis, scene, path: str = "scene", opacity: float = 1.0):
     their bounding boxes."""
     import meshcat.geometry as g
     import meshcat.transformations as tf
-    from .scene import TABLE_COLOUR, TABLE_TOP_THICKNESS
+    from .scene import TABLE_COLOUR, TABLE_TOP_THICKNESS, drop_box_panels
     from .transforms import make_transform, rpy_matrix
     clear(vis, path)
     for name, t in scene.world.tables.items():
         T = make_transform(rpy_matrix(0, 0, t.yaw), [*t.centre, t.height - TABLE_TOP_THICKNESS / 2])
         _set_box(vis, f"{path}/tables/{name}", [*t.size, TABLE_TOP_THICKNESS], T, TABLE_COLOUR, opacity)
     for b in scene.world.boxes:
-        sx, sy, sz = b.size
-        x, y, z = b.position
-        w = b.wall
-        panels = {"bottom": ([sx, sy, w], [0, 0, -sz + w / 2]),
-                  "front": ([w, sy, sz], [sx / 2 - w / 2, 0, -sz / 2]),
-                  "back": ([w, sy, sz], [-sx / 2 + w / 2, 0, -sz / 2]),
-                  "left": ([sx, w, sz], [0, sy / 2 - w / 2, -sz / 2]),
-                  "right": ([sx, w, sz], [0, -sy / 2 + w / 2, -sz / 2])}
-        for pname, (size, offset) in panels.items():
+        floor = np.array(b.position) - [0, 0, b.size[2]]  # the position is the opening's centre
+        for pname, (size, centre) in drop_box_panels(b).items():
             _set_box(vis, f"{path}/boxes/{b.name}/{pname}", size,
-                     tf.translation_matrix(np.add([x, y, z], offset)), b.colour, opacity)
+                     tf.translation_matrix(floor + centre), b.colour, opacity)
     for name in scene.labels:
         spec = scene.specs[name]
         origin, quat = scene.object_pose(name)
