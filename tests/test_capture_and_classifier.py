@@ -178,3 +178,13 @@ def test_capture_cli_json_and_bad_input(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "workbook", "train", "--data", str(tmp_path / "nothing"), "--json"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "capture.json is missing" in proc.stderr and proc.stdout == ""
+
+
+def test_overwrite_replaces_a_capture_made_with_other_settings(small_capture, tmp_path):
+    out, _ = small_capture
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    other = CaptureConfig(chunk=3, samples_per_object=2, seed=9)
+    manifest = capture(copy, workers=1, progress=False, config=other, overwrite=True)
+    assert manifest["views"] == 16 and manifest["config"]["seed"] == 9
+    assert len(list((copy / "chunks").glob("*.npz"))) == 8

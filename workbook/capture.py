@@ -23,8 +23,7 @@ compressed `.npz` files under `DIR/chunks/`; a capture that was killed
 resumes by skipping the chunks already there. Chunks run in parallel with
 joblib, each worker process keeping its own PyBullet DIRECT client; joblib's
 Dask or Ray backends (`with joblib.parallel_config(backend="dask"): ...`) run
-the same tasks on a cluster unchanged. Each worker process opens its own
-PyBullet DIRECT client for each chunk.
+the same tasks on a cluster unchanged.
 """
 from __future__ import annotations
 
@@ -59,6 +58,8 @@ class CaptureConfig:
     lying_fraction: float = 0.25
     settle: float = 0.25
     mode: str = "table"
+    normal_radius: float = 0.02  # the normals stored with each cluster: metres, and
+    normal_max_nn: int = 30      # neighbours at most (training reuses them when its features match)
 
     def validate(self) -> "CaptureConfig":
         if not (isinstance(self.samples_per_object, int) and self.samples_per_object >= 1):
@@ -128,7 +129,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     import pybullet as pb
 
     from .camera import Lighting, frame_to_cloud
-    from .features import estimate_normals, FeatureConfig
+    from .features import estimate_normals
     from .perception import PerceptionParams, perceive
     from .scene import _object_body, aabb_corners
     from .worlds import Placement
@@ -146,9 +147,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     rpy = pb.getEulerFromQuaternion(quat)
     body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
     try:
-        scene.bodies = {spec.name: body}
-        scene.specs = {spec.name: spec}
-        scene.labels = [spec.name]
+        scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
             scene.step(config.settle)
         camera = scene.camera()
@@ -166,8 +165,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
             return None
         cluster = max(result.clusters, key=len)
         purity = float(np.mean(cluster.labels == 0))
-        normals = estimate_normals(cluster.points, FeatureConfig().normal_radius, FeatureConfig().normal_max_nn,
-                                   cluster.viewpoint)
+        normals = estimate_normals(cluster.points, config.normal_radius, config.normal_max_nn, cluster.viewpoint)
         return {"points": cluster.points.astype(np.float32), "colors": cluster.colors.astype(np.float32),
                 "normals": normals.astype(np.float32), "weights": cluster.weights.astype(np.float32),
                 "viewpoint": np.asarray(cluster.viewpoint, dtype=np.float32), "purity": purity}
@@ -206,11 +204,13 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
 
 
 def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, workers: int = -1,
-            progress: bool = True, config: CaptureConfig | None = None, mode: str = "table") -> dict:
+            progress: bool = True, config: CaptureConfig | None = None, mode: str = "table",
+            overwrite: bool = False) -> dict:
     """Capture `samples_per_object` views of every catalogue object into `out`.
 
-    Resumes a killed capture (chunks already written are kept) and refuses to
-    mix with a capture made with other settings. Returns the manifest.
+    Resumes a killed capture (chunks already written are kept). A folder
+    holding a capture made with other settings is refused, or, with
+    `overwrite`, emptied first. Returns the manifest.
     """
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
@@ -228,8 +228,11 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     if manifest_path.exists():
         old = json.loads(manifest_path.read_text())
         if {k: old.get(k) for k in identity} != identity:
-            raise WorkbookError("this folder holds a capture with other settings; use another --out "
-                                "or delete it", file=manifest_path)
+            if not overwrite:
+                raise WorkbookError("this folder holds a capture with other settings; use another --out, "
+                                    "delete it, or pass --overwrite", file=manifest_path)
+            for stale in list((out / "chunks").glob("*.npz")) + list(out.glob("features-*.npz")):
+                stale.unlink()
     atomic_write_text(manifest_path, json.dumps({**identity, "complete": False}, indent=2))
     n_chunks = -(-config.samples_per_object // config.chunk)
     tasks = [(name, i, c) for i, name in enumerate(catalogue.names) for c in range(n_chunks)

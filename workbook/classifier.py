@@ -44,8 +44,9 @@ def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bo
     if cache and path.exists():
         with np.load(path) as z:
             return z["X"], z["y"], list(data["names"]), data["hash"]
-    same_normals = (config.normal_radius, config.normal_max_nn) == (FeatureConfig().normal_radius,
-                                                                     FeatureConfig().normal_max_nn)
+    captured = data["manifest"]["config"]
+    same_normals = (config.normal_radius, config.normal_max_nn) == (captured.get("normal_radius"),
+                                                                     captured.get("normal_max_nn"))
     X = np.stack([cluster_features(c, config, c.normals if same_normals else None) for c in data["clusters"]])
     y = data["labels"]
     if cache:
@@ -87,7 +88,7 @@ def cross_validate(model, X, y, seed: int = 0, k: int = 5) -> np.ndarray:
 
 def study(X, y, kernels=KERNELS, Cs=C_VALUES, seed: int = 0, k: int = 5, n_jobs: int = -1) -> dict:
     """GridSearchCV over kernel x C. Returns `table` (a list of {kernel, C,
-    mean, std}) and `best` {kernel, C, mean, std}."""
+    mean, std}) and `best` {kernel, C, mean, std, scores (one per fold)}."""
     from sklearn.model_selection import GridSearchCV
     grid = GridSearchCV(make_model(seed=seed), {"svm__kernel": list(kernels), "svm__C": list(Cs)},
                         cv=folds(seed, k), n_jobs=n_jobs)
@@ -96,7 +97,8 @@ def study(X, y, kernels=KERNELS, Cs=C_VALUES, seed: int = 0, k: int = 5, n_jobs:
     table = [{"kernel": p["svm__kernel"], "C": float(p["svm__C"]), "mean": float(m), "std": float(s)}
              for p, m, s in zip(r["params"], r["mean_test_score"], r["std_test_score"])]
     best = {"kernel": grid.best_params_["svm__kernel"], "C": float(grid.best_params_["svm__C"]),
-            "mean": float(grid.best_score_), "std": float(r["std_test_score"][grid.best_index_])}
+            "mean": float(grid.best_score_), "std": float(r["std_test_score"][grid.best_index_]),
+            "scores": [float(r[f"split{i}_test_score"][grid.best_index_]) for i in range(k)]}
     return {"table": table, "best": best}
 
 
@@ -245,7 +247,7 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
     grid = study(X, y, kernels, Cs, seed, k)
     best = grid["best"]
     model = make_model(best["kernel"], best["C"], seed)
-    scores = cross_validate(model, X, y, seed, k)
+    scores = np.array(best["scores"])  # the grid search's folds for the chosen setting
     matrices = confusion(model, X, y, names, seed, k)
     curve = learning_curve(X, y, sizes, best["kernel"], best["C"], seed)
     model.fit(X, y)

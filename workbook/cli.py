@@ -53,8 +53,7 @@ def cmd_perceive(args) -> dict:
     from .plots import plot_frame_and_cloud, save_figure
     from .scene import build_scene
 
-    params = PerceptionParams(cluster_method=args.method)
-    params.validate()
+    params = PerceptionParams(cluster_method=args.method).validate()
     timings = {}
     t0 = time.perf_counter()
     with build_scene(args.world, args.catalogue, gui=args.gui) as scene:
@@ -105,7 +104,7 @@ def cmd_capture(args) -> dict:
     from .capture import capture
     t0 = time.perf_counter()
     manifest = capture(args.out, args.samples_per_object, args.seed, args.catalogue, workers=args.workers,
-                       progress=not args.json, mode=args.mode)
+                       progress=not args.json, mode=args.mode, overwrite=args.overwrite)
     seconds = time.perf_counter() - t0
     result = {"out": str(args.out), "views": manifest["views"], "missed": manifest["missed"],
               "objects": manifest["objects"], "seed": args.seed, "seconds": round(seconds, 2),
@@ -123,7 +122,6 @@ def cmd_train(args) -> dict:
     if args.catalogue:
         captured = load_capture(args.data)["manifest"]
         if captured["catalogue_hash"] != catalogue_hash(load_catalogue(args.catalogue)):
-            from .errors import WorkbookError
             raise WorkbookError(f"the capture in {args.data} was made with another catalogue "
                                 f"({captured['catalogue']}); capture again with this one", file=args.catalogue)
     t0 = time.perf_counter()
@@ -245,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=-1, help="processes (default: one per core)")
     p.add_argument("--mode", choices=("table", "floating"), default="table",
                    help="objects resting on the table (default) or floating alone, as the original captured them")
+    p.add_argument("--overwrite", action="store_true", help="replace a capture made with other settings in --out")
     p.set_defaults(func=cmd_capture)
     p = sub.add_parser("train", parents=[common], help="the SVM study on a capture; save the chosen model")
     p.add_argument("--data", default="out/capture", help="capture folder (default out/capture)")

@@ -87,6 +87,12 @@ class Cloud:
         """The points whose ground-truth label is object `name`."""
         return self.select(self.labels == self.names.index(name))
 
+    def centre_of(self, name: str) -> np.ndarray:
+        """(3,) mean of the points whose ground truth is object `name` (the
+        centre of its visible points, for grading)."""
+        return np.average(self.points[self.labels == self.names.index(name)], axis=0,
+                          weights=self.weights[self.labels == self.names.index(name)])
+
     def label_counts(self) -> dict:
         """name -> number of points labelled with that object (0 if unseen)."""
         counts = np.bincount(self.labels[self.labels >= 0], minlength=len(self.names))

@@ -59,8 +59,10 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
     return _relabel_by_size(components, (sizes >= min_size) & (sizes <= max_size))
 
 
-def dbscan_clusters(points: np.ndarray, eps: float, min_points: int) -> np.ndarray:
-    """DBSCAN (Open3D) of (N, 3) points; see module doc."""
+def dbscan_clusters(points: np.ndarray, eps: float, min_points: int, min_size: int = 1,
+                    max_size: int | None = None) -> np.ndarray:
+    """DBSCAN (Open3D) of (N, 3) points, keeping clusters of `min_size` to
+    `max_size` points; see module doc."""
     if not eps > 0:
         raise WorkbookError(f"expected a positive eps in metres, got {eps}", field="dbscan_eps")
     if min_points < 1:
@@ -71,8 +73,10 @@ def dbscan_clusters(points: np.ndarray, eps: float, min_points: int) -> np.ndarr
     labels = np.asarray(pcd.cluster_dbscan(float(eps), int(min_points)), dtype=np.int64)
     if (labels >= 0).any():
         clustered = labels >= 0
+        sizes = np.bincount(labels[clustered])
+        max_size = len(points) if max_size is None else max_size
         out = np.full(len(labels), -1)
-        out[clustered] = _relabel_by_size(labels[clustered], np.ones(labels.max() + 1, bool))
+        out[clustered] = _relabel_by_size(labels[clustered], (sizes >= min_size) & (sizes <= max_size))
         return out
     return labels
 

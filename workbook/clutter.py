@@ -72,9 +72,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
     names = [catalogue.names[i] for i in rng.choice(len(catalogue), count, replace=False)]
     with _chunk_scene(catalogue_path) as scene:
         placed = _place(scene, [catalogue[n] for n in names], rng)
-        scene.bodies = placed
-        scene.specs = {n: catalogue[n] for n in placed}
-        scene.labels = list(placed)
+        scene.adopt(placed, {n: catalogue[n] for n in placed})
         scene.step(1.0)
         camera = scene.camera()
         frame = camera.render(seed=int(rng.integers(2**31)))

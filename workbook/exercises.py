@@ -138,7 +138,7 @@ def grade_plane_fit(fn) -> bool:
                                  "normal (the cross product of two edges of the sampled triangle)")
         dist = point_plane_distance(points, model)
         if not np.array_equal(inliers, dist < distance) and not np.array_equal(inliers, dist <= distance):
-            if np.array_equal(inliers, np.abs(points @ model[:3] + model[3]) > distance):
+            if np.array_equal(inliers, dist > distance) or np.array_equal(inliers, dist >= distance):
                 raise ExerciseFailed("the mask is inverted: inliers are the points NEAR the plane")
             raise ExerciseFailed("the inliers should be exactly the points within `distance` of your plane: "
                                  "|a x + b y + c z + d| < distance")

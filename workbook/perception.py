@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -94,9 +94,6 @@ class PerceptionParams:
     def with_(self, **changes) -> "PerceptionParams":
         return replace(self, **changes).validate()
 
-    def as_dict(self) -> dict:
-        return asdict(self)
-
 
 @dataclass
 class Stage:
@@ -108,8 +105,10 @@ class Stage:
 @dataclass
 class PerceptionResult:
     """`clusters`: one Cloud per object found, largest first; `centroids`
-    (K, 3) metres, world frame; `table` and `objects`: RANSAC's inliers and
-    outliers; `plane` (4,); `stages`: size and time after each stage."""
+    (K, 3) metres, world frame; `objects`: the cloud after every stage but
+    clustering, and `labels` its cluster of each point (-1: none); `table`
+    and `plane` (4,): RANSAC's plane and its points, when the order holds
+    "ransac"; `stages`: size and time after each stage."""
 
     clusters: list
     centroids: np.ndarray
@@ -120,14 +119,14 @@ class PerceptionResult:
     params: PerceptionParams | None = None
 
     @property
-    def table(self) -> Cloud:
-        """RANSAC's inliers: the table's points."""
-        return self.found_plane.inliers
+    def table(self) -> Cloud | None:
+        """RANSAC's inliers: the table's points (None without RANSAC)."""
+        return self.found_plane.inliers if self.found_plane is not None else None
 
     @property
-    def plane(self) -> np.ndarray:
-        """(4,) the table plane (a, b, c, d), unit normal up."""
-        return self.found_plane.model
+    def plane(self) -> np.ndarray | None:
+        """(4,) the table plane (a, b, c, d), unit normal up (None without RANSAC)."""
+        return self.found_plane.model if self.found_plane is not None else None
 
     @property
     def total_ms(self) -> float:
@@ -149,13 +148,7 @@ def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
     """Cluster (N, 3) points with the method and sizes of `p`."""
     if p.cluster_method == "euclidean":
         return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
-    labels = dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points)
-    sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, int)
-    bad = np.flatnonzero((sizes < p.cluster_min_size) | (sizes > p.cluster_max_size))
-    labels[np.isin(labels, bad)] = -1
-    if (labels >= 0).any():  # renumber 0..K-1, keeping the size order
-        _, labels[labels >= 0] = np.unique(labels[labels >= 0], return_inverse=True)
-    return labels
+    return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
 
 
 def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> PerceptionResult:
@@ -224,8 +217,7 @@ def match_clusters(result: PerceptionResult, cloud: Cloud) -> list:
             best = int(np.bincount(objects).argmax())
             name = cloud.names[best]
             purity = float(np.mean(c.labels == best))
-            truth = cloud.points[cloud.labels == best].mean(axis=0)
-            error = float(np.linalg.norm(result.centroids[i] - truth))
+            error = float(np.linalg.norm(result.centroids[i] - cloud.centre_of(name)))
         else:
             name, purity, error = None, 0.0, None
         out.append(ClusterMatch(i, len(c), result.centroids[i], name, purity,

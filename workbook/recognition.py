@@ -12,6 +12,7 @@ item's group, so that successive objects do not land on one another.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +25,6 @@ from .features import FeatureConfig, features_of
 from .perception import PerceptionParams, perceive
 from .yamlio import atomic_write_text, load_yaml
 
-ARM_OF_GROUP = {"red": "left", "green": "right"}
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
 SLOT_SPACING = 0.1  # metres between place slots in a box
 
@@ -41,6 +41,12 @@ class Recognition:
     classes: list = field(default_factory=list)
 
 
+@functools.lru_cache(maxsize=4)
+def _default_model(key: str, features: FeatureConfig):
+    """The default model, loaded once per feature configuration (not per frame)."""
+    return load_model(DEFAULT_MODEL, features)
+
+
 def _softmax(values: np.ndarray) -> np.ndarray:
     z = values - values.max(axis=1, keepdims=True)
     e = np.exp(z)
@@ -53,7 +59,9 @@ def recognize(cloud, model=None, card=None, params: PerceptionParams | None = No
     models/default.skops)."""
     features = features or FeatureConfig()
     if model is None:
-        model, card = load_model(DEFAULT_MODEL, features)
+        model, card = _default_model(features.key(), features)
+    elif card is None:
+        raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
     classes = list(card["classes"])
     result = perceive(cloud, params)
     if not result.clusters:
@@ -148,7 +156,7 @@ def load_requests(path) -> list:
 
 
 ORIGINAL_PASS = {1: 1.0, 2: 0.8, 3: 0.75}
-ORIGINAL_TOLERANCE = 0.17  # metres (squared distance under 0.03 m^2)
+ORIGINAL_TOLERANCE = 0.03 ** 0.5  # metres: the original passed a squared distance under 0.03 m^2
 STRICT_TOLERANCE = 0.02
 
 
@@ -167,7 +175,7 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
     boxes = {b.group: b for b in world_spec.boxes}
     with build_scene(world_spec, catalogue) as scene:
         cloud = frame_to_cloud(scene.camera().render(seed=seed))
-    centres = {n: cloud.of_object(n).points.mean(axis=0) for n, k in cloud.label_counts().items() if k}
+    centres = {n: cloud.centre_of(n) for n, k in cloud.label_counts().items() if k}
     rows = []
     by_name = {r["object_name"]: r for r in requests}
     for item in pick_list.items:
@@ -179,11 +187,12 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
             in_box = box is not None and np.all(np.abs(r["place"][:2] - np.array(box.position[:2]))
                                                  <= np.array(box.size[:2]) / 2)
             error = float(np.linalg.norm(r["pick"] - centres[item.name])) if item.name in centres else None
-            row.update(label_correct=nearest == item.name, arm_correct=box is not None and r["arm_name"] == box.arm,
-                       box_correct=bool(in_box), pick_error_cm=None if error is None else round(100 * error, 2),
-                       original_pass=error is not None and error ** 2 < 0.03 and nearest == item.name,
-                       strict_pass=error is not None and error <= STRICT_TOLERANCE and nearest == item.name
-                       and r["arm_name"] == box.arm and bool(in_box))
+            arm_correct = box is not None and r["arm_name"] == box.arm
+            close = error is not None and nearest == item.name
+            row.update(label_correct=nearest == item.name, arm_correct=arm_correct, box_correct=bool(in_box),
+                       pick_error_cm=None if error is None else round(100 * error, 2),
+                       original_pass=close and error < ORIGINAL_TOLERANCE,
+                       strict_pass=close and error <= STRICT_TOLERANCE and arm_correct and bool(in_box))
         rows.append(row)
     n = len(rows)
     summary = {"items": n, "requested": sum(r["requested"] for r in rows),

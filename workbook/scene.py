@@ -59,6 +59,13 @@ class Scene:
             pb.disconnect(self.client)
         self.client = None
 
+    def adopt(self, bodies: dict, specs: dict):
+        """Take `bodies` (name -> body id, made in this client) as the scene's
+        objects, with their catalogue `specs`, in this label order."""
+        self.bodies = dict(bodies)
+        self.specs = {name: specs[name] for name in bodies}
+        self.labels = list(bodies)
+
     def label_lookup(self) -> np.ndarray:
         """(max body id + 2,) int32: body id -> label index, -1 for furniture.
         Index with `seg + 1` so that PyBullet's -1 (nothing) maps to -1."""

@@ -30,8 +30,3 @@ def apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Apply a (4, 4) transform to (N, 3) points."""
     return points @ T[:3, :3].T + T[:3, 3]
 
-
-def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
-    """(x, y, z, w) quaternion of a (3, 3) rotation (PyBullet's order)."""
-    from scipy.spatial.transform import Rotation
-    return Rotation.from_matrix(R).as_quat()

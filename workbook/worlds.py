@@ -224,10 +224,8 @@ def world_path(world) -> Path:
     """The file of a built-in world (1, 2, 3 or 'challenge'), or `world` itself
     if it is a path to a YAML file."""
     key = str(world)
-    if key in ("1", "2", "3"):
-        return DATA_DIR / "worlds" / f"world{key}.yaml"
-    if key == "challenge":
-        return DATA_DIR / "worlds" / "challenge.yaml"
+    if key in WORLD_NAMES:
+        return DATA_DIR / "worlds" / (f"world{key}.yaml" if key.isdigit() else f"{key}.yaml")
     path = Path(key)
     if path.suffix in (".yaml", ".yml"):
         return path
