@@ -43,10 +43,12 @@ def main(argv=None):
     paths = args.paths or sorted(Path(__file__).resolve().parent.parent.joinpath("notebooks").glob("*.ipynb"))
     for path in paths:
         nb = nbformat.read(path, as_version=4)
-        if args.execute:
+        checked = any(c.cell_type == "code" and MARK in c.source for c in nb.cells)
+        if args.execute and checked:  # only the checked cells keep outputs, so only they need a run
             from nbclient import NotebookClient
             os.environ["WORKBOOK_QUICK"] = "1"
-            NotebookClient(nb, timeout=600, allow_errors=True, resources={"metadata": {"path": str(path.parent)}}).execute()
+            # A short per-cell timeout: nbclient can wait forever on ipywidgets cells (nbclient #312).
+            NotebookClient(nb, timeout=120, allow_errors=True, resources={"metadata": {"path": str(path.parent)}}).execute()
         nbformat.write(strip(nb), path)
         print(f"stripped {path}")
     return 0
