@@ -5,8 +5,8 @@
     write_requests(requests, "out/output_3.yaml")
 
 Each cluster gets the model's label and a confidence: the softmax of the
-SVM's one-vs-rest decision values (a score in [0, 1], not a calibrated
-probability). The pick pose is the cluster's centroid (the centre of its raw
+SVC's per-class scores, which scikit-learn builds from its one-vs-one votes
+(a score in [0, 1], not a calibrated probability). The pick pose is the cluster's centroid (the centre of its raw
 points, metres, world frame); the place pose is a slot above the box of the
 item's group, so that successive objects do not land on one another.
 """
