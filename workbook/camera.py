@@ -201,19 +201,21 @@ def depth_to_points(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     in the camera optical frame, one per valid pixel, in row-major pixel order.
     """
     depth = np.asarray(depth, dtype=np.float64)
-    v, u = np.nonzero(np.isfinite(depth) & (depth > 0))
-    z = depth[v, u]
-    x = (u - K[0, 2]) * z / K[0, 0]
-    y = (v - K[1, 2]) * z / K[1, 1]
-    return np.column_stack([x, y, z])
+    return _backproject(depth, K, np.flatnonzero(np.isfinite(depth) & (depth > 0)))
+
+
+def _backproject(depth: np.ndarray, K: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """(N, 3) camera-frame points of the pixels at flat indices `flat`."""
+    v, u = np.divmod(flat, depth.shape[1])
+    z = depth.reshape(-1)[flat].astype(np.float64)
+    return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
 
 
 def frame_to_cloud(frame: Frame) -> Cloud:
     """The world-frame coloured cloud of a frame: (N, 3) points, colours,
     ground-truth labels and source pixels (see `workbook.cloud.Cloud`)."""
-    valid = np.isfinite(frame.depth) & (frame.depth > 0)
-    flat = np.flatnonzero(valid)
-    points = apply(frame.world_from_camera, depth_to_points(frame.depth, frame.K))
+    flat = np.flatnonzero(np.isfinite(frame.depth) & (frame.depth > 0))
+    points = apply(frame.world_from_camera, _backproject(frame.depth, frame.K, flat))
     colors = frame.rgb.reshape(-1, 3)[flat] / 255.0
     labels = frame.labels.reshape(-1)[flat]
     v, u = np.divmod(flat, frame.depth.shape[1])

@@ -115,9 +115,7 @@ class Cloud:
         """Write PCD or PLY (by the file's ending), atomically. Points and
         colours only: the ground-truth labels do not travel in these formats."""
         import open3d as o3d
-        path = Path(path)
-        if path.suffix.lower() not in CLOUD_FORMATS:
-            raise WorkbookError(f"expected a file ending in .pcd or .ply, got {path.name!r}", file=path)
+        path = _cloud_path(path)
         pcd = self.to_open3d()
 
         def write(tmp):
@@ -126,12 +124,17 @@ class Cloud:
         return atomic_write(path, write)
 
 
-def load_cloud(path) -> Cloud:
-    """Read a PCD or PLY file into a Cloud (points and colours)."""
-    import open3d as o3d
+def _cloud_path(path) -> Path:
     path = Path(path)
     if path.suffix.lower() not in CLOUD_FORMATS:
         raise WorkbookError(f"expected a file ending in .pcd or .ply, got {path.name!r}", file=path)
+    return path
+
+
+def load_cloud(path) -> Cloud:
+    """Read a PCD or PLY file into a Cloud (points and colours)."""
+    import open3d as o3d
+    path = _cloud_path(path)
     if not path.is_file():
         raise WorkbookError("file not found", file=path)
     pcd = o3d.io.read_point_cloud(str(path))
