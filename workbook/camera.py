@@ -165,13 +165,14 @@ class Frame:
 def camera_pose(spec: CameraSpec, robot, base_yaw: float = 0.0) -> np.ndarray:
     """(4, 4) world-from-optical-frame pose of the camera on the torso.
 
-    The torso link sits at `robot.torso_origin` above the base link (raised
-    by the torso joint); the camera at `spec.mount` from it, pitched down by
+    The torso link sits at `robot.torso_origin` above the base link, moved
+    by the torso joint along its axis, which is -z (as in the original PR2
+    model); the camera at `spec.mount` from it, pitched down by
     `spec.pitch`. `base_yaw` (rad) turns the whole robot about z.
     """
     c, s = np.cos(base_yaw), np.sin(base_yaw)
     Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-    torso = np.array(robot.torso_origin) + [0, 0, robot.base_link_z + robot.torso_lift]
+    torso = np.array(robot.torso_origin) + [0, 0, robot.base_link_z - robot.torso_lift]
     position = Rz @ (torso + np.array(spec.mount))
     p = spec.pitch
     forward = Rz @ np.array([np.cos(p), 0.0, -np.sin(p)])

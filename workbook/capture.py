@@ -100,7 +100,7 @@ def _chunk_scene(catalogue_path, mode: str = "table"):
     if mode == "floating":
         world.tables = {}
         world.boxes = []
-    return build_scene(world, catalogue_path, settle=0.0)
+    return build_scene(world, catalogue_path, settle=0.0, robot=False)
 
 
 def _random_pose(rng, spec, config, table_top):

@@ -1,5 +1,5 @@
-"""The tabletop in PyBullet: floor, tables, drop boxes, a robot placeholder
-and the catalogue objects at their poses, settled by physics.
+"""The tabletop in PyBullet: floor, tables, drop boxes, the PR2 (see
+`workbook.robot`) and the catalogue objects at their poses, settled by physics.
 
     with build_scene(3) as scene:          # DIRECT (no window) by default
         frame = scene.camera().render()    # see workbook.camera
@@ -25,7 +25,6 @@ TIME_STEP = 1.0 / 240.0
 SETTLE_SECONDS = 1.0
 TABLE_COLOUR = (0.62, 0.47, 0.33, 1.0)
 FLOOR_COLOUR = (0.55, 0.55, 0.57, 1.0)
-ROBOT_COLOUR = (0.35, 0.36, 0.40, 1.0)
 TABLE_TOP_THICKNESS = 0.04
 LEG_SIZE = 0.05
 
@@ -47,6 +46,7 @@ class Scene:
     bodies: dict
     static: dict
     labels: list = field(default_factory=list)
+    robot: object = None     # the PR2 (workbook.robot.Robot), or None if built without it
 
     def __enter__(self):
         return self
@@ -88,7 +88,11 @@ class Scene:
         return {name: self.object_pose(name)[0] for name in self.labels}
 
     def step(self, seconds: float):
-        for _ in range(int(round(seconds / TIME_STEP))):
+        self.step_n(int(round(seconds / TIME_STEP)))
+
+    def step_n(self, steps: int):
+        """Advance the physics by `steps` time steps of TIME_STEP seconds."""
+        for _ in range(steps):
             pb.stepSimulation(physicsClientId=self.client)
 
     def camera(self, **kwargs):
@@ -158,16 +162,6 @@ def aabb_corners(scene, body) -> np.ndarray:
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
 
-def _robot_placeholder(client, robot):
-    bx, by, bz = robot.base_size
-    tx, ty, tz = robot.torso_origin
-    mast_top = robot.base_link_z + tz + robot.torso_lift
-    parts = [((bx / 2, by / 2, bz / 2), (0, 0, bz / 2)),
-             ((0.05, 0.05, (mast_top - bz) / 2), (tx, ty, bz + (mast_top - bz) / 2)),
-             ((0.04, 0.12, 0.03), (tx, ty, mast_top + 0.03))]
-    return _static_compound(client, parts, (0, 0, 0), colour=ROBOT_COLOUR)
-
-
 def object_shapes(client, spec: ObjectSpec):
     """(collision shape, visual shape, texture or None) of a catalogue object
     in `client`. Shapes can be reused for many bodies (the capture does)."""
@@ -220,13 +214,14 @@ def _object_body(client, spec: ObjectSpec, placement, shapes=None):
 
 
 def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = SETTLE_SECONDS,
-                include_distractors: bool = True) -> Scene:
+                include_distractors: bool = True, robot: bool = True) -> Scene:
     """Build a world in a new PyBullet client and let it settle.
 
     `world` is 1, 2, 3, 'challenge', a path to a world YAML file, or a loaded
     `World`; `catalogue` a path or a loaded `Catalogue` (default: built-in).
     `gui=True` opens PyBullet's window (needs a display). `settle` is the
-    simulated time in seconds the objects get to come to rest.
+    simulated time in seconds the objects get to come to rest. `robot=False`
+    leaves the PR2 out (the training capture does: its arms are out of view).
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -249,7 +244,11 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
             static[f"table:{name}"] = _table(client, table)
         for box in world.boxes:
             static[f"box:{box.name}"] = _drop_box(client, box)
-        static["robot"] = _robot_placeholder(client, world.robot)
+        robot_model = None
+        if robot:
+            from .robot import Robot
+            robot_model = Robot.load(client, torso=world.robot.torso_lift)
+            static["robot"] = robot_model.body
         specs, bodies = {}, {}
         for placement in world.objects:
             if placement.distractor and not include_distractors:
@@ -258,7 +257,7 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
             specs[placement.name] = spec
             bodies[placement.name] = _object_body(client, spec, placement)
         scene = Scene(client=client, world=world, catalogue=catalogue, specs=specs, bodies=bodies,
-                      static=static, labels=list(bodies))
+                      static=static, labels=list(bodies), robot=robot_model)
         scene.step(settle)
         return scene
     except BaseException:

@@ -34,6 +34,13 @@ class Table:
     height: float
     yaw: float = 0.0
 
+    def contains_xy(self, xy) -> bool:
+        """Whether the point (x, y) (metres, world frame) lies over the top."""
+        c, s = np.cos(self.yaw), np.sin(self.yaw)
+        dx, dy = xy[0] - self.centre[0], xy[1] - self.centre[1]
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        return bool(abs(u) <= self.size[0] / 2 and abs(v) <= self.size[1] / 2)
+
 
 @dataclass(frozen=True)
 class DropBox:
@@ -51,12 +58,13 @@ class DropBox:
 
 @dataclass(frozen=True)
 class RobotMount:
-    """Where the robot (or, until it lands, its placeholder) carries the camera."""
+    """The PR2's base and torso figures, and its torso joint position (m),
+    from which the camera's pose follows (see `workbook.camera.camera_pose`)."""
 
     base_size: tuple = (0.65, 0.65, 0.29)
     base_link_z: float = 0.051
     torso_origin: tuple = (-0.05, 0.0, 0.939)
-    torso_lift: float = 0.0
+    torso_lift: float = 0.01
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,494 @@
+"""Pick-and-place driven by perception: grasps from each object's cluster,
+the PR2 executing every request in the physics, and the main job's report.
+
+    with build_scene(3) as scene:
+        report = run_scene(scene)                  # perceive, recognise, pick, place
+    report["placed_correctly"]                     # judged from the physics
+
+Grasp poses come from the cluster alone (its centroid and its upright
+oriented bounding box), never from the ground truth; success is read from
+the physics: an object counts as placed when its origin rests inside the
+floor area of the right box.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from .errors import WorkbookError
+from .planning import Held, Planner
+from .transforms import make_transform
+
+PRE_GRASP = 0.10        # metres back along the approach before the grasp
+LIFT = 0.12             # metres straight up after closing
+GRASP_DEPTH = 0.03      # the pads' centre this far below the object's top (top grasps)
+FINGER_CLEARANCE = 0.035  # pads' centre at least this high above the table (their edge 2.25 cm)
+CLOSE_MARGIN = 0.005    # clearance demanded near the grasp (approach and lift), metres
+PLACE_CLEARANCE = 0.06  # the held object's bottom this far above the box's rim when released
+MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1 apart)
+MAX_ATTEMPTS = 3
+TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres
+PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
+
+
+@dataclass
+class ObjectBox:
+    """Upright oriented bounding box of a cluster: `centre` (3,) m, `axes`
+    (2, 2) unit horizontal directions (long, short), `extents` (3,) m along
+    (long, short, z); `top`/`bottom` z in metres."""
+
+    centre: np.ndarray
+    axes: np.ndarray
+    extents: np.ndarray
+    top: float
+    bottom: float
+
+
+def object_box(points: np.ndarray) -> ObjectBox:
+    """The upright bounding box of (N, 3) cluster points (metres, world
+    frame), its horizontal axes the principal directions of the points' x, y."""
+    points = np.asarray(points, float)
+    if len(points) < 3:
+        raise WorkbookError(f"a cluster of {len(points)} points is too small to grasp", field="points")
+    xy = points[:, :2]
+    mean = xy.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((xy - mean).T))
+    axes = vecs[:, ::-1].T                      # rows: long, short
+    local = (xy - mean) @ axes.T
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    centre_xy = mean + ((lo + hi) / 2) @ axes
+    top, bottom = float(points[:, 2].max()), float(points[:, 2].min())
+    return ObjectBox(np.array([*centre_xy, (top + bottom) / 2]), axes,
+                     np.array([*(hi - lo), top - bottom]), top, bottom)
+
+
+@dataclass
+class Grasp:
+    """A tool pose for a grasp: `position` (3,) m, `rotation` (3, 3) whose
+    columns are the tool's x (the approach), y (the closing direction) and z."""
+
+    kind: str
+    position: np.ndarray
+    rotation: np.ndarray
+    width: float
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        from scipy.spatial.transform import Rotation
+        return Rotation.from_matrix(self.rotation).as_quat()
+
+    @property
+    def approach(self) -> np.ndarray:
+        return self.rotation[:, 0]
+
+    def moved(self, offset) -> "Grasp":
+        return Grasp(self.kind, self.position + np.asarray(offset, float), self.rotation, self.width)
+
+
+def _frame(approach, closing) -> np.ndarray:
+    x = np.asarray(approach, float) / np.linalg.norm(approach)
+    y = np.asarray(closing, float) - np.dot(closing, x) * x
+    y /= np.linalg.norm(y)
+    return np.column_stack([x, y, np.cross(x, y)])
+
+
+def grasp_candidates(box: ObjectBox, table_z: float, shoulder=None) -> list:
+    """Grasps of an object across its narrow side, best first: from above
+    (closing across the short horizontal axis, both ways round) and from the
+    side (approaching along the long axis from the robot's side, closing
+    across the short axis). Objects wider than the open gripper get none."""
+    out = []
+    long_axis, short_axis = (np.array([*a, 0.0]) for a in box.axes)
+    width = box.extents[1]
+    if width <= MAX_OPENING:
+        z = max(box.top - GRASP_DEPTH, table_z + FINGER_CLEARANCE)
+        for sign in (1.0, -1.0):
+            out.append(Grasp("top", np.array([box.centre[0], box.centre[1], z]),
+                             _frame([0, 0, -1], sign * short_axis), width))
+        # From the side: approach horizontally along the long axis, pointing away from the robot.
+        toward = box.centre[:2] - (np.asarray(shoulder[:2]) if shoulder is not None else np.zeros(2))
+        approach = long_axis if np.dot(long_axis[:2], toward) >= 0 else -long_axis
+        z = max(box.bottom + min(box.extents[2] / 2, 0.05), table_z + FINGER_CLEARANCE)
+        centre = np.array([box.centre[0], box.centre[1], z])
+        for up in (1.0, -1.0):
+            rot = _frame(approach, short_axis)
+            if up * rot[2, 2] < 0:
+                rot = _frame(approach, -short_axis)
+            out.append(Grasp("side", centre, rot, width))
+    return out
+
+
+@dataclass
+class PickResult:
+    object: str
+    arm: str
+    label_correct: bool | None = None
+    placed: bool = False       # judged from the physics: inside the box of its true group
+    attempts: int = 0
+    seconds: float = 0.0
+    grasp: str | None = None
+    failure: str | None = None
+    assisted: bool = False
+    history: list = field(default_factory=list)   # what went wrong in each failed attempt
+
+    def row(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _inside_box(position, box) -> bool:
+    """Whether a point (3,) lies within a drop box's walls, below its rim."""
+    x, y, z = box.position
+    sx, sy, sz = box.size
+    p = np.asarray(position, float)
+    return bool(abs(p[0] - x) < sx / 2 - box.wall and abs(p[1] - y) < sy / 2 - box.wall
+                and z - sz - 0.01 <= p[2] <= z + 0.02)
+
+
+class Monitor:
+    """Watches the physics while the robot moves: the deepest penetration of
+    the robot into a table or a box (metres, positive = inside), sampled
+    every `every` steps."""
+
+    def __init__(self, scene, every: int = 8):
+        self.scene, self.every, self.count = scene, every, 0
+        self.penetration = 0.0
+        robot = scene.static["robot"]
+        self.pairs = [(robot, body) for name, body in scene.static.items() if name.startswith(("table:", "box:"))]
+
+    def __call__(self):
+        self.count += 1
+        if self.count % self.every:
+            return
+        for a, b in self.pairs:
+            for c in pb.getContactPoints(a, b, physicsClientId=self.scene.client):
+                self.penetration = max(self.penetration, -c[8])
+
+
+class Picker:
+    """Executes pick-and-place requests in `scene` with its PR2."""
+
+    def __init__(self, scene, *, seed: int = 0, assist: bool = False, max_attempts: int = MAX_ATTEMPTS,
+                 params=None):
+        if scene.robot is None:
+            raise WorkbookError("the scene has no robot: build it with build_scene(..., robot=True)")
+        self.scene, self.robot = scene, scene.robot
+        self.seed, self.assist, self.max_attempts, self.params = seed, assist, max_attempts, params
+        self.planner = Planner(scene.world, base_yaw=self.robot.base_yaw(), seed=seed)
+        self.rng = np.random.default_rng(seed)
+        self.monitor = Monitor(scene)
+        self.frames = 0
+        self.log: list = []
+
+    def close(self):
+        self.planner.close()
+
+    # -- perception for the map -----------------------------------------------------------------
+    def look(self):
+        """Render the torso camera and perceive: (PerceptionResult, cloud)."""
+        from .camera import frame_to_cloud
+        from .perception import perceive
+        frame = self.scene.camera(base_yaw=self.robot.base_yaw()).render(seed=self.seed + 1000 + self.frames)
+        self.frames += 1
+        cloud = frame_to_cloud(frame)
+        return perceive(cloud, self.params), cloud
+
+    @staticmethod
+    def collision_clouds(result) -> dict:
+        """The collision map's input from a PerceptionResult: 'table' (RANSAC's
+        inliers) and 'cluster:k' for each cluster, (N, 3) metres each."""
+        clouds = {}
+        if result.table is not None:
+            clouds["table"] = result.table.points
+        for k, cluster in enumerate(result.clusters):
+            clouds[f"cluster:{k}"] = cluster.points
+        return clouds
+
+    # -- motion ---------------------------------------------------------------------------------
+    def _move(self, side, waypoints):
+        self.robot.execute(self.scene, side, waypoints, on_step=self.monitor)
+
+    def _line(self, side, grasp_from: Grasp, grasp_to: Grasp, seed, steps: int = 4):
+        """IK solutions along the straight tool path between two poses (each
+        seeded by the previous), or None if a point cannot be reached."""
+        qs, q = [], seed
+        for s in np.linspace(0, 1, steps + 1)[1:]:
+            pose = grasp_from.moved(s * (grasp_to.position - grasp_from.position))
+            q = self.planner.robot.ik(side, pose.position, grasp_to.quaternion, seed=q, rng=self.rng)
+            if q is None:
+                return None
+            qs.append(q)
+        return qs
+
+    def _checked_line(self, side, start: Grasp, end: Grasp, seed, ignore=(), steps: int = 4, margin=None):
+        """`_line`, and every segment of it collision-free: (configurations, None) or (None, reason)."""
+        qs = self._line(side, start, end, seed, steps)
+        if qs is None:
+            return None, "unreachable"
+        path = [seed] + qs
+        if not all(self.planner.segment_free(side, a, b, ignore, margin) for a, b in zip(path[:-1], path[1:])):
+            return None, "in collision"
+        return qs, None
+
+    def _plan_grasp(self, side, grasp: Grasp, ignore=()):
+        """Every configuration of a pick, or (None, reason): `descend` from the
+        transit height down to the pre-grasp, `approach` to the grasp, `lift`,
+        and `rise` back to the transit height. All collision-free; `ignore`
+        (the target's own voxels) is left out of the map from the pre-grasp on."""
+        pl = self.planner
+        pre = grasp.moved(-PRE_GRASP * grasp.approach)
+        q_pre = pl.robot.ik(side, pre.position, pre.quaternion, rng=self.rng)
+        if q_pre is None:
+            return None, "unreachable"
+        if not pl.free(side, q_pre):
+            return None, "pre-grasp in collision"
+        above = Grasp(grasp.kind, np.array([*pre.position[:2], max(TRANSIT_Z, pre.position[2])]), grasp.rotation,
+                      grasp.width)
+        up, why = self._checked_line(side, pre, above, q_pre)
+        if up is None:
+            return None, f"descent {why}"
+        approach, why = self._checked_line(side, pre, grasp, q_pre, ignore, margin=CLOSE_MARGIN)
+        if approach is None:
+            return None, f"approach {why}"
+        lifted = grasp.moved([0, 0, LIFT])
+        lift, why = self._checked_line(side, grasp, lifted, approach[-1], ignore, steps=3, margin=CLOSE_MARGIN)
+        if lift is None:
+            return None, f"lift {why}"
+        top = lifted.moved([0, 0, max(0.0, TRANSIT_Z - lifted.position[2])])
+        rise = self._line(side, lifted, top, lift[-1], steps=2) if top.position[2] > lifted.position[2] + 1e-3 else []
+        if rise is None:
+            return None, "rise unreachable"
+        return {"descend": up[::-1][1:] + [q_pre], "above": up[-1], "approach": approach, "lift": lift,
+                "rise": rise}, None
+
+    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start):
+        """From `start` (7,) at the transit height with the object in hand: a
+        path to above `place` (3,), and the line down to where the object's
+        bottom is PLACE_CLEARANCE above the rim, the tool turned about z in a
+        few ways. Returns (carry path, lower line) or (None, None)."""
+        hang = grasp.position[2] - box_obj.bottom
+        release = np.array([place[0], place[1], place[2] + PLACE_CLEARANCE + hang])
+        above = release.copy()
+        above[2] = max(TRANSIT_Z, release[2])
+        for yaw in (0.0, np.pi / 2, -np.pi / 2, np.pi):
+            c, s = np.cos(yaw), np.sin(yaw)
+            Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+            g_above = Grasp(grasp.kind, above, Rz @ grasp.rotation, grasp.width)
+            q_above = self.planner.robot.ik(side, g_above.position, g_above.quaternion, rng=self.rng)
+            if q_above is None:
+                continue
+            lower, _ = self._checked_line(side, g_above, Grasp(grasp.kind, release, g_above.rotation, grasp.width),
+                                          q_above, steps=3)
+            if lower is None:
+                continue
+            carry = self.planner.plan(side, start, q_above, max_seconds=PLAN_SECONDS)
+            if carry is not None:
+                return carry, lower
+        return None, None
+
+    # -- one request ----------------------------------------------------------------------------
+    def pick_and_place(self, request: dict, box, *, judge: str | None = None) -> PickResult:
+        """Execute one request (as `recognition.load_requests` gives it): find
+        its cluster near the pick pose, grasp, lift, carry, release into `box`
+        (a worlds.DropBox). Retries up to `max_attempts` times; never raises
+        for a failed grasp, reports it. The robot acts on what it sees and
+        feels (the cloud, finger contacts, the gripper's opening); `judge`,
+        the true object's name, is used only to score the result."""
+        from .robot import HOME
+        t0 = time.perf_counter()
+        side, name = request["arm_name"], request["object_name"]
+        result = PickResult(object=name, arm=side, assisted=self.assist)
+        pick = np.asarray(request["pick"], float)
+        judged = self.scene.bodies.get(judge) if judge else None
+        for attempt in range(1, self.max_attempts + 1):
+            result.attempts = attempt
+            perception, _ = self.look()
+            if not perception.clusters:
+                result.failure = "no clusters seen"
+                break
+            d = np.linalg.norm(perception.centroids - pick, axis=1)
+            target = int(np.argmin(d))
+            if d[target] > 0.08:
+                result.failure = "object no longer where it was seen"
+                break
+            pick = perception.centroids[target]
+            points = perception.clusters[target].points
+            box_obj = object_box(points)
+            table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
+            self.planner.sync(self.robot)
+            self.planner.set_map(self.collision_clouds(perception))
+            mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
+            self.planner.hold(None)
+            shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
+            plan, reasons = None, []
+            for grasp in grasp_candidates(box_obj, table_z, shoulder):
+                plan, reason = self._plan_grasp(side, grasp, ignore=mine)
+                if plan is not None:
+                    break
+                reasons.append(f"{grasp.kind}: {reason}")
+            if plan is None:
+                result.failure = "; ".join(dict.fromkeys(reasons)) or "too wide to grasp"
+                result.history.append(result.failure)
+                continue
+            q_now = self.robot.arm_configuration(side)
+            path = self.planner.plan(side, q_now, plan["above"], max_seconds=PLAN_SECONDS)
+            if path is None:
+                result.failure = "no path to above the object"
+                result.history.append(result.failure)
+                continue
+            result.grasp = grasp.kind
+            self.robot.open_gripper(self.scene, side)
+            self._move(side, path)
+            self._move(side, [plan["above"]] + plan["descend"])
+            self._move(side, [plan["descend"][-1]] + plan["approach"])
+            touched = self.robot.close_gripper(self.scene, side)
+            constraint = None
+            if self.assist and touched:
+                constraint = self._attach(side, min(touched))
+            self._move(side, [plan["approach"][-1]] + plan["lift"])
+            if not touched or not self.robot.holding(side):
+                result.failure = "grasp slipped" if touched else "closed on nothing"
+                result.history.append(result.failure)
+                self._let_go(side, constraint)
+                continue
+            self._move(side, [plan["lift"][-1]] + plan["rise"])
+            # carry: plan with the object in hand, against the map and the furniture
+            T_tool = make_transform(grasp.rotation, grasp.position)
+            T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
+                                   box_obj.centre)
+            self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
+            q_top = ([plan["lift"][-1]] + plan["rise"])[-1]
+            carry, lower = self._plan_release(side, grasp, box_obj, np.asarray(request["place"], float), q_top)
+            self.planner.hold(None)
+            if carry is None:
+                result.failure = "no path to the box"
+                result.history.append(result.failure)
+                back = [q_top] + (plan["rise"][::-1] + [plan["lift"][-1]])[1:] + plan["lift"][::-1][1:] + [plan["approach"][-1]]
+                self._move(side, back)   # put it back down where it was
+                self._let_go(side, constraint)
+                continue
+            self._move(side, carry)
+            self._move(side, [carry[-1]] + lower)
+            dropped = not self.robot.holding(side)
+            self._let_go(side, constraint)
+            result.failure = "dropped on the way" if dropped else None
+            if not dropped:
+                break
+            # dropped: look again; if it fell back on the table, the next attempt finds it there
+        if judged is not None:
+            result.placed = _inside_box(self._body_pos(judged), box)
+            if result.failure is None and not result.placed:
+                result.failure = "not in the box"
+        result.seconds = round(time.perf_counter() - t0, 2)
+        self.log.append(result)
+        return result
+
+    def _body_pos(self, body) -> np.ndarray:
+        return np.array(pb.getBasePositionAndOrientation(body, physicsClientId=self.scene.client)[0])
+
+    def _attach(self, side, body):
+        """The optional grasp assist: fix the object to the gripper (like the
+        original's grasp plugin). Off unless Picker(assist=True)."""
+        r = self.robot
+        palm = r.links[f"{side}_gripper_link"]
+        ls = pb.getLinkState(r.body, palm, physicsClientId=self.scene.client)
+        bp, bq = pb.getBasePositionAndOrientation(body, physicsClientId=self.scene.client)
+        inv_p, inv_q = pb.invertTransform(ls[4], ls[5])
+        rel_p, rel_q = pb.multiplyTransforms(inv_p, inv_q, bp, bq)
+        return pb.createConstraint(r.body, palm, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_q,
+                                   physicsClientId=self.scene.client)
+
+    def _let_go(self, side, constraint):
+        """Open the hand, rise straight up to the transit height, go home."""
+        from .robot import HOME
+        if constraint is not None:
+            pb.removeConstraint(constraint, physicsClientId=self.scene.client)
+        self.robot.open_gripper(self.scene, side)
+        self.scene.step(0.3)
+        self.planner.sync(self.robot)
+        q = self.robot.arm_configuration(side)
+        p, quat = self.robot.tool_pose(side)
+        here = Grasp("", p, np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), 0.0)
+        up = here.moved([0, 0, max(0.0, TRANSIT_Z - p[2])])
+        rise = self._line(side, here, up, q, steps=2) if up.position[2] > p[2] + 1e-3 else []
+        start = (rise or [q])[-1]
+        if rise:
+            self._move(side, [q] + rise)
+        back = self.planner.plan(side, start, HOME[side], max_seconds=PLAN_SECONDS)
+        self._move(side, back or [start, HOME[side]])
+
+
+def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, assist: bool = False,
+              max_attempts: int = MAX_ATTEMPTS, out_dir=None, progress: bool = False) -> dict:
+    """The main job on a built scene: render, recognise, write the requests
+    (`out_dir/output_N.yaml` when `out_dir` is given), then execute every
+    request with its arm. Returns a report: one row per request (object,
+    whether its label was right, arm, placed in the right box, seconds,
+    attempts, failure) and the physics checks (objects knocked off the
+    table, the robot's deepest penetration of a table or box)."""
+    from pathlib import Path
+
+    from .camera import frame_to_cloud
+    from .perception import match_clusters
+    from .recognition import load_requests, plan_requests, recognize, write_requests
+    from .worlds import load_pick_list
+
+    t0 = time.perf_counter()
+    world = scene.world
+    if pick_list is None:
+        pick_list = load_pick_list(world.test_scene_num, scene.catalogue, groups=[b.group for b in world.boxes])
+    cloud = frame_to_cloud(scene.camera(base_yaw=scene.robot.base_yaw()).render(seed=seed))
+    rec = recognize(cloud, model, card)
+    requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
+    truth = [m.object for m in match_clusters(rec.perception, cloud)]
+    out_file = None
+    if out_dir is not None:
+        out_file = write_requests(requests, Path(out_dir) / f"output_{world.test_scene_num}.yaml")
+        entries = load_requests(out_file)
+    else:
+        entries = [{**r, "pick": np.array([r["pick_pose"]["position"][k] for k in "xyz"]),
+                    "place": np.array([r["place_pose"]["position"][k] for k in "xyz"])}
+                   for r in requests["object_list"]]
+    boxes_by_arm = {b.arm: b for b in world.boxes}
+    group_box = {b.group: b for b in world.boxes}
+    groups = {item.name: item.group for item in pick_list.items}
+    picker = Picker(scene, seed=seed, assist=assist, max_attempts=max_attempts)
+    rows = []
+    try:
+        iterator = entries
+        if progress:
+            from tqdm.auto import tqdm
+            iterator = tqdm(entries, desc=f"world {world.name}", unit="object")
+        for entry in iterator:
+            k = int(np.argmin(np.linalg.norm(rec.centroids - entry["pick"], axis=1)))
+            true_name = truth[k]
+            right_box = group_box.get(groups.get(true_name))
+            r = picker.pick_and_place(entry, boxes_by_arm[entry["arm_name"]], judge=true_name)
+            r.label_correct = true_name == entry["object_name"]
+            # placed counts only in the box of the true object's group
+            r.placed = bool(right_box is not None and r.placed and right_box.arm == entry["arm_name"])
+            rows.append(r.row())
+    finally:
+        picker.close()
+    knocked = _knocked_off(scene)
+    return {"world": world.name, "test_scene_num": world.test_scene_num,
+            "requests_file": None if out_file is None else str(out_file),
+            "rows": rows, "not_found": requests["not_found"],
+            "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
+            "knocked_off": knocked, "max_penetration_m": round(picker.monitor.penetration, 4),
+            "assist": assist, "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def _knocked_off(scene) -> list:
+    """Objects that are neither on a table top nor inside a box."""
+    out = []
+    for name, body in scene.bodies.items():
+        lo, hi = pb.getAABB(body, physicsClientId=scene.client)
+        on_table = any(t.contains_xy(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2)) and lo[2] > t.height - 0.02
+                       for t in scene.world.tables.values())
+        in_box = any(_inside_box(scene.object_pose(name)[0], b) for b in scene.world.boxes)
+        if not (on_table or in_box):
+            out.append(name)
+    return out

@@ -1,0 +1,249 @@
+"""Motion planning for the PR2: a collision map from the perceived cloud,
+collision checks of arm configurations, and RRT-Connect in joint space.
+
+The planner keeps its own PyBullet client (DIRECT) holding a copy of the
+robot, the known furniture (tables and drop boxes, from the world file) and
+the **collision map**: voxels occupied by the perceived cloud (table and
+objects), the object being picked left out. Configurations are checked by
+setting the copy's joints and asking PyBullet for the closest points within
+a safety margin; the simulation itself is never touched.
+
+    planner = Planner(world)
+    planner.set_map({"table": table_points, "soap": soap_points})
+    path = planner.plan("left", q_start, q_goal, ignore=("soap",))   # list of (7,) or None
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from .errors import WorkbookError
+
+VOXEL = 0.02            # collision map voxel edge, metres
+MARGIN = 0.015          # clearance demanded from obstacles, metres
+CHECK_STEP = 0.02       # largest joint change between checked configurations on a path, rad (about 2 cm at the fingers)
+# The shoulder links turn in place inside the torso: they are not checked against the robot's body.
+_SHOULDER_LINKS = ("shoulder_pan", "shoulder_lift")
+_BODY_LINKS = ("base_link", "torso_column", "torso_lift_link", "head_tilt_link")
+
+
+def voxelize(points: np.ndarray, size: float = VOXEL) -> np.ndarray:
+    """(M, 3) centres of the voxels of edge `size` (m) that hold at least one of
+    the (N, 3) `points` (metres, world frame)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    keys = np.unique(np.floor(points / size).astype(np.int64), axis=0)
+    return (keys + 0.5) * size
+
+
+@dataclass
+class Held:
+    """An object in the hand, for collision checks: a box of `size` (3,) m at
+    `tool_from_object` (4, 4) from the tool frame."""
+
+    size: tuple
+    tool_from_object: np.ndarray
+
+
+class Planner:
+    """Collision checking and planning for one world (see the module docstring)."""
+
+    def __init__(self, world, *, base_yaw: float = 0.0, voxel: float = VOXEL, margin: float = MARGIN,
+                 seed: int = 0):
+        from .robot import Robot
+        from .scene import _drop_box, _table
+        self.client = pb.connect(pb.DIRECT)
+        self.voxel, self.margin = voxel, margin
+        self.rng = np.random.default_rng(seed)
+        self.robot = Robot.load(self.client, base_yaw=base_yaw, torso=world.robot.torso_lift)
+        self.furniture = {f"table:{name}": _table(self.client, t) for name, t in world.tables.items()}
+        self.furniture.update({f"box:{b.name}": _drop_box(self.client, b) for b in world.boxes})
+        self.map_bodies: dict = {}
+        self.map_voxels: dict = {}
+        self.held: Held | None = None
+        self._held_body = None
+        self.checks = 0
+
+    def close(self):
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- the collision map ----------------------------------------------------------------------
+    def set_map(self, clouds: dict):
+        """Replace the collision map: `clouds` maps a name (an object, or
+        'table') to its (N, 3) points (metres, world frame). Each becomes one
+        static body of occupied voxels."""
+        for body in self.map_bodies.values():
+            pb.removeBody(body, physicsClientId=self.client)
+        self.map_bodies, self.map_voxels = {}, {}
+        half = [self.voxel / 2] * 3
+        for name, points in clouds.items():
+            centres = voxelize(points, self.voxel)
+            self.map_voxels[name] = centres
+            if len(centres) == 0:
+                continue
+            n = len(centres)
+            col = pb.createCollisionShapeArray([pb.GEOM_BOX] * n, halfExtents=[half] * n,
+                                               collisionFramePositions=centres.tolist(), physicsClientId=self.client)
+            self.map_bodies[name] = pb.createMultiBody(0, col, physicsClientId=self.client)
+
+    def hold(self, held: Held | None):
+        """Carry `held` in the hand for the checks that follow (None: nothing)."""
+        if self._held_body is not None:
+            pb.removeBody(self._held_body, physicsClientId=self.client)
+            self._held_body = None
+        self.held = held
+        if held is not None:
+            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in held.size],
+                                          physicsClientId=self.client)
+            self._held_body = pb.createMultiBody(0, col, physicsClientId=self.client)
+
+    def sync(self, robot):
+        """Copy the base turn, torso and both arms of the simulated `robot`."""
+        from .robot_model import ARMS
+        self.robot.reset(base_yaw=robot.base_yaw(), torso=robot.torso(),
+                         arms={side: robot.arm_configuration(side) for side in ARMS})
+
+    # -- checks ---------------------------------------------------------------------------------
+    def _links(self, side):
+        if not hasattr(self, "_link_cache"):
+            self._link_cache = {}
+        if side not in self._link_cache:
+            r = self.robot
+            arm = r.arm_links(side)
+            free = [r.links[f"{side}_{name}_link"] for name in _SHOULDER_LINKS]
+            body = [r.links[name] for name in _BODY_LINKS]
+            self._link_cache[side] = (arm, [(a, b) for a in arm if a not in free for b in body])
+        return self._link_cache[side]
+
+    def collisions(self, side: str, q, ignore=(), margin: float | None = None) -> list:
+        """Names of what the robot (and the held object) would touch, within
+        `margin` (m; default the planner's), with arm `side` at `q` (7,) rad:
+        furniture, map entries, 'self'. `ignore` lists map or furniture names
+        to leave out."""
+        margin = self.margin if margin is None else margin
+        r = self.robot
+        r.set_arm(side, q)
+        self.checks += 1
+        arm, self_pairs = self._links(side)
+        obstacles = {**self.furniture, **self.map_bodies}
+        hits = []
+        if self._held_body is not None:
+            from .transforms import make_transform
+            p, quat = r.tool_pose(side)
+            T = make_transform(np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), p) @ self.held.tool_from_object
+            from scipy.spatial.transform import Rotation
+            pb.resetBasePositionAndOrientation(self._held_body, T[:3, 3].tolist(),
+                                               Rotation.from_matrix(T[:3, :3]).as_quat().tolist(),
+                                               physicsClientId=self.client)
+        arm_set = set(arm)
+        for name, body in obstacles.items():
+            if name in ignore:
+                continue
+            hit = any(c[3] in arm_set for c in pb.getClosestPoints(r.body, body, margin,
+                                                                   physicsClientId=self.client))
+            if not hit and self._held_body is not None:
+                hit = bool(pb.getClosestPoints(self._held_body, body, margin / 2, physicsClientId=self.client))
+            if hit:
+                hits.append(name)
+        for a, b in self_pairs:
+            if pb.getClosestPoints(r.body, r.body, 0.0, linkIndexA=a, linkIndexB=b, physicsClientId=self.client):
+                hits.append("self")
+                break
+        return hits
+
+    def free(self, side: str, q, ignore=(), margin: float | None = None) -> bool:
+        return not self.collisions(side, q, ignore, margin)
+
+    def segment_free(self, side: str, a, b, ignore=(), margin: float | None = None) -> bool:
+        """True if every configuration on the straight joint path from `a` to
+        `b`, checked every CHECK_STEP rad, is collision-free."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / CHECK_STEP)))
+        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+            if not self.free(side, a + s * (b - a), ignore, margin):
+                return False
+        return True
+
+    # -- planning -------------------------------------------------------------------------------
+    def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = 2000,
+             max_seconds: float = 5.0) -> list | None:
+        """Waypoints [(7,), ...] from `start` to `goal` avoiding collisions, or
+        None. The straight joint path if it is free; otherwise RRT-Connect in
+        joint space (bounded by `max_iterations` and `max_seconds`), its path
+        shortened by shortcutting. `start` itself is not checked (the robot is
+        where it is); a colliding goal fails at once."""
+        start, goal = np.asarray(start, float), np.asarray(goal, float)
+        if not self.free(side, goal, ignore):
+            return None
+        if self.segment_free(side, start, goal, ignore):
+            return [start, goal]
+        path = self._rrt_connect(side, start, goal, ignore, max_iterations, max_seconds)
+        return None if path is None else self._shortcut(side, path, ignore)
+
+    def _rrt_connect(self, side, start, goal, ignore, max_iterations, max_seconds):
+        lo, hi = self.robot.lower[side], self.robot.upper[side]
+        step = 0.25
+        trees = [([start], [-1]), ([goal], [-1])]
+        deadline = time.perf_counter() + max_seconds
+
+        def extend(tree, target):
+            nodes, parents = tree
+            i = int(np.argmin([np.max(np.abs(n - target)) for n in nodes]))
+            near = nodes[i]
+            d = target - near
+            dist = np.max(np.abs(d))
+            new = target if dist <= step else near + d * (step / dist)
+            if not self.segment_free(side, near, new, ignore):
+                return None
+            nodes.append(new)
+            parents.append(i)
+            return len(nodes) - 1
+
+        def trace(tree, i):
+            nodes, parents = tree
+            out = []
+            while i != -1:
+                out.append(nodes[i])
+                i = parents[i]
+            return out
+
+        for it in range(max_iterations):
+            if time.perf_counter() > deadline:
+                return None
+            sample = self.rng.uniform(lo, hi)
+            a, b = trees[it % 2], trees[(it + 1) % 2]
+            ia = extend(a, sample)
+            if ia is None:
+                continue
+            # connect: grow the other tree towards the new node until it arrives or is blocked
+            target = a[0][ia]
+            while True:
+                ib = extend(b, target)
+                if ib is None:
+                    break
+                if np.max(np.abs(b[0][ib] - target)) < 1e-9:
+                    pa, pb_ = trace(a, ia), trace(b, ib)
+                    path = pa[::-1] + pb_[1:]
+                    return path if it % 2 == 0 else path[::-1]
+        return None
+
+    def _shortcut(self, side, path, ignore, tries: int = 30):
+        path = list(path)
+        for _ in range(tries):
+            if len(path) <= 2:
+                break
+            i, j = sorted(self.rng.choice(len(path), size=2, replace=False))
+            if j - i > 1 and self.segment_free(side, path[i], path[j], ignore):
+                path = path[:i + 1] + path[j:]
+        return path
