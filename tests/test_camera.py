@@ -1,6 +1,7 @@
 """The RGB-D camera: back-projection on known geometry, noise, lighting, export."""
 import numpy as np
 import pytest
+import pybullet as pb
 
 from workbook.camera import (NO_NOISE, Camera, Intrinsics, Lighting, NoiseModel, depth_to_points,
                              frame_to_cloud, look_at)
@@ -148,13 +149,22 @@ def test_cloud_export_refuses_unknown_format(world3, tmp_path):
 def test_camera_sits_on_the_torso_pitched_down_as_in_the_original(world3):
     scene, frame, _ = world3
     T = frame.world_from_camera
-    # torso link at base_link (0.051) + (-0.05, 0, 0.939); the camera 0.065 forward, 0.4 up from it
-    np.testing.assert_allclose(T[:3, 3], [-0.05 + 0.065, 0.0, 0.051 + 0.939 + 0.4], atol=1e-9)
+    # torso link at base_link (0.051) + (-0.05, 0, 0.939), lowered by the torso joint at its lower
+    # limit 0.01 (its axis is -z); the camera 0.065 forward, 0.4 up from it
+    np.testing.assert_allclose(T[:3, 3], [-0.05 + 0.065, 0.0, 0.051 + 0.939 - 0.01 + 0.4], atol=1e-9)
     forward = T[:3, 2]
     assert np.arcsin(-forward[2]) == pytest.approx(0.75)  # pitched 0.75 rad down
     assert forward[1] == pytest.approx(0.0)  # looking straight ahead, at the main table
     np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-12)
     assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)  # a rotation, not a reflection
+
+
+def test_the_camera_pose_is_the_camera_link_of_the_robot_in_the_scene(world3):
+    scene, frame, _ = world3
+    position, quaternion = scene.robot.link_pose(scene.robot.links["camera_link"])
+    R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+    np.testing.assert_allclose(frame.world_from_camera[:3, 3], position, atol=1e-6)
+    np.testing.assert_allclose(frame.world_from_camera[:3, 2], R[:, 0], atol=1e-6)  # optical axis = link x
 
 
 def test_turning_the_base_turns_the_camera_about_z(world3):
