@@ -220,6 +220,63 @@ def cmd_clutter(args) -> dict:
     return {"scenes": args.scenes, "seed": args.seed, "rows": rows, "records": records, "seconds": round(seconds, 1)}
 
 
+def cmd_run(args) -> dict:
+    from .catalogue import load_catalogue
+    from .classifier import DEFAULT_MODEL, load_model
+    from .pick import run_clutter_picks, run_world
+    from .recognition import card_matches_catalogue
+
+    catalogue = load_catalogue(args.catalogue)
+    model, card = load_model(args.model or DEFAULT_MODEL)
+    card_matches_catalogue(card, catalogue)
+    if args.attempts < 1:
+        raise WorkbookError(f"--attempts {args.attempts}: expected at least 1", field="--attempts")
+    t0 = time.perf_counter()
+    if args.clutter:
+        summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
+                                    assist=args.assist, progress=not args.json, workers=args.workers)
+        if not args.json:
+            print(f"{args.clutter} clutter scenes of series {args.seed}: {summary['placed']} of "
+                  f"{summary['pickable']} recognised objects within reach placed in the right box "
+                  f"({summary['rate']:.1%}); {summary['recognised']} of {summary['objects']} recognised; "
+                  f"{time.perf_counter() - t0:.0f} s")
+        return summary
+    worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
+    reports = [run_world(w, catalogue=catalogue, model=model, card=card, seed=args.seed, assist=args.assist,
+                         max_attempts=args.attempts, out_dir=args.out, gui=args.gui, progress=not args.json)
+               for w in worlds]
+    total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
+             "requested": sum(r["requested"] for r in reports),
+             "knocked_off": sum(len(r["knocked_off"]) for r in reports),
+             "max_penetration_m": max(r["max_penetration_m"] for r in reports),
+             "seconds": round(time.perf_counter() - t0, 1)}
+    result = {"worlds": reports, "total": total, "assist": args.assist}
+    from .yamlio import atomic_write_text
+    report_file = Path(args.out) / "run_report.json"
+    atomic_write_text(report_file, json.dumps(result, indent=2, default=_jsonable) + "\n")
+    result["report"] = str(report_file)
+    if not args.json:
+        yes = {True: "yes", False: "NO", None: "-"}
+        for r in reports:
+            print(f"\n{r['world']}: {r['placed_correctly']} of {r['requested']} placed in the right box"
+                  f" ({r['seconds']:.0f} s); requests in {r['requests_file']}; snapshot {r['snapshot']}")
+            print(_table([[row["object"], yes[row["label_correct"]], row["arm"], yes[row["placed"]],
+                           f"{row['seconds']:.1f}", row["attempts"], row["failure"] or ""] for row in r["rows"]],
+                         ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
+            if r["not_found"]:
+                print("not found: " + ", ".join(r["not_found"]))
+            if r["knocked_off"]:
+                print("knocked off the table: " + ", ".join(r["knocked_off"]))
+        print(f"\nall: {total['placed_correctly']} of {total['requested']} placed, {total['knocked_off']} knocked off, "
+              f"deepest penetration {100 * total['max_penetration_m']:.1f} cm, {total['seconds']:.0f} s"
+              + (" (grasp assist ON)" if args.assist else "") + f"; report in {report_file}")
+    return result
+
+
+def _jsonable(o):
+    return o.tolist() if isinstance(o, np.ndarray) else str(o)
+
+
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
     parser = argparse.ArgumentParser(prog="python -m workbook", description=__doc__.splitlines()[0])
@@ -270,6 +327,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
     p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
     p.set_defaults(func=cmd_clutter)
+    p = sub.add_parser("run", parents=[common],
+                       help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
+    p.add_argument("--world", default="all", help="1, 2, 3, all, challenge or a world YAML file (default all)")
+    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--out", default="out", help="folder for output_N.yaml, snapshots and run_report.json")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the planner (default 0)")
+    p.add_argument("--attempts", type=int, default=3, help="tries per object before it is reported (default 3)")
+    p.add_argument("--assist", action="store_true",
+                   help="grasp assist: fix an object to the hand once both fingers touch it (off by default)")
+    p.add_argument("--clutter", type=int, default=0, metavar="N",
+                   help="instead: pick-and-place on N random clutter scenes and print the success rate")
+    p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
+    p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    p.set_defaults(func=cmd_run)
     return parser
 
 
@@ -282,5 +353,5 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        print(json.dumps(result, indent=2, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))
+        print(json.dumps(result, indent=2, default=_jsonable))
     return 0

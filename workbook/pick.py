@@ -147,6 +147,23 @@ def _inside_box(position, box) -> bool:
                 and z - sz - 0.01 <= p[2] <= z + 0.02)
 
 
+@dataclass
+class PickPlan:
+    """What `Picker.plan_pick` found: the view's PerceptionResult, the target
+    cluster's index, centroid (3,) and box, the chosen Grasp, the
+    configurations of the pick (`plan`: descend, above, approach, lift,
+    rise) and the `path` to above the object; `failure` says why not."""
+
+    perception: object
+    target: int | None = None
+    centroid: np.ndarray | None = None
+    box: ObjectBox | None = None
+    grasp: Grasp | None = None
+    plan: dict | None = None
+    path: list | None = None
+    failure: str | None = None
+
+
 class Monitor:
     """Watches the physics while the robot moves: the deepest penetration of
     the robot into a table or a box (metres, positive = inside), sampled
@@ -289,6 +306,42 @@ class Picker:
         return None, None
 
     # -- one request ----------------------------------------------------------------------------
+    def plan_pick(self, side: str, pick) -> "PickPlan":
+        """Look, find the cluster nearest `pick` (3,) m, rebuild the collision
+        map from this view, and plan a grasp of it with arm `side` (the first
+        candidate that works) and the path from where the arm is to above it.
+        Nothing moves in the simulation."""
+        perception, _ = self.look()
+        if not perception.clusters:
+            return PickPlan(perception, failure="no clusters seen")
+        d = np.linalg.norm(perception.centroids - np.asarray(pick, float), axis=1)
+        target = int(np.argmin(d))
+        if d[target] > 0.08:
+            return PickPlan(perception, target, failure="object no longer where it was seen")
+        box_obj = object_box(perception.clusters[target].points)
+        table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
+        self.planner.sync(self.robot)
+        self.planner.set_map(self.collision_clouds(perception))
+        self.planner.hold(None)
+        mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
+        shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
+        out = PickPlan(perception, target, perception.centroids[target], box_obj)
+        reasons = []
+        for grasp in grasp_candidates(box_obj, table_z, shoulder):
+            plan, reason = self._plan_grasp(side, grasp, ignore=mine)
+            if plan is not None:
+                out.grasp, out.plan = grasp, plan
+                break
+            reasons.append(f"{grasp.kind}: {reason}")
+        if out.plan is None:
+            out.failure = "; ".join(dict.fromkeys(reasons)) or "too wide to grasp"
+            return out
+        out.path = self.planner.plan(side, self.robot.arm_configuration(side), out.plan["above"],
+                                     max_seconds=PLAN_SECONDS)
+        if out.path is None:
+            out.failure = "no path to above the object"
+        return out
+
     def pick_and_place(self, request: dict, box, *, judge: str | None = None) -> PickResult:
         """Execute one request (as `recognition.load_requests` gives it): find
         its cluster near the pick pose, grasp, lift, carry, release into `box`
@@ -296,7 +349,6 @@ class Picker:
         for a failed grasp, reports it. The robot acts on what it sees and
         feels (the cloud, finger contacts, the gripper's opening); `judge`,
         the true object's name, is used only to score the result."""
-        from .robot import HOME
         t0 = time.perf_counter()
         side, name = request["arm_name"], request["object_name"]
         result = PickResult(object=name, arm=side, assisted=self.assist)
@@ -304,40 +356,16 @@ class Picker:
         judged = self.scene.bodies.get(judge) if judge else None
         for attempt in range(1, self.max_attempts + 1):
             result.attempts = attempt
-            perception, _ = self.look()
-            if not perception.clusters:
-                result.failure = "no clusters seen"
+            planned = self.plan_pick(side, pick)
+            if planned.failure in ("no clusters seen", "object no longer where it was seen"):
+                result.failure = planned.failure
                 break
-            d = np.linalg.norm(perception.centroids - pick, axis=1)
-            target = int(np.argmin(d))
-            if d[target] > 0.08:
-                result.failure = "object no longer where it was seen"
-                break
-            pick = perception.centroids[target]
-            points = perception.clusters[target].points
-            box_obj = object_box(points)
-            table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
-            self.planner.sync(self.robot)
-            self.planner.set_map(self.collision_clouds(perception))
-            mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
-            self.planner.hold(None)
-            shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
-            plan, reasons = None, []
-            for grasp in grasp_candidates(box_obj, table_z, shoulder):
-                plan, reason = self._plan_grasp(side, grasp, ignore=mine)
-                if plan is not None:
-                    break
-                reasons.append(f"{grasp.kind}: {reason}")
-            if plan is None:
-                result.failure = "; ".join(dict.fromkeys(reasons)) or "too wide to grasp"
+            if planned.failure is not None:
+                result.failure = planned.failure
                 result.history.append(result.failure)
                 continue
-            q_now = self.robot.arm_configuration(side)
-            path = self.planner.plan(side, q_now, plan["above"], max_seconds=PLAN_SECONDS)
-            if path is None:
-                result.failure = "no path to above the object"
-                result.history.append(result.failure)
-                continue
+            pick, box_obj, grasp, plan, path = (planned.centroid, planned.box, planned.grasp, planned.plan,
+                                                planned.path)
             result.grasp = grasp.kind
             self.robot.open_gripper(self.scene, side)
             self._move(side, path)
@@ -492,3 +520,119 @@ def _knocked_off(scene) -> list:
         if not (on_table or in_box):
             out.append(name)
     return out
+
+
+def snapshot(scene, width: int = 800, height: int = 600) -> np.ndarray:
+    """(H, W, 3) uint8: the whole scene seen from behind and above the robot."""
+    from .camera import NO_NOISE, Camera, Intrinsics, look_at
+    yaw = scene.robot.base_yaw() if scene.robot is not None else 0.0
+    c, s = np.cos(yaw), np.sin(yaw)
+    eye = np.array([-1.1 * c, -1.1 * s, 2.1])
+    camera = Camera(scene.client, look_at(eye, [0.35 * c, 0.35 * s, 0.55]), Intrinsics(width, height, 1.3),
+                    near=0.1, far=8.0)
+    return camera.render(noise=NO_NOISE, seed=0).rgb
+
+
+def run_world(world, *, catalogue=None, model=None, card=None, seed: int = 0, assist: bool = False,
+              max_attempts: int = MAX_ATTEMPTS, out_dir="out", gui: bool = False, progress: bool = False) -> dict:
+    """Build `world` (1, 2, 3, 'challenge', a path or a World), run the main
+    job on it (see `run_scene`), write `out_dir/output_N.yaml` and a PNG
+    snapshot of the scene afterwards; returns the report with "snapshot"."""
+    from pathlib import Path
+
+    from .plots import plot_images, save_figure
+    from .scene import build_scene
+    with build_scene(world, catalogue, gui=gui) as scene:
+        report = run_scene(scene, model=model, card=card, seed=seed, assist=assist, max_attempts=max_attempts,
+                           out_dir=out_dir, progress=progress)
+        image = snapshot(scene)
+    import matplotlib.pyplot as plt
+    png = Path(out_dir) / f"run_{report['world']}.png"
+    fig = plot_images([image], [f"{report['world']}: {report['placed_correctly']} of {report['requested']} placed"],
+                      size=8.0)
+    save_figure(fig, png)
+    plt.close(fig)
+    report["snapshot"] = str(png)
+    return report
+
+
+def _width_across(spec, quaternion) -> float:
+    """The object's narrower horizontal extent (m) in the pose `quaternion`:
+    of its three box axes, the one nearest vertical is its height."""
+    R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+    size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
+    up = int(np.argmax(np.abs(R[2])))
+    return float(min(size[i] for i in range(3) if i != up))
+
+
+def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=None, assist: bool = False) -> list:
+    """Scene `index` of the clutter series `seed` (the same scenes as
+    `workbook.clutter`), now with the PR2: objects on the robot's left go to
+    the left (red) box, the others to the right (green). Returns one record
+    per placed object: whether it was recognised, whether it can be picked
+    (narrow enough for the open gripper as it lies, and a top grasp at its
+    true place within the named arm's reach) and whether it was placed in
+    the right box, judged from the physics."""
+    from .catalogue import load_catalogue
+    from .classifier import DEFAULT_MODEL, load_model
+    from .clutter import _place
+    from .scene import build_scene
+    from .worlds import PickItem, PickList, load_world
+
+    catalogue = load_catalogue(catalogue_path)
+    model, card = load_model(model_path or DEFAULT_MODEL)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    count = int(rng.integers(3, min(8, len(catalogue)) + 1))
+    names = [catalogue.names[i] for i in rng.choice(len(catalogue), count, replace=False)]
+    world = load_world(1)
+    world.objects, world.name = [], f"clutter{index}"
+    with build_scene(world, catalogue, settle=0.0) as scene:
+        placed = _place(scene, [catalogue[n] for n in names], rng)
+        scene.adopt(placed, {n: catalogue[n] for n in placed})
+        scene.step(1.0)
+        groups = {b.arm: b.group for b in world.boxes}
+        poses = {n: scene.object_pose(n) for n in placed}
+        items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
+        pick_list = PickList(world.test_scene_num, items, path=None)
+        report = run_scene(scene, pick_list=pick_list, model=model, card=card, seed=seed * 1000 + index,
+                           assist=assist)
+        rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
+        down = [0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)]
+        records = []
+        for item in items:
+            origin, quat = poses[item.name]
+            side = "left" if item.group == groups["left"] else "right"
+            top = scene.specs[item.name]
+            lo, hi = pb.getAABB(scene.bodies[item.name], physicsClientId=scene.client)
+            reach = scene.robot.ik(side, [origin[0], origin[1], max(hi[2] - GRASP_DEPTH, lo[2] + FINGER_CLEARANCE)],
+                                   down, max_seconds=0.3) is not None
+            narrow = _width_across(top, quat) <= MAX_OPENING
+            row = rows.get(item.name)
+            records.append({"scene": index, "object": item.name, "recognised": row is not None,
+                            "pickable": bool(reach and narrow), "placed": bool(row and row["placed"]),
+                            "failure": row["failure"] if row else None})
+    return records
+
+
+def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_path=None, assist: bool = False,
+                      workers: int = -1, progress: bool = False) -> dict:
+    """Pick-and-place on `scenes` clutter scenes of the series `seed`;
+    returns the records and the figure: of the objects recognised and
+    pickable, the fraction placed in the right box."""
+    from joblib import Parallel, delayed
+    from tqdm.auto import tqdm
+
+    from .catalogue import Catalogue
+    if not (isinstance(scenes, int) and scenes >= 1):
+        raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
+    catalogue_path = catalogue.path if isinstance(catalogue, Catalogue) else catalogue
+    jobs = (delayed(clutter_pick_scene)(i, seed, catalogue_path, model_path, assist) for i in range(scenes))
+    records = []
+    for part in tqdm(Parallel(n_jobs=workers, return_as="generator")(jobs), total=scenes, desc="clutter picks",
+                     unit="scene", disable=not progress):
+        records.extend(part)
+    eligible = [r for r in records if r["recognised"] and r["pickable"]]
+    placed = sum(r["placed"] for r in eligible)
+    return {"scenes": scenes, "seed": seed, "objects": len(records),
+            "recognised": sum(r["recognised"] for r in records), "pickable": len(eligible), "placed": placed,
+            "rate": placed / len(eligible) if eligible else 0.0, "assist": assist, "records": records}

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from .errors import WorkbookError
 
 VOXEL = 0.02            # collision map voxel edge, metres
 MARGIN = 0.015          # clearance demanded from obstacles, metres

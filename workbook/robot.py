@@ -253,7 +253,7 @@ class Robot:
             pb.setJointMotorControlArray(self.body, arm, pb.POSITION_CONTROL, targetPositions=q.tolist(),
                                          targetVelocities=v, forces=forces, positionGains=[0.3] * 7,
                                          velocityGains=[1.0] * 7, physicsClientId=self.client)
-            pb.stepSimulation(physicsClientId=self.client)
+            scene.step_n(1)
             if on_step is not None:
                 on_step()
             if k % 8 == 0:
@@ -286,7 +286,7 @@ class Robot:
             pb.setJointMotorControl2(self.body, finger, pb.POSITION_CONTROL, targetPosition=FINGER_TRAVEL,
                                      force=force, maxVelocity=0.08, physicsClientId=self.client)
         for step in range(max_steps):
-            pb.stepSimulation(physicsClientId=self.client)
+            scene.step_n(1)
             if step % 4 == 0 and self.touched(side):
                 break
         scene.step_n(30)   # let the squeeze build up

@@ -47,6 +47,7 @@ class Scene:
     static: dict
     labels: list = field(default_factory=list)
     robot: object = None     # the PR2 (workbook.robot.Robot), or None if built without it
+    hooks: list = field(default_factory=list)   # called after every physics step (e.g. a recorder)
 
     def __enter__(self):
         return self
@@ -91,9 +92,12 @@ class Scene:
         self.step_n(int(round(seconds / TIME_STEP)))
 
     def step_n(self, steps: int):
-        """Advance the physics by `steps` time steps of TIME_STEP seconds."""
+        """Advance the physics by `steps` time steps of TIME_STEP seconds,
+        calling each of `hooks` after each step."""
         for _ in range(steps):
             pb.stepSimulation(physicsClientId=self.client)
+            for hook in self.hooks:
+                hook()
 
     def camera(self, **kwargs):
         """The RGB-D camera on the robot's torso (see workbook.camera.Camera)."""
