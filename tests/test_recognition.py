@@ -61,9 +61,14 @@ def test_the_same_seed_gives_the_same_file_byte_for_byte(tmp_path):
 
 def test_successive_objects_get_their_own_place_slots():
     box = load_boxes()[0]
-    slots = np.array([place_slot(box, k) for k in range(6)])
-    assert len({tuple(s) for s in slots}) == 6
-    assert np.all(np.abs(slots[:, :2] - box.position[:2]) < np.array(box.size[:2]) / 2)
+    slots = np.array([place_slot(box, k) for k in range(9)])
+    assert len({tuple(s) for s in slots}) == 9
+    inner = np.array(box.size[:2]) / 2 - box.wall
+    assert np.all(np.abs(slots[:, :2] - box.position[:2]) <= inner - 0.05)
+    # the first two are opposite corners: as far apart as the grid allows
+    gaps = np.linalg.norm(slots[:, None, :2] - slots[None, :, :2], axis=2)
+    assert gaps[0, 1] == pytest.approx(gaps.max())
+    np.testing.assert_allclose(place_slot(box, 9), slots[0])
 
 
 def test_an_object_not_on_the_table_is_reported_and_the_rest_written(recognitions, tmp_path):

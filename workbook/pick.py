@@ -19,7 +19,7 @@ import numpy as np
 import pybullet as pb
 
 from .errors import WorkbookError
-from .planning import Held, Planner
+from .planning import VOXEL, Held, Planner
 from .transforms import make_transform
 
 PRE_GRASP = 0.10        # metres back along the approach before the grasp
@@ -32,6 +32,7 @@ MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1
 MAX_ATTEMPTS = 3
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres
 PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
+RELEASE_SECONDS = 8.0   # time bound of the search for a way into the box, over all places tried
 
 
 @dataclass
@@ -213,15 +214,22 @@ class Picker:
         return perceive(cloud, self.params), cloud
 
     @staticmethod
-    def collision_clouds(result) -> dict:
-        """The collision map's input from a PerceptionResult: 'table' (RANSAC's
-        inliers) and 'cluster:k' for each cluster, (N, 3) metres each."""
-        clouds = {}
-        if result.table is not None:
-            clouds["table"] = result.table.points
+    def collision_clouds(result, voxel: float = VOXEL):
+        """The collision map's input from a PerceptionResult: ({'table': its
+        RANSAC inliers laid on the fitted plane, 'cluster:k': each cluster's
+        points}, {'table': a grid corner on the plane}) — so the table's
+        voxels fill the layer just under its surface. Points (N, 3) metres."""
+        clouds, origins = {}, {}
+        if result.table is not None and len(result.table.points):
+            pts = result.table.points.copy()
+            a, b, c, d = result.plane
+            surface = -(a * pts[:, 0] + b * pts[:, 1] + d) / c       # the plane's height under each point
+            pts[:, 2] = surface - voxel / 2
+            clouds["table"] = pts
+            origins["table"] = (0.0, 0.0, float(np.median(surface)) - voxel)
         for k, cluster in enumerate(result.clusters):
             clouds[f"cluster:{k}"] = cluster.points
-        return clouds
+        return clouds, origins
 
     # -- motion ---------------------------------------------------------------------------------
     def _move(self, side, waypoints):
@@ -280,11 +288,12 @@ class Picker:
         return {"descend": up[::-1][1:] + [q_pre], "above": up[-1], "approach": approach, "lift": lift,
                 "rise": rise}, None
 
-    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start):
+    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, ignore=()):
         """From `start` (7,) at the transit height with the object in hand: a
         path to above `place` (3,), and the line down to where the object's
         bottom is PLACE_CLEARANCE above the rim, the tool turned about z in a
-        few ways. Returns (carry path, lower line) or (None, None)."""
+        few ways. `ignore`: the voxels the object itself left behind on the
+        table. Returns (carry path, lower line) or (None, None)."""
         hang = grasp.position[2] - box_obj.bottom
         release = np.array([place[0], place[1], place[2] + PLACE_CLEARANCE + hang])
         above = release.copy()
@@ -297,10 +306,10 @@ class Picker:
             if q_above is None:
                 continue
             lower, _ = self._checked_line(side, g_above, Grasp(grasp.kind, release, g_above.rotation, grasp.width),
-                                          q_above, steps=3)
+                                          q_above, ignore, steps=3)
             if lower is None:
                 continue
-            carry = self.planner.plan(side, start, q_above, max_seconds=PLAN_SECONDS)
+            carry = self.planner.plan(side, start, q_above, ignore=ignore, max_seconds=PLAN_SECONDS)
             if carry is not None:
                 return carry, lower
         return None, None
@@ -321,7 +330,7 @@ class Picker:
         box_obj = object_box(perception.clusters[target].points)
         table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
         self.planner.sync(self.robot)
-        self.planner.set_map(self.collision_clouds(perception))
+        self.planner.set_map(*self.collision_clouds(perception, self.planner.voxel))
         self.planner.hold(None)
         mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
         shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
@@ -388,7 +397,18 @@ class Picker:
                                    box_obj.centre)
             self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
             q_top = ([plan["lift"][-1]] + plan["rise"])[-1]
-            carry, lower = self._plan_release(side, grasp, box_obj, np.asarray(request["place"], float), q_top)
+            # the requested place first; if the arm cannot get there, the box's middle, then its other slots
+            from .recognition import place_slot
+            places = [np.asarray(request["place"], float), np.asarray(box.position, float)]
+            places += [place_slot(box, k) for k in range(9)]
+            deadline = time.perf_counter() + RELEASE_SECONDS
+            for place in places:
+                if time.perf_counter() > deadline:
+                    break
+                carry, lower = self._plan_release(side, grasp, box_obj, place, q_top,
+                                                  ignore=(f"cluster:{planned.target}",))
+                if carry is not None:
+                    break
             self.planner.hold(None)
             if carry is None:
                 result.failure = "no path to the box"
@@ -404,6 +424,7 @@ class Picker:
             result.failure = "dropped on the way" if dropped else None
             if not dropped:
                 break
+            result.history.append(result.failure)
             # dropped: look again; if it fell back on the table, the next attempt finds it there
         if judged is not None:
             result.placed = _inside_box(self._body_pos(judged), box)

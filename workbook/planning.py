@@ -22,6 +22,7 @@ import pybullet as pb
 
 
 VOXEL = 0.02            # collision map voxel edge, metres
+COMPOUND_LIMIT = 16     # boxes per PyBullet compound shape (it keeps no more)
 MARGIN = 0.015          # clearance demanded from obstacles, metres
 CHECK_STEP = 0.02       # largest joint change between checked configurations on a path, rad (about 2 cm at the fingers)
 # The shoulder links turn in place inside the torso: they are not checked against the robot's body.
@@ -29,14 +30,33 @@ _SHOULDER_LINKS = ("shoulder_pan", "shoulder_lift")
 _BODY_LINKS = ("base_link", "torso_column", "torso_lift_link", "head_tilt_link")
 
 
-def voxelize(points: np.ndarray, size: float = VOXEL) -> np.ndarray:
+def voxelize(points: np.ndarray, size: float = VOXEL, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
     """(M, 3) centres of the voxels of edge `size` (m) that hold at least one of
-    the (N, 3) `points` (metres, world frame)."""
+    the (N, 3) `points` (metres, world frame), on a grid with a corner at `origin`."""
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(points) == 0:
         return np.zeros((0, 3))
-    keys = np.unique(np.floor(points / size).astype(np.int64), axis=0)
-    return (keys + 0.5) * size
+    origin = np.asarray(origin, float)
+    keys = np.unique(np.floor((points - origin) / size).astype(np.int64), axis=0)
+    return origin + (keys + 0.5) * size
+
+
+def voxel_runs(centres: np.ndarray, size: float = VOXEL):
+    """Merge voxels that follow each other along x into boxes: returns the
+    boxes' (K, 3) centres and (K, 3) half extents (metres). Vectorised:
+    sort by (z, y, x) and cut wherever the next voxel is not the x-neighbour."""
+    centres = np.asarray(centres, float).reshape(-1, 3)
+    if len(centres) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    origin = centres[0] - size / 2
+    keys = np.round((centres - origin) / size - 0.5).astype(np.int64)
+    keys = keys[np.lexsort((keys[:, 0], keys[:, 1], keys[:, 2]))]
+    new_run = np.ones(len(keys), dtype=bool)
+    new_run[1:] = ~((keys[1:, 1] == keys[:-1, 1]) & (keys[1:, 2] == keys[:-1, 2]) & (keys[1:, 0] == keys[:-1, 0] + 1))
+    starts = np.flatnonzero(new_run)
+    ends = np.r_[starts[1:], len(keys)] - 1
+    lo, hi = origin + keys[starts] * size, origin + (keys[ends] + 1) * size
+    return (lo + hi) / 2, (hi - lo) / 2
 
 
 @dataclass
@@ -61,8 +81,9 @@ class Planner:
         self.robot = Robot.load(self.client, base_yaw=base_yaw, torso=world.robot.torso_lift)
         self.furniture = {f"table:{name}": _table(self.client, t) for name, t in world.tables.items()}
         self.furniture.update({f"box:{b.name}": _drop_box(self.client, b) for b in world.boxes})
-        self.map_bodies: dict = {}
-        self.map_voxels: dict = {}
+        self.map_bodies: dict = {}      # name -> list of body ids
+        self.map_voxels: dict = {}      # name -> (M, 3) voxel centres, metres
+        self._aabbs: dict = {}
         self.held: Held | None = None
         self._held_body = None
         self.checks = 0
@@ -78,23 +99,30 @@ class Planner:
         self.close()
 
     # -- the collision map ----------------------------------------------------------------------
-    def set_map(self, clouds: dict):
+    def set_map(self, clouds: dict, origins: dict | None = None):
         """Replace the collision map: `clouds` maps a name (an object, or
-        'table') to its (N, 3) points (metres, world frame). Each becomes one
-        static body of occupied voxels."""
-        for body in self.map_bodies.values():
-            pb.removeBody(body, physicsClientId=self.client)
+        'table') to its (N, 3) points (metres, world frame); `origins` may
+        give a name its own grid corner (3,) (the table's, so that its voxels
+        end at its surface, not up to a voxel above it). Each becomes
+        static bodies of occupied voxels, merged into boxes along x (see
+        `voxel_runs`) and packed 16 to a body, the most a PyBullet compound
+        shape holds (`createCollisionShapeArray` silently keeps only 16)."""
+        for bodies in self.map_bodies.values():
+            for body in bodies:
+                pb.removeBody(body, physicsClientId=self.client)
+                self._aabbs.pop(body, None)
         self.map_bodies, self.map_voxels = {}, {}
-        half = [self.voxel / 2] * 3
         for name, points in clouds.items():
-            centres = voxelize(points, self.voxel)
+            centres = voxelize(points, self.voxel, (origins or {}).get(name, (0.0, 0.0, 0.0)))
             self.map_voxels[name] = centres
-            if len(centres) == 0:
-                continue
-            n = len(centres)
-            col = pb.createCollisionShapeArray([pb.GEOM_BOX] * n, halfExtents=[half] * n,
-                                               collisionFramePositions=centres.tolist(), physicsClientId=self.client)
-            self.map_bodies[name] = pb.createMultiBody(0, col, physicsClientId=self.client)
+            boxes_c, boxes_h = voxel_runs(centres, self.voxel)
+            bodies = []
+            for i in range(0, len(boxes_c), COMPOUND_LIMIT):
+                c, h = boxes_c[i:i + COMPOUND_LIMIT], boxes_h[i:i + COMPOUND_LIMIT]
+                col = pb.createCollisionShapeArray([pb.GEOM_BOX] * len(c), halfExtents=h.tolist(),
+                                                   collisionFramePositions=c.tolist(), physicsClientId=self.client)
+                bodies.append(pb.createMultiBody(0, col, physicsClientId=self.client))
+            self.map_bodies[name] = bodies
 
     def hold(self, held: Held | None):
         """Carry `held` in the hand for the checks that follow (None: nothing)."""
@@ -135,7 +163,8 @@ class Planner:
         r.set_arm(side, q)
         self.checks += 1
         arm, self_pairs = self._links(side)
-        obstacles = {**self.furniture, **self.map_bodies}
+        obstacles = [(name, body) for name, body in self.furniture.items()]
+        obstacles += [(name, body) for name, bodies in self.map_bodies.items() for body in bodies]
         hits = []
         if self._held_body is not None:
             from .transforms import make_transform
@@ -146,8 +175,17 @@ class Planner:
                                                Rotation.from_matrix(T[:3, :3]).as_quat().tolist(),
                                                physicsClientId=self.client)
         arm_set = set(arm)
-        for name, body in obstacles.items():
-            if name in ignore:
+        # broad phase: only obstacles whose bounding box comes within the margin of the arm's (and the held object's)
+        boxes = [pb.getAABB(r.body, link, physicsClientId=self.client) for link in arm]
+        if self._held_body is not None:
+            boxes.append(pb.getAABB(self._held_body, physicsClientId=self.client))
+        lo = np.min([b[0] for b in boxes], axis=0) - margin
+        hi = np.max([b[1] for b in boxes], axis=0) + margin
+        for name, body in obstacles:
+            if name in ignore or name in hits:
+                continue
+            b_lo, b_hi = self._aabb(body)
+            if np.any(b_lo > hi) or np.any(b_hi < lo):
                 continue
             hit = any(c[3] in arm_set for c in pb.getClosestPoints(r.body, body, margin,
                                                                    physicsClientId=self.client))
@@ -160,6 +198,13 @@ class Planner:
                 hits.append("self")
                 break
         return hits
+
+    def _aabb(self, body):
+        """(lo (3,), hi (3,)) of a static body, cached."""
+        if body not in self._aabbs:
+            lo, hi = pb.getAABB(body, physicsClientId=self.client)
+            self._aabbs[body] = (np.array(lo), np.array(hi))
+        return self._aabbs[body]
 
     def free(self, side: str, q, ignore=(), margin: float | None = None) -> bool:
         return not self.collisions(side, q, ignore, margin)

@@ -26,7 +26,7 @@ from .perception import PerceptionParams, perceive
 from .yamlio import atomic_write_text, load_yaml
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
-SLOT_SPACING = 0.1  # metres between place slots in a box
+SLOT_MARGIN = 0.08  # metres between the outer place slots and a box's walls
 
 
 @dataclass
@@ -82,16 +82,20 @@ def _pose(position, orientation=IDENTITY) -> dict:
     return {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
 
 
+# Place slots on a 3 x 3 grid over a box's floor, filled corners first, then
+# the middle, then the edges, so that the first objects land far apart.
+_SLOT_ORDER = ((-1, -1), (1, 1), (-1, 1), (1, -1), (0, 0), (0, -1), (0, 1), (-1, 0), (1, 0))
+
+
 def place_slot(box, k: int) -> np.ndarray:
-    """(3,) the k-th place position in a box: slots on a grid across the box's
-    opening, 0.1 m apart, filled in turn, at the height of the opening."""
+    """(3,) the k-th place position in a box, at the height of its opening:
+    a 3 x 3 grid kept SLOT_MARGIN inside the walls, corners first (k wraps
+    round after nine)."""
     sx, sy, _ = box.size
-    nx = max(1, int((sx - 2 * box.wall) // SLOT_SPACING))
-    ny = max(1, int((sy - 2 * box.wall) // SLOT_SPACING))
-    i, j = k % nx, (k // nx) % ny
-    x = (i - (nx - 1) / 2) * SLOT_SPACING
-    y = (j - (ny - 1) / 2) * SLOT_SPACING
-    return np.array(box.position) + [x, y, 0.0]
+    hx = max(0.0, sx / 2 - box.wall - SLOT_MARGIN)
+    hy = max(0.0, sy / 2 - box.wall - SLOT_MARGIN)
+    i, j = _SLOT_ORDER[k % len(_SLOT_ORDER)]
+    return np.array(box.position) + [i * hx, j * hy, 0.0]
 
 
 def plan_requests(rec: Recognition, pick_list, boxes, test_scene_num: int) -> dict:

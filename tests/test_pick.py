@@ -1,0 +1,246 @@
+"""Pick-and-place: grasps from clusters, the collision map and planner, whole
+worlds judged from the physics, and the handling of faults."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from workbook import pick as pick_module
+from workbook.pick import MAX_OPENING, Picker, _inside_box, grasp_candidates, object_box, run_scene, run_world
+from workbook.planning import Planner, voxelize
+from workbook.robot import HOME
+from workbook.scene import build_scene
+from workbook.worlds import load_world
+
+
+def box_points(centre, size, yaw, n=4000, seed=0):
+    """Points on the visible faces (top and sides) of an upright box."""
+    rng = np.random.default_rng(seed)
+    local = rng.uniform(-0.5, 0.5, (n, 3)) * size
+    face = rng.integers(0, 3, n)
+    local[face == 0, 2] = size[2] / 2                           # top
+    local[face == 1, 0] = np.sign(local[face == 1, 0]) * size[0] / 2
+    local[face == 2, 1] = np.sign(local[face == 2, 1]) * size[1] / 2
+    c, s = np.cos(yaw), np.sin(yaw)
+    R = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    return local @ R.T + centre
+
+
+# -- grasps from a cluster --------------------------------------------------------------------------
+
+def test_the_upright_box_of_a_cluster_recovers_its_size_and_turn():
+    centre, size, yaw = np.array([0.6, 0.1, 0.66]), np.array([0.14, 0.06, 0.1]), 0.7
+    box = object_box(box_points(centre, size, yaw))
+    np.testing.assert_allclose(box.extents, size, atol=0.005)
+    np.testing.assert_allclose(box.centre, centre, atol=0.005)
+    assert abs(abs(box.axes[0] @ [np.cos(yaw), np.sin(yaw)]) - 1) < 1e-3      # long axis along the box's x
+    assert box.top == pytest.approx(0.71, abs=1e-3) and box.bottom == pytest.approx(0.61, abs=1e-3)
+
+
+def test_grasps_close_across_the_narrow_side_from_above_and_from_the_side():
+    size, yaw = np.array([0.14, 0.05, 0.1]), 0.3
+    box = object_box(box_points(np.array([0.6, 0.0, 0.66]), size, yaw))
+    grasps = grasp_candidates(box, table_z=0.61)
+    kinds = [g.kind for g in grasps]
+    assert "top" in kinds and "side" in kinds
+    short = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    for g in grasps:
+        R = g.rotation
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+        assert abs(abs(R[:, 1] @ short) - 1) < 1e-3            # the fingers close across the 5 cm side
+        if g.kind == "top":
+            np.testing.assert_allclose(R[:, 0], [0, 0, -1], atol=1e-9)     # approach straight down
+            assert g.position[2] == pytest.approx(0.71 - pick_module.GRASP_DEPTH, abs=2e-3)
+        else:
+            assert abs(R[2, 0]) < 1e-9                            # approach horizontal
+        assert g.position[2] >= 0.61 + pick_module.FINGER_CLEARANCE - 1e-9
+
+
+def test_an_object_wider_than_the_open_gripper_gets_no_grasp():
+    box = object_box(box_points(np.array([0.6, 0.0, 0.66]), np.array([0.2, MAX_OPENING + 0.02, 0.1]), 0.0))
+    assert grasp_candidates(box, table_z=0.61) == []
+
+
+def test_a_low_object_is_grasped_with_the_pads_clear_of_the_table():
+    box = object_box(box_points(np.array([0.6, 0.0, 0.63]), np.array([0.12, 0.05, 0.04]), 0.0))
+    top = [g for g in grasp_candidates(box, table_z=0.61) if g.kind == "top"][0]
+    assert top.position[2] == pytest.approx(0.61 + pick_module.FINGER_CLEARANCE)
+
+
+# -- the collision map and the planner ------------------------------------------------------------
+
+def test_voxelize_keeps_one_centre_per_occupied_voxel():
+    points = np.array([[0.001, 0.001, 0.001], [0.019, 0.019, 0.019], [0.021, 0.0, 0.0]])
+    centres = voxelize(points, 0.02)
+    np.testing.assert_allclose(centres, [[0.01, 0.01, 0.01], [0.03, 0.01, 0.01]])
+    assert voxelize(np.zeros((0, 3))).shape == (0, 3)
+
+
+@pytest.fixture(scope="module")
+def planner():
+    with Planner(load_world(1)) as p:
+        yield p
+
+
+def _tool_at(planner, side, q):
+    planner.robot.set_arm(side, q)
+    return planner.robot.tool_pose(side)[0]
+
+
+def test_the_map_blocks_configurations_that_touch_it_and_ignore_lets_them_through(planner):
+    q = np.array([0.3, 0.3, 1.2, -1.2, 0.5, -0.8, 0.2])
+    tool = _tool_at(planner, "left", q)
+    planner.set_map({})
+    assert planner.free("left", q)
+    planner.set_map({"thing": tool + np.random.default_rng(0).normal(0, 0.01, (50, 3))})
+    assert "thing" in planner.collisions("left", q)
+    assert planner.free("left", q, ignore=("thing",))
+    planner.set_map({})
+
+
+def test_the_furniture_is_an_obstacle_without_any_map(planner):
+    planner.set_map({})
+    down = [0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)]
+    q = planner.robot.ik("left", [0.6, 0.1, 0.6], down, max_seconds=2.0)    # the tool in the table top
+    assert q is not None
+    assert "table:main" in planner.collisions("left", q)
+
+
+def test_rrt_connect_goes_around_an_obstacle_on_the_straight_path(planner):
+    a = np.array([0.3, 0.2, 1.2, -1.3, 0.5, -0.8, 0.2])
+    b = np.array([1.3, 0.2, 1.2, -1.3, 0.5, -0.8, 0.2])
+    middle = _tool_at(planner, "left", (a + b) / 2)
+    planner.set_map({"wall": middle + np.random.default_rng(1).uniform(-0.06, 0.06, (400, 3))})
+    assert planner.free("left", a) and planner.free("left", b)
+    assert not planner.segment_free("left", a, b)
+    path = planner.plan("left", a, b, max_seconds=10.0)
+    assert path is not None and len(path) > 2
+    np.testing.assert_allclose(path[0], a)
+    np.testing.assert_allclose(path[-1], b)
+    assert all(planner.segment_free("left", p, q) for p, q in zip(path[:-1], path[1:]))
+    planner.set_map({})
+
+
+def test_a_goal_in_collision_fails_at_once(planner):
+    q = np.array([0.3, 0.3, 1.2, -1.2, 0.5, -0.8, 0.2])
+    planner.set_map({"thing": _tool_at(planner, "left", q)[None]})
+    assert planner.plan("left", HOME["left"], q) is None
+    planner.set_map({})
+
+
+# -- whole worlds, judged from the physics --------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    return out, {w: run_world(w, out_dir=out) for w in (1, 2, 3)}
+
+
+def test_all_16_objects_end_up_in_the_right_box(runs):
+    _, reports = runs
+    assert sum(r["requested"] for r in reports.values()) == 16
+    for w, report in reports.items():
+        assert report["not_found"] == []
+        for row in report["rows"]:
+            assert row["label_correct"] and row["placed"], (w, row)
+    assert sum(r["placed_correctly"] for r in reports.values()) == 16
+
+
+def test_placement_is_read_from_the_physics_not_the_plan():
+    world = load_world(1)
+    box = {b.group: b for b in world.boxes}["red"]
+    assert _inside_box(np.array(box.position) - [0, 0, 0.1], box)
+    assert not _inside_box(np.array(box.position) + [0, 0, 0.1], box)          # above the rim
+    assert not _inside_box(np.array(box.position) + [box.size[0], 0, -0.1], box)  # beside it
+
+
+def test_nothing_is_knocked_off_and_the_robot_never_sinks_into_table_or_box(runs):
+    _, reports = runs
+    for report in reports.values():
+        assert report["knocked_off"] == []
+        assert report["max_penetration_m"] <= 0.01
+        assert report["assist"] is False
+
+
+def test_the_run_writes_requests_and_snapshots(runs):
+    out, reports = runs
+    for w, report in reports.items():
+        assert (out / f"output_{w}.yaml").is_file()
+        assert (out / f"run_world{w}.png").stat().st_size > 10_000
+
+
+def test_friction_grasps_by_default_and_the_assist_only_when_asked(monkeypatch):
+    made = []
+    real = pb.createConstraint
+    monkeypatch.setattr(pb, "createConstraint", lambda *a, **k: made.append(1) or real(*a, **k))
+    with build_scene(1) as scene:
+        report = run_scene(scene)
+    assert made == [] and report["placed_correctly"] == 3
+    with build_scene(1) as scene:
+        report = run_scene(scene, assist=True)
+    assert len(made) == 3 and report["assist"] is True and report["placed_correctly"] == 3
+
+
+# -- faults ------------------------------------------------------------------------------------
+
+def test_an_unreachable_object_is_retried_then_reported_and_the_run_finishes(monkeypatch):
+    from workbook.robot import Robot
+    monkeypatch.setattr(Robot, "ik", lambda self, *a, **k: None)
+    with build_scene(1) as scene:
+        report = run_scene(scene, max_attempts=2)
+    assert report["requested"] == 3 and report["placed_correctly"] == 0
+    for row in report["rows"]:
+        assert row["attempts"] == 2 and not row["placed"]
+        assert "unreachable" in row["failure"] and len(row["history"]) == 2
+
+
+def test_a_grasp_that_slips_is_retried_then_reported(monkeypatch):
+    from workbook.robot import Robot
+    monkeypatch.setattr(Robot, "holding", lambda self, side, min_opening=0.0: False)   # the hand feels nothing
+    with build_scene(1) as scene:
+        report = run_scene(scene, max_attempts=2)
+        positions = scene.object_positions()
+    for row in report["rows"]:
+        assert not row["placed"] and row["attempts"] == 2
+        assert row["failure"] == "grasp slipped" and row["history"] == ["grasp slipped"] * 2
+    # each object was put down again where the robot let go: still on the table
+    assert all(p[2] > 0.55 for p in positions.values())
+
+
+def test_an_object_dropped_on_the_way_is_looked_for_again_and_picked(monkeypatch):
+    real = Picker._plan_release
+    dropped = []
+
+    def drop_first(self, side, *args, **kwargs):
+        planned = real(self, side, *args, **kwargs)
+        if not dropped:                   # the hand opens high over the table, on the first carry only
+            dropped.append(side)
+            self.robot.open_gripper(self.scene, side)
+            self.scene.step(1.0)
+        return planned
+
+    monkeypatch.setattr(Picker, "_plan_release", drop_first)
+    with build_scene(1) as scene:
+        report = run_scene(scene)
+    first = report["rows"][0]
+    assert first["history"][0] == "dropped on the way" and first["attempts"] >= 2
+    assert first["placed"] and report["placed_correctly"] == 3
+
+
+def test_run_cli_json_and_bad_input(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "workbook", "run", "--world", "1", "--json", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["total"]["placed_correctly"] == 3 and result["total"]["requested"] == 3
+    rows = result["worlds"][0]["rows"]
+    assert {"object", "label_correct", "arm", "placed", "seconds", "attempts", "failure"} <= set(rows[0])
+    assert json.loads((tmp_path / "run_report.json").read_text())["total"] == result["total"]
+    for args, needle in ((["--attempts", "0"], "--attempts"), (["--world", "9"], "9")):
+        bad = subprocess.run([sys.executable, "-m", "workbook", "run", *args, "--out", str(tmp_path / "bad")],
+                             capture_output=True, text=True)
+        assert bad.returncode == 2 and needle in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "bad" / "run_report.json").exists()
