@@ -230,7 +230,7 @@ def cmd_run(args) -> dict:
     model, card = load_model(args.model or DEFAULT_MODEL)
     card_matches_catalogue(card, catalogue)
     if args.attempts < 1:
-        raise WorkbookError(f"--attempts {args.attempts}: expected at least 1", field="--attempts")
+        raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
     t0 = time.perf_counter()
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,

@@ -32,6 +32,7 @@ MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1
 MAX_ATTEMPTS = 3
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres
 PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
+IK_TRIES = 3            # IK solutions tried for each grasp's pre-grasp
 RELEASE_SECONDS = 8.0   # time bound of the search for a way into the box, over all places tried
 
 
@@ -257,14 +258,25 @@ class Picker:
             return None, "in collision"
         return qs, None
 
-    def _plan_grasp(self, side, grasp: Grasp, ignore=()):
+    def _plan_grasp(self, side, grasp: Grasp, ignore=(), tries: int = IK_TRIES):
         """Every configuration of a pick, or (None, reason): `descend` from the
         transit height down to the pre-grasp, `approach` to the grasp, `lift`,
         and `rise` back to the transit height. All collision-free; `ignore`
-        (the target's own voxels) is left out of the map from the pre-grasp on."""
+        (the target's own voxels) is left out of the map from the pre-grasp on.
+        An arm reaches a pose in many ways: up to `tries` IK solutions for
+        the pre-grasp are tried (the later ones from random starts)."""
+        reason = "unreachable"
+        for k in range(tries):
+            seed = None if k == 0 else self.rng.uniform(self.planner.robot.lower[side], self.planner.robot.upper[side])
+            plan, reason = self._plan_grasp_from(side, grasp, ignore, seed)
+            if plan is not None:
+                return plan, None
+        return None, reason
+
+    def _plan_grasp_from(self, side, grasp: Grasp, ignore, seed):
         pl = self.planner
         pre = grasp.moved(-PRE_GRASP * grasp.approach)
-        q_pre = pl.robot.ik(side, pre.position, pre.quaternion, rng=self.rng)
+        q_pre = pl.robot.ik(side, pre.position, pre.quaternion, seed=seed, rng=self.rng)
         if q_pre is None:
             return None, "unreachable"
         if not pl.free(side, q_pre):
