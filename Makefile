@@ -1,5 +1,6 @@
 # Tabletop Perception Workbook
-#   make demo   set up (venv, pinned packages, system library) and run the main job
+#   make demo   set up (venv, pinned packages, system library) and run the main job:
+#               the PR2 perceives, recognises and sorts worlds 1-3 (writes out/)
 #   make test   set up and run the unit tests and every notebook (quick mode)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
@@ -13,7 +14,7 @@ STAMP  := $(VENV)/.installed
 .PHONY: demo test lab bench strip setup system-deps clean
 
 demo: setup
-	$(PY) -m workbook perceive --world 3
+	$(PY) -m workbook run --world all
 
 test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest tests notebooks --nbval-lax
@@ -28,6 +29,7 @@ bench: setup
 	$(PY) bench/recognition.py
 	$(PY) bench/capture.py
 	$(PY) bench/train.py
+	$(PY) bench/run.py
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute

@@ -1,0 +1,115 @@
+"""Benchmark: the main job, and the collision check that dominates its planning.
+
+1. The main job (`python -m workbook run --world all`: perceive, recognise,
+   write the requests and pick-and-place every object in worlds 1, 2 and 3)
+   timed by wall clock against its budget of 180 s on the 2-core machine;
+   the ratio printed is budget / wall time (above 1: inside the budget).
+2. Side by side in one process, alternating: one collision check of an arm
+   configuration against the collision map of world 3,
+   * ours: voxels merged into runs along x, 16 boxes to a compound body,
+     with a bounding-box broad phase (`workbook.planning.Planner`);
+   * baseline: one PyBullet body per voxel, every body asked for its
+     closest points (the plain way to put a voxel map into PyBullet).
+   Prints the median microseconds per check and the ratio.
+
+    python bench/run.py [--checks N] [--skip-job] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+
+import numpy as np
+import pybullet as pb
+
+from workbook import quick
+from workbook.pick import Picker, run_world
+from workbook.scene import build_scene
+
+BUDGET_S = 180.0
+
+
+def per_voxel_bodies(planner):
+    """The baseline map: one static box body per voxel of planner.map_voxels."""
+    half = [planner.voxel / 2] * 3
+    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=planner.client)
+    bodies = []
+    for centres in planner.map_voxels.values():
+        if len(centres):
+            out = pb.createMultiBody(0, col, batchPositions=centres.tolist(), physicsClientId=planner.client)
+            bodies += list(out) if isinstance(out, (list, tuple)) else [out]
+    return bodies
+
+
+def baseline_check(planner, side, q, bodies) -> bool:
+    robot = planner.robot
+    robot.set_arm(side, q)
+    arm = set(robot.arm_links(side))
+    for body in list(planner.furniture.values()) + bodies:
+        if any(c[3] in arm for c in pb.getClosestPoints(robot.body, body, planner.margin, physicsClientId=planner.client)):
+            return False
+    _, self_pairs = planner._links(side)     # the same self-collision pairs as ours
+    return not any(pb.getClosestPoints(robot.body, robot.body, 0.0, linkIndexA=a, linkIndexB=b,
+                                       physicsClientId=planner.client) for a, b in self_pairs)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--checks", type=int, default=50 if quick() else 400)
+    parser.add_argument("--skip-job", action="store_true", help="only the collision-check comparison")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    out = {}
+    if not args.skip_job:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            reports = [run_world(w, out_dir=tmp) for w in (1, 2, 3)]
+            wall = time.perf_counter() - t0
+        out["job"] = {"seconds": round(wall, 1), "budget_s": BUDGET_S, "budget_ratio": round(BUDGET_S / wall, 2),
+                      "placed": sum(r["placed_correctly"] for r in reports),
+                      "requested": sum(r["requested"] for r in reports)}
+    with build_scene(3) as scene:
+        picker = Picker(scene)
+        perception, _ = picker.look()
+        planner = picker.planner
+        planner.sync(picker.robot)
+        planner.set_map(*picker.collision_clouds(perception, planner.voxel))
+        bodies = per_voxel_bodies(planner)
+        rng = np.random.default_rng(0)
+        side = "left"
+        qs = [rng.uniform(planner.robot.lower[side], planner.robot.upper[side]) for _ in range(args.checks)]
+        # the same answers, or the comparison means nothing
+        agree = sum(planner.free(side, q) == baseline_check(planner, side, q, bodies) for q in qs)
+        ours_t, base_t = [], []
+        for q in qs:
+            t = time.perf_counter()
+            planner.free(side, q)
+            ours_t.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            baseline_check(planner, side, q, bodies)
+            base_t.append(time.perf_counter() - t)
+        picker.close()
+    ours, base = statistics.median(ours_t) * 1e6, statistics.median(base_t) * 1e6
+    out["collision_check"] = {"checks": args.checks, "voxels": int(sum(len(v) for v in planner.map_voxels.values())),
+                              "agree": agree, "ours_us": round(ours, 1), "baseline_us": round(base, 1),
+                              "ratio": round(base / ours, 1)}
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    if "job" in out:
+        j = out["job"]
+        print(f"main job, worlds 1-3: {j['placed']}/{j['requested']} placed in {j['seconds']:.0f} s "
+              f"(budget {BUDGET_S:.0f} s: {j['budget_ratio']:.1f}x inside it)")
+    c = out["collision_check"]
+    print(f"collision check, world 3 map of {c['voxels']} voxels, {c['checks']} random arm configurations "
+          f"({c['agree']} same answers): ours {c['ours_us']:.0f} us, one body per voxel {c['baseline_us']:.0f} us, "
+          f"ratio {c['ratio']:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
