@@ -539,9 +539,10 @@ def show_voxels(vis, centres, size: float, path: str = "map", colour=(0.55, 0.6,
 
     `centres` is (M, 3) metres (world frame), or a dict name -> (M_i, 3) such
     as `Planner.map_voxels`; `size` is the edge in metres. `colour` is one RGB
-    in [0, 1], (M, 3) per voxel, or (with a dict) a dict name -> RGB, names
-    left out getting the grey default; 'table' is grey and 'cluster:k' takes
-    cluster colour k unless `colour` says otherwise."""
+    in [0, 1] or (M, 3) per voxel; with a dict it may also be a dict name ->
+    RGB. With a dict, entries named 'cluster:k' that `colour` does not name
+    take cluster colour k (as `show_clusters` draws them), the others
+    `colour` (default grey). `opacity` in [0, 1]."""
     import meshcat.geometry as g
     if isinstance(centres, dict):
         names = [n for n in centres if len(centres[n])]
