@@ -340,3 +340,29 @@ def plot_failure(frame, pixels, title, features=None, reference=None, config=Non
             ax.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def plot_ik_errors(runs: dict, position_tol: float | None = None, angle_tol: float | None = None, axes=None):
+    """How an IK iteration closes in on its target: `runs` maps a label to
+    (position errors (K,) metres, angle errors (K,) radians), one value per
+    iteration. Drawn in millimetres and degrees on log axes, with the
+    tolerances (metres, radians) as dashed lines."""
+    plt = _plt()
+    if axes is None:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
+    else:
+        fig = axes[0].figure
+    for label, (pos, ang) in runs.items():
+        axes[0].semilogy(np.arange(len(pos)), 1000 * np.maximum(np.asarray(pos, float), 1e-6), "o-", ms=3, label=label)
+        axes[1].semilogy(np.arange(len(ang)), np.degrees(np.maximum(np.asarray(ang, float), 1e-8)), "o-", ms=3,
+                         label=label)
+    for ax, tol, scale, what in ((axes[0], position_tol, 1000, "position error (mm)"),
+                                 (axes[1], angle_tol, np.degrees(1.0), "angle error (degrees)")):
+        if tol is not None:
+            ax.axhline(tol * scale, ls="--", c="k", lw=1, label="tolerance")
+        ax.set_xlabel("iteration")
+        ax.set_ylabel(what)
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
