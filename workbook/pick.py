@@ -27,12 +27,15 @@ LIFT = 0.12             # metres straight up after closing
 GRASP_DEPTH = 0.03      # the pads' centre this far below the object's top (top grasps)
 FINGER_CLEARANCE = 0.035  # pads' centre at least this high above the table (their edge 2.25 cm)
 CLOSE_MARGIN = 0.005    # clearance demanded near the grasp (approach and lift), metres
-PLACE_CLEARANCE = 0.06  # the held object's bottom this far above the box's rim when released
+PLACE_CLEARANCE = 0.03  # the held object's bottom this far above the box's rim when released
 MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1 apart)
+PRESHAPE = 0.03         # the hand opens this much wider than the object before a grasp, metres
+TOP_SLICE = 0.015       # metres below a cluster's top whose points measure its footprint
 MAX_ATTEMPTS = 3
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres
 PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
 IK_TRIES = 3            # IK solutions tried for each grasp's pre-grasp
+SETTLE_AFTER = 1.0      # simulated seconds everything settles before the run is judged
 RELEASE_SECONDS = 8.0   # time bound of the search for a way into the box, over all places tried
 
 
@@ -49,20 +52,24 @@ class ObjectBox:
     bottom: float
 
 
-def object_box(points: np.ndarray) -> ObjectBox:
+def object_box(points: np.ndarray, top_slice: float = TOP_SLICE) -> ObjectBox:
     """The upright bounding box of (N, 3) cluster points (metres, world
-    frame), its horizontal axes the principal directions of the points' x, y."""
+    frame). Its horizontal axes are the principal directions of the points'
+    x, y, and its footprint is measured on the points within `top_slice` of
+    the top (when there are at least 10): the camera sees an object's top
+    whole, while its sides, seen at a slant, smear the footprint wider."""
     points = np.asarray(points, float)
     if len(points) < 3:
         raise WorkbookError(f"a cluster of {len(points)} points is too small to grasp", field="points")
-    xy = points[:, :2]
+    top, bottom = float(points[:, 2].max()), float(points[:, 2].min())
+    upper = points[points[:, 2] >= top - top_slice]
+    xy = (upper if len(upper) >= 10 else points)[:, :2]
     mean = xy.mean(axis=0)
     _, vecs = np.linalg.eigh(np.cov((xy - mean).T))
     axes = vecs[:, ::-1].T                      # rows: long, short
     local = (xy - mean) @ axes.T
     lo, hi = local.min(axis=0), local.max(axis=0)
     centre_xy = mean + ((lo + hi) / 2) @ axes
-    top, bottom = float(points[:, 2].max()), float(points[:, 2].min())
     return ObjectBox(np.array([*centre_xy, (top + bottom) / 2]), axes,
                      np.array([*(hi - lo), top - bottom]), top, bottom)
 
@@ -76,6 +83,11 @@ class Grasp:
     position: np.ndarray
     rotation: np.ndarray
     width: float
+
+    @property
+    def opening(self) -> float:
+        """How far apart (m) the pads open for this grasp: the object's width and PRESHAPE."""
+        return min(self.width + PRESHAPE, MAX_OPENING + 0.005)
 
     @property
     def quaternion(self) -> np.ndarray:
@@ -349,11 +361,13 @@ class Picker:
         out = PickPlan(perception, target, perception.centroids[target], box_obj)
         reasons = []
         for grasp in grasp_candidates(box_obj, table_z, shoulder):
+            self.planner.robot.set_fingers(side, grasp.opening)     # the hand pre-shaped for this object
             plan, reason = self._plan_grasp(side, grasp, ignore=mine)
             if plan is not None:
                 out.grasp, out.plan = grasp, plan
                 break
             reasons.append(f"{grasp.kind}: {reason}")
+        self.planner.robot.set_fingers(side, out.grasp.opening if out.grasp else None)
         if out.plan is None:
             out.failure = "; ".join(dict.fromkeys(reasons)) or "too wide to grasp"
             return out
@@ -374,7 +388,7 @@ class Picker:
         side, name = request["arm_name"], request["object_name"]
         result = PickResult(object=name, arm=side, assisted=self.assist)
         pick = np.asarray(request["pick"], float)
-        judged = self.scene.bodies.get(judge) if judge else None
+        judged = judge if judge in self.scene.bodies else None
         for attempt in range(1, self.max_attempts + 1):
             result.attempts = attempt
             planned = self.plan_pick(side, pick)
@@ -388,7 +402,7 @@ class Picker:
             pick, box_obj, grasp, plan, path = (planned.centroid, planned.box, planned.grasp, planned.plan,
                                                 planned.path)
             result.grasp = grasp.kind
-            self.robot.open_gripper(self.scene, side)
+            self.robot.open_gripper(self.scene, side, grasp.opening)
             self._move(side, path)
             self._move(side, [plan["above"]] + plan["descend"])
             self._move(side, [plan["descend"][-1]] + plan["approach"])
@@ -439,15 +453,12 @@ class Picker:
             result.history.append(result.failure)
             # dropped: look again; if it fell back on the table, the next attempt finds it there
         if judged is not None:
-            result.placed = _inside_box(self._body_pos(judged), box)
+            result.placed = _inside_box(self.scene.object_pose(judged)[0], box)
             if result.failure is None and not result.placed:
                 result.failure = "not in the box"
         result.seconds = round(time.perf_counter() - t0, 2)
         self.log.append(result)
         return result
-
-    def _body_pos(self, body) -> np.ndarray:
-        return np.array(pb.getBasePositionAndOrientation(body, physicsClientId=self.scene.client)[0])
 
     def _attach(self, side, body):
         """The optional grasp assist: fix the object to the gripper (like the
@@ -528,11 +539,12 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
             right_box = group_box.get(groups.get(true_name))
             r = picker.pick_and_place(entry, boxes_by_arm[entry["arm_name"]], judge=true_name)
             r.label_correct = true_name == entry["object_name"]
-            # placed counts only in the box of the true object's group
-            r.placed = bool(right_box is not None and r.placed and right_box.arm == entry["arm_name"])
-            rows.append(r.row())
+            rows.append((r, true_name, right_box))
     finally:
         picker.close()
+    # Judged once everything has come to rest: each object inside the box of its true group.
+    scene.step(SETTLE_AFTER)
+    rows = [_judge(scene, r, true_name, right_box) for r, true_name, right_box in rows]
     knocked = _knocked_off(scene)
     return {"world": world.name, "test_scene_num": world.test_scene_num,
             "requests_file": None if out_file is None else str(out_file),
@@ -540,6 +552,18 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
             "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
             "knocked_off": knocked, "max_penetration_m": round(picker.monitor.penetration, 4),
             "assist": assist, "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def _judge(scene, result: PickResult, true_name, right_box) -> dict:
+    row = result.row()
+    body = scene.bodies.get(true_name)
+    row["placed"] = bool(body is not None and right_box is not None
+                         and _inside_box(scene.object_pose(true_name)[0], right_box))
+    if row["failure"] is None and not row["placed"]:
+        row["failure"] = "not in the box"
+    if row["placed"]:
+        row["failure"] = None
+    return row
 
 
 def _knocked_off(scene) -> list:
@@ -589,13 +613,17 @@ def run_world(world, *, catalogue=None, model=None, card=None, seed: int = 0, as
     return report
 
 
-def _width_across(spec, quaternion) -> float:
-    """The object's narrower horizontal extent (m) in the pose `quaternion`:
-    of its three box axes, the one nearest vertical is its height."""
+def _true_grasp_axes(spec, quaternion):
+    """(narrow horizontal width (m), its direction (3,)) of an object in the
+    pose `quaternion`, from its catalogue size: of its three box axes, the
+    one nearest vertical is its height."""
     R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
     size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
     up = int(np.argmax(np.abs(R[2])))
-    return float(min(size[i] for i in range(3) if i != up))
+    i = min((i for i in range(3) if i != up), key=lambda i: size[i])
+    axis = R[:, i].copy()
+    axis[2] = 0.0
+    return float(size[i]), axis / max(np.linalg.norm(axis), 1e-9)
 
 
 def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=None, assist: bool = False) -> list:
@@ -630,19 +658,20 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         report = run_scene(scene, pick_list=pick_list, model=model, card=card, seed=seed * 1000 + index,
                            assist=assist)
         rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
-        down = [0.0, np.sqrt(0.5), 0.0, np.sqrt(0.5)]
         records = []
         for item in items:
             origin, quat = poses[item.name]
             side = "left" if item.group == groups["left"] else "right"
-            top = scene.specs[item.name]
+            width, closing = _true_grasp_axes(scene.specs[item.name], quat)
             lo, hi = pb.getAABB(scene.bodies[item.name], physicsClientId=scene.client)
-            reach = scene.robot.ik(side, [origin[0], origin[1], max(hi[2] - GRASP_DEPTH, lo[2] + FINGER_CLEARANCE)],
-                                   down, max_seconds=0.3) is not None
-            narrow = _width_across(top, quat) <= MAX_OPENING
+            # within reach: a top grasp at its true place has an IK solution, one way round or the other
+            target = [origin[0], origin[1], max(hi[2] - GRASP_DEPTH, lo[2] + FINGER_CLEARANCE)]
+            reach = any(scene.robot.ik(side, target, Grasp("top", None, _frame([0, 0, -1], sign * closing),
+                                                           width).quaternion, max_seconds=1.0) is not None
+                        for sign in (1.0, -1.0))
             row = rows.get(item.name)
             records.append({"scene": index, "object": item.name, "recognised": row is not None,
-                            "pickable": bool(reach and narrow), "placed": bool(row and row["placed"]),
+                            "pickable": bool(reach and width <= MAX_OPENING), "placed": bool(row and row["placed"]),
                             "failure": row["failure"] if row else None})
     return records
 

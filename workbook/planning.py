@@ -136,10 +136,12 @@ class Planner:
             self._held_body = pb.createMultiBody(0, col, physicsClientId=self.client)
 
     def sync(self, robot):
-        """Copy the base turn, torso and both arms of the simulated `robot`."""
+        """Copy the base turn, torso, both arms and the fingers of the simulated `robot`."""
         from .robot_model import ARMS
         self.robot.reset(base_yaw=robot.base_yaw(), torso=robot.torso(),
                          arms={side: robot.arm_configuration(side) for side in ARMS})
+        for side in ARMS:
+            self.robot.set_fingers(side, robot.gripper_opening(side))
 
     # -- checks ---------------------------------------------------------------------------------
     def _links(self, side):
@@ -149,7 +151,9 @@ class Planner:
             r = self.robot
             arm = r.arm_links(side)
             free = [r.links[f"{side}_{name}_link"] for name in _SHOULDER_LINKS]
-            body = [r.links[name] for name in _BODY_LINKS]
+            other = "right" if side == "left" else "left"
+            # the moving arm against the robot's body and against the whole other arm (which waits where it is)
+            body = [r.links[name] for name in _BODY_LINKS] + r.arm_links(other)
             self._link_cache[side] = (arm, [(a, b) for a in arm if a not in free for b in body])
         return self._link_cache[side]
 
@@ -193,11 +197,21 @@ class Planner:
                 hit = bool(pb.getClosestPoints(self._held_body, body, margin / 2, physicsClientId=self.client))
             if hit:
                 hits.append(name)
-        for a, b in self_pairs:
-            if pb.getClosestPoints(r.body, r.body, 0.0, linkIndexA=a, linkIndexB=b, physicsClientId=self.client):
+        if self._held_body is not None:
+            # the object in the hand against the robot itself, but for the hand holding it
+            hand = set(self._hand_links(side))
+            if any(c[4] not in hand for c in pb.getClosestPoints(self._held_body, r.body, margin / 2,
+                                                                 physicsClientId=self.client)):
                 hits.append("self")
-                break
+        if "self" not in hits and any(pb.getClosestPoints(r.body, r.body, 0.0, linkIndexA=a, linkIndexB=b,
+                                                          physicsClientId=self.client) for a, b in self_pairs):
+            hits.append("self")
         return hits
+
+    def _hand_links(self, side):
+        r = self.robot
+        return [r.links[f"{side}_{name}_link"] for name in ("wrist_flex", "wrist_roll", "gripper", "left_finger",
+                                                             "right_finger", "tool")]
 
     def _aabb(self, body):
         """(lo (3,), hi (3,)) of a static body, cached."""

@@ -266,10 +266,24 @@ class Robot:
         q = [s[0] for s in pb.getJointStates(self.body, self.finger_joints(side), physicsClientId=self.client)]
         return float(2 * (FINGER_OFFSET - FINGER_PAD[1]) - sum(q))
 
-    def open_gripper(self, scene, side: str, steps: int = 60):
+    @staticmethod
+    def finger_position(opening: float | None) -> float:
+        """The finger joint position (m, each finger) that leaves the pads
+        `opening` metres apart (None: wide open)."""
+        from .robot_model import FINGER_OFFSET, FINGER_PAD
+        full = 2 * (FINGER_OFFSET - FINGER_PAD[1])
+        return 0.0 if opening is None else float(np.clip((full - opening) / 2, 0.0, FINGER_TRAVEL))
+
+    def set_fingers(self, side: str, opening: float | None = None):
+        """Teleport the fingers to `opening` (m apart; None: wide open): for planning."""
         for finger in self.finger_joints(side):
-            pb.setJointMotorControl2(self.body, finger, pb.POSITION_CONTROL, targetPosition=0.0, force=20.0,
-                                     maxVelocity=0.1, physicsClientId=self.client)
+            pb.resetJointState(self.body, finger, self.finger_position(opening), 0.0, physicsClientId=self.client)
+
+    def open_gripper(self, scene, side: str, opening: float | None = None, steps: int = 60):
+        """Open the fingers to `opening` metres apart (None: wide open) while the physics steps."""
+        for finger in self.finger_joints(side):
+            pb.setJointMotorControl2(self.body, finger, pb.POSITION_CONTROL, targetPosition=self.finger_position(opening),
+                                     force=20.0, maxVelocity=0.1, physicsClientId=self.client)
         scene.step_n(steps)
 
     def touched(self, side: str) -> set:
