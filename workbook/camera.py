@@ -266,12 +266,15 @@ class Camera:
     names: list = field(default_factory=list)
 
     @classmethod
-    def from_scene(cls, scene, *, base_yaw: float = 0.0, intrinsics: Intrinsics | None = None,
-                   pose: np.ndarray | None = None) -> "Camera":
-        """The torso camera of `scene` (or one at `pose`, a (4, 4) world-from-camera)."""
+    def from_scene(cls, scene, *, base_yaw: float = 0.0, torso: float | None = None,
+                   intrinsics: Intrinsics | None = None, pose: np.ndarray | None = None) -> "Camera":
+        """The torso camera of `scene` with the base turned by `base_yaw` (rad)
+        and the torso joint at `torso` (m; default the world's), or a camera
+        at `pose`, a (4, 4) world-from-camera."""
         spec = scene.world.camera
         intr = intrinsics or Intrinsics(spec.width, spec.height, spec.hfov)
-        T = pose if pose is not None else camera_pose(spec, scene.world.robot, base_yaw)
+        mount = scene.world.robot if torso is None else replace(scene.world.robot, torso_lift=float(torso))
+        T = pose if pose is not None else camera_pose(spec, mount, base_yaw)
         return cls(scene.client, T, intr, spec.near, spec.far, scene.label_lookup(), list(scene.labels))
 
     def with_intrinsics(self, **kwargs) -> "Camera":

@@ -40,21 +40,25 @@ from .catalogue import Catalogue, load_catalogue
 from .errors import WorkbookError
 from .yamlio import atomic_write, atomic_write_text
 
-CAPTURE_VERSION = 1
+CAPTURE_VERSION = 2
 
 
 @dataclass(frozen=True)
 class CaptureConfig:
     """samples_per_object: views per object (count). seed: the capture's seed.
     chunk: views per task (count). region_x, region_y: (low, high) metres,
-    where on the main table objects are put. lying_fraction: share of views
-    with the object lying on a side. settle: simulated seconds of physics."""
+    where on the main table objects are put. torso: (low, high) metres, the
+    range of the torso joint per view (it lowers the camera up to 19 cm, as a
+    higher table or a nearer one would look: the challenge world's side
+    tables stand at two heights). lying_fraction: share of views with the
+    object lying on a side. settle: simulated seconds of physics."""
 
     samples_per_object: int = 500
     seed: int = 0
     chunk: int = 25
-    region_x: tuple = (0.45, 0.72)
+    region_x: tuple = (0.45, 0.82)
     region_y: tuple = (-0.3, 0.3)
+    torso: tuple = (0.01, 0.2)
     lying_fraction: float = 0.25
     settle: float = 0.25
     mode: str = "table"
@@ -150,7 +154,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
             scene.step(config.settle)
-        camera = scene.camera()
+        camera = scene.camera(torso=rng.uniform(*config.torso)) if config.mode == "table" else scene.camera()
         corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=0.4)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)

@@ -134,7 +134,6 @@ def card_path(model_path) -> Path:
 
 def library_versions() -> dict:
     import open3d
-    import pybullet  # noqa: F401
     import scipy
     import sklearn
     import skops
@@ -143,15 +142,92 @@ def library_versions() -> dict:
             "skops": skops.__version__, "open3d": open3d.__version__, "pybullet": version("pybullet")}
 
 
-def save_model(path, model, card: dict) -> tuple:
-    """Write the model with skops and its card as JSON beside it, atomically."""
+def novelty_path(model_path) -> Path:
+    return Path(model_path).with_suffix(".novelty.npz")
+
+
+def save_model(path, model, card: dict, novelty: dict | None = None) -> tuple:
+    """Write the model with skops and its card as JSON beside it, atomically;
+    with `novelty` (see `fit_novelty`), also its reference views as an .npz
+    (arrays only, no pickle), whose hash goes on the card."""
     import skops.io as sio
     path = Path(path)
     if path.suffix != ".skops":
         raise WorkbookError(f"expected a .skops file name, got {path.name!r}", file=path)
     atomic_write(path, lambda tmp: _normalised_zip(sio.dumps(model), tmp))
+    if novelty is not None:
+        arrays = {"reference": novelty["reference"], "labels": novelty["labels"]}
+        atomic_write(novelty_path(path), lambda tmp: _write_npz(arrays, tmp))
+        card = {**card, "novelty": {**{k: v for k, v in novelty.items() if k not in arrays},
+                                    "file": novelty_path(path).name,
+                                    "sha256": hashlib.sha256(novelty_path(path).read_bytes()).hexdigest()[:16]}}
     atomic_write_text(card_path(path), json.dumps(card, indent=2, sort_keys=True) + "\n")
     return path, card_path(path)
+
+
+def _write_npz(arrays: dict, out: str):
+    """An .npz (NumPy arrays, no pickles) with fixed time stamps: the same arrays give the same bytes."""
+    import io
+    import zipfile
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as dst:
+        for name, array in arrays.items():
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            dst.writestr(info, buf.getvalue())
+
+
+# --- knowing what it does not know ---------------------------------------------------------
+
+NOVELTY_REFERENCE = 100   # training views per class kept as the reference
+NOVELTY_QUANTILE = 0.99   # of the held-out views' distances: the threshold
+UNKNOWN = "unknown"
+
+
+def colour_part(X: np.ndarray, config: FeatureConfig) -> np.ndarray:
+    """The colour histograms of (K, D) feature rows: (K, 3 * colour_bins)."""
+    return np.asarray(X)[:, :3 * config.colour_bins]
+
+
+def nearest_reference(colours: np.ndarray, labels, reference: np.ndarray, ref_labels: np.ndarray) -> np.ndarray:
+    """(K,) for each colour histogram, the L1 distance to the nearest reference
+    histogram of its own label (inf if the label has none)."""
+    from scipy.spatial.distance import cdist
+    out = np.full(len(colours), np.inf)
+    labels = np.asarray(labels)
+    for label in np.unique(labels):
+        mine = labels == label
+        ref = reference[ref_labels == label]
+        if len(ref):
+            out[mine] = cdist(colours[mine], ref, metric="cityblock").min(axis=1)
+    return out
+
+
+def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOVELTY_REFERENCE,
+                quantile: float = NOVELTY_QUANTILE) -> dict:
+    """A test for objects the model was not trained on. The colour histograms
+    of `per_class` training views of each class (chosen with `seed`) are kept
+    as the reference; the other views' distances to the nearest reference of
+    their class give the threshold, their `quantile`. A cluster whose colours
+    are farther than that from every reference view of the class the SVM
+    gives it is "unknown"."""
+    rng = np.random.default_rng(seed)
+    colours = colour_part(X, config)
+    ref, held = [], []
+    for label in np.unique(y):
+        idx = rng.permutation(np.flatnonzero(y == label))
+        ref.append(idx[:per_class])
+        held.append(idx[per_class:])
+    ref, held = np.concatenate(ref), np.concatenate(held)
+    if len(held) == 0:
+        raise WorkbookError(f"too few views to calibrate the unknown-object test: need more than {per_class} "
+                            "per object", field="samples_per_object")
+    d = nearest_reference(colours[held], y[held], colours[ref], y[ref])
+    return {"reference": colours[ref].astype(np.float32), "labels": y[ref].astype(np.int32),
+            "threshold": round(float(np.quantile(d, quantile)), 6), "quantile": quantile,
+            "per_class": per_class, "held_out_max": round(float(d.max()), 6),
+            "measure": "L1 distance between colour histograms, to the nearest reference view of the predicted class"}
 
 
 def _normalised_zip(data: bytes, out: str):
@@ -220,6 +296,15 @@ def load_model(path, config: FeatureConfig | None = None):
         model = sio.load(path, trusted=untrusted)
     except Exception as exc:
         raise WorkbookError(f"corrupted model file ({type(exc).__name__}: {exc})", file=path) from None
+    if "novelty" in card:
+        npath = path.parent / card["novelty"]["file"]
+        if not npath.is_file():
+            raise WorkbookError(f"the unknown-object reference {npath.name} is missing beside the model", file=path)
+        if hashlib.sha256(npath.read_bytes()).hexdigest()[:16] != card["novelty"].get("sha256"):
+            raise WorkbookError("does not match its model card (hash); retrain with `python -m workbook train`",
+                                file=npath)
+        with np.load(npath, allow_pickle=False) as z:
+            card["novelty"] = {**card["novelty"], "reference": z["reference"], "labels": z["labels"]}
     return model, card
 
 
@@ -266,7 +351,7 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
                     "views": int(len(y)), "data_hash": capture_hash, "feature_hash": data_hash(X, y)},
         "versions": library_versions(),
     }
-    save_model(out, model, card)
+    save_model(out, model, card, fit_novelty(X, y, config, seed))
     if report is not None:
         import matplotlib.pyplot as plt
 

@@ -6,10 +6,14 @@ A feature vector is the concatenation of
   RGB for comparison), a histogram of `colour_bins` bins over
   `colour_range`;
 * a **surface-normal histogram**: for each of the x, y and z components of
-  the unit normals (world frame), a histogram of `normal_bins` bins over
-  `normal_range` (default [-1, 1]). Normals come from Open3D (`estimate_normals`, a sphere of
+  the unit normals, a histogram of `normal_bins` bins over `normal_range`
+  (default [-1, 1]). Normals come from Open3D (`estimate_normals`, a sphere of
   `normal_radius` metres holding at most `normal_max_nn` neighbours), turned
-  to face the camera;
+  to face the camera. With `normal_frame='view'` (the default) they are
+  first turned about the vertical so that x points from the camera towards
+  the cluster: a box seen from the robot's side then gives the histogram it
+  gives seen from the front, as it should when the robot turns on its base.
+  `'world'` keeps the world frame (the original's way);
 * optionally the cluster's **extents**: the sorted side lengths (metres) of
   its oriented bounding box (Open3D).
 
@@ -39,8 +43,9 @@ class FeatureConfig:
     colour_range: (low, high) of every channel, in [0, 1] units.
     normal_bins: bins per normal component (count). normal_range: (low,
     high) of every component, in [-1, 1]. normal_radius: metres.
-    normal_max_nn: neighbours at most (count). extents: add the 3 sorted
-    oriented-bounding-box side lengths (metres)."""
+    normal_max_nn: neighbours at most (count). normal_frame: 'view' (x from
+    the camera towards the cluster, z up) or 'world'. extents: add the 3
+    sorted oriented-bounding-box side lengths (metres)."""
 
     colour_space: str = "hsv"
     colour_bins: int = 32
@@ -49,9 +54,12 @@ class FeatureConfig:
     normal_range: tuple = (-1.0, 1.0)
     normal_radius: float = 0.02
     normal_max_nn: int = 30
+    normal_frame: str = "view"
     extents: bool = True
 
     def validate(self) -> "FeatureConfig":
+        if self.normal_frame not in ("view", "world"):
+            raise WorkbookError(f"expected view or world, got {self.normal_frame!r}", field="normal_frame")
         if self.colour_space not in ("hsv", "rgb"):
             raise WorkbookError(f"expected hsv or rgb, got {self.colour_space!r}", field="colour_space")
         for name in ("colour_bins", "normal_bins", "normal_max_nn"):
@@ -126,6 +134,16 @@ def estimate_normals(points: np.ndarray, radius: float, max_nn: int = 30, viewpo
     return np.asarray(pcd.normals)
 
 
+def view_frame_normals(normals: np.ndarray, points: np.ndarray, viewpoint) -> np.ndarray:
+    """(N, 3) `normals` turned about the world's z axis so that the horizontal
+    direction from `viewpoint` (3,) to the centroid of (N, 3) `points` is +x."""
+    d = np.asarray(points, dtype=float).mean(axis=0) - np.asarray(viewpoint, dtype=float)
+    angle = np.arctan2(d[1], d[0])
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])   # rotation by -angle
+    return np.asarray(normals, dtype=float) @ R.T
+
+
 def normal_histogram(normals: np.ndarray, bins: int = 16, value_range=(-1.0, 1.0)) -> np.ndarray:
     """(3 * bins,) histogram of the x, y, z components of (N, 3) unit normals
     over `value_range` (default [-1, 1])."""
@@ -149,6 +167,8 @@ def cluster_features(cloud: Cloud, config: FeatureConfig | None = None, normals:
     _check(cloud)
     if normals is None:
         normals = estimate_normals(cloud.points, config.normal_radius, config.normal_max_nn, cloud.viewpoint)
+    if config.normal_frame == "view" and cloud.viewpoint is not None:
+        normals = view_frame_normals(normals, cloud.points, cloud.viewpoint)
     parts = [colour_histogram(cloud.colors, config.colour_bins, config.colour_space, config.colour_range),
              normal_histogram(normals, config.normal_bins, config.normal_range)]
     if config.extents:

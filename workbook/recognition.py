@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .classifier import DEFAULT_MODEL, load_model
+from .classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference
 from .errors import WorkbookError
 from .features import FeatureConfig, features_of
 from .perception import PerceptionParams, perceive
@@ -31,14 +31,16 @@ SLOT_MARGIN = 0.08  # metres between the outer place slots and a box's walls
 
 @dataclass
 class Recognition:
-    """`labels` (K,) object names, `confidence` (K,), `centroids` (K, 3)
-    metres, one per cluster of `perception` (a PerceptionResult)."""
+    """`labels` (K,) object names (or UNKNOWN), `confidence` (K,),
+    `centroids` (K, 3) metres, one per cluster of `perception` (a
+    PerceptionResult)."""
 
     labels: list
     confidence: np.ndarray
     centroids: np.ndarray
     perception: object
     classes: list = field(default_factory=list)
+    novelty: np.ndarray | None = None   # (K,) distance of the unknown-object test (see label_clusters)
 
 
 @functools.lru_cache(maxsize=4)
@@ -53,27 +55,49 @@ def _softmax(values: np.ndarray) -> np.ndarray:
     return e / e.sum(axis=1, keepdims=True)
 
 
-def recognize(cloud, model=None, card=None, params: PerceptionParams | None = None,
-              features: FeatureConfig | None = None) -> Recognition:
-    """Perceive `cloud`, then label each cluster with the model (default:
-    models/default.skops)."""
+def label_clusters(clusters, model=None, card=None, features: FeatureConfig | None = None) -> tuple:
+    """(labels (K,), confidence (K,), novelty (K,)) for a list of clusters.
+    The SVM gives the label and, through the softmax of its class scores,
+    the confidence; when the card holds an unknown-object test (see
+    classifier.fit_novelty), a cluster whose colours are farther than its
+    threshold from every reference view of that class is labelled
+    UNKNOWN instead. `novelty` is that distance (NaN without the test)."""
     features = features or FeatureConfig()
     if model is None:
         model, card = _default_model(features.key(), features)
     elif card is None:
         raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
     classes = list(card["classes"])
-    result = perceive(cloud, params)
-    if not result.clusters:
-        return Recognition([], np.zeros(0), np.zeros((0, 3)), result, classes)
-    X = features_of(result.clusters, features)
+    if not clusters:
+        return [], np.zeros(0), np.zeros(0)
+    X = features_of(clusters, features)
     scores = np.atleast_2d(model.decision_function(X))
     if scores.shape[1] == 1:  # two classes: one decision value
         scores = np.hstack([-scores, scores])
     probs = _softmax(scores)
     best = probs.argmax(axis=1)
-    return Recognition([classes[i] for i in best], probs[np.arange(len(best)), best], result.centroids, result,
-                       classes)
+    labels = [classes[i] for i in best]
+    novelty = np.full(len(best), np.nan)
+    test = card.get("novelty")
+    if test is not None and "reference" in test:
+        novelty = nearest_reference(colour_part(X, features), best, test["reference"], test["labels"])
+        labels = [UNKNOWN if d > test["threshold"] else label for label, d in zip(labels, novelty)]
+    return labels, probs[np.arange(len(best)), best], novelty
+
+
+def recognize(cloud, model=None, card=None, params: PerceptionParams | None = None,
+              features: FeatureConfig | None = None) -> Recognition:
+    """Perceive `cloud`, then label each cluster with the model (default:
+    models/default.skops); see `label_clusters`."""
+    features = features or FeatureConfig()
+    if model is None:
+        model, card = _default_model(features.key(), features)
+    elif card is None:
+        raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
+    result = perceive(cloud, params)
+    labels, confidence, novelty = label_clusters(result.clusters, model, card, features)
+    return Recognition(labels, confidence, result.centroids if result.clusters else np.zeros((0, 3)), result,
+                       list(card["classes"]), novelty)
 
 
 def _pose(position, orientation=IDENTITY) -> dict:
