@@ -208,12 +208,14 @@ def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOV
                 quantile: float = NOVELTY_QUANTILE) -> dict:
     """A test for objects the model was not trained on. The colour histograms
     of `per_class` training views of each class (chosen with `seed`) are kept
-    as the reference; the other views' distances to the nearest reference of
+    as the reference (half of them if there are fewer than twice as many);
+    the other views' distances to the nearest reference of
     their class give the threshold, their `quantile`. A cluster whose colours
     are farther than that from every reference view of the class the SVM
     gives it is "unknown"."""
     rng = np.random.default_rng(seed)
     colours = colour_part(X, config)
+    per_class = min(per_class, max(1, int(np.bincount(y).min()) // 2))   # small captures keep half as reference
     ref, held = [], []
     for label in np.unique(y):
         idx = rng.permutation(np.flatnonzero(y == label))

@@ -19,6 +19,7 @@ import numpy as np
 import pybullet as pb
 
 from .errors import WorkbookError
+from .classifier import UNKNOWN
 from .planning import VOXEL, Held, Planner
 from .transforms import make_transform
 
@@ -32,7 +33,8 @@ MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1
 PRESHAPE = 0.03         # the hand opens this much wider than the object before a grasp, metres
 TOP_SLICE = 0.015       # metres below a cluster's top whose points measure its footprint
 MAX_ATTEMPTS = 3
-TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres
+TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres,
+TRANSIT_ABOVE_TABLE = 0.35  # and at least this far above the table it picks from
 PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
 IK_TRIES = 3            # IK solutions tried for each grasp's pre-grasp
 SETTLE_AFTER = 1.0      # simulated seconds everything settles before the run is judged
@@ -212,19 +214,40 @@ class Picker:
         self.monitor = Monitor(scene)
         self.frames = 0
         self.log: list = []
+        from .survey import object_tables
+        self.tables = object_tables(scene.world)
+        # With objects on more than one table (the challenge world) the robot turns to look at each.
+        self.survey = len(self.tables) > 1
+        self.transit = TRANSIT_Z
 
     def close(self):
         self.planner.close()
 
     # -- perception for the map -----------------------------------------------------------------
-    def look(self):
-        """Render the torso camera and perceive: (PerceptionResult, cloud)."""
+    def look(self, near=None):
+        """Render the torso camera and perceive: (PerceptionResult, cloud).
+        With objects on several tables, first turn the base to face the table
+        nearest `near` (3,), perceive that table alone, and turn back."""
         from .camera import frame_to_cloud
         from .perception import perceive
+        params = self.params
+        if self.survey:
+            from .survey import table_params, turn_base
+            table = self.table_near(near)
+            turn_base(self.scene, float(np.arctan2(table.centre[1], table.centre[0])))
+            params = table_params(table, self.params)
         frame = self.scene.camera(base_yaw=self.robot.base_yaw()).render(seed=self.seed + 1000 + self.frames)
         self.frames += 1
+        if self.survey:
+            turn_base(self.scene, 0.0)
         cloud = frame_to_cloud(frame)
-        return perceive(cloud, self.params), cloud
+        return perceive(cloud, params), cloud
+
+    def table_near(self, position):
+        """The object-carrying table under (or nearest) `position` (3,)."""
+        p = np.zeros(3) if position is None else np.asarray(position, float)
+        return min(self.tables.values(), key=lambda t: (not t.contains_xy(p[:2]),
+                                                       np.hypot(p[0] - t.centre[0], p[1] - t.centre[1])))
 
     @staticmethod
     def collision_clouds(result, voxel: float = VOXEL):
@@ -293,7 +316,7 @@ class Picker:
             return None, "unreachable"
         if not pl.free(side, q_pre):
             return None, "pre-grasp in collision"
-        above = Grasp(grasp.kind, np.array([*pre.position[:2], max(TRANSIT_Z, pre.position[2])]), grasp.rotation,
+        above = Grasp(grasp.kind, np.array([*pre.position[:2], max(self.transit, pre.position[2])]), grasp.rotation,
                       grasp.width)
         up, why = self._checked_line(side, pre, above, q_pre)
         if up is None:
@@ -305,7 +328,7 @@ class Picker:
         lift, why = self._checked_line(side, grasp, lifted, approach[-1], ignore, steps=3, margin=CLOSE_MARGIN)
         if lift is None:
             return None, f"lift {why}"
-        top = lifted.moved([0, 0, max(0.0, TRANSIT_Z - lifted.position[2])])
+        top = lifted.moved([0, 0, max(0.0, self.transit - lifted.position[2])])
         rise = self._line(side, lifted, top, lift[-1], steps=2) if top.position[2] > lifted.position[2] + 1e-3 else []
         if rise is None:
             return None, "rise unreachable"
@@ -321,7 +344,7 @@ class Picker:
         hang = grasp.position[2] - box_obj.bottom
         release = np.array([place[0], place[1], place[2] + PLACE_CLEARANCE + hang])
         above = release.copy()
-        above[2] = max(TRANSIT_Z, release[2])
+        above[2] = max(self.transit, release[2])
         for yaw in (0.0, np.pi / 2, -np.pi / 2, np.pi):
             c, s = np.cos(yaw), np.sin(yaw)
             Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
@@ -344,7 +367,7 @@ class Picker:
         map from this view, and plan a grasp of it with arm `side` (the first
         candidate that works) and the path from where the arm is to above it.
         Nothing moves in the simulation."""
-        perception, _ = self.look()
+        perception, _ = self.look(near=pick)
         if not perception.clusters:
             return PickPlan(perception, failure="no clusters seen")
         d = np.linalg.norm(perception.centroids - np.asarray(pick, float), axis=1)
@@ -353,6 +376,7 @@ class Picker:
             return PickPlan(perception, target, failure="object no longer where it was seen")
         box_obj = object_box(perception.clusters[target].points)
         table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
+        self.transit = max(TRANSIT_Z, table_z + TRANSIT_ABOVE_TABLE)
         self.planner.sync(self.robot)
         self.planner.set_map(*self.collision_clouds(perception, self.planner.voxel))
         self.planner.hold(None)
@@ -483,7 +507,7 @@ class Picker:
         q = self.robot.arm_configuration(side)
         p, quat = self.robot.tool_pose(side)
         here = Grasp("", p, np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), 0.0)
-        up = here.moved([0, 0, max(0.0, TRANSIT_Z - p[2])])
+        up = here.moved([0, 0, max(0.0, self.transit - p[2])])
         rise = self._line(side, here, up, q, steps=2) if up.position[2] > p[2] + 1e-3 else []
         start = (rise or [q])[-1]
         if rise:
@@ -511,10 +535,23 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
     world = scene.world
     if pick_list is None:
         pick_list = load_pick_list(world.test_scene_num, scene.catalogue, groups=[b.group for b in world.boxes])
-    cloud = frame_to_cloud(scene.camera(base_yaw=scene.robot.base_yaw()).render(seed=seed))
-    rec = recognize(cloud, model, card)
+    from .survey import object_tables
+    views = None
+    if len(object_tables(world)) > 1:
+        # Objects on several tables: turn to look at each, fuse the views, perceive table by table.
+        from .recognition import Recognition, label_clusters
+        from .survey import fuse, look_around, perceive_tables
+        views = look_around(scene, seed=seed)
+        found = perceive_tables(fuse([v.cloud for v in views]), world, views)
+        labels, confidence, novelty = label_clusters(found.clusters, model, card)
+        classes = list(card["classes"]) if card else []
+        rec = Recognition(labels, confidence, found.centroids, found, classes, novelty)
+        truth = [_majority_object(c) for c in found.clusters]
+    else:
+        cloud = frame_to_cloud(scene.camera(base_yaw=scene.robot.base_yaw()).render(seed=seed))
+        rec = recognize(cloud, model, card)
+        truth = [m.object for m in match_clusters(rec.perception, cloud)]
     requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
-    truth = [m.object for m in match_clusters(rec.perception, cloud)]
     out_file = None
     if out_dir is not None:
         out_file = write_requests(requests, Path(out_dir) / f"output_{world.test_scene_num}.yaml")
@@ -546,12 +583,27 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
     scene.step(SETTLE_AFTER)
     rows = [_judge(scene, r, true_name, right_box) for r, true_name, right_box in rows]
     knocked = _knocked_off(scene)
+    distractors = {p.name for p in world.objects if p.distractor}
+    clusters = [{"label": label, "object": t, "confidence": round(float(c), 4),
+                 "centroid": [round(float(v), 4) for v in xyz]}
+                for label, t, c, xyz in zip(rec.labels, truth, rec.confidence, rec.centroids)]
+    catalogue_objects = [p.name for p in world.objects if not p.distractor]
     return {"world": world.name, "test_scene_num": world.test_scene_num,
+            "clusters": clusters, "looked_around": views is not None,
+            "recognised": sorted({c["object"] for c in clusters if c["object"] == c["label"]} & set(catalogue_objects)),
+            "distractors_labelled": sorted(c["object"] for c in clusters
+                                           if c["object"] in distractors and c["label"] != UNKNOWN),
             "requests_file": None if out_file is None else str(out_file),
             "rows": rows, "not_found": requests["not_found"],
             "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
             "knocked_off": knocked, "max_penetration_m": round(picker.monitor.penetration, 4),
             "assist": assist, "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def _majority_object(cluster):
+    """The ground-truth object most of a cluster's points belong to (None: furniture or noise)."""
+    labels = cluster.labels[cluster.labels >= 0]
+    return cluster.names[int(np.bincount(labels).argmax())] if len(labels) else None
 
 
 def _judge(scene, result: PickResult, true_name, right_box) -> dict:
@@ -580,12 +632,12 @@ def _knocked_off(scene) -> list:
 
 
 def snapshot(scene, width: int = 800, height: int = 600) -> np.ndarray:
-    """(H, W, 3) uint8: the whole scene seen from behind and above the robot."""
+    """(H, W, 3) uint8: the whole scene seen from above, in front of the robot and to its right."""
     from .camera import NO_NOISE, Camera, Intrinsics, look_at
     yaw = scene.robot.base_yaw() if scene.robot is not None else 0.0
     c, s = np.cos(yaw), np.sin(yaw)
-    eye = np.array([-1.1 * c, -1.1 * s, 2.1])
-    camera = Camera(scene.client, look_at(eye, [0.35 * c, 0.35 * s, 0.55]), Intrinsics(width, height, 1.3),
+    eye = np.array([2.0 * c + 0.9 * s, 2.0 * s - 0.9 * c, 2.0])     # in front of the robot, to its right
+    camera = Camera(scene.client, look_at(eye, [0.2 * c, 0.2 * s, 0.55]), Intrinsics(width, height, 1.1),
                     near=0.1, far=8.0)
     return camera.render(noise=NO_NOISE, seed=0).rgb
 
