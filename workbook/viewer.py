@@ -607,3 +607,50 @@ def show_grasp(vis, grasp, path: str = "grasp", colour=(0.1, 0.8, 0.3), opacity:
         _set_box(vis, f"{path}/{name}", size, T @ make_transform(None, centre), colour, opacity)
     vis[f"{path}/axes"].set_object(g.triad(0.06))
     vis[f"{path}/axes"].set_transform(T)
+
+
+# -- looking around: cameras and pass-through boxes ------------------------------------------------------
+
+def camera_frustum(world_from_camera, intrinsics, depth: float = 0.3) -> np.ndarray:
+    """(16, 3) metres, world frame: the end points of the 8 segments that
+    outline a camera's view, the optical centre to the 4 image corners and
+    the rectangle they make `depth` metres along the optical axis.
+    `world_from_camera` (4, 4) is the optical frame (x right, y down, z
+    forward, as `workbook.camera` makes it); `intrinsics` gives the image
+    size and field of view."""
+    T = np.asarray(world_from_camera, dtype=float)
+    half_w = depth * (intrinsics.width / 2) / intrinsics.fx
+    half_h = depth * (intrinsics.height / 2) / intrinsics.fy
+    corners = np.array([[-half_w, -half_h, depth], [half_w, -half_h, depth],
+                        [half_w, half_h, depth], [-half_w, half_h, depth]])
+    corners = corners @ T[:3, :3].T + T[:3, 3]
+    apex = T[:3, 3]
+    segments = []
+    for k in range(4):
+        segments += [apex, corners[k], corners[k], corners[(k + 1) % 4]]
+    return np.array(segments)
+
+
+def show_camera(vis, world_from_camera, intrinsics, path: str = "camera", depth: float = 0.3,
+                colour=(0.1, 0.1, 0.1)):
+    """Draw a camera's pose as the outline of its view (`camera_frustum`):
+    lines from the optical centre to a rectangle `depth` metres ahead, in
+    one RGB `colour` in [0, 1]. Pass a frame's `world_from_camera` and
+    `intrinsics` (e.g. a `survey.View`'s frame)."""
+    import meshcat.geometry as g
+    points = camera_frustum(world_from_camera, intrinsics, depth).astype(np.float32)
+    colours = np.broadcast_to(np.asarray(colour, np.float32)[:3], points.shape)
+    clear(vis, path)
+    vis[path].set_object(g.LineSegments(g.PointsGeometry(points.T, np.ascontiguousarray(colours.T)),
+                                        g.LineBasicMaterial(vertexColors=True)))
+
+
+def show_pass_through(vis, params, path: str = "pass_through", colour=(0.2, 0.5, 0.9), opacity: float = 0.15):
+    """Draw the pass-through box of `params` (a PerceptionParams: pass_x,
+    pass_y, pass_z, each (low, high) metres, world frame) as a translucent
+    box: what perception keeps is what lies inside it."""
+    import meshcat.transformations as tf
+    low = np.array([params.pass_x[0], params.pass_y[0], params.pass_z[0]], dtype=float)
+    high = np.array([params.pass_x[1], params.pass_y[1], params.pass_z[1]], dtype=float)
+    clear(vis, path)
+    _set_box(vis, path, np.maximum(high - low, 1e-3), tf.translation_matrix((low + high) / 2), colour, opacity)
