@@ -1,5 +1,5 @@
 """The challenge notebook's helpers: camera outlines and pass-through boxes in
-meshcat."""
+meshcat, the unknown-object test's plot and the normal histograms' plot."""
 import base64
 import re
 
@@ -93,3 +93,49 @@ def test_show_pass_through_draws_the_box_perception_keeps(vis, challenge):
     assert (geometry["width"], geometry["height"], geometry["depth"]) == pytest.approx(
         (np.ptp(p.pass_x), np.ptp(p.pass_y), np.ptp(p.pass_z)))
     assert table.size[0] == pytest.approx(np.ptp(p.pass_x))   # the table's footprint: it is not turned
+
+
+def test_plot_novelty_draws_each_distance_against_the_threshold():
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgba
+
+    from workbook.plots import plot_novelty
+    names = ["soap", "duck", "mug"]
+    distance, confidence = [0.8, 4.4, 2.7], [0.67, 0.86, 0.64]
+    fig = plot_novelty(names, distance, 1.93, confidence=confidence, known=[True, False, False])
+    try:
+        left, right = fig.axes
+        np.testing.assert_allclose([b.get_width() for b in left.patches[:3]], confidence)
+        np.testing.assert_allclose([b.get_width() for b in right.patches[:3]], distance)
+        assert [b.get_facecolor() for b in right.patches[:3]] == [to_rgba("tab:blue")] + [to_rgba("tab:orange")] * 2
+        (line,) = right.lines
+        assert line.get_xdata()[0] == pytest.approx(1.93)
+        assert [t.get_text() for t in left.get_yticklabels()] == names
+    finally:
+        plt.close(fig)
+    fig = plot_novelty(names, distance, 1.93)
+    try:
+        assert len(fig.axes) == 1
+    finally:
+        plt.close(fig)
+
+
+def test_plot_normal_histograms_puts_each_component_on_its_value_axis():
+    import matplotlib.pyplot as plt
+
+    from workbook.features import normal_histogram
+    from workbook.plots import plot_normal_histograms
+    facing = np.tile([-1.0, 0.0, 0.0], (50, 1))                      # a face turned to a camera on -x
+    histograms = {"front": normal_histogram(facing, 8), "side": normal_histogram(facing[:, [1, 0, 2]], 8),
+                  "third": normal_histogram(facing, 8)}
+    fig = plot_normal_histograms(histograms, ncols=2)
+    try:
+        axes = fig.axes
+        assert len(axes) == 4 and not axes[3].axison                    # 3 panels in a 2 x 2 grid
+        nx, ny, nz = axes[0].lines
+        np.testing.assert_allclose(nx.get_xdata(), np.linspace(-0.875, 0.875, 8))
+        assert nx.get_ydata()[0] == 1.0 and ny.get_ydata()[4] == 1.0 and nz.get_ydata()[4] == 1.0
+        assert axes[1].lines[1].get_ydata()[0] == 1.0                   # the side view: ny at -1
+        assert axes[0].get_title() == "front"
+    finally:
+        plt.close(fig)

@@ -366,3 +366,81 @@ def plot_ik_errors(runs: dict, position_tol: float | None = None, angle_tol: flo
         ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def plot_novelty(names, distance, threshold: float, confidence=None, known=None, axes=None):
+    """The unknown-object test, one horizontal bar per cluster: its
+    `distance` (K,) to the nearest reference view of the class it was given,
+    against the `threshold` (a dashed line; farther is "unknown"), and, given
+    `confidence` (K,), its softmax confidence beside it. `known` (K,) bool
+    colours the bars: True for objects in the catalogue (blue), False for
+    the others (orange). `names` (K,) labels the bars."""
+    plt = _plt()
+    names = [str(n) for n in names]
+    distance = np.asarray(distance, dtype=float)
+    panels = 1 if confidence is None else 2
+    if axes is None:
+        fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 0.35 * len(names) + 1.6), squeeze=False,
+                                 sharey=True)
+        axes = axes[0]
+    else:
+        axes = np.atleast_1d(axes)
+        fig = axes[0].figure
+    known = np.ones(len(names), bool) if known is None else np.asarray(known, bool)
+    colours = np.where(known, "tab:blue", "tab:orange")
+    y = np.arange(len(names))
+    values = [distance] if confidence is None else [np.asarray(confidence, dtype=float), distance]
+    titles = ["distance to the nearest reference view"] if confidence is None else \
+        ["softmax confidence of the SVM's label", "distance to the nearest reference view"]
+    for ax, v, title in zip(axes, values, titles):
+        ax.barh(y, v, color=colours)
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3, axis="x")
+    axes[0].set_yticks(y, names)
+    axes[0].invert_yaxis()
+    axes[-1].axvline(threshold, ls="--", c="k", lw=1)
+    axes[-1].text(threshold, len(names) - 0.4, f" threshold {threshold:.2f}", va="top", fontsize=8)
+    axes[-1].set_xlabel("L1 distance between colour histograms (0 to 6)")
+    if confidence is not None:
+        axes[0].set_xlim(0, 1)
+        axes[0].set_xlabel("confidence")
+    from matplotlib.patches import Patch
+    axes[0].legend(handles=[Patch(color="tab:blue", label="in the catalogue"),
+                            Patch(color="tab:orange", label="not in the catalogue")], fontsize=8, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
+def plot_normal_histograms(histograms: dict, value_range=(-1.0, 1.0), ncols: int = 2, axes=None):
+    """Normal histograms side by side, one panel per entry of `histograms`
+    (title -> (3 * bins,) the x, y and z components' histograms, as
+    `features.normal_histogram` makes them), each component a step line over
+    the component's value."""
+    plt = _plt()
+    n = len(histograms)
+    ncols = min(ncols, n)
+    nrows = int(np.ceil(n / ncols))
+    if axes is None:
+        fig, axes = plt.subplots(nrows, ncols, figsize=(4.8 * ncols, 2.8 * nrows), squeeze=False,
+                                 sharex=True, sharey=True)
+    else:
+        axes = np.atleast_2d(axes)
+        fig = axes.flat[0].figure
+    low, high = value_range
+    for ax, (title, h) in zip(axes.flat, histograms.items()):
+        h = np.asarray(h, dtype=float).reshape(3, -1)
+        bins = h.shape[1]
+        centres = low + (np.arange(bins) + 0.5) * (high - low) / bins
+        for k in range(3):
+            ax.step(centres, h[k], where="mid", color=f"C{k + 3}", label="n" + "xyz"[k])
+        ax.set_title(title, fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("component of the unit normal")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("fraction of points")
+    fig.tight_layout()
+    return fig
