@@ -230,11 +230,11 @@ def test_an_object_dropped_on_the_way_is_looked_for_again_and_picked(monkeypatch
             self.scene.step(1.0)
         return real_release(self, side, *args, **kwargs)
 
-    def look(self):
+    def look(self, near=None):
         for (b, link), friction in slippery.items():     # all as before once it has fallen
             pb.changeDynamics(b, link, lateralFriction=friction, frictionAnchor=int(b == self.robot.body),
                               physicsClientId=self.scene.client)
-        return real_look(self)
+        return real_look(self, near)
 
     monkeypatch.setattr(Picker, "_plan_release", drop_first)
     monkeypatch.setattr(Picker, "look", look)

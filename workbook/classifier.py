@@ -354,6 +354,7 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
         "versions": library_versions(),
     }
     save_model(out, model, card, fit_novelty(X, y, config, seed))
+    card = json.loads(card_path(out).read_text())   # as saved: with the unknown-object test's entry
     if report is not None:
         import matplotlib.pyplot as plt
 

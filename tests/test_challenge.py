@@ -1,0 +1,133 @@
+"""The challenge world: looking around, the fused map, objects the model does
+not know, and pick-and-place from the side tables."""
+import shutil
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, nearest_reference, novelty_path
+from workbook.errors import WorkbookError
+from workbook.features import FeatureConfig
+from workbook.pick import run_scene
+from workbook.recognition import label_clusters
+from workbook.scene import build_scene
+from workbook.survey import LOOK_YAWS, fuse, look_around, object_tables, perceive_tables, table_params
+from workbook.worlds import load_world
+
+
+def majority(cluster):
+    labels = cluster.labels[cluster.labels >= 0]
+    return cluster.names[int(np.bincount(labels).argmax())] if len(labels) else None
+
+
+@pytest.fixture(scope="module")
+def survey():
+    with build_scene("challenge") as scene:
+        views = look_around(scene)
+        fused = fuse([v.cloud for v in views])
+        found = perceive_tables(fused, scene.world, views)
+        yield scene, views, fused, found
+
+
+def test_looking_around_turns_the_base_and_the_camera_with_it(survey):
+    scene, views, _, _ = survey
+    assert [v.yaw for v in views] == pytest.approx(list(LOOK_YAWS), abs=0.01)
+    assert views[0].forward[1] > 0.7 and views[1].forward[1] < -0.7 and views[2].forward[0] > 0.7
+    assert scene.robot.base_yaw() == pytest.approx(0.0, abs=0.01)        # back to centre
+    # each side view sees the objects of its own table and none of the other's
+    left = set(views[0].cloud.names[i] for i in np.unique(views[0].cloud.labels[views[0].cloud.labels >= 0]))
+    assert {"biscuits", "soap", "book", "glue"} <= left and not left & {"snacks", "soap2", "eraser"}
+
+
+def test_fusing_merges_what_two_views_both_see(survey):
+    _, views, fused, _ = survey
+    once = fuse([views[0].cloud])
+    twice = fuse([views[0].cloud, views[0].cloud])
+    assert len(twice) == len(once)                 # the same surface twice: the same voxels
+    assert len(fused) < sum(len(v.cloud) for v in views)
+
+
+def test_every_object_appears_once_in_the_fused_map(survey):
+    scene, _, _, found = survey
+    truth = [majority(c) for c in found.clusters]
+    expected = scene.world.names(include_distractors=True)
+    assert sorted(truth) == sorted(expected)
+    assert set(found.tables) == {"left", "right"}
+
+
+def test_the_boxes_table_is_not_searched_and_each_table_gets_its_own_pass_through():
+    world = load_world("challenge")
+    assert set(object_tables(world)) == {"left", "right"}
+    p = table_params(world.tables["right"])
+    assert p.pass_z[0] == pytest.approx(0.75) and p.pass_y == pytest.approx((-0.96, -0.60))
+    assert set(object_tables(load_world(3))) == {"main"}
+
+
+def test_every_catalogue_object_is_recognised_and_no_distractor_gets_a_catalogue_name(survey):
+    scene, _, _, found = survey
+    labels, confidence, novelty = label_clusters(found.clusters)
+    truth = [majority(c) for c in found.clusters]
+    distractors = {p.name for p in scene.world.objects if p.distractor}
+    for t, label in zip(truth, labels):
+        if t in distractors:
+            assert label == UNKNOWN, (t, label)
+        else:
+            assert label == t, (t, label)
+    # the softmax confidence alone could not have told them apart
+    dconf = [c for t, c in zip(truth, confidence) if t in distractors]
+    oconf = [c for t, c in zip(truth, confidence) if t not in distractors]
+    assert max(dconf) > min(oconf)
+
+
+def test_the_unknown_test_rejects_what_is_far_from_every_reference_view():
+    rng = np.random.default_rng(0)
+    config = FeatureConfig()
+    n = 3 * config.colour_bins
+    X = np.abs(rng.normal(0, 1, (400, config.size)))
+    y = np.repeat([0, 1], 200)
+    X[y == 1, :n] += 3.0
+    test = fit_novelty(X, y, config, seed=0, per_class=50)
+    assert len(test["reference"]) == 100 and test["threshold"] > 0
+    near = X[:5, :n] + rng.normal(0, 0.01, (5, n))
+    far = X[:5, :n] + 10.0
+    d_near = nearest_reference(near, [0] * 5, test["reference"], test["labels"])
+    d_far = nearest_reference(far, [0] * 5, test["reference"], test["labels"])
+    assert np.all(d_near <= test["threshold"]) and np.all(d_far > test["threshold"])
+
+
+def test_a_known_object_in_strange_colours_is_unknown():
+    from workbook.camera import frame_to_cloud
+    from workbook.perception import perceive
+    with build_scene(1) as scene:
+        cloud = frame_to_cloud(scene.camera().render(seed=0))
+    clusters = perceive(cloud).clusters
+    painted = [replace(c, colors=np.tile([1.0, 0.0, 1.0], (len(c), 1))) for c in clusters]
+    assert UNKNOWN not in label_clusters(clusters)[0]
+    assert label_clusters(painted)[0] == [UNKNOWN] * len(painted)
+
+
+def test_a_model_whose_reference_does_not_match_its_card_is_refused(tmp_path):
+    for f in (DEFAULT_MODEL, DEFAULT_MODEL.with_name("default.card.json"), novelty_path(DEFAULT_MODEL)):
+        shutil.copy(f, tmp_path / f.name)
+    model, card = load_model(tmp_path / "default.skops")
+    assert len(card["novelty"]["reference"]) == len(card["novelty"]["labels"]) > 0
+    with np.load(tmp_path / "default.novelty.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["reference"][0, 0] += 1.0
+    np.savez(tmp_path / "default.novelty.npz", **arrays)
+    with pytest.raises(WorkbookError, match="does not match its model card"):
+        load_model(tmp_path / "default.skops")
+    (tmp_path / "default.novelty.npz").unlink()
+    with pytest.raises(WorkbookError, match="missing"):
+        load_model(tmp_path / "default.skops")
+
+
+def test_the_challenge_world_is_sorted_from_the_side_tables():
+    with build_scene("challenge") as scene:
+        report = run_scene(scene)
+    assert report["looked_around"] and report["requested"] == 8
+    assert report["distractors_labelled"] == []
+    assert sorted(report["recognised"]) == sorted(load_world("challenge").names())
+    assert report["placed_correctly"] >= 6
+    assert report["knocked_off"] == [] and report["max_penetration_m"] <= 0.01
