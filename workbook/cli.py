@@ -265,6 +265,11 @@ def cmd_run(args) -> dict:
                          ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
             if r["not_found"]:
                 print("not found: " + ", ".join(r["not_found"]))
+            unknown = [c["object"] or "?" for c in r["clusters"] if c["label"] == "unknown"]
+            if unknown:
+                print(f"{len(unknown)} clusters left alone as unknown (in truth: {', '.join(unknown)})")
+            if r["distractors_labelled"]:
+                print("distractors taken for catalogue objects: " + ", ".join(r["distractors_labelled"]))
             if r["knocked_off"]:
                 print("knocked off the table: " + ", ".join(r["knocked_off"]))
         print(f"\nall: {total['placed_correctly']} of {total['requested']} placed, {total['knocked_off']} knocked off, "
