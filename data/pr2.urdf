@@ -163,9 +163,9 @@
     <dynamics damping="0.5" friction="0"/>
   </joint>
   <link name="left_gripper_link">
-    <inertial><origin xyz="0 0 0"/><mass value="0.2"/><inertia ixx="0.000308333" ixy="0" ixz="0" iyy="6.83333e-05" iyz="0" izz="0.000323333"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.13 0.04"/></geometry><material name="c0.15_0.15_0.17_1"><color rgba="0.15 0.15 0.17 1"/></material></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.13 0.04"/></geometry></collision>
+    <inertial><origin xyz="0 0 0"/><mass value="0.2"/><inertia ixx="0.000266667" ixy="0" ixz="0" iyy="6.83333e-05" iyz="0" izz="0.000281667"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.12 0.04"/></geometry><material name="c0.15_0.15_0.17_1"><color rgba="0.15 0.15 0.17 1"/></material></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.12 0.04"/></geometry></collision>
   </link>
   <joint name="left_gripper_joint" type="fixed">
     <parent link="left_wrist_roll_link"/><child link="left_gripper_link"/>
@@ -287,9 +287,9 @@
     <dynamics damping="0.5" friction="0"/>
   </joint>
   <link name="right_gripper_link">
-    <inertial><origin xyz="0 0 0"/><mass value="0.2"/><inertia ixx="0.000308333" ixy="0" ixz="0" iyy="6.83333e-05" iyz="0" izz="0.000323333"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.13 0.04"/></geometry><material name="c0.15_0.15_0.17_1"><color rgba="0.15 0.15 0.17 1"/></material></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.13 0.04"/></geometry></collision>
+    <inertial><origin xyz="0 0 0"/><mass value="0.2"/><inertia ixx="0.000266667" ixy="0" ixz="0" iyy="6.83333e-05" iyz="0" izz="0.000281667"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.12 0.04"/></geometry><material name="c0.15_0.15_0.17_1"><color rgba="0.15 0.15 0.17 1"/></material></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.05 0.12 0.04"/></geometry></collision>
   </link>
   <joint name="right_gripper_joint" type="fixed">
     <parent link="right_wrist_roll_link"/><child link="right_gripper_link"/>

@@ -28,9 +28,11 @@ LIFT = 0.12             # metres straight up after closing
 GRASP_DEPTH = 0.03      # the pads' centre this far below the object's top (top grasps)
 FINGER_CLEARANCE = 0.035  # pads' centre at least this high above the table (their edge 2.25 cm)
 CLOSE_MARGIN = 0.005    # clearance demanded near the grasp (approach and lift), metres
-PLACE_CLEARANCE = 0.03  # the held object's bottom this far above the box's rim when released
+PLACE_CLEARANCE = 0.06  # the held object's bottom this far above the box's rim when released
 MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1 apart)
 PRESHAPE = 0.03         # the hand opens this much wider than the object before a grasp, metres
+OFF_CENTRE = 0.6        # off-centre top grasps this share of the way from the middle to where the pads reach the end
+FINGER_PAD_HALF_LENGTH = 0.035  # metres the pads need from the grasp point to an object's end (with margin)
 TOP_SLICE = 0.015       # metres below a cluster's top whose points measure its footprint
 MAX_ATTEMPTS = 3
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres,
@@ -112,28 +114,35 @@ def _frame(approach, closing) -> np.ndarray:
 
 
 def grasp_candidates(box: ObjectBox, table_z: float, shoulder=None) -> list:
-    """Grasps of an object across its narrow side, best first: from above
-    (closing across the short horizontal axis, both ways round) and from the
-    side (approaching along the long axis from the robot's side, closing
-    across the short axis). Objects wider than the open gripper get none."""
+    """Grasps of an object, best first. From above: closing across the short
+    horizontal axis at the middle, then (for a long object) a little to
+    either side of it, where a neighbour may leave the fingers more room,
+    then across the long axis if the gripper spans it; each both ways round.
+    Then from the side: approaching horizontally along the long axis, from
+    the robot's side, closing across the short axis. Objects wider than the
+    open gripper every way get none."""
     out = []
     long_axis, short_axis = (np.array([*a, 0.0]) for a in box.axes)
-    width = box.extents[1]
+    length, width = box.extents[0], box.extents[1]
+    z = max(box.top - GRASP_DEPTH, table_z + FINGER_CLEARANCE)
+    centre = np.array([box.centre[0], box.centre[1], z])
     if width <= MAX_OPENING:
-        z = max(box.top - GRASP_DEPTH, table_z + FINGER_CLEARANCE)
+        shift = OFF_CENTRE * max(0.0, length / 2 - FINGER_PAD_HALF_LENGTH)
+        for offset in ((0.0, shift, -shift) if shift > 0.01 else (0.0,)):
+            for sign in (1.0, -1.0):
+                out.append(Grasp("top", centre + offset * long_axis, _frame([0, 0, -1], sign * short_axis), width))
+    if length <= MAX_OPENING:
         for sign in (1.0, -1.0):
-            out.append(Grasp("top", np.array([box.centre[0], box.centre[1], z]),
-                             _frame([0, 0, -1], sign * short_axis), width))
+            out.append(Grasp("top", centre, _frame([0, 0, -1], sign * long_axis), length))
+    if width <= MAX_OPENING:
         # From the side: approach horizontally along the long axis, pointing away from the robot.
         toward = box.centre[:2] - (np.asarray(shoulder[:2]) if shoulder is not None else np.zeros(2))
         approach = long_axis if np.dot(long_axis[:2], toward) >= 0 else -long_axis
         z = max(box.bottom + min(box.extents[2] / 2, 0.05), table_z + FINGER_CLEARANCE)
-        centre = np.array([box.centre[0], box.centre[1], z])
-        for up in (1.0, -1.0):
-            rot = _frame(approach, short_axis)
-            if up * rot[2, 2] < 0:
-                rot = _frame(approach, -short_axis)
-            out.append(Grasp("side", centre, rot, width))
+        rot = _frame(approach, short_axis)
+        if rot[2, 2] < 0:            # the hand's back up
+            rot = _frame(approach, -short_axis)
+        out.append(Grasp("side", np.array([box.centre[0], box.centre[1], z]), rot, width))
     return out
 
 
@@ -337,10 +346,10 @@ class Picker:
 
     def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, ignore=()):
         """From `start` (7,) at the transit height with the object in hand: a
-        path to above `place` (3,), and the line down to where the object's
-        bottom is PLACE_CLEARANCE above the rim, the tool turned about z in a
-        few ways. `ignore`: the voxels the object itself left behind on the
-        table. Returns (carry path, lower line) or (None, None)."""
+        path to above `place` (3,) (the box's opening), and the line down to
+        where the object's bottom is PLACE_CLEARANCE above the rim, the tool
+        turned about z in a few ways. `ignore`: the voxels the object itself
+        left behind on the table. Returns (carry path, lower line) or (None, None)."""
         hang = grasp.position[2] - box_obj.bottom
         release = np.array([place[0], place[1], place[2] + PLACE_CLEARANCE + hang])
         above = release.copy()
@@ -669,7 +678,9 @@ def _true_grasp_axes(spec, quaternion):
     """(narrow horizontal width (m), its direction (3,)) of an object in the
     pose `quaternion`, from its catalogue size: of its three box axes, the
     one nearest vertical is its height."""
-    R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+    from .transforms import rpy_matrix
+    # the shape's own frame: the object's, turned by the shape's yaw inside it (see workbook.catalogue)
+    R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3) @ rpy_matrix(0.0, 0.0, spec.yaw)
     size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
     up = int(np.argmax(np.abs(R[2])))
     i = min((i for i in range(3) if i != up), key=lambda i: size[i])

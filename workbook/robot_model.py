@@ -190,7 +190,7 @@ def _arm(side: str) -> list:
                             lower=j.lower, upper=j.upper, velocity=j.velocity, effort=j.effort, damping=0.5))
         parent = link
     palm = f"{side}_gripper_link"
-    parts.append(_link(palm, [("box", (0.05, 0.13, 0.04), (0.0, 0.0, 0.0), DARK)], mass=0.2))
+    parts.append(_link(palm, [("box", (0.05, 0.12, 0.04), (0.0, 0.0, 0.0), DARK)], mass=0.2))
     parts.append(_joint(f"{side}_gripper_joint", "fixed", parent, palm, origin=(0.075, 0, 0)))
     for finger, sign in (("left", 1.0), ("right", -1.0)):
         link = f"{side}_{finger}_finger_link"
