@@ -181,7 +181,7 @@ def _write_npz(arrays: dict, out: str):
 # --- knowing what it does not know ---------------------------------------------------------
 
 NOVELTY_REFERENCE = 100   # training views per class kept as the reference
-NOVELTY_QUANTILE = 0.99   # of the held-out views' distances: the threshold
+NOVELTY_QUANTILE = 0.98   # of the held-out views' distances: the threshold
 UNKNOWN = "unknown"
 
 
