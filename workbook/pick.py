@@ -716,6 +716,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         scene.step(1.0)
         groups = {b.arm: b.group for b in world.boxes}
         poses = {n: scene.object_pose(n) for n in placed}
+        boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}   # before the run
         items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
         pick_list = PickList(world.test_scene_num, items, path=None)
         report = run_scene(scene, pick_list=pick_list, model=model, card=card, seed=seed * 1000 + index,
@@ -726,7 +727,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
             origin, quat = poses[item.name]
             side = "left" if item.group == groups["left"] else "right"
             width, closing = _true_grasp_axes(scene.specs[item.name], quat)
-            lo, hi = pb.getAABB(scene.bodies[item.name], physicsClientId=scene.client)
+            lo, hi = boxes[item.name]
             # within reach: a top grasp at its true place has an IK solution, one way round or the other
             target = [origin[0], origin[1], max(hi[2] - GRASP_DEPTH, lo[2] + FINGER_CLEARANCE)]
             reach = any(scene.robot.ik(side, target, Grasp("top", None, _frame([0, 0, -1], sign * closing),
