@@ -7,8 +7,9 @@ the PR2 executing every request in the physics, and the main job's report.
 
 Grasp poses come from the cluster alone (its centroid and its upright
 oriented bounding box), never from the ground truth; success is read from
-the physics: an object counts as placed when its origin rests inside the
-floor area of the right box.
+the physics once everything has settled: an object counts as placed when
+its origin (the middle of its base) lies within the right box's walls and
+below its rim.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ PRESHAPE = 0.03         # the hand opens this much wider than the object before 
 OFF_CENTRE = 0.6        # off-centre top grasps this share of the way from the middle to where the pads reach the end
 FINGER_PAD_HALF_LENGTH = 0.035  # metres the pads need from the grasp point to an object's end (with margin)
 TOP_SLICE = 0.015       # metres below a cluster's top whose points measure its footprint
-MAX_ATTEMPTS = 3
+MAX_ATTEMPTS = 3        # tries per object, each from a fresh view, before it is reported
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres,
 TRANSIT_ABOVE_TABLE = 0.35  # and at least this far above the table it picks from
 PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
