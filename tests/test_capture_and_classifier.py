@@ -157,6 +157,9 @@ def test_retraining_the_default_model_reproduces_its_card_and_file(tmp_path):
     again = train(tmp_path, tmp_path / "again.skops", seed=card["model"]["seed"])
     assert again["cv"] == card["cv"] and again["grid"] == card["grid"]
     assert (tmp_path / "again.skops").read_bytes() == (DATA_DIR.parent / "models" / "default.skops").read_bytes()
+    assert ((tmp_path / "again.novelty.npz").read_bytes()
+            == (DATA_DIR.parent / "models" / "default.novelty.npz").read_bytes())
+    assert {**again["novelty"], "file": None} == {**card["novelty"], "file": None}   # the file is named after the model
 
 
 def test_floating_capture_sees_the_object_alone_in_mid_air(tmp_path):
