@@ -10,7 +10,7 @@ import pytest
 from workbook import quick
 from workbook.capture import CaptureConfig, capture, load_capture
 from workbook.catalogue import DATA_DIR, load_catalogue
-from workbook.classifier import card_path, dataset_features, load_model, save_model, train
+from workbook.classifier import card_path, load_model, train
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig
 

@@ -1,6 +1,5 @@
 """Perception stages on synthetic clouds with known answers, then the whole
 pipeline on the three test worlds."""
-import warnings
 
 import numpy as np
 import pytest

@@ -9,7 +9,7 @@ unknown name is an error that names the file and the line.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
