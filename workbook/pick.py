@@ -223,7 +223,7 @@ class Picker:
         self.rng = np.random.default_rng(seed)
         self.monitor = Monitor(scene)
         self.frames = 0
-        self.log: list = []
+        self.log: list = []     # every PickResult so far, in order
         from .survey import object_tables
         self.tables = object_tables(scene.world)
         # With objects on more than one table (the challenge world) the robot turns to look at each.
