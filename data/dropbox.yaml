@@ -6,12 +6,12 @@ boxes:
     group: red
     colour: "#c0392b"
     position: [0.0, 0.71, 0.605]
-    size: [0.4, 0.3, 0.205]   # outer x, y, z; the box stands on its side table
+    size: [0.4, 0.3, 0.3]     # outer x, y, z; the box stands on its side table
     wall: 0.01
   - name: right
     arm: right
     group: green
     colour: "#27ae60"
     position: [0.0, -0.71, 0.605]
-    size: [0.4, 0.3, 0.205]
+    size: [0.4, 0.3, 0.3]
     wall: 0.01

@@ -40,7 +40,7 @@ def test_the_furniture_is_there():
         # The red box is open: a point inside it, below the rim, is free space.
         hits = pb.rayTest([0, 0.71, 1.0], [0, 0.71, 0.0], physicsClientId=scene.client)[0]
         assert hits[0] == scene.static["box:left"]
-        assert hits[3][2] == pytest.approx(0.40 + 0.01, abs=2e-3)  # the box's floor, not a lid
+        assert hits[3][2] == pytest.approx(0.605 - 0.3 + 0.01, abs=2e-3)  # the box's floor (rim 0.605, 0.3 deep), not a lid
 
 
 def test_a_mesh_object_behaves_like_a_primitive(tmp_path):

@@ -231,6 +231,10 @@ def cmd_run(args) -> dict:
     card_matches_catalogue(card, catalogue)
     if args.attempts < 1:
         raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
+    if args.seed < 0:
+        raise WorkbookError(f"expected a seed >= 0, got {args.seed}", field="--seed")
+    if args.workers == 0:
+        raise WorkbookError("expected a number of processes, or -1 for one per core, not 0", field="--workers")
     t0 = time.perf_counter()
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,

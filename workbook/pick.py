@@ -22,18 +22,19 @@ import pybullet as pb
 from .errors import WorkbookError
 from .classifier import UNKNOWN
 from .planning import VOXEL, Held, Planner
+from .robot_model import FINGER_PAD
 from .transforms import make_transform
 
 PRE_GRASP = 0.10        # metres back along the approach before the grasp
 LIFT = 0.12             # metres straight up after closing
 GRASP_DEPTH = 0.03      # the pads' centre this far below the object's top (top grasps)
-FINGER_CLEARANCE = 0.035  # pads' centre at least this high above the table (their edge 2.25 cm)
+FINGER_CLEARANCE = 0.035  # pads' centre at least this high above the table (from above, their lower edge 1 cm)
 CLOSE_MARGIN = 0.005    # clearance demanded near the grasp (approach and lift), metres
 PLACE_CLEARANCE = 0.06  # the held object's bottom this far above the box's rim when released
 MAX_OPENING = 0.095     # widest object the open gripper takes, metres (pads 0.1 apart)
 PRESHAPE = 0.03         # the hand opens this much wider than the object before a grasp, metres
 OFF_CENTRE = 0.6        # off-centre top grasps this share of the way from the middle to where the pads reach the end
-FINGER_PAD_HALF_LENGTH = 0.035  # metres the pads need from the grasp point to an object's end (with margin)
+FINGER_PAD_HALF_LENGTH = 0.035  # metres kept between an off-middle grasp point and the object's end
 TOP_SLICE = 0.015       # metres below a cluster's top whose points measure its footprint
 MAX_ATTEMPTS = 3        # tries per object, each from a fresh view, before it is reported
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres,
@@ -143,7 +144,9 @@ def grasp_candidates(box: ObjectBox, table_z: float, shoulder=None) -> list:
         rot = _frame(approach, short_axis)
         if rot[2, 2] < 0:            # the hand's back up
             rot = _frame(approach, -short_axis)
-        out.append(Grasp("side", np.array([box.centre[0], box.centre[1], z]), rot, width))
+        # the tool point a pad's length in from the object's near end, so the palm stays outside it
+        inset = max(0.0, length / 2 - FINGER_PAD[0] / 2)
+        out.append(Grasp("side", np.array([box.centre[0], box.centre[1], z]) - inset * approach, rot, width))
     return out
 
 
@@ -152,7 +155,8 @@ class PickResult:
     object: str
     arm: str
     label_correct: bool | None = None
-    placed: bool = False       # judged from the physics: inside the box of its true group
+    placed: bool = False       # from the physics: in the requested box right after the pick (run_scene
+                               # judges again, against the true object's box, once everything has settled)
     attempts: int = 0
     seconds: float = 0.0
     grasp: str | None = None
@@ -222,6 +226,7 @@ class Picker:
         self.planner = Planner(scene.world, base_yaw=self.robot.base_yaw(), seed=seed)
         self.rng = np.random.default_rng(seed)
         self.monitor = Monitor(scene)
+        scene.hooks.append(self.monitor)   # it watches every physics step: motions, turns, the gripper
         self.frames = 0
         self.log: list = []     # every PickResult so far, in order
         from .survey import object_tables
@@ -231,6 +236,8 @@ class Picker:
         self.transit = TRANSIT_Z
 
     def close(self):
+        if self.monitor in self.scene.hooks:
+            self.scene.hooks.remove(self.monitor)
         self.planner.close()
 
     # -- perception for the map -----------------------------------------------------------------
@@ -279,7 +286,7 @@ class Picker:
 
     # -- motion ---------------------------------------------------------------------------------
     def _move(self, side, waypoints):
-        self.robot.execute(self.scene, side, waypoints, on_step=self.monitor)
+        self.robot.execute(self.scene, side, waypoints)
 
     def _line(self, side, grasp_from: Grasp, grasp_to: Grasp, seed, steps: int = 4):
         """IK solutions along the straight tool path between two poses (each
@@ -377,7 +384,10 @@ class Picker:
         map from this view, and plan a grasp of it with arm `side` (the first
         candidate that works) and the path from where the arm is to above it.
         Nothing moves in the simulation."""
-        perception, _ = self.look(near=pick)
+        try:
+            perception, _ = self.look(near=pick)
+        except WorkbookError as exc:      # e.g. no table plane in this view: report it, do not stop the run
+            return PickPlan(None, failure=f"could not perceive the table ({exc})")
         if not perception.clusters:
             return PickPlan(perception, failure="no clusters seen")
         d = np.linalg.norm(perception.centroids - np.asarray(pick, float), axis=1)
@@ -443,7 +453,8 @@ class Picker:
             touched = self.robot.close_gripper(self.scene, side)
             constraint = None
             if self.assist and touched:
-                constraint = self._attach(side, min(touched))
+                objects = sorted(touched - set(self.scene.static.values()))   # never the table or a box
+                constraint = self._attach(side, objects[0]) if objects else None
             self._move(side, [plan["approach"][-1]] + plan["lift"])
             if not touched or not self.robot.holding(side):
                 result.failure = "grasp slipped" if touched else "closed on nothing"
@@ -461,6 +472,7 @@ class Picker:
             from .recognition import place_slot
             places = [np.asarray(request["place"], float), np.asarray(box.position, float)]
             places += [place_slot(box, k) for k in range(9)]
+            places = list({tuple(np.round(p, 4)): p for p in places}.values())   # each place once, in order
             deadline = time.perf_counter() + RELEASE_SECONDS
             for place in places:
                 if time.perf_counter() > deadline:
@@ -522,8 +534,10 @@ class Picker:
         start = (rise or [q])[-1]
         if rise:
             self._move(side, [q] + rise)
-        back = self.planner.plan(side, start, HOME[side], max_seconds=PLAN_SECONDS)
-        self._move(side, back or [start, HOME[side]])
+        back = (self.planner.plan(side, start, HOME[side], max_seconds=PLAN_SECONDS)
+                or self.planner.plan(side, start, HOME[side], max_seconds=PLAN_SECONDS, margin=CLOSE_MARGIN))
+        if back is not None:        # never an unchecked move: without a path the arm stays where it is
+            self._move(side, back)
 
 
 def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, assist: bool = False,
@@ -553,8 +567,11 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
         from .survey import fuse, look_around, perceive_tables
         views = look_around(scene, seed=seed)
         found = perceive_tables(fuse([v.cloud for v in views]), world, views)
+        if model is None:
+            from .classifier import DEFAULT_MODEL, load_model
+            model, card = load_model(DEFAULT_MODEL)
         labels, confidence, novelty = label_clusters(found.clusters, model, card)
-        classes = list(card["classes"]) if card else []
+        classes = list(card["classes"])
         rec = Recognition(labels, confidence, found.centroids, found, classes, novelty)
         truth = [_majority_object(c) for c in found.clusters]
     else:

@@ -235,21 +235,22 @@ class Planner:
 
     # -- planning -------------------------------------------------------------------------------
     def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = 2000,
-             max_seconds: float = 5.0) -> list | None:
-        """Waypoints [(7,), ...] from `start` to `goal` avoiding collisions, or
-        None. The straight joint path if it is free; otherwise RRT-Connect in
-        joint space (bounded by `max_iterations` and `max_seconds`), its path
-        shortened by shortcutting. `start` itself is not checked (the robot is
-        where it is); a colliding goal fails at once."""
+             max_seconds: float = 5.0, margin: float | None = None) -> list | None:
+        """Waypoints [(7,), ...] from `start` to `goal` avoiding collisions
+        (within `margin`, default the planner's), or None. The straight joint
+        path if it is free; otherwise RRT-Connect in joint space (bounded by
+        `max_iterations` and `max_seconds`), its path shortened by
+        shortcutting. `start` itself is not checked (the robot is where it
+        is); a colliding goal fails at once."""
         start, goal = np.asarray(start, float), np.asarray(goal, float)
-        if not self.free(side, goal, ignore):
+        if not self.free(side, goal, ignore, margin):
             return None
-        if self.segment_free(side, start, goal, ignore):
+        if self.segment_free(side, start, goal, ignore, margin):
             return [start, goal]
-        path = self._rrt_connect(side, start, goal, ignore, max_iterations, max_seconds)
-        return None if path is None else self._shortcut(side, path, ignore)
+        path = self._rrt_connect(side, start, goal, ignore, max_iterations, max_seconds, margin)
+        return None if path is None else self._shortcut(side, path, ignore, margin)
 
-    def _rrt_connect(self, side, start, goal, ignore, max_iterations, max_seconds):
+    def _rrt_connect(self, side, start, goal, ignore, max_iterations, max_seconds, margin=None):
         lo, hi = self.robot.lower[side], self.robot.upper[side]
         step = 0.25
         trees = [([start], [-1]), ([goal], [-1])]
@@ -257,12 +258,12 @@ class Planner:
 
         def extend(tree, target):
             nodes, parents = tree
-            i = int(np.argmin([np.max(np.abs(n - target)) for n in nodes]))
+            i = int(np.abs(np.asarray(nodes) - target).max(axis=1).argmin())   # nearest, in the max norm
             near = nodes[i]
             d = target - near
             dist = np.max(np.abs(d))
             new = target if dist <= step else near + d * (step / dist)
-            if not self.segment_free(side, near, new, ignore):
+            if not self.segment_free(side, near, new, ignore, margin):
                 return None
             nodes.append(new)
             parents.append(i)
@@ -296,12 +297,12 @@ class Planner:
                     return path if it % 2 == 0 else path[::-1]
         return None
 
-    def _shortcut(self, side, path, ignore, tries: int = 30):
+    def _shortcut(self, side, path, ignore, margin=None, tries: int = 30):
         path = list(path)
         for _ in range(tries):
             if len(path) <= 2:
                 break
             i, j = sorted(self.rng.choice(len(path), size=2, replace=False))
-            if j - i > 1 and self.segment_free(side, path[i], path[j], ignore):
+            if j - i > 1 and self.segment_free(side, path[i], path[j], ignore, margin):
                 path = path[:i + 1] + path[j:]
         return path

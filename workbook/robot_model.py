@@ -4,7 +4,7 @@
 workbook.robot_model` writes it; a test checks the committed file is current).
 The joint chain follows the original exercise's PR2 (see the reference
 figures): a continuous base turn, the torso lift, two 7-joint arms with their
-origins, axes and limits, a head with the RGB-D camera, and a two-finger
+origins, axes and limits, a head, the RGB-D camera fixed to the torso, and a two-finger
 parallel gripper on each arm. All geometry is plain boxes and cylinders, for
 the visuals and for the collisions.
 
