@@ -72,6 +72,10 @@ class CaptureConfig:
             raise WorkbookError(f"expected a whole number >= 1, got {self.chunk!r}", field="chunk")
         if self.mode not in ("table", "floating"):
             raise WorkbookError(f"expected table or floating, got {self.mode!r}", field="mode")
+        low, high = self.torso
+        if not 0.01 <= low <= high <= 0.2:
+            raise WorkbookError(f"expected 0.01 <= low <= high <= 0.2 (the torso joint's range, metres), got {self.torso}",
+                                field="torso")
         if not 0.0 <= self.lying_fraction <= 1.0:
             raise WorkbookError(f"expected a fraction in [0, 1], got {self.lying_fraction}", field="lying_fraction")
         return self
