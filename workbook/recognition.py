@@ -49,6 +49,17 @@ def _default_model(key: str, features: FeatureConfig):
     return load_model(DEFAULT_MODEL, features)
 
 
+def model_and_card(model=None, card=None, features: FeatureConfig | None = None) -> tuple:
+    """(model, card): the ones given, or the default model (loaded once) if
+    `model` is None. A model without its card is refused."""
+    features = features or FeatureConfig()
+    if model is None:
+        return _default_model(features.key(), features)
+    if card is None:
+        raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
+    return model, card
+
+
 def _softmax(values: np.ndarray) -> np.ndarray:
     z = values - values.max(axis=1, keepdims=True)
     e = np.exp(z)
@@ -63,10 +74,7 @@ def label_clusters(clusters, model=None, card=None, features: FeatureConfig | No
     threshold from every reference view of that class is labelled
     UNKNOWN instead. `novelty` is that distance (NaN without the test)."""
     features = features or FeatureConfig()
-    if model is None:
-        model, card = _default_model(features.key(), features)
-    elif card is None:
-        raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
+    model, card = model_and_card(model, card, features)
     classes = list(card["classes"])
     if not clusters:
         return [], np.zeros(0), np.zeros(0)
@@ -90,10 +98,7 @@ def recognize(cloud, model=None, card=None, params: PerceptionParams | None = No
     """Perceive `cloud`, then label each cluster with the model (default:
     models/default.skops); see `label_clusters`."""
     features = features or FeatureConfig()
-    if model is None:
-        model, card = _default_model(features.key(), features)
-    elif card is None:
-        raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
+    model, card = model_and_card(model, card, features)
     result = perceive(cloud, params)
     labels, confidence, novelty = label_clusters(result.clusters, model, card, features)
     return Recognition(labels, confidence, result.centroids if result.clusters else np.zeros((0, 3)), result,
