@@ -205,6 +205,13 @@ class ClusterMatch:
     centroid_error: float | None
 
 
+def majority_label(cluster: Cloud) -> int | None:
+    """The ground-truth label most of a cluster's points carry (None if all
+    are furniture or noise). Grading only."""
+    objects = cluster.labels[cluster.labels >= 0]
+    return int(np.bincount(objects).argmax()) if len(objects) else None
+
+
 def match_clusters(result: PerceptionResult, cloud: Cloud) -> list:
     """For each cluster: the ground-truth object most of its points belong
     to, that purity, its share of table (background) points, and the distance
@@ -212,9 +219,8 @@ def match_clusters(result: PerceptionResult, cloud: Cloud) -> list:
     raw `cloud` (metres). Grading only: uses the labels the pipeline ignores."""
     out = []
     for i, c in enumerate(result.clusters):
-        objects = c.labels[c.labels >= 0]
-        if len(objects):
-            best = int(np.bincount(objects).argmax())
+        best = majority_label(c)
+        if best is not None:
             name = cloud.names[best]
             purity = float(np.mean(c.labels == best))
             error = float(np.linalg.norm(result.centroids[i] - cloud.centre_of(name)))

@@ -551,7 +551,7 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
     from pathlib import Path
 
     from .camera import frame_to_cloud
-    from .perception import match_clusters
+    from .perception import majority_label, match_clusters
     from .recognition import load_requests, plan_requests, recognize, write_requests
     from .worlds import load_pick_list
 
@@ -563,17 +563,15 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
     views = None
     if len(object_tables(world)) > 1:
         # Objects on several tables: turn to look at each, fuse the views, perceive table by table.
-        from .recognition import Recognition, label_clusters
+        from .recognition import Recognition, label_clusters, model_and_card
         from .survey import fuse, look_around, perceive_tables
         views = look_around(scene, seed=seed)
         found = perceive_tables(fuse([v.cloud for v in views]), world, views)
-        if model is None:
-            from .classifier import DEFAULT_MODEL, load_model
-            model, card = load_model(DEFAULT_MODEL)
+        model, card = model_and_card(model, card)
         labels, confidence, novelty = label_clusters(found.clusters, model, card)
         classes = list(card["classes"])
         rec = Recognition(labels, confidence, found.centroids, found, classes, novelty)
-        truth = [_majority_object(c) for c in found.clusters]
+        truth = [None if (k := majority_label(c)) is None else c.names[k] for c in found.clusters]
     else:
         cloud = frame_to_cloud(scene.camera(base_yaw=scene.robot.base_yaw()).render(seed=seed))
         rec = recognize(cloud, model, card)
@@ -625,12 +623,6 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
             "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
             "knocked_off": knocked, "max_penetration_m": round(picker.monitor.penetration, 4),
             "assist": assist, "seconds": round(time.perf_counter() - t0, 2)}
-
-
-def _majority_object(cluster):
-    """The ground-truth object most of a cluster's points belong to (None: furniture or noise)."""
-    labels = cluster.labels[cluster.labels >= 0]
-    return cluster.names[int(np.bincount(labels).argmax())] if len(labels) else None
 
 
 def _judge(scene, result: PickResult, true_name, right_box) -> dict:
