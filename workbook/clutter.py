@@ -51,6 +51,20 @@ def _place(scene, specs, rng, tries: int = 40):
     return placed
 
 
+def fill_clutter(scene, catalogue: Catalogue, index: int, seed: int):
+    """Put scene `index` of the series `seed` into an empty `scene`: 3 to 8
+    catalogue objects placed one by one (see `_place`), adopted as the
+    scene's objects and settled for a second. Returns (name -> body id, the
+    scene's random generator, for whatever else the scene draws)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    count = int(rng.integers(3, min(8, len(catalogue)) + 1))
+    names = [catalogue.names[i] for i in rng.choice(len(catalogue), count, replace=False)]
+    placed = _place(scene, [catalogue[n] for n in names], rng)
+    scene.adopt(placed, {n: catalogue[n] for n in placed})
+    scene.step(1.0)
+    return placed, rng
+
+
 def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, details: bool = False):
     """Build, recognise and score scene `index` of the series `seed`.
     Returns one record per placed object: name, visible fraction, label,
@@ -67,13 +81,8 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
 
     catalogue = load_catalogue(catalogue_path)
     model, card = load_model(model_path or DEFAULT_MODEL)
-    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
-    count = int(rng.integers(3, min(8, len(catalogue)) + 1))
-    names = [catalogue.names[i] for i in rng.choice(len(catalogue), count, replace=False)]
     with _chunk_scene(catalogue_path) as scene:
-        placed = _place(scene, [catalogue[n] for n in names], rng)
-        scene.adopt(placed, {n: catalogue[n] for n in placed})
-        scene.step(1.0)
+        placed, rng = fill_clutter(scene, catalogue, index, seed)
         camera = scene.camera()
         frame = camera.render(seed=int(rng.integers(2**31)))
         cloud = frame_to_cloud(frame)

@@ -709,21 +709,16 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
     the right box, judged from the physics."""
     from .catalogue import load_catalogue
     from .classifier import DEFAULT_MODEL, load_model
-    from .clutter import _place
+    from .clutter import fill_clutter
     from .scene import build_scene
     from .worlds import PickItem, PickList, load_world
 
     catalogue = load_catalogue(catalogue_path)
     model, card = load_model(model_path or DEFAULT_MODEL)
-    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
-    count = int(rng.integers(3, min(8, len(catalogue)) + 1))
-    names = [catalogue.names[i] for i in rng.choice(len(catalogue), count, replace=False)]
     world = load_world(1)
     world.objects, world.name = [], f"clutter{index}"
     with build_scene(world, catalogue, settle=0.0) as scene:
-        placed = _place(scene, [catalogue[n] for n in names], rng)
-        scene.adopt(placed, {n: catalogue[n] for n in placed})
-        scene.step(1.0)
+        placed, _ = fill_clutter(scene, catalogue, index, seed)
         groups = {b.arm: b.group for b in world.boxes}
         poses = {n: scene.object_pose(n) for n in placed}
         boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}   # before the run
