@@ -23,7 +23,7 @@ from .errors import WorkbookError
 from .classifier import UNKNOWN
 from .planning import VOXEL, Held, Planner
 from .robot_model import FINGER_PAD
-from .transforms import make_transform
+from .transforms import make_transform, rpy_matrix
 
 PRE_GRASP = 0.10        # metres back along the approach before the grasp
 LIFT = 0.12             # metres straight up after closing
@@ -363,9 +363,7 @@ class Picker:
         above = release.copy()
         above[2] = max(self.transit, release[2])
         for yaw in (0.0, np.pi / 2, -np.pi / 2, np.pi):
-            c, s = np.cos(yaw), np.sin(yaw)
-            Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
-            g_above = Grasp(grasp.kind, above, Rz @ grasp.rotation, grasp.width)
+            g_above = Grasp(grasp.kind, above, rpy_matrix(0.0, 0.0, yaw) @ grasp.rotation, grasp.width)
             q_above = self.planner.robot.ik(side, g_above.position, g_above.quaternion, rng=self.rng)
             if q_above is None:
                 continue
@@ -688,7 +686,6 @@ def _true_grasp_axes(spec, quaternion):
     """(narrow horizontal width (m), its direction (3,)) of an object in the
     pose `quaternion`, from its catalogue size: of its three box axes, the
     one nearest vertical is its height."""
-    from .transforms import rpy_matrix
     # the shape's own frame: the object's, turned by the shape's yaw inside it (see workbook.catalogue)
     R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3) @ rpy_matrix(0.0, 0.0, spec.yaw)
     size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
