@@ -23,10 +23,10 @@ import statistics
 
 from workbook import quick
 from workbook.camera import frame_to_cloud
-from workbook.perception import WRITEUP_ORDER, PerceptionParams, perceive
+from workbook.perception import PerceptionParams, perceive, writeup_params
 from workbook.scene import build_scene
 
-STAGE_NAMES = ("input", "pass_through", "voxel", "ransac", "outlier", "cluster")
+STAGE_NAMES = ("input", "pass_through", "ransac", "outlier", "voxel", "cluster")
 
 
 def main(argv=None):
@@ -35,7 +35,7 @@ def main(argv=None):
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     ours = PerceptionParams()
-    baseline = ours.with_(order=WRITEUP_ORDER)
+    baseline = writeup_params(ours)
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:

@@ -8,7 +8,7 @@ from workbook.cloud import Cloud
 from workbook.clustering import centroids, dbscan_clusters, euclidean_clusters
 from workbook.errors import WorkbookError
 from workbook.filters import crop, pass_through, statistical_outlier, voxel_grid
-from workbook.perception import WRITEUP_ORDER, PerceptionParams, match_clusters, perceive
+from workbook.perception import WRITEUP_ORDER, PerceptionParams, match_clusters, perceive, writeup_params
 from workbook.segmentation import fit_plane_ransac, point_plane_distance, ransac_plane
 
 
@@ -175,7 +175,7 @@ def world_clouds():
     return clouds
 
 
-@pytest.mark.parametrize("method", ["euclidean", "dbscan"])
+@pytest.mark.parametrize("method", ["grid", "euclidean", "dbscan"])
 @pytest.mark.parametrize("world, expected", [(1, 3), (2, 5), (3, 8)])
 def test_each_world_gives_one_clean_cluster_per_object(world_clouds, world, expected, method):
     cloud = world_clouds[world]
@@ -192,7 +192,7 @@ def test_each_world_gives_one_clean_cluster_per_object(world_clouds, world, expe
 def test_the_writeup_order_finds_the_same_clusters(world_clouds):
     cloud = world_clouds[3]
     ours = perceive(cloud)
-    theirs = perceive(cloud, PerceptionParams().with_(order=WRITEUP_ORDER))
+    theirs = perceive(cloud, writeup_params())
     assert sorted(m.object for m in match_clusters(ours, cloud)) == sorted(m.object for m in match_clusters(theirs, cloud))
     assert [s.name for s in theirs.stages[1:5]] == list(WRITEUP_ORDER)
 
@@ -206,7 +206,7 @@ def test_the_pipeline_is_deterministic(world_clouds):
 def test_stages_record_point_counts_and_times(world_clouds):
     result = perceive(world_clouds[3])
     names = [s.name for s in result.stages]
-    assert names == ["input", "pass_through", "ransac", "voxel", "outlier", "cluster"]
+    assert names == ["input", "pass_through", "ransac", "outlier", "voxel", "cluster"]
     counts = [s.points for s in result.stages]
     assert counts == sorted(counts, reverse=True)  # every stage shrinks the cloud
     assert all(s.ms >= 0 for s in result.stages) and result.total_ms > 0

@@ -39,7 +39,7 @@ from .catalogue import Catalogue, load_catalogue
 from .errors import WorkbookError
 from .yamlio import atomic_write, atomic_write_text
 
-CAPTURE_VERSION = 2
+CAPTURE_VERSION = 3
 
 
 @dataclass(frozen=True)

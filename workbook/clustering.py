@@ -5,6 +5,10 @@
   pairs: SciPy's cKDTree); clusters are the connected components of that
   neighbour graph (SciPy's csgraph), kept if their size is within
   [`min_size`, `max_size`] points.
+* `grid_clusters`: the same, for an organised cloud (see organised.py), with
+  the neighbours taken from the image grid instead of a k-d tree: two points
+  at neighbouring pixels closer than `tolerance` metres are joined. The
+  pipeline's default: it clusters the raw points before the voxel grid.
 * `dbscan_clusters`: DBSCAN (Open3D): a point with at least `min_points`
   neighbours within `eps` is a core point; clusters grow from core points;
   the rest is noise (-1).
@@ -55,6 +59,31 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
     pairs = tree.query_pairs(tolerance, output_type="ndarray")
     graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, components = connected_components(graph, directed=False)
+    return filter_sizes(components, min_size, max_size)
+
+
+def grid_clusters(cloud, tolerance: float) -> np.ndarray:
+    """(N,) the connected component of each point of an organised `cloud`,
+    neighbours being points at neighbouring pixels within `tolerance` metres
+    (organised.grid_pairs); components are numbered from 0, unfiltered."""
+    from .organised import grid_pairs
+    if not tolerance > 0:
+        raise WorkbookError(f"expected a positive tolerance in metres, got {tolerance}", field="cluster_tolerance")
+    n = len(cloud)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    i, j, d = grid_pairs(cloud)
+    close = d <= tolerance
+    graph = coo_matrix((np.ones(int(close.sum()), dtype=np.int8), (i[close], j[close])), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def filter_sizes(components: np.ndarray, min_size: int, max_size: int) -> np.ndarray:
+    """Relabel (N,) component ids 0.. as clusters ordered by size, largest
+    first; components with fewer than `min_size` or more than `max_size`
+    points become -1."""
+    if len(components) == 0:
+        return components
     sizes = np.bincount(components)
     return _relabel_by_size(components, (sizes >= min_size) & (sizes <= max_size))
 

@@ -5,8 +5,8 @@ ground-truth labels and source pixels stay together):
 
 * `pass_through`: keep the points whose coordinate on one axis lies in a range
   (a vectorised mask; metres, world frame);
-* `voxel_grid`: one point per cube of side `leaf` metres (Open3D; the point is
-  the centroid of the cube's points, its weight their number);
+* `voxel_grid`: one point per cube of side `leaf` metres (Open3D's cubes and
+  points; the point is the centroid of the cube's points, its weight their number);
 * `statistical_outlier`: drop points whose mean distance to their `k`
   neighbours is more than `std_ratio` standard deviations above the cloud's
   mean (Open3D).
@@ -25,7 +25,7 @@ def check_cloud(cloud: Cloud, stage: str) -> Cloud:
     """Refuse an empty or all-NaN cloud; drop the NaN points of a partly NaN one."""
     if len(cloud) == 0:
         raise WorkbookError(f"the cloud is empty: {stage} needs points", field="cloud")
-    if np.isfinite(cloud.points).all():  # the usual case, and a fast contiguous check
+    if np.isfinite(cloud.points.sum()):  # the usual case: a NaN or inf would make the sum one
         return cloud
     finite = np.isfinite(cloud.points).all(axis=1)
     if not finite.any():
@@ -60,40 +60,64 @@ def crop(cloud: Cloud, box) -> Cloud:
     return cloud.select(keep)
 
 
-def voxel_grid(cloud: Cloud, leaf: float) -> Cloud:
-    """Down-sample to one point per `leaf`-metre cube (Open3D's voxel grid).
+def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
+    """Down-sample to one point per `leaf`-metre cube: Open3D's voxel grid.
 
-    Each new point is the centroid of its cube's points. It keeps the
-    ground-truth label and pixel of the cube's first point, and its weight
-    is the sum of theirs, so weighted centroids stay those of the raw cloud.
+    Each new point is the centroid of its cube's points, with their mean
+    colour (and their mean normal, made unit length, if the cloud has
+    normals). It keeps the ground-truth label and pixel of the cube's first
+    point, and its weight is the sum of theirs, so weighted centroids stay
+    those of the raw cloud. The result is no longer organised
+    (`image_shape` None).
+
+    With `groups` (N,) ints (cluster labels, say), points of different
+    groups never share a cube, and the result is (Cloud, (M,) group of each
+    new point).
+
+    The cubes are those of Open3D's `voxel_down_sample` (they start half a
+    leaf below the cloud's minimum), and the points are its points (a test
+    compares them). Open3D's call cannot carry the labels, pixels and
+    weights, which need the points sorted by cube; one sort gives all of it,
+    so the centroids are summed from that sort too.
     """
     if not leaf > 0:
         raise WorkbookError(f"expected a positive leaf size in metres, got {leaf}", field="leaf")
     if len(cloud) == 0:
         return cloud
-    down = cloud.to_open3d().voxel_down_sample(float(leaf))
-    points = np.asarray(down.points)
-    # Open3D's voxels start half a leaf below the cloud's minimum; a voxel's
-    # centroid lies inside it, so the integer key of the centroid names it.
     origin = cloud.points.min(axis=0) - leaf / 2
-    keys_in = _voxel_keys(cloud.points, origin, leaf)
-    order = np.argsort(keys_in)
-    sorted_keys = keys_in[order]
+    keys = _voxel_keys(cloud.points, origin, leaf, groups)
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
     starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
-    unique_keys = sorted_keys[starts]
-    weights = np.add.reduceat(cloud.weights[order], starts)
-    pos = np.searchsorted(unique_keys, _voxel_keys(points, origin, leaf))
-    pos = np.minimum(pos, len(unique_keys) - 1)
-    first = order[starts[pos]]
-    return Cloud(points, np.asarray(down.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
-                 cloud.image_shape, weights[pos], cloud.viewpoint)
+    counts = np.diff(np.r_[starts, len(keys)]).astype(float)[:, None]
+
+    def mean(values):
+        return np.add.reduceat(np.take(values, order, axis=0), starts, axis=0) / counts
+
+    normals = None
+    if cloud.normals is not None:
+        normals = mean(cloud.normals)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    first = order[starts]
+    down = Cloud(mean(cloud.points), mean(cloud.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
+                 None, np.add.reduceat(cloud.weights[order], starts), cloud.viewpoint, normals)
+    return down if groups is None else (down, np.asarray(groups)[first])
 
 
-def _voxel_keys(points, origin, leaf) -> np.ndarray:
-    """One int64 per point naming its voxel (21 bits per axis)."""
+def _voxel_keys(points, origin, leaf, groups=None) -> np.ndarray:
+    """One int64 per point naming its voxel (and its group, first): the
+    cube's index counted across the cloud's bounding box."""
+    extent = np.floor((points.max(axis=0) - origin) / leaf) + 1
+    groups = None if groups is None else np.asarray(groups, dtype=np.int64)
+    low = int(groups.min()) if groups is not None else 0
+    n_groups = int(groups.max()) - low + 1 if groups is not None else 1
+    cubes = int(extent[0]) * int(extent[1]) * int(extent[2])
+    if n_groups * cubes >= 2 ** 62:
+        raise WorkbookError(f"the cloud spans too many voxels of {leaf} m to number them "
+                            f"({extent.astype(int).tolist()})", field="leaf")
     ijk = np.floor((points - origin) / leaf).astype(np.int64)
-    ijk = np.clip(ijk, 0, (1 << 21) - 1)
-    return (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+    keys = (ijk[:, 0] * int(extent[1]) + ijk[:, 1]) * int(extent[2]) + ijk[:, 2]
+    return keys if groups is None else (groups - low) * cubes + keys
 
 
 def statistical_outlier(cloud: Cloud, k: int, std_ratio: float) -> Cloud:

@@ -4,12 +4,15 @@
     result.clusters, result.centroids, result.stages
 
 Stages, in the default (cheap) order: pass-through, RANSAC table removal,
-voxel grid and statistical outlier filter (both on the objects only),
-clustering.
-`PerceptionParams.order` reorders the first four, so the write-ups' order
-(`WRITEUP_ORDER`: the outlier filter on the full cloud first) can be timed
-against it. Each stage's output
-size and milliseconds are recorded in `result.stages`.
+the statistical outlier filter and the voxel grid (both on the objects
+only), clustering. The outlier filter takes each point's neighbours from the
+image grid (`outlier_method="grid"`, see organised.py), which a cloud
+straight from the camera gives for free, or from a k-d tree (Open3D,
+`"kdtree"`), which any cloud allows.
+`PerceptionParams.order` reorders the first four, so the write-ups' way
+(`writeup_params()`: the k-d tree outlier filter on the full cloud first)
+can be timed against it. Each stage's output size and milliseconds are
+recorded in `result.stages`.
 """
 from __future__ import annotations
 
@@ -20,13 +23,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .cloud import BACKGROUND, Cloud
-from .clustering import centroids, dbscan_clusters, euclidean_clusters
+from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes, grid_clusters
 from .errors import WorkbookError
 from .filters import check_cloud, crop, statistical_outlier, voxel_grid
+from .organised import grid_outlier, is_organised
 from .segmentation import ransac_plane
 
-STAGES = ("pass_through", "ransac", "voxel", "outlier")
+STAGES = ("pass_through", "ransac", "outlier", "voxel")
 WRITEUP_ORDER = ("outlier", "voxel", "pass_through", "ransac")
+OUTLIER_METHODS = ("grid", "kdtree")
+CLUSTER_METHODS = ("grid", "euclidean", "dbscan")
 
 
 @dataclass(frozen=True)
@@ -37,15 +43,26 @@ class PerceptionParams:
         the pass-through (the table top and what stands on it; y cuts the
         drop boxes away, z the table's legs and the floor).
     leaf: voxel grid cube side, metres.
-    outlier_k: neighbours the statistical filter looks at (count).
+    outlier_method: where the statistical filter finds a point's neighbours:
+        'grid', the 4 pixels beside it, or 'kdtree', its `outlier_k` nearest
+        points (Open3D). The grid needs an organised cloud (a camera's,
+        before the voxel grid); on any other (a fused map, a file) 'grid'
+        uses the k-d tree.
+    outlier_k: neighbours the k-d tree filter looks at (count).
     outlier_std: how many standard deviations above the mean neighbour
         distance a point may be before it is dropped (unitless).
     ransac_distance: metres a point may be from the table plane and still be
         table. ransac_iterations: RANSAC samples (count).
-    cluster_method: 'euclidean' or 'dbscan'.
-    cluster_tolerance: metres between neighbours in one cluster (Euclidean).
-    cluster_min_size, cluster_max_size: points a cluster may hold (count;
-        they depend on `leaf`).
+    cluster_method: 'grid' (Euclidean clustering with neighbours from the
+        image grid, on the raw points just before the voxel grid, which then
+        keeps the clusters apart; when the voxel grid is not the last stage
+        or the cloud is not organised, it is 'euclidean'), 'euclidean'
+        (neighbours from a k-d tree, after the voxel grid, as PCL does it)
+        or 'dbscan'.
+    cluster_tolerance: metres between neighbours in one cluster (grid and
+        Euclidean).
+    cluster_min_size, cluster_max_size: points a cluster may hold after the
+        voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
     order: the stages before clustering, in order (see STAGES; leaving out
         "ransac" suits a cloud with no table, like a floating capture).
@@ -56,11 +73,12 @@ class PerceptionParams:
     pass_y: tuple = (-0.5, 0.5)
     pass_z: tuple = (0.6, 1.1)
     leaf: float = 0.0075
+    outlier_method: str = "grid"
     outlier_k: int = 8
     outlier_std: float = 1.0
     ransac_distance: float = 0.01
     ransac_iterations: int = 50
-    cluster_method: str = "euclidean"
+    cluster_method: str = "grid"
     cluster_tolerance: float = 0.0125
     cluster_min_size: int = 15
     cluster_max_size: int = 5000
@@ -84,8 +102,11 @@ class PerceptionParams:
         if self.cluster_min_size > self.cluster_max_size:
             raise WorkbookError(f"the minimum cluster size ({self.cluster_min_size}) is above the maximum "
                                 f"({self.cluster_max_size})", field="cluster_min_size")
-        if self.cluster_method not in ("euclidean", "dbscan"):
-            raise WorkbookError(f"expected euclidean or dbscan, got {self.cluster_method!r}", field="cluster_method")
+        if self.outlier_method not in OUTLIER_METHODS:
+            raise WorkbookError(f"expected grid or kdtree, got {self.outlier_method!r}", field="outlier_method")
+        if self.cluster_method not in CLUSTER_METHODS:
+            raise WorkbookError(f"expected one of {', '.join(CLUSTER_METHODS)}, got {self.cluster_method!r}",
+                                field="cluster_method")
         if len(set(self.order)) != len(self.order) or not set(self.order) <= set(STAGES):
             raise WorkbookError(f"expected distinct stages among {', '.join(STAGES)}, got {self.order}",
                                 field="order")
@@ -136,17 +157,28 @@ class PerceptionResult:
         return [{"stage": s.name, "points": s.points, "ms": round(s.ms, 2)} for s in self.stages]
 
 
+def writeup_params(params: "PerceptionParams | None" = None) -> PerceptionParams:
+    """`params` (default: the defaults) the write-ups' way: their order, with
+    the k-d tree outlier filter on the full cloud first, and Euclidean
+    clustering with a k-d tree after the voxel grid (PCL's)."""
+    return (params or PerceptionParams()).with_(order=WRITEUP_ORDER, outlier_method="kdtree",
+                                                cluster_method="euclidean")
+
+
 def _run_filter(name, cloud, p):
     if name == "pass_through":
         return crop(cloud, (p.pass_x, p.pass_y, p.pass_z))
     if name == "voxel":
         return voxel_grid(cloud, p.leaf)
+    if p.outlier_method == "grid" and is_organised(cloud):
+        return grid_outlier(cloud, p.outlier_std)
     return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
 
 
 def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
-    """Cluster (N, 3) points with the method and sizes of `p`."""
-    if p.cluster_method == "euclidean":
+    """Cluster (N, 3) points with the method and sizes of `p` ('grid', which
+    needs the image, falls back to 'euclidean' here)."""
+    if p.cluster_method in ("grid", "euclidean"):
         return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
     return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
 
@@ -171,6 +203,7 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> Perception
     cloud = check_cloud(cloud, "perception")
     mark("input", len(cloud))
     found = None
+    components = None  # grid clustering: each point's component, found on the raw points before the voxel grid
     for name in p.order:
         if name == "ransac":
             if len(cloud) < 3:
@@ -178,15 +211,32 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> Perception
                                     "(check pass_x, pass_y, pass_z)", field="pass_z")
             found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
             cloud = found.outliers
+        elif name == "voxel" and p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
+            components = grid_clusters(cloud, p.cluster_tolerance)
+            mark("cluster", len(cloud))
+            cloud, components = voxel_grid(cloud, p.leaf, components)
         else:
             cloud = _run_filter(name, cloud, p)
         mark(name, len(cloud))
     objects = cloud
-    labels = cluster_labels(objects.points, p)
+    if components is None and p.cluster_method == "grid" and is_organised(objects):
+        components = grid_clusters(objects, p.cluster_tolerance)   # an order without the voxel grid
+    if components is not None:
+        labels = filter_sizes(components, p.cluster_min_size, p.cluster_max_size)
+    else:
+        labels = cluster_labels(objects.points, p)
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
     clusters = [objects.select(labels == i) for i in range(k)]
     cents = centroids(objects.points, labels, objects.weights)
-    mark("cluster", (labels >= 0).sum())
+    if components is not None and any(s.name == "cluster" for s in stages):
+        # Grid clustering ran before the voxel grid: its stage also takes the size filter's time.
+        # It is listed last, as the stage that gives the clusters.
+        before = next(s for s in stages if s.name == "cluster")
+        stages.remove(before)
+        stages.append(Stage("cluster", int((labels >= 0).sum()), before.ms + 1000 * (time.perf_counter() - t)))
+        t = time.perf_counter()
+    else:
+        mark("cluster", (labels >= 0).sum())
     if k == 0:
         warnings.warn("nothing found on the table: no clusters", stacklevel=2)
     return PerceptionResult(clusters, cents, found, objects, labels, stages, p)

@@ -1,0 +1,103 @@
+"""Organised clouds: the image-grid outlier filter and clustering on
+synthetic camera clouds with known answers, and the voxel grid against Open3D's."""
+import numpy as np
+import open3d as o3d
+import pytest
+
+from workbook.cloud import Cloud
+from workbook.clustering import grid_clusters
+from workbook.errors import WorkbookError
+from workbook.filters import voxel_grid
+from workbook.organised import grid_outlier, is_organised
+from workbook.perception import PerceptionParams, perceive
+
+H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
+
+
+def camera_cloud(depth: np.ndarray, labels=None) -> Cloud:
+    """Back-project an (H, W) depth image (metres, camera at the origin looking
+    along +z) into an organised cloud; NaN depth means no point."""
+    v, u = np.mgrid[0:H, 0:W]
+    rays = np.stack([(u - W / 2) / F, (v - H / 2) / F, np.ones_like(u, dtype=float)], axis=-1)
+    points = (rays * depth[..., None]).reshape(-1, 3)
+    keep = np.flatnonzero(np.isfinite(depth).ravel())
+    lab = np.zeros(H * W, np.int32) if labels is None else np.asarray(labels).ravel()
+    return Cloud(points[keep], np.full((len(keep), 3), 0.5), lab[keep], keep, ["a", "b"], (H, W),
+                 viewpoint=np.zeros(3))
+
+
+def tilted_plane(rng=None) -> np.ndarray:
+    """Depth of the plane z = 1 + 0.3 x (x in metres), with 0.3 mm noise."""
+    v, u = np.mgrid[0:H, 0:W]
+    x_over_z = (u - W / 2) / F
+    depth = 1.0 / (1.0 - 0.3 * x_over_z)
+    if rng is not None:
+        depth = depth + rng.normal(0.0, 0.0003, depth.shape)
+    return depth
+
+
+def test_a_camera_cloud_is_organised_and_a_voxel_grid_is_not():
+    cloud = camera_cloud(tilted_plane())
+    assert is_organised(cloud) and is_organised(cloud.select(np.arange(0, len(cloud), 3)))
+    assert not is_organised(voxel_grid(cloud, 0.01))
+    with pytest.raises(WorkbookError, match="organised"):
+        grid_outlier(voxel_grid(cloud, 0.01), 1.0)
+
+
+def test_grid_outlier_removes_speckle_and_keeps_the_surface(rng=np.random.default_rng(0)):
+    depth = tilted_plane(rng)
+    speckle = rng.random(depth.shape) < 0.02
+    depth[speckle] += rng.choice([-1, 1], speckle.sum()) * rng.uniform(0.05, 0.3, speckle.sum())
+    cloud = camera_cloud(depth, np.where(speckle, 1, 0))
+    kept = grid_outlier(cloud, 1.0)
+    assert np.sum(kept.labels == 1) <= 0.05 * speckle.sum()          # the speckle is gone
+    assert np.sum(kept.labels == 0) >= 0.98 * np.sum(~speckle)        # the surface stays
+
+
+def test_grid_clusters_split_at_a_depth_step_and_join_across_it_with_a_large_tolerance():
+    depth = np.ones((H, W))
+    depth[:, W // 2:] = 1.3                       # right half 30 cm farther: two surfaces
+    cloud = camera_cloud(depth)
+    labels = grid_clusters(cloud, 0.02)
+    near = cloud.points[:, 2] < 1.1
+    assert len(np.unique(labels)) == 2 and len(np.unique(labels[near])) == 1
+    assert len(np.unique(grid_clusters(cloud, 0.5))) == 1
+    depth[:, W // 4] = np.nan                     # a column with no points cuts the near surface in two
+    assert len(np.unique(grid_clusters(camera_cloud(depth), 0.02))) == 3
+
+
+def test_the_voxel_grid_gives_open3d_s_points(rng=np.random.default_rng(2)):
+    points = rng.uniform(0.0, 0.2, (3000, 3))
+    cloud = Cloud(points, rng.random((3000, 3)))
+    ours = voxel_grid(cloud, 0.013)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    pcd.colors = o3d.utility.Vector3dVector(cloud.colors)
+    theirs = pcd.voxel_down_sample(0.013)
+    order = np.lexsort(ours.points.T)
+    other = np.lexsort(np.asarray(theirs.points).T)
+    np.testing.assert_allclose(ours.points[order], np.asarray(theirs.points)[other], atol=1e-12)
+    np.testing.assert_allclose(ours.colors[order], np.asarray(theirs.colors)[other], atol=1e-12)
+    assert ours.weights.sum() == 3000
+
+
+def test_voxel_groups_never_share_a_cube():
+    points = np.array([[0.001, 0.001, 0.001], [0.002, 0.002, 0.002], [0.003, 0.003, 0.003]])
+    cloud = Cloud(points, np.zeros((3, 3)))
+    assert len(voxel_grid(cloud, 0.01)) == 1
+    down, groups = voxel_grid(cloud, 0.01, np.array([4, 7, 4]))
+    assert len(down) == 2 and sorted(groups.tolist()) == [4, 7]
+    np.testing.assert_allclose(down.points[groups == 4][0], [0.002, 0.002, 0.002])
+
+
+def test_the_grid_methods_fall_back_to_the_k_d_tree_on_a_cloud_that_is_not_organised():
+    depth = np.ones((H, W))
+    depth[:, W // 2:] = 1.3
+    cloud = camera_cloud(depth)
+    flat = Cloud(cloud.points, cloud.colors)          # the same points, read from a file: no pixels
+    box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier", "voxel"),
+               leaf=0.005, cluster_min_size=5)
+    grid, tree = perceive(cloud, PerceptionParams(**box)), perceive(flat, PerceptionParams(**box))
+    assert [s.name for s in grid.stages] == [s.name for s in tree.stages]
+    assert len(grid.clusters) == len(tree.clusters) == 2
+    by_tree = perceive(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"))
+    np.testing.assert_array_equal(tree.centroids, by_tree.centroids)

@@ -1,0 +1,114 @@
+"""Organised clouds: neighbours from the image grid, no search needed.
+
+A cloud straight from the camera is *organised*: every point came from one
+pixel (`Cloud.pixels`), and the pixels around it in the image are, nearly
+always, its neighbours on the surface. Looking them up is an array index; a
+k-d tree has to search for them. PCL's organised filters and segmentation use the
+same fact. Two stages of the pipeline do:
+
+* `grid_outlier`: the statistical outlier filter with the 4 pixels beside a
+  point (left, right, above, below) in place of its k nearest points. A
+  speckle return lies far from every pixel beside it: a point goes if its
+  distance to the nearest of them is more than `std_ratio` standard
+  deviations above the cloud's mean; a point with no neighbour left goes too;
+* `grid_pairs`, which both use: every pair of points at neighbouring pixels
+  and their distance; grid clustering (clustering.grid_clusters) joins the
+  pairs closer than its tolerance.
+
+Both need a cloud that has not been down-sampled (`is_organised`); a sub-cloud
+of an organised cloud (a crop, the points off the table) still is one: its
+missing pixels are simply no neighbours.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .cloud import Cloud
+from .errors import WorkbookError
+
+RING = ((0, 1), (1, 0))  # right and down: each pair of 4-neighbours once (left and up are the same pairs reversed)
+
+
+def is_organised(cloud: Cloud) -> bool:
+    """True if every point of `cloud` came from its own pixel of an image (a
+    camera cloud or a sub-cloud of one, not a voxel grid's or a fused one)."""
+    return cloud.image_shape is not None and len(cloud) > 0 and int(cloud.pixels.min()) >= 0
+
+
+class _Grid:
+    """The points' pixels laid out in a padded window of the image: `index`
+    holds the point at each pixel (-1: none); `at` the flat position of each
+    point, so `index[at + offset]` is its neighbour at `offset`."""
+
+    def __init__(self, cloud: Cloud, pad: int):
+        if not is_organised(cloud):
+            raise WorkbookError("expected an organised cloud (one point per image pixel, as the camera gives); "
+                                "this one has been down-sampled or fused", field="cloud")
+        row, col = np.divmod(cloud.pixels, cloud.image_shape[1])
+        row0, col0 = row.min() - pad, col.min() - pad
+        self.width = int(col.max() - col0 + pad + 1)
+        height = int(row.max() - row0 + pad + 1)
+        self.at = (row - row0) * self.width + (col - col0)
+        self.index = np.full(height * self.width, -1, dtype=np.int64)
+        self.index[self.at] = np.arange(len(cloud))
+
+    def offset(self, drow: int, dcol: int) -> int:
+        return drow * self.width + dcol
+
+    def neighbour(self, offset: int) -> np.ndarray:
+        """(N,) the point `offset` away in the image from each point (-1: none)."""
+        return self.index[self.at + offset]
+
+
+def grid_pairs(cloud: Cloud) -> tuple:
+    """(i, j, d): every pair of points at neighbouring pixels (each pair once,
+    i and j (M,) indices) and their distance d (M,) in metres. Kept with the
+    cloud, so the outlier filter and the clustering look the pairs up once."""
+    cached = cloud.__dict__.get("_grid_pairs")
+    if cached is not None:
+        return cached
+    grid = _Grid(cloud, 1)
+    points = cloud.points
+    found_i, found_j, found_d = [], [], []
+    for drow, dcol in RING:
+        j = grid.neighbour(grid.offset(drow, dcol))
+        i = np.flatnonzero(j >= 0)
+        j = j[i]
+        d = np.take(points, j, axis=0) - np.take(points, i, axis=0)
+        found_i.append(i)
+        found_j.append(j)
+        found_d.append(np.sqrt(np.einsum("ij,ij->i", d, d)))
+    pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
+    cloud.__dict__["_grid_pairs"] = pairs
+    return pairs
+
+
+def nearest_grid_distance(cloud: Cloud) -> np.ndarray:
+    """(N,) metres from each point to the nearest of the points at the 4
+    pixels beside it (inf if there is none)."""
+    i, j, d = grid_pairs(cloud)
+    nearest = np.full(len(cloud), np.inf)
+    # Each pair is i's neighbour on one side and j's on the other; within one
+    # pixel offset no index repeats, so each offset's block could be written
+    # at once; minimum.at over all of them is as short and fast enough.
+    np.minimum.at(nearest, i, d)
+    np.minimum.at(nearest, j, d)
+    return nearest
+
+
+def grid_outlier(cloud: Cloud, std_ratio: float) -> Cloud:
+    """Remove sparse outliers using image-grid neighbours (see the module doc).
+    The kept cloud keeps the neighbour pairs among its points (grid_pairs)."""
+    if not std_ratio > 0:
+        raise WorkbookError(f"expected a positive standard-deviation ratio, got {std_ratio}", field="outlier_std")
+    nearest = nearest_grid_distance(cloud)
+    finite = np.isfinite(nearest)
+    if finite.any():
+        d = nearest[finite]
+        finite &= nearest <= d.mean() + std_ratio * d.std()
+    kept = cloud.select(finite)
+    i, j, d = grid_pairs(cloud)
+    both = finite[i] & finite[j]
+    new_index = np.cumsum(finite) - 1
+    kept.__dict__["_grid_pairs"] = (new_index[i[both]], new_index[j[both]], d[both])
+    return kept
