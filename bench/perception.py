@@ -2,11 +2,15 @@
 
 On one frame of each of worlds 1, 2 and 3, in one process, alternating:
 
-* ours: pass-through, voxel grid, RANSAC, then the outlier filter on the
-  objects only, then Euclidean clustering (`PerceptionParams()` defaults);
-* baseline: the same stages and parameters in the write-ups' order, the
-  statistical outlier filter on the full cloud first, then voxel grid,
-  pass-through, RANSAC and clustering.
+* ours: the `PerceptionParams()` defaults: pass-through, RANSAC, then on
+  the object points only the outlier filter and Euclidean clustering with
+  their neighbours from the image grid, and the voxel grid; without the
+  features' normals (`normals=False`), which the baseline does not make
+  either (bench/recognition.py times them);
+* baseline: the same stages and parameters the write-ups' way
+  (`writeup_params`): the k-d tree statistical outlier filter on the full
+  cloud first, then voxel grid, pass-through, RANSAC and k-d tree Euclidean
+  clustering.
 
 Prints the median milliseconds per stage and in total (cloud in, clusters
 and centroids out; rendering excluded), the ratio baseline / ours for each
@@ -34,7 +38,7 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    ours = PerceptionParams()
+    ours = PerceptionParams(normals=False)
     baseline = writeup_params(ours)
     clouds = {}
     for world in (1, 2, 3):

@@ -33,6 +33,19 @@ def test_capture_stores_one_cluster_per_view_of_every_object(small_capture):
     assert all(c.normals.shape == c.points.shape for c in data["clusters"])
 
 
+def test_training_reuses_the_captured_grid_normals_and_refuses_other_grid_settings(small_capture):
+    from workbook.classifier import dataset_features
+    from workbook.features import features_of
+    out, _ = small_capture
+    data = load_capture(out)
+    X, *_ = dataset_features(out, cache=False)
+    np.testing.assert_allclose(X, features_of(data["clusters"]))          # the stored normals, as perception made them
+    pca, *_ = dataset_features(out, FeatureConfig(normal_method="pca"), cache=False)   # Open3D's, from the points
+    assert pca.shape == X.shape and not np.allclose(pca, X)
+    with pytest.raises(WorkbookError, match="capture again"):
+        dataset_features(out, FeatureConfig(normal_step=3), cache=False)
+
+
 def test_the_same_seed_gives_the_same_capture_whatever_the_workers(small_capture, tmp_path):
     out, manifest = small_capture
     again = capture(tmp_path / "again", workers=1, progress=False, config=CaptureConfig(chunk=3, **SMALL))

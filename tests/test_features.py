@@ -86,3 +86,37 @@ def test_world3_features_tell_the_shared_palettes_apart_only_with_shape(world3):
     nearest = min((n for n in colour if n != "soap"), key=lambda n: np.abs(colour[n] - colour["soap"]).sum())
     assert nearest == "soap2"
     assert F["soap"][-3] > F["soap2"][-3] + 0.03  # the soap is the longer box
+
+
+def test_features_of_many_clusters_at_once_equal_each_cluster_alone(rng=np.random.default_rng(7)):
+    clusters = []
+    for k in range(4):
+        n = 50 + 40 * k
+        points = rng.uniform(0, 1, (n, 3)) * [0.1, 0.06, 0.2] + [0.5 + 0.1 * k, 0.2 * k - 0.3, 0.7]
+        normals = rng.normal(size=(n, 3))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        clusters.append(Cloud(points, rng.random((n, 3)), viewpoint=np.array([0.0, 0.0, 1.4]), normals=normals))
+    together = features_of(clusters)
+    alone = np.stack([cluster_features(c) for c in clusters])
+    np.testing.assert_allclose(together, alone, atol=1e-12)
+    assert len({tuple(np.round(row, 9)) for row in together}) == 4          # and they do differ
+
+
+def test_extents_follow_a_turned_box():
+    rng = np.random.default_rng(8)
+    box = rng.uniform(-0.5, 0.5, (4000, 3)) * [0.3, 0.12, 0.05]
+    turn = np.array([[np.cos(0.7), -np.sin(0.7), 0], [np.sin(0.7), np.cos(0.7), 0], [0, 0, 1]])
+    np.testing.assert_allclose(extents(box @ turn.T + [1.0, 2.0, 0.6]), [0.3, 0.12, 0.05], atol=0.005)
+
+
+def test_grid_features_use_the_cluster_s_normals_and_pca_its_points():
+    rng = np.random.default_rng(9)
+    face = np.column_stack([np.zeros(300), rng.uniform(0, 0.1, 300), rng.uniform(0, 0.1, 300)])   # the plane x = 0
+    carried = np.tile([0.0, 0.0, 1.0], (300, 1))                                                 # not its normals
+    cloud = Cloud(face, np.full((300, 3), 0.5), viewpoint=np.array([-1.0, 0.05, 0.05]), normals=carried)
+    grid = FeatureConfig(normal_bins=4, normal_frame="world", extents=False)
+    pca = FeatureConfig(normal_bins=4, normal_frame="world", extents=False, normal_method="pca")
+    assert cluster_features(cloud, grid)[-4:] == pytest.approx([0, 0, 0, 1])    # nz = 1 from the carried normals
+    assert cluster_features(cloud, pca)[-12:-8] == pytest.approx([1, 0, 0, 0])  # nx = -1 from Open3D's
+    with pytest.raises(WorkbookError, match="normal_method"):
+        FeatureConfig(normal_method="integral").validate()

@@ -8,7 +8,7 @@ from workbook.cloud import Cloud
 from workbook.clustering import grid_clusters
 from workbook.errors import WorkbookError
 from workbook.filters import voxel_grid
-from workbook.organised import grid_outlier, is_organised
+from workbook.organised import grid_normals, grid_outlier, is_organised
 from workbook.perception import PerceptionParams, perceive
 
 H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
@@ -54,6 +54,18 @@ def test_grid_outlier_removes_speckle_and_keeps_the_surface(rng=np.random.defaul
     assert np.sum(kept.labels == 0) >= 0.98 * np.sum(~speckle)        # the surface stays
 
 
+def test_grid_normals_of_a_tilted_plane_face_the_camera(rng=np.random.default_rng(1)):
+    cloud = camera_cloud(tilted_plane(rng))
+    normals = grid_normals(cloud, step=2, radius=0.02)
+    plane = np.array([-0.3, 0.0, 1.0]) / np.linalg.norm([-0.3, 0.0, 1.0])   # z - 0.3 x = 1
+    angles = np.degrees(np.arccos(np.clip(normals @ -plane, -1, 1)))       # facing the camera at the origin
+    assert np.median(angles) < 5 and np.percentile(angles, 95) < 15
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    edge = camera_cloud(np.where(np.arange(W) < W // 2, 1.0, 1.3)[None, :].repeat(H, axis=0))
+    n = grid_normals(edge, step=2, radius=0.02)                             # a depth step is no tangent
+    assert np.all(n[:, 2] < -0.99)                                          # both fronto-parallel halves face -z
+
+
 def test_grid_clusters_split_at_a_depth_step_and_join_across_it_with_a_large_tolerance():
     depth = np.ones((H, W))
     depth[:, W // 2:] = 1.3                       # right half 30 cm farther: two surfaces
@@ -97,7 +109,8 @@ def test_the_grid_methods_fall_back_to_the_k_d_tree_on_a_cloud_that_is_not_organ
     box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier", "voxel"),
                leaf=0.005, cluster_min_size=5)
     grid, tree = perceive(cloud, PerceptionParams(**box)), perceive(flat, PerceptionParams(**box))
-    assert [s.name for s in grid.stages] == [s.name for s in tree.stages]
+    assert [s.name for s in grid.stages if s.name != "normals"] == [s.name for s in tree.stages]
+    assert grid.clusters[0].normals is not None and tree.clusters[0].normals is None   # no grid, no grid normals
     assert len(grid.clusters) == len(tree.clusters) == 2
     by_tree = perceive(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"))
     np.testing.assert_array_equal(tree.centroids, by_tree.centroids)

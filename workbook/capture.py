@@ -39,7 +39,7 @@ from .catalogue import Catalogue, load_catalogue
 from .errors import WorkbookError
 from .yamlio import atomic_write, atomic_write_text
 
-CAPTURE_VERSION = 3
+CAPTURE_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -61,8 +61,18 @@ class CaptureConfig:
     lying_fraction: float = 0.25
     settle: float = 0.25
     mode: str = "table"
-    normal_radius: float = 0.02  # the normals stored with each cluster: metres, and
-    normal_max_nn: int = 30      # neighbours at most (training reuses them when its features match)
+    # The normals stored with each cluster, made as FeatureConfig's fields of these names say
+    # (training reuses them when its features ask for the same).
+    normal_method: str = "grid"
+    normal_step: int = 2
+    normal_radius: float = 0.02
+    normal_max_nn: int = 30
+
+    def features(self):
+        """The FeatureConfig whose normals the capture stores."""
+        from .features import FeatureConfig
+        return FeatureConfig(normal_method=self.normal_method, normal_step=self.normal_step,
+                             normal_radius=self.normal_radius, normal_max_nn=self.normal_max_nn).validate()
 
     def validate(self) -> "CaptureConfig":
         if not (isinstance(self.samples_per_object, int) and self.samples_per_object >= 1):
@@ -136,7 +146,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     import pybullet as pb
 
     from .camera import Lighting, frame_to_cloud
-    from .features import estimate_normals
+    from .features import cluster_normals
     from .perception import PerceptionParams, perceive
     from .scene import _object_body, aabb_corners
     from .worlds import Placement
@@ -165,14 +175,14 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                result = perceive(cloud, params)
+                result = perceive(cloud, params, config.features())
             except WorkbookError:
                 return None
         if not result.clusters:
             return None
         cluster = max(result.clusters, key=len)
         purity = float(np.mean(cluster.labels == 0))
-        normals = estimate_normals(cluster.points, config.normal_radius, config.normal_max_nn, cluster.viewpoint)
+        normals = cluster_normals(cluster, config.features())
         return {"points": cluster.points.astype(np.float32), "colors": cluster.colors.astype(np.float32),
                 "normals": normals.astype(np.float32), "weights": cluster.weights.astype(np.float32),
                 "viewpoint": np.asarray(cluster.viewpoint, dtype=np.float32), "purity": purity}

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import WorkbookError
-from .features import FeatureConfig, cluster_features
+from .features import FeatureConfig, estimate_normals, features_of
 from .yamlio import atomic_write, atomic_write_text
 
 from .catalogue import DATA_DIR
@@ -45,9 +45,17 @@ def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bo
         with np.load(path) as z:
             return z["X"], z["y"], list(data["names"]), data["hash"]
     captured = data["manifest"]["config"]
-    same_normals = (config.normal_radius, config.normal_max_nn) == (captured.get("normal_radius"),
-                                                                     captured.get("normal_max_nn"))
-    X = np.stack([cluster_features(c, config, c.normals if same_normals else None) for c in data["clusters"]])
+    wanted = config.normals_key()
+    if {k: captured.get(k) for k in wanted} == wanted:
+        normals = [c.normals for c in data["clusters"]]
+    elif config.normal_method == "grid":
+        raise WorkbookError(f"the capture's normals were made with {({k: captured.get(k) for k in wanted})}, "
+                            f"these features need {wanted}: grid normals need the camera's image, so capture "
+                            "again with those settings", file=capture_dir)
+    else:
+        normals = [estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint)
+                   for c in data["clusters"]]
+    X = features_of(data["clusters"], config, normals)
     y = data["labels"]
     if cache:
         atomic_write(path, lambda tmp: np.savez_compressed(tmp, X=X, y=y))
@@ -194,14 +202,11 @@ def nearest_reference(colours: np.ndarray, labels, reference: np.ndarray, ref_la
     """(K,) for each colour histogram, the L1 distance to the nearest reference
     histogram of its own label (inf if the label has none)."""
     from scipy.spatial.distance import cdist
-    out = np.full(len(colours), np.inf)
-    labels = np.asarray(labels)
-    for label in np.unique(labels):
-        mine = labels == label
-        ref = reference[ref_labels == label]
-        if len(ref):
-            out[mine] = cdist(colours[mine], ref, metric="cityblock").min(axis=1)
-    return out
+    if len(colours) == 0:
+        return np.zeros(0)
+    d = cdist(colours, reference, metric="cityblock")                  # (K, R): one call for every cluster
+    d[np.asarray(labels)[:, None] != np.asarray(ref_labels)[None, :]] = np.inf
+    return d.min(axis=1) if d.shape[1] else np.full(len(colours), np.inf)
 
 
 def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOVELTY_REFERENCE,

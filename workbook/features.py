@@ -7,19 +7,27 @@ A feature vector is the concatenation of
   `colour_range`;
 * a **surface-normal histogram**: for each of the x, y and z components of
   the unit normals, a histogram of `normal_bins` bins over `normal_range`
-  (default [-1, 1]). Normals come from Open3D (`estimate_normals`, a sphere of
-  `normal_radius` metres holding at most `normal_max_nn` neighbours), turned
-  to face the camera. With `normal_frame='view'` (the default) they are
+  (default [-1, 1]). With `normal_method='grid'` (the default) the normals
+  come from the organised image (organised.grid_normals: the points
+  `normal_step` pixels away along its rows and columns, within
+  `normal_radius` metres): perception estimates them on the raw object
+  points and the voxel grid averages them into each cluster's points
+  (`Cloud.normals`). A cluster without normals, and `normal_method='pca'`,
+  get Open3D's (`estimate_normals`: the plane through the neighbours within
+  `normal_radius` metres, at most `normal_max_nn` of them, the original's
+  way). Normals face the camera. With `normal_frame='view'` (the default) they are
   first turned about the vertical so that x points from the camera towards
   the cluster: a box seen from the robot's side then gives the histogram it
   gives seen from the front, as it should when the robot turns on its base.
   `'world'` keeps the world frame (the original's way);
 * optionally the cluster's **extents**: the sorted side lengths (metres) of
-  its oriented bounding box (Open3D).
+  its box along the points' principal axes.
 
 Each histogram is normalised to sum to 1, so the point count does not
-matter. Everything is vectorised; `FeatureConfig` holds every parameter and
-its `key()` names it, so a saved model can refuse features made differently.
+matter. `features_of` does all the clusters of a frame at once (one
+histogram count, one batch of 3 x 3 eigenproblems for the boxes);
+`FeatureConfig` holds every parameter and its `key()` names it, so a saved
+model can refuse features made differently.
 """
 from __future__ import annotations
 
@@ -34,7 +42,7 @@ from matplotlib.colors import rgb_to_hsv
 from .cloud import Cloud
 from .errors import WorkbookError
 
-FEATURES_VERSION = 1  # bump when the feature code changes what it computes
+FEATURES_VERSION = 2  # bump when the feature code changes what it computes
 
 
 @dataclass(frozen=True)
@@ -42,16 +50,21 @@ class FeatureConfig:
     """colour_space: 'hsv' or 'rgb'. colour_bins: bins per channel (count).
     colour_range: (low, high) of every channel, in [0, 1] units.
     normal_bins: bins per normal component (count). normal_range: (low,
-    high) of every component, in [-1, 1]. normal_radius: metres.
-    normal_max_nn: neighbours at most (count). normal_frame: 'view' (x from
-    the camera towards the cluster, z up) or 'world'. extents: add the 3
-    sorted oriented-bounding-box side lengths (metres)."""
+    high) of every component, in [-1, 1]. normal_method: 'grid' (from the
+    organised image) or 'pca' (Open3D). normal_step: pixels to the grid's
+    neighbours (count). normal_radius: metres (the farthest grid neighbour;
+    PCA's search radius). normal_max_nn: PCA's neighbours at most (count).
+    normal_frame: 'view' (x from the camera towards the cluster, z up) or
+    'world'. extents: add the 3 sorted principal-axis box side lengths
+    (metres)."""
 
     colour_space: str = "hsv"
     colour_bins: int = 32
     colour_range: tuple = (0.0, 1.0)
     normal_bins: int = 16
     normal_range: tuple = (-1.0, 1.0)
+    normal_method: str = "grid"
+    normal_step: int = 2
     normal_radius: float = 0.02
     normal_max_nn: int = 30
     normal_frame: str = "view"
@@ -60,9 +73,11 @@ class FeatureConfig:
     def validate(self) -> "FeatureConfig":
         if self.normal_frame not in ("view", "world"):
             raise WorkbookError(f"expected view or world, got {self.normal_frame!r}", field="normal_frame")
+        if self.normal_method not in ("grid", "pca"):
+            raise WorkbookError(f"expected grid or pca, got {self.normal_method!r}", field="normal_method")
         if self.colour_space not in ("hsv", "rgb"):
             raise WorkbookError(f"expected hsv or rgb, got {self.colour_space!r}", field="colour_space")
-        for name in ("colour_bins", "normal_bins", "normal_max_nn"):
+        for name in ("colour_bins", "normal_bins", "normal_max_nn", "normal_step"):
             value = getattr(self, name)
             if not (isinstance(value, (int, np.integer)) and value >= 1):
                 raise WorkbookError(f"expected a whole number >= 1, got {value!r}", field=name)
@@ -88,6 +103,11 @@ class FeatureConfig:
         d["normal_range"] = list(self.normal_range)
         d["version"] = FEATURES_VERSION
         return d
+
+    def normals_key(self) -> dict:
+        """The part of the configuration that makes the normals."""
+        return {"normal_method": self.normal_method, "normal_step": self.normal_step,
+                "normal_radius": self.normal_radius, "normal_max_nn": self.normal_max_nn}
 
     def key(self) -> str:
         """A short hash of the configuration and the feature code's version."""
@@ -137,11 +157,20 @@ def estimate_normals(points: np.ndarray, radius: float, max_nn: int = 30, viewpo
 def view_frame_normals(normals: np.ndarray, points: np.ndarray, viewpoint) -> np.ndarray:
     """(N, 3) `normals` turned about the world's z axis so that the horizontal
     direction from `viewpoint` (3,) to the centroid of (N, 3) `points` is +x."""
+    angle = _bearing(points, viewpoint)
+    return _turn_about_z(np.asarray(normals, dtype=float), np.cos(angle), np.sin(angle))
+
+
+def _bearing(points, viewpoint) -> float:
+    """The angle about z of the direction from `viewpoint` to the points' centroid (rad)."""
     d = np.asarray(points, dtype=float).mean(axis=0) - np.asarray(viewpoint, dtype=float)
-    angle = np.arctan2(d[1], d[0])
-    c, s = np.cos(angle), np.sin(angle)
-    R = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])   # rotation by -angle
-    return np.asarray(normals, dtype=float) @ R.T
+    return float(np.arctan2(d[1], d[0]))
+
+
+def _turn_about_z(normals, cos, sin) -> np.ndarray:
+    """(N, 3) normals turned about z by minus the angle whose cosine and sine are given (scalars or (N,))."""
+    return np.stack([cos * normals[:, 0] + sin * normals[:, 1], -sin * normals[:, 0] + cos * normals[:, 1],
+                     normals[:, 2]], axis=1)
 
 
 def normal_histogram(normals: np.ndarray, bins: int = 16, value_range=(-1.0, 1.0)) -> np.ndarray:
@@ -151,34 +180,77 @@ def normal_histogram(normals: np.ndarray, bins: int = 16, value_range=(-1.0, 1.0
 
 
 def extents(points: np.ndarray) -> np.ndarray:
-    """(3,) side lengths of the oriented bounding box of (N, 3) points (Open3D's,
-    from the points' principal axes), longest first, metres."""
+    """(3,) side lengths of the box of (N, 3) points along their principal
+    axes, longest first, metres."""
     points = np.asarray(points, dtype=float)
-    if len(points) < 4 or np.linalg.matrix_rank(points - points.mean(axis=0)) < 3:
-        return np.sort(np.ptp(points, axis=0))[::-1]  # flat or in a line: no 3D box
-    box = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points)).get_oriented_bounding_box()
-    return np.sort(np.asarray(box.extent))[::-1]
+    return box_extents(points, np.zeros(len(points), dtype=np.int64), 1)[0]
+
+
+def box_extents(points: np.ndarray, owner: np.ndarray, k: int) -> np.ndarray:
+    """(k, 3) the same for k clusters at once: (N, 3) points, owner (N,) the
+    cluster 0..k-1 of each point, each cluster's points contiguous."""
+    counts = np.bincount(owner, minlength=k).astype(float)
+    means = np.stack([np.bincount(owner, points[:, i], minlength=k) for i in range(3)], axis=1) / counts[:, None]
+    centred = points - means[owner]
+    cov = np.empty((k, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            cov[:, a, b] = cov[:, b, a] = np.bincount(owner, centred[:, a] * centred[:, b], minlength=k)
+    axes = np.linalg.eigh(cov)[1]                                     # (k, 3, 3), columns the axes
+    along = np.einsum("ni,nij->nj", centred, axes[owner])            # each point on its cluster's axes
+    starts = np.r_[0, np.cumsum(counts.astype(np.int64))[:-1]]
+    sides = np.maximum.reduceat(along, starts, axis=0) - np.minimum.reduceat(along, starts, axis=0)
+    return -np.sort(-sides, axis=1)
+
+
+def cluster_normals(cloud: Cloud, config: FeatureConfig) -> np.ndarray:
+    """(N, 3) the normals a cluster's features use: the ones it carries (from
+    perception's grid), else Open3D's (see the module doc)."""
+    if config.normal_method == "grid" and cloud.normals is not None:
+        return cloud.normals
+    return estimate_normals(cloud.points, config.normal_radius, config.normal_max_nn, cloud.viewpoint)
 
 
 def cluster_features(cloud: Cloud, config: FeatureConfig | None = None, normals: np.ndarray | None = None) -> np.ndarray:
     """(config.size,) feature vector of one cluster (see the module doc).
-    `normals` (N, 3), if given, are used instead of estimating them."""
-    config = (config or FeatureConfig()).validate()
-    _check(cloud)
-    if normals is None:
-        normals = estimate_normals(cloud.points, config.normal_radius, config.normal_max_nn, cloud.viewpoint)
-    if config.normal_frame == "view" and cloud.viewpoint is not None:
-        normals = view_frame_normals(normals, cloud.points, cloud.viewpoint)
-    parts = [colour_histogram(cloud.colors, config.colour_bins, config.colour_space, config.colour_range),
-             normal_histogram(normals, config.normal_bins, config.normal_range)]
-    if config.extents:
-        parts.append(extents(cloud.points))
-    return np.concatenate(parts)
+    `normals` (N, 3), if given, are used instead of the cluster's."""
+    return features_of([cloud], config, None if normals is None else [normals])[0]
 
 
-def features_of(clusters, config: FeatureConfig | None = None) -> np.ndarray:
-    """(K, config.size) features of a list of clusters."""
+def _batched_histograms(values: np.ndarray, owner: np.ndarray, counts: np.ndarray, bins: int,
+                        value_range) -> np.ndarray:
+    """(k, 3 * bins): channel_histograms of each cluster's rows of (N, 3) `values`."""
+    low, high = value_range
+    scaled = (np.clip(values, low, high) - low) / (high - low)
+    index = np.minimum((scaled * bins).astype(np.int64), bins - 1) + np.arange(3) * bins
+    flat = (index + (owner * (3 * bins))[:, None]).ravel()
+    k = len(counts)
+    return np.bincount(flat, minlength=k * 3 * bins).reshape(k, 3 * bins) / counts[:, None]
+
+
+def features_of(clusters, config: FeatureConfig | None = None, normals=None) -> np.ndarray:
+    """(K, config.size) features of a list of clusters, all at once.
+    `normals`: a list of (N_k, 3) arrays to use instead of the clusters' own."""
     config = (config or FeatureConfig()).validate()
     if not clusters:
         return np.zeros((0, config.size))
-    return np.stack([cluster_features(c, config) for c in clusters])
+    for c in clusters:
+        _check(c)
+    k = len(clusters)
+    counts = np.array([len(c) for c in clusters])
+    owner = np.repeat(np.arange(k), counts)
+    points = np.concatenate([c.points for c in clusters])
+    colors = np.clip(np.concatenate([c.colors for c in clusters]), 0.0, 1.0)
+    if config.colour_space == "hsv":
+        colors = rgb_to_hsv(colors)
+    parts = [_batched_histograms(colors, owner, counts, config.colour_bins, config.colour_range)]
+    normals = [cluster_normals(c, config) for c in clusters] if normals is None else list(normals)
+    normals = np.concatenate([np.asarray(n, dtype=float) for n in normals])
+    if config.normal_frame == "view":
+        # Each cluster's normals as view_frame_normals turns them (no viewpoint: left as they are).
+        angle = np.array([_bearing(c.points, c.viewpoint) if c.viewpoint is not None else 0.0 for c in clusters])
+        normals = _turn_about_z(normals, np.cos(angle)[owner], np.sin(angle)[owner])
+    parts.append(_batched_histograms(normals, owner, counts, config.normal_bins, config.normal_range))
+    if config.extents:
+        parts.append(box_extents(points, owner, k))
+    return np.concatenate(parts, axis=1)

@@ -4,7 +4,7 @@ A cloud straight from the camera is *organised*: every point came from one
 pixel (`Cloud.pixels`), and the pixels around it in the image are, nearly
 always, its neighbours on the surface. Looking them up is an array index; a
 k-d tree has to search for them. PCL's organised filters and segmentation use the
-same fact. Two stages of the pipeline do:
+same fact. The pipeline uses it for:
 
 * `grid_outlier`: the statistical outlier filter with the 4 pixels beside a
   point (left, right, above, below) in place of its k nearest points. A
@@ -13,9 +13,11 @@ same fact. Two stages of the pipeline do:
   deviations above the cloud's mean; a point with no neighbour left goes too;
 * `grid_pairs`, which both use: every pair of points at neighbouring pixels
   and their distance; grid clustering (clustering.grid_clusters) joins the
-  pairs closer than its tolerance.
+  pairs closer than its tolerance;
+* `grid_normals`: each point's surface normal from the points `step` pixels
+  away along the image's rows and columns (the features' normals).
 
-Both need a cloud that has not been down-sampled (`is_organised`); a sub-cloud
+All need a cloud that has not been down-sampled (`is_organised`); a sub-cloud
 of an organised cloud (a crop, the points off the table) still is one: its
 missing pixels are simply no neighbours.
 """
@@ -112,3 +114,43 @@ def grid_outlier(cloud: Cloud, std_ratio: float) -> Cloud:
     new_index = np.cumsum(finite) - 1
     kept.__dict__["_grid_pairs"] = (new_index[i[both]], new_index[j[both]], d[both])
     return kept
+
+
+def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02) -> np.ndarray:
+    """(N, 3) unit surface normals of an organised cloud, facing its viewpoint.
+
+    Each normal is the cross product of two tangents: across the image's
+    columns (the points `step` pixels left and right) and across its rows
+    (`step` pixels up and down); central differences, one-sided where one
+    neighbour is missing or farther than `radius` metres (another surface).
+    A point with no tangent one way or the other gets the direction to the
+    camera. PCL's integral-image normals work from the same neighbours."""
+    if not (isinstance(step, (int, np.integer)) and step >= 1):
+        raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
+    if not radius > 0:
+        raise WorkbookError(f"expected a positive radius in metres, got {radius}", field="normal_radius")
+    if cloud.viewpoint is None:
+        raise WorkbookError("grid normals face the camera: the cloud needs its viewpoint", field="viewpoint")
+    grid = _Grid(cloud, int(step))
+    p = np.ascontiguousarray(cloud.points.T)              # (3, N): one row per axis is faster here
+    r2 = float(radius) ** 2
+    tangents = []
+    for offset in (grid.offset(0, int(step)), grid.offset(int(step), 0)):
+        total = np.zeros_like(p)
+        found = np.zeros(p.shape[1], dtype=bool)
+        for sign in (1, -1):
+            j = grid.neighbour(sign * offset)
+            d = np.take(p, j, axis=1) - p                 # j = -1 reads the last point: masked out below
+            ok = (j >= 0) & (np.einsum("ij,ij->j", d, d) <= r2)
+            total += (sign * d) * ok
+            found |= ok
+        tangents.append((total, found))
+    (u, ok_u), (v, ok_v) = tangents
+    n = np.stack([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
+    towards = np.asarray(cloud.viewpoint, dtype=float)[:, None] - p
+    towards /= np.sqrt(np.einsum("ij,ij->j", towards, towards))
+    length = np.sqrt(np.einsum("ij,ij->j", n, n))
+    good = ok_u & ok_v & (length > 1e-12)
+    n = np.where(good, n / np.where(good, length, 1.0), towards)
+    n *= np.where(np.einsum("ij,ij->j", n, towards) < 0, -1.0, 1.0)
+    return np.ascontiguousarray(n.T)

@@ -25,8 +25,9 @@ import numpy as np
 from .cloud import BACKGROUND, Cloud
 from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes, grid_clusters
 from .errors import WorkbookError
+from .features import FeatureConfig
 from .filters import check_cloud, crop, statistical_outlier, voxel_grid
-from .organised import grid_outlier, is_organised
+from .organised import grid_normals, grid_outlier, is_organised
 from .segmentation import ransac_plane
 
 STAGES = ("pass_through", "ransac", "outlier", "voxel")
@@ -64,6 +65,8 @@ class PerceptionParams:
     cluster_min_size, cluster_max_size: points a cluster may hold after the
         voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
+    normals: estimate the features' surface normals from the image grid
+        before the voxel grid (see `perceive`).
     order: the stages before clustering, in order (see STAGES; leaving out
         "ransac" suits a cloud with no table, like a floating capture).
     seed: RANSAC's random seed.
@@ -84,6 +87,7 @@ class PerceptionParams:
     cluster_max_size: int = 5000
     dbscan_eps: float = 0.0125
     dbscan_min_points: int = 5
+    normals: bool = True
     order: tuple = STAGES
     seed: int = 0
 
@@ -159,10 +163,11 @@ class PerceptionResult:
 
 def writeup_params(params: "PerceptionParams | None" = None) -> PerceptionParams:
     """`params` (default: the defaults) the write-ups' way: their order, with
-    the k-d tree outlier filter on the full cloud first, and Euclidean
-    clustering with a k-d tree after the voxel grid (PCL's)."""
+    the k-d tree outlier filter on the full cloud first, Euclidean
+    clustering with a k-d tree after the voxel grid (PCL's), and no normals
+    (they estimated them per cluster, in the features)."""
     return (params or PerceptionParams()).with_(order=WRITEUP_ORDER, outlier_method="kdtree",
-                                                cluster_method="euclidean")
+                                                cluster_method="euclidean", normals=False)
 
 
 def _run_filter(name, cloud, p):
@@ -175,6 +180,18 @@ def _run_filter(name, cloud, p):
     return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
 
 
+def _wants_normals(cloud, p, features) -> bool:
+    return p.normals and features.normal_method == "grid" and cloud.normals is None and is_organised(cloud)
+
+
+def _with_grid_normals(cloud: Cloud, features: FeatureConfig) -> Cloud:
+    """The same cloud (and its cached grid neighbours) with grid normals."""
+    out = replace(cloud, normals=grid_normals(cloud, features.normal_step, features.normal_radius))
+    if "_grid_pairs" in cloud.__dict__:
+        out.__dict__["_grid_pairs"] = cloud.__dict__["_grid_pairs"]
+    return out
+
+
 def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
     """Cluster (N, 3) points with the method and sizes of `p` ('grid', which
     needs the image, falls back to 'euclidean' here)."""
@@ -183,8 +200,15 @@ def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
     return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
 
 
-def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> PerceptionResult:
+def perceive(cloud: Cloud, params: PerceptionParams | None = None,
+             features: FeatureConfig | None = None) -> PerceptionResult:
     """Run the pipeline on a world-frame cloud.
+
+    With `params.normals` (the default) and `features.normal_method` 'grid'
+    (the default FeatureConfig's), the surface normals the features use are
+    estimated from the image grid just before the voxel grid, which averages
+    them into the clusters' points (organised.grid_normals; a cloud that is
+    not organised there gets none, and its clusters Open3D's later).
 
     Raises WorkbookError for an empty or all-NaN cloud, bad parameters, or a
     cloud with no plane; warns and returns no clusters when nothing stands on
@@ -200,6 +224,7 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> Perception
         stages.append(Stage(name, int(n), 1000 * (now - t)))
         t = now
 
+    features = features or FeatureConfig()
     cloud = check_cloud(cloud, "perception")
     mark("input", len(cloud))
     found = None
@@ -211,13 +236,23 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None) -> Perception
                                     "(check pass_x, pass_y, pass_z)", field="pass_z")
             found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
             cloud = found.outliers
-        elif name == "voxel" and p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
-            components = grid_clusters(cloud, p.cluster_tolerance)
-            mark("cluster", len(cloud))
-            cloud, components = voxel_grid(cloud, p.leaf, components)
+        elif name == "voxel":
+            if p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
+                components = grid_clusters(cloud, p.cluster_tolerance)
+                mark("cluster", len(cloud))
+            if _wants_normals(cloud, p, features):
+                cloud = _with_grid_normals(cloud, features)
+                mark("normals", len(cloud))
+            if components is not None:
+                cloud, components = voxel_grid(cloud, p.leaf, components)
+            else:
+                cloud = voxel_grid(cloud, p.leaf)
         else:
             cloud = _run_filter(name, cloud, p)
         mark(name, len(cloud))
+    if "voxel" not in p.order and _wants_normals(cloud, p, features):
+        cloud = _with_grid_normals(cloud, features)
+        mark("normals", len(cloud))
     objects = cloud
     if components is None and p.cluster_method == "grid" and is_organised(objects):
         components = grid_clusters(objects, p.cluster_tolerance)   # an order without the voxel grid

@@ -99,7 +99,7 @@ def recognize(cloud, model=None, card=None, params: PerceptionParams | None = No
     models/default.skops); see `label_clusters`."""
     features = features or FeatureConfig()
     model, card = model_and_card(model, card, features)
-    result = perceive(cloud, params)
+    result = perceive(cloud, params, features)
     labels, confidence, novelty = label_clusters(result.clusters, model, card, features)
     return Recognition(labels, confidence, result.centroids if result.clusters else np.zeros((0, 3)), result,
                        list(card["classes"]), novelty)

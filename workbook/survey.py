@@ -22,6 +22,7 @@ import pybullet as pb
 
 from .cloud import Cloud
 from .errors import WorkbookError
+from .features import FeatureConfig
 from .perception import PerceptionParams, perceive
 
 LOOK_YAWS = (np.pi / 2, -np.pi / 2, 0.0)   # left, right, back to centre (rad)
@@ -90,19 +91,28 @@ def look_around(scene, yaws=LOOK_YAWS, seed: int = 0) -> list:
     return views
 
 
-def fuse(clouds, leaf: float = 0.005) -> Cloud:
+def fuse(clouds, leaf: float = 0.005, features: FeatureConfig | None = None) -> Cloud:
     """One cloud from several (all in the world frame): their points together,
-    merged by a voxel grid of `leaf` metres (see filters.voxel_grid)."""
+    merged by a voxel grid of `leaf` metres (see filters.voxel_grid). The
+    fused map is no longer organised, so each camera cloud gets its grid
+    normals first (organised.grid_normals, as `features` asks for them), and
+    the voxel grid averages them."""
     from .filters import voxel_grid
+    from .organised import grid_normals, is_organised
+    features = features or FeatureConfig()
     clouds = [c for c in clouds if len(c)]
     if not clouds:
         raise WorkbookError("no points to fuse")
     names = clouds[0].names
     if any(c.names != names for c in clouds):
         raise WorkbookError("the clouds come from different scenes (their object names differ)")
+    normals = None
+    if features.normal_method == "grid" and all(c.normals is not None or is_organised(c) for c in clouds):
+        normals = np.concatenate([c.normals if c.normals is not None else
+                                  grid_normals(c, features.normal_step, features.normal_radius) for c in clouds])
     merged = Cloud(np.concatenate([c.points for c in clouds]), np.concatenate([c.colors for c in clouds]),
                    np.concatenate([c.labels for c in clouds]), np.concatenate([c.pixels for c in clouds]),
-                   list(names), None, np.concatenate([c.weights for c in clouds]), None)
+                   list(names), None, np.concatenate([c.weights for c in clouds]), None, normals)
     return voxel_grid(merged, leaf)
 
 
