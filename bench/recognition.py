@@ -2,12 +2,15 @@
 
 On one frame of each of worlds 1, 2 and 3, in one process, alternating:
 
-* ours: `recognition.recognize` (the perception pipeline, then features
-  and the default SVM);
-* baseline: a per-frame callback in the style of the write-ups: the same
-  stages in their order (the outlier filter on the full cloud first), then
-  for each cluster the colour and normal histograms built point by point in
-  Python loops (matplotlib's rgb_to_hsv per point), then the same SVM.
+* ours: `recognition.recognize`: the perception pipeline (with the
+  features' normals from the image grid), the features of all clusters at
+  once, the default SVM and its unknown-object test;
+* baseline: a per-frame callback in the style of the write-ups: perception
+  their way (`writeup_params`: the k-d tree outlier filter on the full cloud
+  first), then for each cluster Open3D's normals (PCL's in the write-ups)
+  and the colour and normal histograms built point by point in Python loops
+  (matplotlib's rgb_to_hsv per point), then the same SVM and the same
+  unknown-object test.
 
 Prints median milliseconds per frame and the ratio.
 
@@ -29,8 +32,8 @@ from features import loop_features  # noqa: E402  (the baseline's per-point hist
 
 from workbook import quick  # noqa: E402
 from workbook.camera import frame_to_cloud  # noqa: E402
-from workbook.classifier import DEFAULT_MODEL, load_model  # noqa: E402
-from workbook.features import FeatureConfig, estimate_normals, extents  # noqa: E402
+from workbook.classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference  # noqa: E402
+from workbook.features import FeatureConfig, estimate_normals, extents, view_frame_normals  # noqa: E402
 from workbook.perception import perceive, writeup_params  # noqa: E402
 from workbook.recognition import recognize  # noqa: E402
 from workbook.scene import build_scene  # noqa: E402
@@ -41,9 +44,16 @@ def baseline(cloud, model, card, config):
     rows = []
     for c in result.clusters:
         normals = estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint)
+        if config.normal_frame == "view":  # the features the model knows: normals turned to face the camera's way
+            normals = view_frame_normals(normals, c.points, c.viewpoint)
         rows.append(np.concatenate([loop_features(c.colors, normals, config), extents(c.points)]))
-    labels = model.predict(np.stack(rows)) if rows else []
-    return [card["classes"][i] for i in labels], result.centroids
+    if not rows:
+        return [], result.centroids
+    X = np.stack(rows)
+    predicted = model.predict(X)
+    test = card["novelty"]
+    far = nearest_reference(colour_part(X, config), predicted, test["reference"], test["labels"]) > test["threshold"]
+    return [UNKNOWN if f else card["classes"][i] for i, f in zip(predicted, far)], result.centroids
 
 
 def main(argv=None):

@@ -55,12 +55,13 @@ def test_grid_outlier_removes_speckle_and_keeps_the_surface(rng=np.random.defaul
 
 
 def test_grid_normals_of_a_tilted_plane_face_the_camera(rng=np.random.default_rng(1)):
-    cloud = camera_cloud(tilted_plane(rng))
-    normals = grid_normals(cloud, step=2, radius=0.02)
     plane = np.array([-0.3, 0.0, 1.0]) / np.linalg.norm([-0.3, 0.0, 1.0])   # z - 0.3 x = 1
-    angles = np.degrees(np.arccos(np.clip(normals @ -plane, -1, 1)))       # facing the camera at the origin
+    clean = grid_normals(camera_cloud(tilted_plane()), step=2, radius=0.02)
+    np.testing.assert_allclose(clean, np.tile(-plane, (len(clean), 1)), atol=1e-9)   # facing the camera at the origin
+    noisy = grid_normals(camera_cloud(tilted_plane(rng)), step=2, radius=0.02)
+    angles = np.degrees(np.arccos(np.clip(noisy @ -plane, -1, 1)))            # 0.3 mm of noise on 2 mm pixels
     assert np.median(angles) < 5 and np.percentile(angles, 95) < 15
-    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+    np.testing.assert_allclose(np.linalg.norm(noisy, axis=1), 1.0)
     edge = camera_cloud(np.where(np.arange(W) < W // 2, 1.0, 1.3)[None, :].repeat(H, axis=0))
     n = grid_normals(edge, step=2, radius=0.02)                             # a depth step is no tangent
     assert np.all(n[:, 2] < -0.99)                                          # both fronto-parallel halves face -z

@@ -67,9 +67,12 @@ class Cloud:
         return len(self.points)
 
     def select(self, index) -> "Cloud":
-        """The sub-cloud at a boolean mask, integer indices or a slice."""
+        """The sub-cloud at a boolean mask or integer indices (copies), or a
+        slice (views into this cloud's arrays, no copy)."""
         if isinstance(index, slice):
-            index = np.arange(len(self))[index]
+            return Cloud(self.points[index], self.colors[index], self.labels[index], self.pixels[index],
+                         list(self.names), self.image_shape, self.weights[index], self.viewpoint,
+                         None if self.normals is None else self.normals[index])
         index = np.asarray(index)
         if index.dtype == bool:
             index = np.flatnonzero(index)

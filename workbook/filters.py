@@ -46,18 +46,45 @@ def pass_through(cloud: Cloud, axis: str, low: float, high: float) -> Cloud:
 
 
 def crop(cloud: Cloud, box) -> Cloud:
-    """Pass-through on the three axes at once: `box` = ((x0, x1), (y0, y1), (z0, z1)).
-    The z range goes first, since on a tabletop it rejects the most points."""
+    """Pass-through on the three axes at once: `box` = ((x0, x1), (y0, y1), (z0, z1))."""
+    return cloud.select(crop_index(cloud, box))
+
+
+def crop_index(cloud: Cloud, box) -> np.ndarray:
+    """The indices of the points of `cloud` inside `box` (see crop). The z
+    range goes first, since on a tabletop it rejects the most points."""
     for (low, high), axis in zip(box, AXES):
         if not low <= high:
             raise WorkbookError(f"the range of the {axis} pass-through is empty: {low} > {high}",
                                 field=f"pass_{axis}")
     (x0, x1), (y0, y1), (z0, z1) = box
     z = cloud.points[:, 2]
-    keep = np.flatnonzero((z >= z0) & (z <= z1))
+    inside = z >= z0
+    inside &= z <= z1
+    keep = np.flatnonzero(inside)
     sub = np.take(cloud.points, keep, axis=0)
-    keep = keep[(sub[:, 0] >= x0) & (sub[:, 0] <= x1) & (sub[:, 1] >= y0) & (sub[:, 1] <= y1)]
-    return cloud.select(keep)
+    inside = sub[:, 0] >= x0
+    inside &= sub[:, 0] <= x1
+    inside &= sub[:, 1] >= y0
+    inside &= sub[:, 1] <= y1
+    return keep[inside]
+
+
+class Subset:
+    """The points `index` (M,) of `parent` with only their positions copied
+    (`points`, (M, 3)): what RANSAC reads. `select` takes every attribute
+    from the parent for the points it keeps, so a crop followed by RANSAC
+    copies the objects' attributes once, not the whole crop's first."""
+
+    def __init__(self, parent: Cloud, index: np.ndarray):
+        self.parent, self.index = parent, index
+        self.points = np.take(parent.points, index, axis=0)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def select(self, which) -> Cloud:
+        return self.parent.select(self.index[which])
 
 
 def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
@@ -86,7 +113,13 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
         return cloud
     origin = cloud.points.min(axis=0) - leaf / 2
     keys = _voxel_keys(cloud.points, origin, leaf, groups)
-    order = np.argsort(keys, kind="stable")
+    n = len(keys)
+    if int(keys.max()) < (2 ** 62) // n:
+        # Made unique by each point's index, the keys sort the same with any algorithm (the fast
+        # unstable one included), each cube's points in their order.
+        order = np.argsort(keys * n + np.arange(n))
+    else:
+        order = np.argsort(keys, kind="stable")
     sorted_keys = keys[order]
     starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
     counts = np.diff(np.r_[starts, len(keys)]).astype(float)[:, None]
@@ -97,7 +130,7 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     normals = None
     if cloud.normals is not None:
         normals = mean(cloud.normals)
-        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals)), 1e-12)[:, None]
     first = order[starts]
     down = Cloud(mean(cloud.points), mean(cloud.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
                  None, np.add.reduceat(cloud.weights[order], starts), cloud.viewpoint, normals)
@@ -115,9 +148,14 @@ def _voxel_keys(points, origin, leaf, groups=None) -> np.ndarray:
     if n_groups * cubes >= 2 ** 62:
         raise WorkbookError(f"the cloud spans too many voxels of {leaf} m to number them "
                             f"({extent.astype(int).tolist()})", field="leaf")
-    ijk = np.floor((points - origin) / leaf).astype(np.int64)
-    keys = (ijk[:, 0] * int(extent[1]) + ijk[:, 1]) * int(extent[2]) + ijk[:, 2]
-    return keys if groups is None else (groups - low) * cubes + keys
+    ijk = ((points - origin) / leaf).astype(np.int64).T             # >= 0, so the cast floors
+    keys = ijk[0] * int(extent[1])
+    keys += ijk[1]
+    keys *= int(extent[2])
+    keys += ijk[2]
+    if groups is not None:
+        keys += (groups - low) * cubes
+    return keys
 
 
 def statistical_outlier(cloud: Cloud, k: int, std_ratio: float) -> Cloud:

@@ -134,23 +134,37 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02) -> np.ndarra
     grid = _Grid(cloud, int(step))
     p = np.ascontiguousarray(cloud.points.T)              # (3, N): one row per axis is faster here
     r2 = float(radius) ** 2
-    tangents = []
+    tangents, found = [], []
     for offset in (grid.offset(0, int(step)), grid.offset(int(step), 0)):
-        total = np.zeros_like(p)
-        found = np.zeros(p.shape[1], dtype=bool)
+        total, any_side = None, None
         for sign in (1, -1):
             j = grid.neighbour(sign * offset)
-            d = np.take(p, j, axis=1) - p                 # j = -1 reads the last point: masked out below
-            ok = (j >= 0) & (np.einsum("ij,ij->j", d, d) <= r2)
-            total += (sign * d) * ok
-            found |= ok
-        tangents.append((total, found))
-    (u, ok_u), (v, ok_v) = tangents
-    n = np.stack([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
-    towards = np.asarray(cloud.viewpoint, dtype=float)[:, None] - p
-    towards /= np.sqrt(np.einsum("ij,ij->j", towards, towards))
+            d = np.take(p, j, axis=1)                     # j = -1 reads the last point: masked out below
+            d -= p
+            ok = np.einsum("ij,ij->j", d, d) <= r2
+            ok &= j >= 0
+            d *= ok
+            if total is None:
+                total, any_side = d, ok
+            else:
+                total -= d                                # behind: p - q, so the two sides add up
+                any_side |= ok
+        tangents.append(total)
+        found.append(any_side)
+    u, v = tangents
+    n = np.empty_like(p)
+    np.multiply(u[1], v[2], out=n[0])
+    n[0] -= u[2] * v[1]
+    np.multiply(u[2], v[0], out=n[1])
+    n[1] -= u[0] * v[2]
+    np.multiply(u[0], v[1], out=n[2])
+    n[2] -= u[1] * v[0]
     length = np.sqrt(np.einsum("ij,ij->j", n, n))
-    good = ok_u & ok_v & (length > 1e-12)
-    n = np.where(good, n / np.where(good, length, 1.0), towards)
-    n *= np.where(np.einsum("ij,ij->j", n, towards) < 0, -1.0, 1.0)
+    good = found[0] & found[1] & (length > 1e-12)
+    n /= np.where(good, length, 1.0)
+    towards = np.asarray(cloud.viewpoint, dtype=float)[:, None] - p
+    n *= np.where(np.einsum("ij,ij->j", n, towards) < 0, -1.0, 1.0)   # face the camera
+    bad = np.flatnonzero(~good)
+    if len(bad):
+        n[:, bad] = towards[:, bad] / np.linalg.norm(towards[:, bad], axis=0)
     return np.ascontiguousarray(n.T)

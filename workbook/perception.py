@@ -26,7 +26,7 @@ from .cloud import BACKGROUND, Cloud
 from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes, grid_clusters
 from .errors import WorkbookError
 from .features import FeatureConfig
-from .filters import check_cloud, crop, statistical_outlier, voxel_grid
+from .filters import Subset, check_cloud, crop, crop_index, statistical_outlier, voxel_grid
 from .organised import grid_normals, grid_outlier, is_organised
 from .segmentation import ransac_plane
 
@@ -180,6 +180,18 @@ def _run_filter(name, cloud, p):
     return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
 
 
+def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
+    """The K sub-clouds of `cloud` with labels 0..k-1 (in each, the points in
+    their order): one sort and one copy for all of them."""
+    if k == 0:
+        return []
+    clustered = np.flatnonzero(labels >= 0)
+    order = clustered[np.argsort(labels[clustered], kind="stable")]
+    together = cloud.select(order)
+    bounds = np.cumsum(np.bincount(labels[clustered], minlength=k))[:-1]
+    return [together.select(slice(a, b)) for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(order)])]
+
+
 def _wants_normals(cloud, p, features) -> bool:
     return p.normals and features.normal_method == "grid" and cloud.normals is None and is_organised(cloud)
 
@@ -225,13 +237,21 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
         t = now
 
     features = features or FeatureConfig()
-    cloud = check_cloud(cloud, "perception")
+    raw, box = cloud, (p.pass_x, p.pass_y, p.pass_z)
+    # A finite pass-through box drops NaN and infinite points itself (a comparison with NaN is false),
+    # so a cloud that meets one first is checked for them only if nothing is left after it.
+    crop_first = p.order[:1] == ("pass_through",) and bool(np.isfinite(box).all())
+    if len(cloud) == 0 or not crop_first:
+        cloud = check_cloud(cloud, "perception")
     mark("input", len(cloud))
     found = None
     components = None  # grid clustering: each point's component, found on the raw points before the voxel grid
-    for name in p.order:
-        if name == "ransac":
+    for position, name in enumerate(p.order):
+        if name == "pass_through" and p.order[position + 1:position + 2] == ("ransac",):
+            cloud = Subset(cloud, crop_index(cloud, box))   # RANSAC copies the rest
+        elif name == "ransac":
             if len(cloud) < 3:
+                check_cloud(raw, "perception")   # an all-NaN cloud says so
                 raise WorkbookError(f"only {len(cloud)} points are left before RANSAC: no table to find "
                                     "(check pass_x, pass_y, pass_z)", field="pass_z")
             found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
@@ -249,6 +269,8 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
                 cloud = voxel_grid(cloud, p.leaf)
         else:
             cloud = _run_filter(name, cloud, p)
+            if name == "pass_through" and crop_first and len(cloud) == 0:
+                check_cloud(raw, "perception")   # an all-NaN cloud says so
         mark(name, len(cloud))
     if "voxel" not in p.order and _wants_normals(cloud, p, features):
         cloud = _with_grid_normals(cloud, features)
@@ -261,7 +283,7 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     else:
         labels = cluster_labels(objects.points, p)
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
-    clusters = [objects.select(labels == i) for i in range(k)]
+    clusters = split_clusters(objects, labels, k)
     cents = centroids(objects.points, labels, objects.weights)
     if components is not None and any(s.name == "cluster" for s in stages):
         # Grid clustering ran before the voxel grid: its stage also takes the size filter's time.
