@@ -9,7 +9,9 @@ On the clusters of world 3, in one process, median milliseconds per cluster:
   appending it to lists, then np.histogram per channel; the same loop over
   the normals.
 
-Normal estimation (Open3D, the same in both) is timed separately. Prints the ratio.
+Both get the same normals (Open3D's, per cluster, timed separately; the
+pipeline's own, from the image grid, are timed in bench/recognition.py).
+Prints the ratio.
 
     python bench/features.py [--repeats N] [--json]
 """
@@ -25,13 +27,14 @@ from matplotlib.colors import rgb_to_hsv
 
 from workbook import quick
 from workbook.camera import frame_to_cloud
-from workbook.features import FeatureConfig, cluster_features, estimate_normals
+from workbook.features import FeatureConfig, cluster_features, estimate_normals, view_frame_normals
 from workbook.perception import perceive
 from workbook.scene import build_scene
 
 
 def loop_features(colors, normals, config: FeatureConfig):
-    """Baseline: per-point loops, as the write-ups built their histograms."""
+    """Baseline: per-point loops, as the write-ups built their histograms
+    (of the normals as given: turned into the view frame by the caller)."""
     channels = ([], [], [])
     for rgb in colors:
         h, s, v = rgb_to_hsv([[list(rgb)]])[0][0]
@@ -68,11 +71,13 @@ def main(argv=None):
     clusters = perceive(cloud).clusters
     config = FeatureConfig(extents=False)  # the baseline has no box either
     normals = [estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint) for c in clusters]
-    for c, n in zip(clusters, normals):  # the same histograms, give or take a value on a bin edge
-        diff = np.abs(cluster_features(c, config, n) - loop_features(c.colors, n, config))
+    turned = [view_frame_normals(n, c.points, c.viewpoint) if config.normal_frame == "view" else n
+              for c, n in zip(clusters, normals)]   # the loop bins normals as given; ours turns them itself
+    for c, n, t in zip(clusters, normals, turned):  # the same histograms, give or take a value on a bin edge
+        diff = np.abs(cluster_features(c, config, n) - loop_features(c.colors, t, config))
         assert diff.max() <= 1.0 / len(c) + 1e-12 and diff.sum() <= 4.0 / len(c) + 1e-12
     ours = [median_ms(lambda: cluster_features(c, config, n), args.repeats) for c, n in zip(clusters, normals)]
-    base = [median_ms(lambda: loop_features(c.colors, n, config), args.repeats) for c, n in zip(clusters, normals)]
+    base = [median_ms(lambda: loop_features(c.colors, t, config), args.repeats) for c, t in zip(clusters, turned)]
     est = [median_ms(lambda: estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint),
                      args.repeats) for c in clusters]
     result = {"benchmark": "features", "clusters": len(clusters), "points": [len(c) for c in clusters],
