@@ -292,7 +292,7 @@ def load_capture(out) -> dict:
         except (OSError, ValueError) as exc:
             raise WorkbookError(f"unreadable capture chunk ({exc}); delete it and capture again", file=path) from None
         digest.update(path.name.encode())
-        for key in ("views", "points", "colors"):
+        for key in ("views", "points", "colors", "normals", "weights"):   # all that training reads
             digest.update(arrays[key].tobytes())
         bounds = np.concatenate([[0], np.cumsum(arrays["sizes"])])
         for k in range(len(arrays["sizes"])):
