@@ -120,3 +120,13 @@ def test_grid_features_use_the_cluster_s_normals_and_pca_its_points():
     assert cluster_features(cloud, pca)[-12:-8] == pytest.approx([1, 0, 0, 0])  # nx = -1 from Open3D's
     with pytest.raises(WorkbookError, match="normal_method"):
         FeatureConfig(normal_method="integral").validate()
+
+
+def test_normals_must_come_one_per_point_of_each_cluster():
+    rng = np.random.default_rng(10)
+    a = Cloud(rng.random((5, 3)), rng.random((5, 3)))
+    b = Cloud(rng.random((7, 3)), rng.random((7, 3)))
+    with pytest.raises(WorkbookError, match="one normal per point"):
+        features_of([a, b], FeatureConfig(), [np.ones((6, 3)), np.ones((6, 3))])
+    assert FeatureConfig(normal_max_nn=10).normals_key() == FeatureConfig().normals_key()   # not used by grid normals
+    assert FeatureConfig(normal_method="pca", normal_step=5).normals_key() == FeatureConfig(normal_method="pca").normals_key()

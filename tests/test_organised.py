@@ -115,3 +115,23 @@ def test_the_grid_methods_fall_back_to_the_k_d_tree_on_a_cloud_that_is_not_organ
     assert len(grid.clusters) == len(tree.clusters) == 2
     by_tree = perceive(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"))
     np.testing.assert_array_equal(tree.centroids, by_tree.centroids)
+
+
+def test_an_organised_cloud_without_a_viewpoint_is_perceived_without_grid_normals():
+    depth = np.ones((H, W))
+    depth[:, W // 2:] = 1.3
+    cloud = camera_cloud(depth)
+    cloud.viewpoint = None
+    box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier", "voxel"),
+               leaf=0.005, cluster_min_size=5)
+    result = perceive(cloud, PerceptionParams(**box))
+    assert len(result.clusters) == 2 and result.clusters[0].normals is None
+    assert "normals" not in [s.name for s in result.stages]
+
+
+def test_the_voxel_grid_refuses_nan_points_and_keeps_its_shape_when_empty():
+    empty = Cloud(np.zeros((0, 3)), np.zeros((0, 3)))
+    down, groups = voxel_grid(empty, 0.01, np.zeros(0, dtype=np.int64))
+    assert len(down) == 0 and len(groups) == 0
+    with pytest.raises(WorkbookError, match="NaN"):
+        voxel_grid(Cloud(np.array([[0.0, 0.0, np.nan], [0.1, 0.1, 0.1]]), np.zeros((2, 3))), 0.01)

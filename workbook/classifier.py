@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import WorkbookError
-from .features import FeatureConfig, estimate_normals, features_of
+from .features import FeatureConfig, features_of
 from .yamlio import atomic_write, atomic_write_text
 
 from .catalogue import DATA_DIR
@@ -53,8 +53,7 @@ def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bo
                             f"these features need {wanted}: grid normals need the camera's image, so capture "
                             "again with those settings", file=capture_dir)
     else:
-        normals = [estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint)
-                   for c in data["clusters"]]
+        normals = None   # Open3D's, from each cluster's points (features.cluster_normals)
     X = features_of(data["clusters"], config, normals)
     y = data["labels"]
     if cache:

@@ -13,8 +13,11 @@
   neighbours within `eps` is a core point; clusters grow from core points;
   the rest is noise (-1).
 
-Both return (N,) int labels: 0, 1, ... for clusters, ordered by size (largest
-first), -1 for points in no cluster. `centroids` gives each cluster's mean.
+`euclidean_clusters` and `dbscan_clusters` return (N,) int labels: 0, 1, ...
+for clusters, ordered by size (largest first), -1 for points in no cluster;
+`grid_clusters` returns the components unfiltered, and `filter_sizes` makes
+such labels of them (the pipeline filters after the voxel grid, where the
+sizes are counted). `centroids` gives each cluster's mean.
 """
 from __future__ import annotations
 
@@ -57,9 +60,13 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
     # An unbalanced tree builds faster and queries as fast on clouds this size.
     tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(tolerance, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, components = connected_components(graph, directed=False)
-    return filter_sizes(components, min_size, max_size)
+    return filter_sizes(_components(n, pairs[:, 0], pairs[:, 1]), min_size, max_size)
+
+
+def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(n,) the connected component of each of n points joined by the pairs (i, j) (SciPy's csgraph)."""
+    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
 
 
 def grid_clusters(cloud, tolerance: float) -> np.ndarray:
@@ -74,8 +81,7 @@ def grid_clusters(cloud, tolerance: float) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     i, j, d = grid_pairs(cloud)
     close = d <= tolerance
-    graph = coo_matrix((np.ones(int(close.sum()), dtype=np.int8), (i[close], j[close])), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
+    return _components(n, i[close], j[close])
 
 
 def filter_sizes(components: np.ndarray, min_size: int, max_size: int) -> np.ndarray:

@@ -40,6 +40,7 @@ import open3d as o3d
 from matplotlib.colors import rgb_to_hsv
 
 from .cloud import Cloud
+from .clustering import centroids
 from .errors import WorkbookError
 
 FEATURES_VERSION = 2  # bump when the feature code changes what it computes
@@ -105,9 +106,9 @@ class FeatureConfig:
         return d
 
     def normals_key(self) -> dict:
-        """The part of the configuration that makes the normals."""
-        return {"normal_method": self.normal_method, "normal_step": self.normal_step,
-                "normal_radius": self.normal_radius, "normal_max_nn": self.normal_max_nn}
+        """The part of the configuration that makes the normals (for its method)."""
+        used = ("normal_step", "normal_radius") if self.normal_method == "grid" else ("normal_radius", "normal_max_nn")
+        return {"normal_method": self.normal_method, **{name: getattr(self, name) for name in used}}
 
     def key(self) -> str:
         """A short hash of the configuration and the feature code's version."""
@@ -129,19 +130,20 @@ def channel_histograms(values: np.ndarray, bins: int, value_range) -> np.ndarray
     """(3 * bins,) the histograms of the three columns of (N, 3) `values`,
     each normalised to sum to 1, concatenated. Values outside the range are
     clipped into the end bins."""
-    low, high = value_range
-    scaled = (np.clip(values, low, high) - low) / (high - low)
-    index = np.minimum((scaled * bins).astype(np.int64), bins - 1)  # (N, 3) bin of each value
-    flat = (index + np.arange(3) * bins).ravel()                    # one bincount for all three
-    counts = np.bincount(flat, minlength=3 * bins).astype(float)
-    return counts / len(values)
+    values = np.asarray(values, dtype=float)
+    return _batched_histograms(values, np.zeros(len(values), dtype=np.int64), np.array([len(values)]), bins,
+                               value_range)[0]
 
 
 def colour_histogram(colors: np.ndarray, bins: int = 32, space: str = "hsv", value_range=(0.0, 1.0)) -> np.ndarray:
     """(3 * bins,) histogram of (N, 3) RGB colours in [0, 1], in `space`."""
+    return channel_histograms(_colour_values(colors, space), bins, value_range)
+
+
+def _colour_values(colors, space: str) -> np.ndarray:
+    """(N, 3) RGB colours clipped to [0, 1], in `space` ('hsv' or 'rgb')."""
     colors = np.clip(np.asarray(colors, dtype=float), 0.0, 1.0)
-    values = rgb_to_hsv(colors) if space == "hsv" else colors
-    return channel_histograms(values, bins, value_range)
+    return rgb_to_hsv(colors) if space == "hsv" else colors
 
 
 def estimate_normals(points: np.ndarray, radius: float, max_nn: int = 30, viewpoint=None) -> np.ndarray:
@@ -189,16 +191,15 @@ def extents(points: np.ndarray) -> np.ndarray:
 def box_extents(points: np.ndarray, owner: np.ndarray, k: int) -> np.ndarray:
     """(k, 3) the same for k clusters at once: (N, 3) points, owner (N,) the
     cluster 0..k-1 of each point, each cluster's points contiguous."""
-    counts = np.bincount(owner, minlength=k).astype(float)
-    means = np.stack([np.bincount(owner, points[:, i], minlength=k) for i in range(3)], axis=1) / counts[:, None]
-    centred = points - means[owner]
+    counts = np.bincount(owner, minlength=k)
+    centred = points - centroids(points, owner)[owner]
     cov = np.empty((k, 3, 3))
     for a in range(3):
         for b in range(a, 3):
             cov[:, a, b] = cov[:, b, a] = np.bincount(owner, centred[:, a] * centred[:, b], minlength=k)
     axes = np.linalg.eigh(cov)[1]                                     # (k, 3, 3), columns the axes
     along = np.einsum("ni,nij->nj", centred, axes[owner])            # each point on its cluster's axes
-    starts = np.r_[0, np.cumsum(counts.astype(np.int64))[:-1]]
+    starts = np.r_[0, np.cumsum(counts)[:-1]]
     sides = np.maximum.reduceat(along, starts, axis=0) - np.minimum.reduceat(along, starts, axis=0)
     return -np.sort(-sides, axis=1)
 
@@ -240,11 +241,12 @@ def features_of(clusters, config: FeatureConfig | None = None, normals=None) -> 
     counts = np.array([len(c) for c in clusters])
     owner = np.repeat(np.arange(k), counts)
     points = np.concatenate([c.points for c in clusters])
-    colors = np.clip(np.concatenate([c.colors for c in clusters]), 0.0, 1.0)
-    if config.colour_space == "hsv":
-        colors = rgb_to_hsv(colors)
+    colors = _colour_values(np.concatenate([c.colors for c in clusters]), config.colour_space)
     parts = [_batched_histograms(colors, owner, counts, config.colour_bins, config.colour_range)]
     normals = [cluster_normals(c, config) for c in clusters] if normals is None else list(normals)
+    if [len(n) for n in normals] != counts.tolist():
+        raise WorkbookError(f"expected one normal per point of each cluster ({counts.tolist()}), got "
+                            f"{[len(n) for n in normals]}", field="normals")
     normals = np.concatenate([np.asarray(n, dtype=float) for n in normals])
     if config.normal_frame == "view":
         # Each cluster's normals as view_frame_normals turns them (no viewpoint: left as they are).

@@ -103,14 +103,19 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
 
     The cubes are those of Open3D's `voxel_down_sample` (they start half a
     leaf below the cloud's minimum), and the points are its points (a test
-    compares them). Open3D's call cannot carry the labels, pixels and
-    weights, which need the points sorted by cube; one sort gives all of it,
-    so the centroids are summed from that sort too.
+    compares them). The labels, pixels, weights and groups need the points
+    sorted by cube (Open3D's `voxel_down_sample_and_trace` gives each cube's
+    points as a list of vectors, slow to turn back into arrays, and knows no
+    groups); one NumPy sort gives all of it, so the centroids are summed from
+    that sort too.
     """
     if not leaf > 0:
         raise WorkbookError(f"expected a positive leaf size in metres, got {leaf}", field="leaf")
     if len(cloud) == 0:
-        return cloud
+        return cloud if groups is None else (cloud, np.zeros(0, dtype=np.int64))
+    if not np.isfinite(cloud.points.sum()):
+        raise WorkbookError("the cloud has NaN or infinite points: a voxel grid needs finite ones "
+                            "(filters.check_cloud drops them)", field="cloud")
     origin = cloud.points.min(axis=0) - leaf / 2
     keys = _voxel_keys(cloud.points, origin, leaf, groups)
     n = len(keys)

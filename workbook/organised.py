@@ -11,15 +11,19 @@ same fact. The pipeline uses it for:
   speckle return lies far from every pixel beside it: a point goes if its
   distance to the nearest of them is more than `std_ratio` standard
   deviations above the cloud's mean; a point with no neighbour left goes too;
-* `grid_pairs`, which both use: every pair of points at neighbouring pixels
+* `grid_pairs`, which the two use: every pair of points at neighbouring pixels
   and their distance; grid clustering (clustering.grid_clusters) joins the
   pairs closer than its tolerance;
 * `grid_normals`: each point's surface normal from the points `step` pixels
   away along the image's rows and columns (the features' normals).
 
-All need a cloud that has not been down-sampled (`is_organised`); a sub-cloud
-of an organised cloud (a crop, the points off the table) still is one: its
-missing pixels are simply no neighbours.
+All need a cloud that has not been down-sampled (`is_organised`), of finite
+points (perception drops the others first); a sub-cloud of an organised
+cloud (a crop, the points off the table) still is one: its missing pixels
+are simply no neighbours. Row lengths are taken as sqrt(einsum) and the
+cross product written out per axis: here both are several times faster than
+np.linalg.norm and np.cross on these arrays, which the pipeline runs on every
+frame.
 """
 from __future__ import annotations
 
@@ -65,7 +69,9 @@ class _Grid:
 def grid_pairs(cloud: Cloud) -> tuple:
     """(i, j, d): every pair of points at neighbouring pixels (each pair once,
     i and j (M,) indices) and their distance d (M,) in metres. Kept with the
-    cloud, so the outlier filter and the clustering look the pairs up once."""
+    cloud object, so the outlier filter and the clustering look the pairs up
+    once: valid as long as its points are not changed in place (the
+    pipeline never does; a new Cloud starts without them)."""
     cached = cloud.__dict__.get("_grid_pairs")
     if cached is not None:
         return cached
@@ -92,9 +98,10 @@ def nearest_grid_distance(cloud: Cloud) -> np.ndarray:
     nearest = np.full(len(cloud), np.inf)
     # Each pair is i's neighbour on one side and j's on the other; within one
     # pixel offset no index repeats, so each offset's block could be written
-    # at once; minimum.at over all of them is as short and fast enough.
-    np.minimum.at(nearest, i, d)
-    np.minimum.at(nearest, j, d)
+    # at once; fmin.at over all of them is as short and fast enough (fmin: a
+    # NaN distance leaves the other side's minimum alone).
+    np.fmin.at(nearest, i, d)
+    np.fmin.at(nearest, j, d)
     return nearest
 
 

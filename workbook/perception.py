@@ -4,15 +4,18 @@
     result.clusters, result.centroids, result.stages
 
 Stages, in the default (cheap) order: pass-through, RANSAC table removal,
-the statistical outlier filter and the voxel grid (both on the objects
-only), clustering. The outlier filter takes each point's neighbours from the
-image grid (`outlier_method="grid"`, see organised.py), which a cloud
-straight from the camera gives for free, or from a k-d tree (Open3D,
-`"kdtree"`), which any cloud allows.
+then on the objects only the statistical outlier filter, Euclidean
+clustering, the features' normals and the voxel grid, which keeps the
+clusters apart. The outlier filter and the clustering take each point's
+neighbours from the image grid (`outlier_method="grid"`,
+`cluster_method="grid"`, see organised.py), which a cloud straight from the
+camera gives for free; a cloud that is not organised (a fused map, a file)
+gets the k-d tree versions (Open3D's outlier filter; Euclidean clustering
+after the voxel grid, as PCL does it).
 `PerceptionParams.order` reorders the first four, so the write-ups' way
 (`writeup_params()`: the k-d tree outlier filter on the full cloud first)
 can be timed against it. Each stage's output size and milliseconds are
-recorded in `result.stages`.
+recorded in `result.stages` (grid clustering's among them, listed last).
 """
 from __future__ import annotations
 
@@ -56,8 +59,9 @@ class PerceptionParams:
         table. ransac_iterations: RANSAC samples (count).
     cluster_method: 'grid' (Euclidean clustering with neighbours from the
         image grid, on the raw points just before the voxel grid, which then
-        keeps the clusters apart; when the voxel grid is not the last stage
-        or the cloud is not organised, it is 'euclidean'), 'euclidean'
+        keeps the clusters apart, or after the last stage if the order has
+        no voxel grid; when the voxel grid is not the last stage, or the
+        cloud there is not organised, it is 'euclidean'), 'euclidean'
         (neighbours from a k-d tree, after the voxel grid, as PCL does it)
         or 'dbscan'.
     cluster_tolerance: metres between neighbours in one cluster (grid and
@@ -65,8 +69,9 @@ class PerceptionParams:
     cluster_min_size, cluster_max_size: points a cluster may hold after the
         voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
-    normals: estimate the features' surface normals from the image grid
-        before the voxel grid (see `perceive`).
+    normals: estimate the features' surface normals from the image grid,
+        just before the voxel grid (after the last stage if the order has
+        none), on an organised cloud with a viewpoint (see `perceive`).
     order: the stages before clustering, in order (see STAGES; leaving out
         "ransac" suits a cloud with no table, like a floating capture).
     seed: RANSAC's random seed.
@@ -193,7 +198,8 @@ def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
 
 
 def _wants_normals(cloud, p, features) -> bool:
-    return p.normals and features.normal_method == "grid" and cloud.normals is None and is_organised(cloud)
+    return (p.normals and features.normal_method == "grid" and cloud.normals is None and cloud.viewpoint is not None
+            and is_organised(cloud))
 
 
 def _with_grid_normals(cloud: Cloud, features: FeatureConfig) -> Cloud:
@@ -236,6 +242,12 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
         stages.append(Stage(name, int(n), 1000 * (now - t)))
         t = now
 
+    def add_normals(c):
+        if _wants_normals(c, p, features):
+            c = _with_grid_normals(c, features)
+            mark("normals", len(c))
+        return c
+
     features = features or FeatureConfig()
     raw, box = cloud, (p.pass_x, p.pass_y, p.pass_z)
     # A finite pass-through box drops NaN and infinite points itself (a comparison with NaN is false),
@@ -251,7 +263,6 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
             cloud = Subset(cloud, crop_index(cloud, box))   # RANSAC copies the rest
         elif name == "ransac":
             if len(cloud) < 3:
-                check_cloud(raw, "perception")   # an all-NaN cloud says so
                 raise WorkbookError(f"only {len(cloud)} points are left before RANSAC: no table to find "
                                     "(check pass_x, pass_y, pass_z)", field="pass_z")
             found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
@@ -260,21 +271,18 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
             if p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
                 components = grid_clusters(cloud, p.cluster_tolerance)
                 mark("cluster", len(cloud))
-            if _wants_normals(cloud, p, features):
-                cloud = _with_grid_normals(cloud, features)
-                mark("normals", len(cloud))
+            cloud = add_normals(cloud)
             if components is not None:
                 cloud, components = voxel_grid(cloud, p.leaf, components)
             else:
                 cloud = voxel_grid(cloud, p.leaf)
         else:
             cloud = _run_filter(name, cloud, p)
-            if name == "pass_through" and crop_first and len(cloud) == 0:
-                check_cloud(raw, "perception")   # an all-NaN cloud says so
+        if position == 0 and crop_first and len(cloud) < 3:
+            check_cloud(raw, "perception")   # an all-NaN cloud says so (else the next stage says what is wrong)
         mark(name, len(cloud))
-    if "voxel" not in p.order and _wants_normals(cloud, p, features):
-        cloud = _with_grid_normals(cloud, features)
-        mark("normals", len(cloud))
+    if "voxel" not in p.order:
+        cloud = add_normals(cloud)
     objects = cloud
     if components is None and p.cluster_method == "grid" and is_organised(objects):
         components = grid_clusters(objects, p.cluster_tolerance)   # an order without the voxel grid

@@ -24,8 +24,10 @@ from .errors import WorkbookError
 @dataclass
 class PlaneResult:
     """`model` (4,) = (a, b, c, d), metres; `mask` (N,) marks the plane's
-    points in `cloud`. `inliers` (the plane, e.g. the table) and `outliers`
-    (the rest, e.g. the objects) are made on first use."""
+    points in `cloud` (a Cloud, or after a crop in the pipeline a
+    filters.Subset of one: only its points are copied). `inliers` (the
+    plane, e.g. the table) and `outliers` (the rest, e.g. the objects) are
+    Clouds made on first use."""
 
     cloud: Cloud
     mask: np.ndarray

@@ -107,7 +107,8 @@ def fuse(clouds, leaf: float = 0.005, features: FeatureConfig | None = None) -> 
     if any(c.names != names for c in clouds):
         raise WorkbookError("the clouds come from different scenes (their object names differ)")
     normals = None
-    if features.normal_method == "grid" and all(c.normals is not None or is_organised(c) for c in clouds):
+    if features.normal_method == "grid" and all(
+            c.normals is not None or (is_organised(c) and c.viewpoint is not None) for c in clouds):
         normals = np.concatenate([c.normals if c.normals is not None else
                                   grid_normals(c, features.normal_step, features.normal_radius) for c in clouds])
     merged = Cloud(np.concatenate([c.points for c in clouds]), np.concatenate([c.colors for c in clouds]),
