@@ -131,7 +131,7 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02) -> np.ndarra
     (`step` pixels up and down); central differences, one-sided where one
     neighbour is missing or farther than `radius` metres (another surface).
     A point with no tangent one way or the other gets the direction to the
-    camera. PCL's integral-image normals work from the same neighbours."""
+    camera. PCL's integral-image normals, too, take their neighbours from the image."""
     if not (isinstance(step, (int, np.integer)) and step >= 1):
         raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
     if not radius > 0:
