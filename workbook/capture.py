@@ -152,6 +152,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     from .worlds import Placement
 
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
+    features = config.features()
     if config.mode == "floating":
         from scipy.spatial.transform import Rotation
         quat = Rotation.random(random_state=rng).as_quat()
@@ -175,14 +176,14 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                result = perceive(cloud, params, config.features())
+                result = perceive(cloud, params, features)
             except WorkbookError:
                 return None
         if not result.clusters:
             return None
         cluster = max(result.clusters, key=len)
         purity = float(np.mean(cluster.labels == 0))
-        normals = cluster_normals(cluster, config.features())
+        normals = cluster_normals(cluster, features)
         return {"points": cluster.points.astype(np.float32), "colors": cluster.colors.astype(np.float32),
                 "normals": normals.astype(np.float32), "weights": cluster.weights.astype(np.float32),
                 "viewpoint": np.asarray(cluster.viewpoint, dtype=np.float32), "purity": purity}

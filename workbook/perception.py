@@ -236,11 +236,15 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     stages = []
     t = time.perf_counter()
 
-    def mark(name, n):
+    def lap() -> float:
+        """Milliseconds since the last lap."""
         nonlocal t
         now = time.perf_counter()
-        stages.append(Stage(name, int(n), 1000 * (now - t)))
-        t = now
+        ms, t = 1000 * (now - t), now
+        return ms
+
+    def mark(name, n):
+        stages.append(Stage(name, int(n), lap()))
 
     def add_normals(c):
         if _wants_normals(c, p, features):
@@ -258,6 +262,7 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     mark("input", len(cloud))
     found = None
     components = None  # grid clustering: each point's component, found on the raw points before the voxel grid
+    cluster_ms = 0.0   # its time, added to the cluster stage at the end
     for position, name in enumerate(p.order):
         if name == "pass_through" and p.order[position + 1:position + 2] == ("ransac",):
             cloud = Subset(cloud, crop_index(cloud, box))   # RANSAC copies the rest
@@ -270,7 +275,7 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
         elif name == "voxel":
             if p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
                 components = grid_clusters(cloud, p.cluster_tolerance)
-                mark("cluster", len(cloud))
+                cluster_ms = lap()
             cloud = add_normals(cloud)
             if components is not None:
                 cloud, components = voxel_grid(cloud, p.leaf, components)
@@ -293,15 +298,8 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
     clusters = split_clusters(objects, labels, k)
     cents = centroids(objects.points, labels, objects.weights)
-    if components is not None and any(s.name == "cluster" for s in stages):
-        # Grid clustering ran before the voxel grid: its stage also takes the size filter's time.
-        # It is listed last, as the stage that gives the clusters.
-        before = next(s for s in stages if s.name == "cluster")
-        stages.remove(before)
-        stages.append(Stage("cluster", int((labels >= 0).sum()), before.ms + 1000 * (time.perf_counter() - t)))
-        t = time.perf_counter()
-    else:
-        mark("cluster", (labels >= 0).sum())
+    # Listed last, as the stage that gives the clusters, with the time of grid clustering before the voxel grid.
+    stages.append(Stage("cluster", int((labels >= 0).sum()), cluster_ms + lap()))
     if k == 0:
         warnings.warn("nothing found on the table: no clusters", stacklevel=2)
     return PerceptionResult(clusters, cents, found, objects, labels, stages, p)
