@@ -5,7 +5,7 @@ import pytest
 from workbook.cloud import Cloud
 from workbook.errors import WorkbookError
 from workbook.features import (FeatureConfig, channel_histograms, cluster_features, colour_histogram, estimate_normals,
-                               extents, features_of, normal_histogram)
+                               extents, features_of, normal_histogram, rgb_to_hsv)
 
 
 def test_channel_histograms_count_each_column_and_sum_to_one():
@@ -21,6 +21,19 @@ def test_colour_histogram_matches_numpy_histogram_in_hsv():
     hsv = rgb_to_hsv(colors)
     expected = np.concatenate([np.histogram(hsv[:, i], bins=8, range=(0, 1))[0] for i in range(3)]) / 500
     np.testing.assert_allclose(colour_histogram(colors, 8, "hsv"), expected)
+
+
+def test_rgb_to_hsv_gives_matplotlibs_values_bit_for_bit():
+    import matplotlib.colors
+    rng = np.random.default_rng(3)
+    colors = np.vstack([rng.random((2000, 3)),
+                        rng.integers(0, 3, (500, 3)) / 2.0,      # ties between channels, greys, black, white
+                        rng.integers(0, 256, (500, 3)) / 255.0,  # 8-bit colours, as the camera gives
+                        [[0, 0, 0], [1, 1, 1], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1]]])
+    ours, theirs = rgb_to_hsv(colors), matplotlib.colors.rgb_to_hsv(colors)
+    assert ours.shape == theirs.shape == colors.shape
+    np.testing.assert_array_equal(ours, theirs)
+    assert rgb_to_hsv(np.zeros((0, 3))).shape == (0, 3)
 
 
 def test_hue_is_the_same_in_shade_and_in_light():

@@ -121,7 +121,14 @@ def centroids(points: np.ndarray, labels: np.ndarray, weights: np.ndarray | None
     by `weights` (N,) if given (see Cloud.weights)."""
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
     mask = labels >= 0
-    w = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=float)
-    totals = np.bincount(labels[mask], w[mask], minlength=k)
-    sums = np.stack([np.bincount(labels[mask], points[mask, i] * w[mask], minlength=k) for i in range(3)], axis=1)
-    return sums / np.maximum(totals, 1e-12)[:, None]
+    if not mask.all():
+        labels, points = labels[mask], points[mask]
+        weights = None if weights is None else np.asarray(weights)[mask]
+    if weights is None:
+        totals = np.bincount(labels, minlength=k).astype(float)
+        sums = [np.bincount(labels, points[:, a], minlength=k) for a in range(3)]
+    else:
+        w = np.asarray(weights, dtype=float)
+        totals = np.bincount(labels, w, minlength=k)
+        sums = [np.bincount(labels, points[:, a] * w, minlength=k) for a in range(3)]
+    return np.stack(sums, axis=1) / np.maximum(totals, 1e-12)[:, None]

@@ -58,15 +58,16 @@ def crop_index(cloud: Cloud, box) -> np.ndarray:
             raise WorkbookError(f"the range of the {axis} pass-through is empty: {low} > {high}",
                                 field=f"pass_{axis}")
     (x0, x1), (y0, y1), (z0, z1) = box
-    z = cloud.points[:, 2]
+    z = cloud.points[:, 2].copy()   # one pass over the (N, 3) array; the comparisons then run on a contiguous column
     inside = z >= z0
     inside &= z <= z1
     keep = np.flatnonzero(inside)
     sub = np.take(cloud.points, keep, axis=0)
-    inside = sub[:, 0] >= x0
-    inside &= sub[:, 0] <= x1
-    inside &= sub[:, 1] >= y0
-    inside &= sub[:, 1] <= y1
+    x, y = sub[:, 0].copy(), sub[:, 1].copy()
+    inside = x >= x0
+    inside &= x <= x1
+    inside &= y >= y0
+    inside &= y <= y1
     return keep[inside]
 
 
@@ -116,8 +117,9 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     if not np.isfinite(cloud.points.sum()):
         raise WorkbookError("the cloud has NaN or infinite points: a voxel grid needs finite ones "
                             "(filters.check_cloud drops them)", field="cloud")
-    origin = cloud.points.min(axis=0) - leaf / 2
-    keys = _voxel_keys(cloud.points, origin, leaf, groups)
+    low, high = column_bounds(cloud.points)
+    origin = low - leaf / 2
+    keys = _voxel_keys(cloud.points, origin, high, leaf, groups)
     n = len(keys)
     if int(keys.max()) < (2 ** 62) // n:
         # Made unique by each point's index, the keys sort the same with any algorithm (the fast
@@ -126,11 +128,18 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     else:
         order = np.argsort(keys, kind="stable")
     sorted_keys = keys[order]
-    starts = np.flatnonzero(np.r_[True, sorted_keys[1:] != sorted_keys[:-1]])
-    counts = np.diff(np.r_[starts, len(keys)]).astype(float)[:, None]
+    new_cube = np.empty(n, dtype=bool)
+    new_cube[0] = True
+    np.not_equal(sorted_keys[1:], sorted_keys[:-1], out=new_cube[1:])
+    starts = np.flatnonzero(new_cube)
+    cube = np.empty(n, dtype=np.int64)      # each point's new point
+    cube[order] = np.cumsum(new_cube) - 1
+    m = len(starts)
+    counts = np.bincount(cube, minlength=m).astype(float)
 
     def mean(values):
-        return np.add.reduceat(np.take(values, order, axis=0), starts, axis=0) / counts
+        # One weighted count per column: in index order, as the cube's points are summed in the sort.
+        return np.stack([np.bincount(cube, values[:, a], minlength=m) for a in range(3)], axis=1) / counts[:, None]
 
     normals = None
     if cloud.normals is not None:
@@ -138,14 +147,22 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
         normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals)), 1e-12)[:, None]
     first = order[starts]
     down = Cloud(mean(cloud.points), mean(cloud.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
-                 None, np.add.reduceat(cloud.weights[order], starts), cloud.viewpoint, normals)
+                 None, np.bincount(cube, cloud.weights, minlength=m), cloud.viewpoint, normals)
     return down if groups is None else (down, np.asarray(groups)[first])
 
 
-def _voxel_keys(points, origin, leaf, groups=None) -> np.ndarray:
+def column_bounds(points: np.ndarray) -> tuple:
+    """((3,), (3,)) the smallest and largest x, y and z of (N, 3) points. Taken
+    a column at a time: NumPy's min(axis=0) on an (N, 3) array runs its
+    inner loop over the 3 columns, about ten times slower here."""
+    return (np.array([points[:, a].min() for a in range(3)]), np.array([points[:, a].max() for a in range(3)]))
+
+
+def _voxel_keys(points, origin, high, leaf, groups=None) -> np.ndarray:
     """One int64 per point naming its voxel (and its group, first): the
-    cube's index counted across the cloud's bounding box."""
-    extent = np.floor((points.max(axis=0) - origin) / leaf) + 1
+    cube's index counted across the cloud's bounding box (`high` (3,): its
+    largest coordinates)."""
+    extent = np.floor((high - origin) / leaf) + 1
     groups = None if groups is None else np.asarray(groups, dtype=np.int64)
     low = int(groups.min()) if groups is not None else 0
     n_groups = int(groups.max()) - low + 1 if groups is not None else 1

@@ -53,6 +53,14 @@ def point_plane_distance(points: np.ndarray, model) -> np.ndarray:
     return np.abs(points @ np.array([a, b, c]) + d) / np.linalg.norm([a, b, c])
 
 
+def _near_plane(points: np.ndarray, model: np.ndarray, distance: float) -> np.ndarray:
+    """(N,) True for the points within `distance` metres of the plane `model`,
+    whose normal (a, b, c) is a unit vector (as every plane ransac_plane makes)."""
+    residual = points @ model[:3]
+    residual += model[3]
+    return np.abs(residual, out=residual) <= distance
+
+
 def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inliers: float = 0.05,
                  seed: int = 0, max_points: int | None = 2000) -> PlaneResult:
     """Fit the dominant plane with RANSAC, vectorised over the iterations.
@@ -90,16 +98,18 @@ def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inlie
     usable = lengths > 1e-12
     normals = normals / np.where(usable, lengths, 1.0)[:, None]
     offsets = -np.einsum("ij,ij->i", normals, samples[:, 0])
-    counts = (np.abs(points @ normals.T + offsets) <= distance).sum(axis=0)    # inliers of each sample
+    residual = normals @ np.ascontiguousarray(points.T)                          # (I, N): one row per sample
+    residual += offsets[:, None]
+    counts = np.count_nonzero(np.abs(residual, out=residual) <= distance, axis=1)  # inliers of each sample
     counts[~usable] = -1
     best = int(np.argmax(counts))
     model = orient_up(np.append(normals[best], offsets[best]))
-    near = points[point_plane_distance(points, model) <= distance]
+    near = points[_near_plane(points, model, distance)]
     if len(near) >= 3:
         centre = near.mean(axis=0)
         normal = np.linalg.svd(near - centre, full_matrices=False)[2][-1]
         model = orient_up(np.append(normal, -normal @ centre))
-    mask = point_plane_distance(cloud.points, model) <= distance
+    mask = _near_plane(cloud.points, model, distance)
     if mask.sum() < max(3, min_inliers * len(cloud)):
         raise WorkbookError(f"no plane found: only {mask.sum()} of {len(cloud)} points lie within "
                             f"{distance} m of the best plane (needs {min_inliers:.0%})", field="ransac_distance")
