@@ -122,8 +122,9 @@ def centroids(points: np.ndarray, labels: np.ndarray, weights: np.ndarray | None
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
     mask = labels >= 0
     if not mask.all():
-        labels, points = labels[mask], points[mask]
-        weights = None if weights is None else np.asarray(weights)[mask]
+        kept = np.flatnonzero(mask)   # np.take: a boolean index of (N, 3) rows is several times slower
+        labels, points = labels[kept], np.take(points, kept, axis=0)
+        weights = None if weights is None else np.take(weights, kept)
     if weights is None:
         totals = np.bincount(labels, minlength=k).astype(float)
         sums = [np.bincount(labels, points[:, a], minlength=k) for a in range(3)]

@@ -20,10 +20,10 @@ same fact. The pipeline uses it for:
 All need a cloud that has not been down-sampled (`is_organised`), of finite
 points (perception drops the others first); a sub-cloud of an organised
 cloud (a crop, the points off the table) still is one: its missing pixels
-are simply no neighbours. Row lengths are taken as sqrt(einsum) and the
-cross product written out per axis: here both are several times faster than
-np.linalg.norm and np.cross on these arrays, which the pipeline runs on every
-frame.
+are simply no neighbours. The arithmetic runs a coordinate at a time on
+contiguous arrays, with the cross product and the lengths written out per
+axis: here that is several times faster than row-wise gathers, np.cross and
+np.linalg.norm on (N, 3) arrays, and the pipeline runs it on every frame.
 """
 from __future__ import annotations
 
@@ -76,16 +76,19 @@ def grid_pairs(cloud: Cloud) -> tuple:
     if cached is not None:
         return cached
     grid = _Grid(cloud, 1)
-    points = cloud.points
+    columns = [np.ascontiguousarray(cloud.points[:, a]) for a in range(3)]
     found_i, found_j, found_d = [], [], []
     for drow, dcol in RING:
         j = grid.neighbour(grid.offset(drow, dcol))
         i = np.flatnonzero(j >= 0)
         j = j[i]
-        d = np.take(points, j, axis=0) - np.take(points, i, axis=0)
+        squared = np.zeros(len(i))
+        for x in columns:
+            step = x[j] - x[i]
+            squared += step * step
         found_i.append(i)
         found_j.append(j)
-        found_d.append(np.sqrt(np.einsum("ij,ij->i", d, d)))
+        found_d.append(np.sqrt(squared))
     pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
     cloud.__dict__["_grid_pairs"] = pairs
     return pairs
@@ -174,4 +177,4 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02) -> np.ndarra
     bad = np.flatnonzero(~good)
     if len(bad):
         n[:, bad] = towards[:, bad] / np.linalg.norm(towards[:, bad], axis=0)
-    return np.ascontiguousarray(n.T)
+    return n.T   # (N, 3), each column contiguous: the voxel grid averages them a column at a time
