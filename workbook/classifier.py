@@ -310,7 +310,8 @@ def load_model(path, config: FeatureConfig | None = None):
             raise WorkbookError("does not match its model card (hash); retrain with `python -m workbook train`",
                                 file=npath)
         with np.load(npath, allow_pickle=False) as z:
-            card["novelty"] = {**card["novelty"], "reference": z["reference"], "labels": z["labels"]}
+            # Stored in single precision; held in double, as cdist computes in it (so not converted per frame).
+            card["novelty"] = {**card["novelty"], "reference": z["reference"].astype(np.float64), "labels": z["labels"]}
     return model, card
 
 

@@ -114,14 +114,16 @@ class FeatureConfig:
         return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()[:12]
 
 
-def _check(cloud: Cloud):
-    if len(cloud) < 3:
-        raise WorkbookError(f"a cluster needs at least 3 points for features, this one has {len(cloud)}",
+def _check(counts: np.ndarray, points: np.ndarray, colors: np.ndarray):
+    """Refuse clusters (of `counts` points each; their points and colours
+    together) that are too small or hold NaN or infinite values."""
+    if counts.min() < 3:
+        raise WorkbookError(f"a cluster needs at least 3 points for features, this one has {counts.min()}",
                             field="cluster")
-    if not np.isfinite(cloud.colors).all():
+    if not np.isfinite(colors.sum()):   # a NaN or an infinity makes the sum one
         raise WorkbookError("the cluster's colours contain NaN or infinite values: expected RGB in [0, 1]",
                             field="colors")
-    if not np.isfinite(cloud.points).all():
+    if not np.isfinite(points.sum()):
         raise WorkbookError("the cluster's points contain NaN or infinite values", field="points")
 
 
@@ -249,11 +251,14 @@ def _batched_histograms(values: np.ndarray, owner: np.ndarray, counts: np.ndarra
                         value_range) -> np.ndarray:
     """(k, 3 * bins): channel_histograms of each cluster's rows of (N, 3) `values`."""
     low, high = value_range
-    scaled = (np.clip(values, low, high) - low) / (high - low)
-    index = np.minimum((scaled * bins).astype(np.int64), bins - 1) + np.arange(3) * bins
-    flat = (index + (owner * (3 * bins))[:, None]).ravel()
     k = len(counts)
-    return np.bincount(flat, minlength=k * 3 * bins).reshape(k, 3 * bins) / counts[:, None]
+    base = owner * (3 * bins)
+    flat = np.empty((3, len(values)), dtype=np.int64)   # each value's bin among all k * 3 * bins, by channel
+    for a in range(3):
+        scaled = (np.clip(values[:, a], low, high) - low) / (high - low)
+        np.minimum((scaled * bins).astype(np.int64), bins - 1, out=flat[a])
+        flat[a] += base + a * bins
+    return np.bincount(flat.ravel(), minlength=k * 3 * bins).reshape(k, 3 * bins) / counts[:, None]
 
 
 def features_of(clusters, config: FeatureConfig | None = None, normals=None) -> np.ndarray:
@@ -262,13 +267,13 @@ def features_of(clusters, config: FeatureConfig | None = None, normals=None) -> 
     config = (config or FeatureConfig()).validate()
     if not clusters:
         return np.zeros((0, config.size))
-    for c in clusters:
-        _check(c)
     k = len(clusters)
     counts = np.array([len(c) for c in clusters])
     owner = np.repeat(np.arange(k), counts)
     points = np.concatenate([c.points for c in clusters])
-    colors = _colour_values(np.concatenate([c.colors for c in clusters]), config.colour_space)
+    colors = np.concatenate([c.colors for c in clusters])
+    _check(counts, points, colors)
+    colors = _colour_values(colors, config.colour_space)
     parts = [_batched_histograms(colors, owner, counts, config.colour_bins, config.colour_range)]
     normals = [cluster_normals(c, config) for c in clusters] if normals is None else list(normals)
     if [len(n) for n in normals] != counts.tolist():

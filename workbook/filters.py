@@ -170,11 +170,12 @@ def _voxel_keys(points, origin, high, leaf, groups=None) -> np.ndarray:
     if n_groups * cubes >= 2 ** 62:
         raise WorkbookError(f"the cloud spans too many voxels of {leaf} m to number them "
                             f"({extent.astype(int).tolist()})", field="leaf")
-    ijk = ((points - origin) / leaf).astype(np.int64).T             # >= 0, so the cast floors
-    keys = ijk[0] * int(extent[1])
-    keys += ijk[1]
+    # Cube indices a column at a time (>= 0, so the cast floors).
+    i, j, k = (((points[:, a] - origin[a]) / leaf).astype(np.int64) for a in range(3))
+    keys = i * int(extent[1])
+    keys += j
     keys *= int(extent[2])
-    keys += ijk[2]
+    keys += k
     if groups is not None:
         keys += (groups - low) * cubes
     return keys
