@@ -69,17 +69,19 @@ def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return connected_components(graph, directed=False)[1]
 
 
-def grid_clusters(cloud, tolerance: float) -> np.ndarray:
+def grid_clusters(cloud, tolerance: float, neighbours=None) -> np.ndarray:
     """(N,) the connected component of each point of an organised `cloud`,
     neighbours being points at neighbouring pixels within `tolerance` metres
-    (organised.grid_pairs); components are numbered from 0, unfiltered."""
-    from .organised import grid_pairs
+    (organised.ImageNeighbours; pass `neighbours` made from `cloud` to use
+    them, points it dropped then being components of their own); components
+    are numbered from 0, unfiltered."""
+    from .organised import ImageNeighbours
     if not tolerance > 0:
         raise WorkbookError(f"expected a positive tolerance in metres, got {tolerance}", field="cluster_tolerance")
     n = len(cloud)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    i, j, d = grid_pairs(cloud)
+    i, j, d = (neighbours if neighbours is not None else ImageNeighbours(cloud)).pairs
     close = d <= tolerance
     return _components(n, i[close], j[close])
 

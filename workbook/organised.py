@@ -11,11 +11,15 @@ same fact. The pipeline uses it for:
   speckle return lies far from every pixel beside it: a point goes if its
   distance to the nearest of them is more than `std_ratio` standard
   deviations above the cloud's mean; a point with no neighbour left goes too;
-* `grid_pairs`, which the two use: every pair of points at neighbouring pixels
-  and their distance; grid clustering (clustering.grid_clusters) joins the
-  pairs closer than its tolerance;
+* grid clustering (clustering.grid_clusters), which joins the points at
+  neighbouring pixels closer than its tolerance;
 * `grid_normals`: each point's surface normal from the points `step` pixels
   away along the image's rows and columns (the features' normals).
+
+`ImageNeighbours` finds a cloud's neighbours in the image once (every pair
+of points at neighbouring pixels and their distance) for all three: the
+pipeline makes one for the points off the table, and after the outlier
+filter it `drop`s the points that filter removed instead of looking again.
 
 All need a cloud that has not been down-sampled (`is_organised`), of finite
 points (perception drops the others first); a sub-cloud of an organised
@@ -50,6 +54,7 @@ class _Grid:
         if not is_organised(cloud):
             raise WorkbookError("expected an organised cloud (one point per image pixel, as the camera gives); "
                                 "this one has been down-sampled or fused", field="cloud")
+        self.pad = pad
         row, col = np.divmod(cloud.pixels, cloud.image_shape[1])
         row0, col0 = row.min() - pad, col.min() - pad
         self.width = int(col.max() - col0 + pad + 1)
@@ -66,67 +71,81 @@ class _Grid:
         return self.index[self.at + offset]
 
 
-def grid_pairs(cloud: Cloud) -> tuple:
-    """(i, j, d): every pair of points at neighbouring pixels (each pair once,
-    i and j (M,) indices) and their distance d (M,) in metres. Kept with the
-    cloud object, so the outlier filter and the clustering look the pairs up
-    once: valid as long as its points are not changed in place (the
-    pipeline never does; a new Cloud starts without them)."""
-    cached = cloud.__dict__.get("_grid_pairs")
-    if cached is not None:
-        return cached
-    grid = _Grid(cloud, 1)
-    columns = [np.ascontiguousarray(cloud.points[:, a]) for a in range(3)]
-    found_i, found_j, found_d = [], [], []
-    for drow, dcol in RING:
-        j = grid.neighbour(grid.offset(drow, dcol))
-        i = np.flatnonzero(j >= 0)
-        j = j[i]
-        squared = np.zeros(len(i))
-        for x in columns:
-            step = x[j] - x[i]
-            squared += step * step
-        found_i.append(i)
-        found_j.append(j)
-        found_d.append(np.sqrt(squared))
-    pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
-    cloud.__dict__["_grid_pairs"] = pairs
-    return pairs
+class ImageNeighbours:
+    """The neighbours of each point of an organised `cloud` in its image,
+    found once. `pairs` = (i, j, d): every pair of points at neighbouring
+    pixels (right and down, so each pair once; i, j (M,) indices into the
+    cloud) and their distance d (M,) in metres. `pad`: how many pixels away
+    neighbours may be looked up (grid_normals needs its `step`).
+
+    `drop(keep)` forgets the points outside `keep` (the outlier filter's
+    rejects): they are nobody's neighbour afterwards, so the clustering and
+    the normals of the others come out as they would on `cloud.select(keep)`,
+    still numbered as in `cloud`."""
+
+    def __init__(self, cloud: Cloud, pad: int = 1):
+        self.cloud = cloud
+        self.grid = _Grid(cloud, max(1, int(pad)))
+        self.columns = np.ascontiguousarray(cloud.points.T)   # (3, N) metres
+        self.kept = None                                       # (N,) bool after drop, else None (all)
+        found_i, found_j, found_d = [], [], []
+        for drow, dcol in RING:
+            j = self.grid.neighbour(self.grid.offset(drow, dcol))
+            i = np.flatnonzero(j >= 0)
+            j = j[i]
+            squared = np.zeros(len(i))
+            for x in self.columns:
+                step = x[j] - x[i]
+                squared += step * step
+            found_i.append(i)
+            found_j.append(j)
+            found_d.append(np.sqrt(squared))
+        self.pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
+
+    def __len__(self) -> int:
+        return len(self.cloud)
+
+    def nearest(self) -> np.ndarray:
+        """(N,) metres from each point to the nearest of the points at the 4
+        pixels beside it (inf if there is none)."""
+        i, j, d = self.pairs
+        nearest = np.full(len(self), np.inf)
+        # Each pair is i's neighbour on one side and j's on the other. fmin: a NaN distance leaves
+        # the other side's minimum alone.
+        np.fmin.at(nearest, i, d)
+        np.fmin.at(nearest, j, d)
+        return nearest
+
+    def drop(self, keep: np.ndarray) -> "ImageNeighbours":
+        """Forget the points where (N,) bool `keep` is False (see the class doc)."""
+        keep = np.asarray(keep, dtype=bool)
+        self.grid.index[self.grid.at[~keep]] = -1
+        i, j, d = self.pairs
+        both = keep[i] & keep[j]
+        self.pairs = (i[both], j[both], d[both])
+        self.kept = keep if self.kept is None else self.kept & keep
+        return self
 
 
-def nearest_grid_distance(cloud: Cloud) -> np.ndarray:
-    """(N,) metres from each point to the nearest of the points at the 4
-    pixels beside it (inf if there is none)."""
-    i, j, d = grid_pairs(cloud)
-    nearest = np.full(len(cloud), np.inf)
-    # Each pair is i's neighbour on one side and j's on the other; within one
-    # pixel offset no index repeats, so each offset's block could be written
-    # at once; fmin.at over all of them is as short and fast enough (fmin: a
-    # NaN distance leaves the other side's minimum alone).
-    np.fmin.at(nearest, i, d)
-    np.fmin.at(nearest, j, d)
-    return nearest
+def outlier_mask(neighbours: ImageNeighbours, std_ratio: float) -> np.ndarray:
+    """(N,) True for the points the grid outlier filter keeps (see the module doc)."""
+    if not std_ratio > 0:
+        raise WorkbookError(f"expected a positive standard-deviation ratio, got {std_ratio}", field="outlier_std")
+    nearest = neighbours.nearest()
+    keep = np.isfinite(nearest)
+    if keep.any():
+        d = nearest[keep]
+        keep &= nearest <= d.mean() + std_ratio * d.std()
+    return keep
 
 
 def grid_outlier(cloud: Cloud, std_ratio: float) -> Cloud:
-    """Remove sparse outliers using image-grid neighbours (see the module doc).
-    The kept cloud keeps the neighbour pairs among its points (grid_pairs)."""
-    if not std_ratio > 0:
-        raise WorkbookError(f"expected a positive standard-deviation ratio, got {std_ratio}", field="outlier_std")
-    nearest = nearest_grid_distance(cloud)
-    finite = np.isfinite(nearest)
-    if finite.any():
-        d = nearest[finite]
-        finite &= nearest <= d.mean() + std_ratio * d.std()
-    kept = cloud.select(finite)
-    i, j, d = grid_pairs(cloud)
-    both = finite[i] & finite[j]
-    new_index = np.cumsum(finite) - 1
-    kept.__dict__["_grid_pairs"] = (new_index[i[both]], new_index[j[both]], d[both])
-    return kept
+    """Remove sparse outliers using image-grid neighbours (see the module doc)."""
+    return cloud.select(outlier_mask(ImageNeighbours(cloud), std_ratio))
 
 
-def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02) -> np.ndarray:
+def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
+                 neighbours: ImageNeighbours | None = None) -> np.ndarray:
     """(N, 3) unit surface normals of an organised cloud, facing its viewpoint.
 
     Each normal is the cross product of two tangents: across the image's
@@ -134,22 +153,33 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02) -> np.ndarra
     (`step` pixels up and down); central differences, one-sided where one
     neighbour is missing or farther than `radius` metres (another surface).
     A point with no tangent one way or the other gets the direction to the
-    camera. PCL's integral-image normals, too, take their neighbours from the image."""
+    camera. PCL's integral-image normals, too, take their neighbours from the image.
+
+    With `neighbours` (made from `cloud` with pad >= step, maybe with points
+    dropped), the normals of its kept points only, (M, 3)."""
     if not (isinstance(step, (int, np.integer)) and step >= 1):
         raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
     if not radius > 0:
         raise WorkbookError(f"expected a positive radius in metres, got {radius}", field="normal_radius")
     if cloud.viewpoint is None:
         raise WorkbookError("grid normals face the camera: the cloud needs its viewpoint", field="viewpoint")
-    grid = _Grid(cloud, int(step))
-    p = np.ascontiguousarray(cloud.points.T)              # (3, N): one row per axis is faster here
+    if neighbours is None:
+        neighbours = ImageNeighbours(cloud, int(step))
+    elif neighbours.cloud is not cloud or neighbours.grid.pad < step:
+        raise WorkbookError(f"these neighbours are not of this cloud, or look fewer than {step} pixels away",
+                            field="neighbours")
+    grid, p = neighbours.grid, neighbours.columns
+    at = grid.at
+    if neighbours.kept is not None:
+        which = np.flatnonzero(neighbours.kept)
+        at, p = at[which], np.take(p, which, axis=1)
     r2 = float(radius) ** 2
     tangents, found = [], []
     for offset in (grid.offset(0, int(step)), grid.offset(int(step), 0)):
         total, any_side = None, None
         for sign in (1, -1):
-            j = grid.neighbour(sign * offset)
-            d = np.take(p, j, axis=1)                     # j = -1 reads the last point: masked out below
+            j = grid.index[at + sign * offset]
+            d = np.take(neighbours.columns, j, axis=1)    # j = -1 reads the last point: masked out below
             d -= p
             ok = np.einsum("ij,ij->j", d, d) <= r2
             ok &= j >= 0

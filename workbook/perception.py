@@ -30,7 +30,7 @@ from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_s
 from .errors import WorkbookError
 from .features import FeatureConfig
 from .filters import Subset, check_cloud, crop, crop_index, statistical_outlier, voxel_grid
-from .organised import grid_normals, grid_outlier, is_organised
+from .organised import ImageNeighbours, grid_normals, is_organised, outlier_mask
 from .segmentation import ransac_plane
 
 STAGES = ("pass_through", "ransac", "outlier", "voxel")
@@ -180,8 +180,6 @@ def _run_filter(name, cloud, p):
         return crop(cloud, (p.pass_x, p.pass_y, p.pass_z))
     if name == "voxel":
         return voxel_grid(cloud, p.leaf)
-    if p.outlier_method == "grid" and is_organised(cloud):
-        return grid_outlier(cloud, p.outlier_std)
     return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
 
 
@@ -202,12 +200,14 @@ def _wants_normals(cloud, p, features) -> bool:
             and is_organised(cloud))
 
 
-def _with_grid_normals(cloud: Cloud, features: FeatureConfig) -> Cloud:
-    """The same cloud (and its cached grid neighbours) with grid normals."""
-    out = replace(cloud, normals=grid_normals(cloud, features.normal_step, features.normal_radius))
-    if "_grid_pairs" in cloud.__dict__:
-        out.__dict__["_grid_pairs"] = cloud.__dict__["_grid_pairs"]
-    return out
+@dataclass
+class _Filtered:
+    """The grid outlier filter's result, `cloud` = `parent.select(keep)`, with
+    the parent's image neighbours, the rejects dropped, for the next stage."""
+    parent: Cloud
+    keep: np.ndarray
+    neighbours: ImageNeighbours
+    cloud: Cloud
 
 
 def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
@@ -246,9 +246,14 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     def mark(name, n):
         stages.append(Stage(name, int(n), lap()))
 
-    def add_normals(c):
+    def add_normals(c, filtered=None):
         if _wants_normals(c, p, features):
-            c = _with_grid_normals(c, features)
+            if filtered is not None:   # the neighbours the outlier filter found, its rejects dropped
+                normals = grid_normals(filtered.parent, features.normal_step, features.normal_radius,
+                                       filtered.neighbours)
+            else:
+                normals = grid_normals(c, features.normal_step, features.normal_radius)
+            c = replace(c, normals=normals)
             mark("normals", len(c))
         return c
 
@@ -263,7 +268,11 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     found = None
     components = None  # grid clustering: each point's component, found on the raw points before the voxel grid
     cluster_ms = 0.0   # its time, added to the cluster stage at the end
+    filtered = None    # the grid outlier filter's neighbours, for the stage right after it
     for position, name in enumerate(p.order):
+        carried, filtered = filtered, None
+        if carried is not None and carried.cloud is not cloud:
+            carried = None
         if name == "pass_through" and p.order[position + 1:position + 2] == ("ransac",):
             cloud = Subset(cloud, crop_index(cloud, box))   # RANSAC copies the rest
         elif name == "ransac":
@@ -272,11 +281,19 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
                                     "(check pass_x, pass_y, pass_z)", field="pass_z")
             found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
             cloud = found.outliers
+        elif name == "outlier" and p.outlier_method == "grid" and is_organised(cloud):
+            neighbours = ImageNeighbours(cloud, features.normal_step)
+            keep = outlier_mask(neighbours, p.outlier_std)
+            parent, cloud = cloud, cloud.select(keep)
+            filtered = _Filtered(parent, keep, neighbours.drop(keep), cloud)
         elif name == "voxel":
             if p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
-                components = grid_clusters(cloud, p.cluster_tolerance)
+                if carried is not None:
+                    components = grid_clusters(carried.parent, p.cluster_tolerance, carried.neighbours)[carried.keep]
+                else:
+                    components = grid_clusters(cloud, p.cluster_tolerance)
                 cluster_ms = lap()
-            cloud = add_normals(cloud)
+            cloud = add_normals(cloud, carried)
             if components is not None:
                 cloud, components = voxel_grid(cloud, p.leaf, components)
             else:
