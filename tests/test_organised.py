@@ -8,7 +8,7 @@ from workbook.cloud import Cloud
 from workbook.clustering import grid_clusters
 from workbook.errors import WorkbookError
 from workbook.filters import voxel_grid
-from workbook.organised import grid_normals, grid_outlier, is_organised
+from workbook.organised import ImageNeighbours, grid_normals, grid_outlier, is_organised, outlier_mask
 from workbook.perception import PerceptionParams, perceive
 
 H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
@@ -77,6 +77,29 @@ def test_grid_clusters_split_at_a_depth_step_and_join_across_it_with_a_large_tol
     assert len(np.unique(grid_clusters(cloud, 0.5))) == 1
     depth[:, W // 4] = np.nan                     # a column with no points cuts the near surface in two
     assert len(np.unique(grid_clusters(camera_cloud(depth), 0.02))) == 3
+
+
+def test_neighbours_with_the_outlier_filter_s_rejects_dropped_give_what_the_filtered_cloud_gives(
+        rng=np.random.default_rng(4)):
+    depth = tilted_plane(rng)
+    depth[:, W // 2:] += 0.3                                   # a depth step: two clusters
+    depth[rng.random(depth.shape) < 0.02] -= 0.2               # speckle thrown towards the camera
+    depth[rng.random(depth.shape) < 0.05] = np.nan             # pixels with no return
+    cloud = camera_cloud(depth)
+    neighbours = ImageNeighbours(cloud, 2)
+    keep = outlier_mask(neighbours, 1.0)
+    filtered = cloud.select(keep)
+    assert 0 < len(filtered) < len(cloud)
+    np.testing.assert_array_equal(filtered.points, grid_outlier(cloud, 1.0).points)
+    neighbours.drop(keep)
+    shared, alone = grid_clusters(cloud, 0.02, neighbours)[keep], grid_clusters(filtered, 0.02)
+    assert len(np.unique(alone)) >= 2
+    # the same partition of the kept points (the ids differ: the rejects are components of their own)
+    pairs = np.unique(np.stack([shared, alone]), axis=1)
+    assert pairs.shape[1] == len(np.unique(shared)) == len(np.unique(alone))
+    np.testing.assert_array_equal(grid_normals(cloud, 2, 0.02, neighbours), grid_normals(filtered, 2, 0.02))
+    with pytest.raises(WorkbookError, match="pixels away"):
+        grid_normals(cloud, 3, 0.02, neighbours)                # made with pad 2: cannot look 3 pixels away
 
 
 def test_the_voxel_grid_gives_open3d_s_points(rng=np.random.default_rng(2)):

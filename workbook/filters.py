@@ -107,8 +107,9 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     compares them). The labels, pixels, weights and groups need the points
     sorted by cube (Open3D's `voxel_down_sample_and_trace` gives each cube's
     points as a list of vectors, slow to turn back into arrays, and knows no
-    groups); one NumPy sort gives all of it, so the centroids are summed from
-    that sort too.
+    groups); one NumPy sort gives the cubes and each cube's first point, and
+    the sums are then weighted counts (np.bincount) by each point's cube, a
+    column at a time.
     """
     if not leaf > 0:
         raise WorkbookError(f"expected a positive leaf size in metres, got {leaf}", field="leaf")
@@ -138,7 +139,7 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     counts = np.bincount(cube, minlength=m).astype(float)
 
     def mean(values):
-        # One weighted count per column: in index order, as the cube's points are summed in the sort.
+        # One weighted count per column (its (N, 3) rows would be summed over 3 columns at a time, slowly).
         return np.stack([np.bincount(cube, values[:, a], minlength=m) for a in range(3)], axis=1) / counts[:, None]
 
     normals = None
