@@ -199,13 +199,16 @@ def colour_part(X: np.ndarray, config: FeatureConfig) -> np.ndarray:
 
 def nearest_reference(colours: np.ndarray, labels, reference: np.ndarray, ref_labels: np.ndarray) -> np.ndarray:
     """(K,) for each colour histogram, the L1 distance to the nearest reference
-    histogram of its own label (inf if the label has none)."""
+    histogram of its own label (inf if the label has none): one cdist call
+    per label, against that label's references only."""
     from scipy.spatial.distance import cdist
-    if len(colours) == 0:
-        return np.zeros(0)
-    d = cdist(colours, reference, metric="cityblock")                  # (K, R): one call for every cluster
-    d[np.asarray(labels)[:, None] != np.asarray(ref_labels)[None, :]] = np.inf
-    return d.min(axis=1) if d.shape[1] else np.full(len(colours), np.inf)
+    colours, labels, ref_labels = np.asarray(colours), np.asarray(labels), np.asarray(ref_labels)
+    out = np.full(len(colours), np.inf)
+    for label in np.unique(labels):
+        mine, refs = np.flatnonzero(labels == label), np.flatnonzero(ref_labels == label)
+        if len(refs):
+            out[mine] = cdist(colours[mine], reference[refs], metric="cityblock").min(axis=1)
+    return out
 
 
 def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOVELTY_REFERENCE,
