@@ -102,6 +102,24 @@ def test_neighbours_with_the_outlier_filter_s_rejects_dropped_give_what_the_filt
         grid_normals(cloud, 3, 0.02, neighbours)                # made with pad 2: cannot look 3 pixels away
 
 
+def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(rng=np.random.default_rng(5)):
+    depth = tilted_plane(rng)
+    depth[:, W // 2:] += 0.3
+    depth[rng.random(depth.shape) < 0.02] -= 0.2
+    cloud = camera_cloud(depth)
+    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006,
+                              order=("pass_through", "outlier", "voxel"), cluster_min_size=5)
+    result = perceive(cloud, params)
+    # step by step: every kept point's normal, then the voxel grid keeps each cube's first point's
+    kept = grid_outlier(cloud, params.outlier_std)       # the box crops nothing here
+    down, _ = voxel_grid(Cloud(kept.points, kept.colors, kept.labels, kept.pixels, kept.names, kept.image_shape,
+                               kept.weights, kept.viewpoint, grid_normals(kept, 2, 0.02)),
+                         params.leaf, grid_clusters(kept, params.cluster_tolerance))
+    assert result.objects.normals is not None and len(result.objects) == len(down) < len(kept)
+    np.testing.assert_array_equal(result.objects.pixels, down.pixels)
+    np.testing.assert_array_equal(result.objects.normals, down.normals)
+
+
 def test_the_voxel_grid_gives_open3d_s_points(rng=np.random.default_rng(2)):
     points = rng.uniform(0.0, 0.2, (3000, 3))
     cloud = Cloud(points, rng.random((3000, 3)))

@@ -206,7 +206,7 @@ def test_the_pipeline_is_deterministic(world_clouds):
 def test_stages_record_point_counts_and_times(world_clouds):
     result = perceive(world_clouds[3])
     names = [s.name for s in result.stages]
-    assert names == ["input", "pass_through", "ransac", "outlier", "normals", "voxel", "cluster"]
+    assert names == ["input", "pass_through", "ransac", "outlier", "voxel", "normals", "cluster"]
     counts = [s.points for s in result.stages]
     assert counts == sorted(counts, reverse=True)  # every stage shrinks the cloud
     assert all(s.ms >= 0 for s in result.stages) and result.total_ms > 0

@@ -39,7 +39,7 @@ from .catalogue import Catalogue, load_catalogue
 from .errors import WorkbookError
 from .yamlio import atomic_write, atomic_write_text
 
-CAPTURE_VERSION = 5  # bump when perception or the capture changes the clusters it stores
+CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,8 @@ A feature vector is the concatenation of
   (default [-1, 1]). With `normal_method='grid'` (the default) the normals
   come from the organised image (organised.grid_normals: the points
   `normal_step` pixels away along its rows and columns, within
-  `normal_radius` metres): perception estimates them on the raw object
-  points and the voxel grid averages them into each cluster's points
-  (`Cloud.normals`). A cluster without normals, and `normal_method='pca'`,
+  `normal_radius` metres): perception estimates one for each point of a
+  cluster, at the raw point its voxel keeps (`Cloud.normals`). A cluster without normals, and `normal_method='pca'`,
   get Open3D's (`estimate_normals`: the plane through the neighbours within
   `normal_radius` metres, at most `normal_max_nn` of them, the original's
   way). Normals face the camera. With `normal_frame='view'` (the default) they are

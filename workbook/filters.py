@@ -92,11 +92,12 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     """Down-sample to one point per `leaf`-metre cube: Open3D's voxel grid.
 
     Each new point is the centroid of its cube's points, with their mean
-    colour (and their mean normal, made unit length, if the cloud has
-    normals). It keeps the ground-truth label and pixel of the cube's first
-    point, and its weight is the sum of theirs, so weighted centroids stay
-    those of the raw cloud. The result is no longer organised
-    (`image_shape` None).
+    colour. It keeps the ground-truth label, the pixel and (if the cloud has
+    normals) the normal of the cube's first point, and its weight is the sum
+    of theirs, so weighted centroids stay those of the raw cloud. The result
+    is no longer organised (`image_shape` None). (Perception makes the
+    features' normals after the voxel grid, at each cube's first point, which
+    gives the same normals for a quarter of the work; see perceive.)
 
     With `groups` (N,) ints (cluster labels, say), points of different
     groups never share a cube, and the result is (Cloud, (M,) group of each
@@ -142,13 +143,10 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
         # One weighted count per column (its (N, 3) rows would be summed over 3 columns at a time, slowly).
         return np.stack([np.bincount(cube, values[:, a], minlength=m) for a in range(3)], axis=1) / counts[:, None]
 
-    normals = None
-    if cloud.normals is not None:
-        normals = mean(cloud.normals)
-        normals /= np.maximum(np.sqrt(np.einsum("ij,ij->i", normals, normals)), 1e-12)[:, None]
     first = order[starts]
     down = Cloud(mean(cloud.points), mean(cloud.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
-                 None, np.bincount(cube, cloud.weights, minlength=m), cloud.viewpoint, normals)
+                 None, np.bincount(cube, cloud.weights, minlength=m), cloud.viewpoint,
+                 None if cloud.normals is None else np.take(cloud.normals, first, axis=0))
     return down if groups is None else (down, np.asarray(groups)[first])
 
 

@@ -55,8 +55,10 @@ class _Grid:
             raise WorkbookError("expected an organised cloud (one point per image pixel, as the camera gives); "
                                 "this one has been down-sampled or fused", field="cloud")
         self.pad = pad
-        row, col = np.divmod(cloud.pixels, cloud.image_shape[1])
+        self.image_width = cloud.image_shape[1]
+        row, col = np.divmod(cloud.pixels, self.image_width)
         row0, col0 = row.min() - pad, col.min() - pad
+        self.row0, self.col0 = row0, col0
         self.width = int(col.max() - col0 + pad + 1)
         height = int(row.max() - row0 + pad + 1)
         self.at = (row - row0) * self.width + (col - col0)
@@ -65,6 +67,11 @@ class _Grid:
 
     def offset(self, drow: int, dcol: int) -> int:
         return drow * self.width + dcol
+
+    def points_at(self, pixels: np.ndarray) -> np.ndarray:
+        """(M,) the point at each of (M,) pixels (flat indices into the image; they must be the cloud's)."""
+        row, col = np.divmod(np.asarray(pixels), self.image_width)
+        return self.index[(row - self.row0) * self.width + (col - self.col0)]
 
     def neighbour(self, offset: int) -> np.ndarray:
         """(N,) the point `offset` away in the image from each point (-1: none)."""
@@ -145,7 +152,7 @@ def grid_outlier(cloud: Cloud, std_ratio: float) -> Cloud:
 
 
 def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
-                 neighbours: ImageNeighbours | None = None) -> np.ndarray:
+                 neighbours: ImageNeighbours | None = None, which: np.ndarray | None = None) -> np.ndarray:
     """(N, 3) unit surface normals of an organised cloud, facing its viewpoint.
 
     Each normal is the cross product of two tangents: across the image's
@@ -156,7 +163,8 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     camera. PCL's integral-image normals, too, take their neighbours from the image.
 
     With `neighbours` (made from `cloud` with pad >= step, maybe with points
-    dropped), the normals of its kept points only, (M, 3)."""
+    dropped), the normals of its kept points only, (M, 3); with `which` (M,)
+    indices into `cloud`, the normals of those points only."""
     if not (isinstance(step, (int, np.integer)) and step >= 1):
         raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
     if not radius > 0:
@@ -170,8 +178,9 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
                             field="neighbours")
     grid, p = neighbours.grid, neighbours.columns
     at = grid.at
-    if neighbours.kept is not None:
+    if which is None and neighbours.kept is not None:
         which = np.flatnonzero(neighbours.kept)
+    if which is not None:
         at, p = at[which], np.take(p, which, axis=1)
     r2 = float(radius) ** 2
     tangents, found = [], []
@@ -207,4 +216,4 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     bad = np.flatnonzero(~good)
     if len(bad):
         n[:, bad] = towards[:, bad] / np.linalg.norm(towards[:, bad], axis=0)
-    return n.T   # (N, 3), each column contiguous: the voxel grid averages them a column at a time
+    return n.T   # (N, 3) without a copy: each column contiguous

@@ -5,8 +5,8 @@
 
 Stages, in the default (cheap) order: pass-through, RANSAC table removal,
 then on the objects only the statistical outlier filter, Euclidean
-clustering, the features' normals and the voxel grid, which keeps the
-clusters apart. The outlier filter and the clustering take each point's
+clustering, the voxel grid, which keeps the clusters apart, and the
+features' normals. The outlier filter and the clustering take each point's
 neighbours from the image grid (`outlier_method="grid"`,
 `cluster_method="grid"`, see organised.py), which a cloud straight from the
 camera gives for free; a cloud that is not organised (a fused map, a file)
@@ -70,8 +70,8 @@ class PerceptionParams:
         voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
     normals: estimate the features' surface normals from the image grid,
-        just before the voxel grid (after the last stage if the order has
-        none), on an organised cloud with a viewpoint (see `perceive`).
+        at the voxel grid (after the last stage if the order has none), on
+        an organised cloud with a viewpoint (see `perceive`).
     order: the stages before clustering, in order (see STAGES; leaving out
         "ransac" suits a cloud with no table, like a floating capture).
     seed: RANSAC's random seed.
@@ -178,8 +178,6 @@ def writeup_params(params: "PerceptionParams | None" = None) -> PerceptionParams
 def _run_filter(name, cloud, p):
     if name == "pass_through":
         return crop(cloud, (p.pass_x, p.pass_y, p.pass_z))
-    if name == "voxel":
-        return voxel_grid(cloud, p.leaf)
     return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
 
 
@@ -224,9 +222,12 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
 
     With `params.normals` (the default) and `features.normal_method` 'grid'
     (the default FeatureConfig's), the surface normals the features use are
-    estimated from the image grid just before the voxel grid, which averages
-    them into the clusters' points (organised.grid_normals; a cloud that is
-    not organised there gets none, and its clusters Open3D's later).
+    estimated from the image grid after the voxel grid: each new point gets
+    the normal at its cube's first raw point, the point whose label and pixel
+    it keeps (organised.grid_normals with the raw points as neighbours; the
+    same as estimating every raw point's normal before the voxel grid and
+    keeping the first, for a quarter of the work). A cloud that is not
+    organised there gets none, and its clusters Open3D's later.
 
     Raises WorkbookError for an empty or all-NaN cloud, bad parameters, or a
     cloud with no plane; warns and returns no clusters when nothing stands on
@@ -246,15 +247,20 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     def mark(name, n):
         stages.append(Stage(name, int(n), lap()))
 
-    def add_normals(c, filtered=None):
-        if _wants_normals(c, p, features):
-            if filtered is not None:   # the neighbours the outlier filter found, its rejects dropped
-                normals = grid_normals(filtered.parent, features.normal_step, features.normal_radius,
-                                       filtered.neighbours)
-            else:
-                normals = grid_normals(c, features.normal_step, features.normal_radius)
-            c = replace(c, normals=normals)
-            mark("normals", len(c))
+    def add_normals(c, fine=None, filtered=None):
+        """`c` with the features' grid normals, if wanted: at each of its points or, for `c` a
+        voxel grid of the organised `fine`, at each cube's first point of `fine` (the point whose
+        label and pixel the cube keeps)."""
+        source = c if fine is None else fine
+        if not _wants_normals(source, p, features):
+            return c
+        if filtered is not None:   # the outlier filter's neighbours, its rejects dropped
+            source, neighbours = filtered.parent, filtered.neighbours
+        else:
+            neighbours = ImageNeighbours(source, features.normal_step)
+        which = None if fine is None else neighbours.grid.points_at(c.pixels)
+        c = replace(c, normals=grid_normals(source, features.normal_step, features.normal_radius, neighbours, which))
+        mark("normals", len(c))
         return c
 
     features = features or FeatureConfig()
@@ -293,11 +299,14 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
                 else:
                     components = grid_clusters(cloud, p.cluster_tolerance)
                 cluster_ms = lap()
-            cloud = add_normals(cloud, carried)
+            fine = cloud
             if components is not None:
                 cloud, components = voxel_grid(cloud, p.leaf, components)
             else:
                 cloud = voxel_grid(cloud, p.leaf)
+            mark("voxel", len(cloud))
+            cloud = add_normals(cloud, fine, carried)
+            continue
         else:
             cloud = _run_filter(name, cloud, p)
         if position == 0 and crop_first and len(cloud) < 3:

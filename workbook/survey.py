@@ -96,7 +96,7 @@ def fuse(clouds, leaf: float = 0.005, features: FeatureConfig | None = None) -> 
     merged by a voxel grid of `leaf` metres (see filters.voxel_grid). The
     fused map is no longer organised, so each camera cloud gets its grid
     normals first (organised.grid_normals, as `features` asks for them), and
-    the voxel grid averages them."""
+    each voxel keeps its first point's, as in perception."""
     from .filters import voxel_grid
     from .organised import grid_normals, is_organised
     features = features or FeatureConfig()
