@@ -96,6 +96,17 @@ def test_the_unknown_test_rejects_what_is_far_from_every_reference_view():
     assert np.all(d_near <= test["threshold"]) and np.all(d_far > test["threshold"])
 
 
+def test_nearest_reference_is_the_smallest_distance_to_a_reference_of_the_same_label(rng=np.random.default_rng(3)):
+    from scipy.spatial.distance import cdist
+    reference, ref_labels = rng.random((60, 8)), np.repeat([0, 1, 2], 20)
+    colours, labels = rng.random((9, 8)), np.array([2, 0, 1, 5, 0, 2, 1, 1, 0])   # label 5 has no reference
+    d = cdist(colours, reference, metric="cityblock")
+    d[labels[:, None] != ref_labels[None, :]] = np.inf
+    np.testing.assert_array_equal(nearest_reference(colours, labels, reference, ref_labels), d.min(axis=1))
+    assert nearest_reference(colours, labels, reference, ref_labels)[3] == np.inf
+    assert nearest_reference(np.zeros((0, 8)), [], reference, ref_labels).shape == (0,)
+
+
 def test_a_known_object_in_strange_colours_is_unknown():
     from workbook.camera import frame_to_cloud
     from workbook.perception import perceive

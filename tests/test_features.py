@@ -36,6 +36,17 @@ def test_rgb_to_hsv_gives_matplotlibs_values_bit_for_bit():
     assert rgb_to_hsv(np.zeros((0, 3))).shape == (0, 3)
 
 
+def test_features_clip_huge_colours_and_refuse_nan_ones():
+    rng = np.random.default_rng(8)
+    points = rng.random((50, 3))
+    huge = np.full((50, 3), 1e308)                    # finite, though their sum is not: clipped to white
+    assert features_of([Cloud(points, huge)])[0][:96].sum() == pytest.approx(3.0)
+    nan = rng.random((50, 3))
+    nan[7, 1] = np.nan
+    with pytest.raises(WorkbookError, match="colours contain NaN"):
+        features_of([Cloud(points, nan)])
+
+
 def test_hue_is_the_same_in_shade_and_in_light():
     red = np.tile([0.8, 0.1, 0.1], (100, 1))
     dim = red * 0.5

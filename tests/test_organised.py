@@ -1,14 +1,16 @@
 """Organised clouds: the image-grid outlier filter and clustering on
 synthetic camera clouds with known answers, and the voxel grid against Open3D's."""
+from dataclasses import replace
+
 import numpy as np
 import open3d as o3d
 import pytest
 
 from workbook.cloud import Cloud
-from workbook.clustering import grid_clusters
+from workbook.clustering import filter_sizes, grid_clusters
 from workbook.errors import WorkbookError
-from workbook.filters import voxel_grid
-from workbook.organised import ImageNeighbours, grid_normals, grid_outlier, is_organised, outlier_mask
+from workbook.filters import statistical_outlier, voxel_grid
+from workbook.organised import ImageNeighbours, grid_normals, grid_outlier, is_organised
 from workbook.perception import PerceptionParams, perceive
 
 H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
@@ -79,45 +81,102 @@ def test_grid_clusters_split_at_a_depth_step_and_join_across_it_with_a_large_tol
     assert len(np.unique(grid_clusters(camera_cloud(depth), 0.02))) == 3
 
 
-def test_neighbours_with_the_outlier_filter_s_rejects_dropped_give_what_the_filtered_cloud_gives(
-        rng=np.random.default_rng(4)):
-    depth = tilted_plane(rng)
-    depth[:, W // 2:] += 0.3                                   # a depth step: two clusters
-    depth[rng.random(depth.shape) < 0.02] -= 0.2               # speckle thrown towards the camera
-    depth[rng.random(depth.shape) < 0.05] = np.nan             # pixels with no return
-    cloud = camera_cloud(depth)
-    neighbours = ImageNeighbours(cloud, 2)
-    keep = outlier_mask(neighbours, 1.0)
-    filtered = cloud.select(keep)
-    assert 0 < len(filtered) < len(cloud)
-    np.testing.assert_array_equal(filtered.points, grid_outlier(cloud, 1.0).points)
-    neighbours.drop(keep)
-    shared, alone = grid_clusters(cloud, 0.02, neighbours)[keep], grid_clusters(filtered, 0.02)
-    assert len(np.unique(alone)) >= 2
-    # the same partition of the kept points (the ids differ: the rejects are components of their own)
-    pairs = np.unique(np.stack([shared, alone]), axis=1)
-    assert pairs.shape[1] == len(np.unique(shared)) == len(np.unique(alone))
-    np.testing.assert_array_equal(grid_normals(cloud, 2, 0.02, neighbours), grid_normals(filtered, 2, 0.02))
-    with pytest.raises(WorkbookError, match="pixels away"):
-        grid_normals(cloud, 3, 0.02, neighbours)                # made with pad 2: cannot look 3 pixels away
-
-
-def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(rng=np.random.default_rng(5)):
+def two_surfaces(rng) -> Cloud:
+    """A camera cloud of a tilted plane with a 30 cm depth step (two clusters),
+    2% speckle thrown 20 cm towards the camera and 5% pixels with no return."""
     depth = tilted_plane(rng)
     depth[:, W // 2:] += 0.3
     depth[rng.random(depth.shape) < 0.02] -= 0.2
-    cloud = camera_cloud(depth)
-    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006,
-                              order=("pass_through", "outlier", "voxel"), cluster_min_size=5)
+    depth[rng.random(depth.shape) < 0.05] = np.nan
+    return camera_cloud(depth)
+
+
+def test_neighbours_with_points_dropped_give_what_the_cloud_of_the_others_gives(rng=np.random.default_rng(4)):
+    cloud = two_surfaces(rng)
+    # Points dropped at random, among the surfaces: their neighbours must really be forgotten.
+    keep = rng.random(len(cloud)) < 0.8
+    kept = cloud.select(keep)
+    neighbours = ImageNeighbours(cloud, 2).drop(keep)
+    shared, alone = grid_clusters(cloud, 0.02, neighbours)[keep], grid_clusters(kept, 0.02)
+    assert len(np.unique(alone)) >= 2
+    # the same partition of the kept points (the ids differ: dropped points are components of their own)
+    pairs = np.unique(np.stack([shared, alone]), axis=1)
+    assert pairs.shape[1] == len(np.unique(shared)) == len(np.unique(alone))
+    np.testing.assert_array_equal(grid_normals(cloud, 2, 0.02, neighbours), grid_normals(kept, 2, 0.02))
+    assert not np.array_equal(grid_normals(cloud, 2, 0.02)[keep], grid_normals(kept, 2, 0.02))  # dropping matters
+    # dropping twice is dropping both
+    second = rng.random(len(cloud)) < 0.9
+    twice = ImageNeighbours(cloud, 2).drop(keep).drop(second)
+    both = cloud.select(keep & second)
+    np.testing.assert_array_equal(grid_normals(cloud, 2, 0.02, twice), grid_normals(both, 2, 0.02))
+
+
+def test_image_neighbours_refuse_what_they_cannot_answer(rng=np.random.default_rng(6)):
+    cloud = two_surfaces(rng)
+    neighbours = ImageNeighbours(cloud, 2)
+    with pytest.raises(WorkbookError, match="look 2 pixels away, not 3"):
+        grid_normals(cloud, 3, 0.02, neighbours)
+    other = cloud.select(np.arange(0, len(cloud), 2))
+    with pytest.raises(WorkbookError, match="another cloud"):
+        grid_clusters(other, 0.02, neighbours)
+    with pytest.raises(WorkbookError, match="another cloud"):
+        grid_normals(other, 2, 0.02, neighbours)
+    with pytest.raises(WorkbookError, match="boolean mask"):
+        neighbours.drop(np.ones(len(cloud) - 1, dtype=bool))
+    with pytest.raises(WorkbookError, match="boolean mask"):
+        neighbours.drop(np.arange(len(cloud)))
+    with pytest.raises(WorkbookError, match="indices of the cloud"):
+        grid_normals(cloud, 2, 0.02, neighbours, which=np.array([0, -1]))
+    assert neighbours.grid.points_at(np.array([cloud.pixels[5], H * W + 7, -3])).tolist() == [5, -1, -1]
+
+
+@pytest.mark.parametrize("outlier_method, order", [
+    ("grid", ("pass_through", "outlier", "voxel")),      # the outlier filter's neighbours, carried to the voxel grid
+    ("kdtree", ("pass_through", "outlier", "voxel")),    # neighbours found again at the voxel grid
+    ("grid", ("pass_through", "voxel")),                 # no outlier filter
+])
+def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_method, order,
+                                                                          rng=np.random.default_rng(5)):
+    cloud = two_surfaces(rng)
+    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006, order=order,
+                              outlier_method=outlier_method, cluster_min_size=5)
     result = perceive(cloud, params)
-    # step by step: every kept point's normal, then the voxel grid keeps each cube's first point's
-    kept = grid_outlier(cloud, params.outlier_std)       # the box crops nothing here
-    down, _ = voxel_grid(Cloud(kept.points, kept.colors, kept.labels, kept.pixels, kept.names, kept.image_shape,
-                               kept.weights, kept.viewpoint, grid_normals(kept, 2, 0.02)),
-                         params.leaf, grid_clusters(kept, params.cluster_tolerance))
-    assert result.objects.normals is not None and len(result.objects) == len(down) < len(kept)
+    # step by step: every raw point's normal, then the voxel grid keeps each cube's first point's
+    fine = cloud if "outlier" not in order else (
+        grid_outlier(cloud, params.outlier_std) if outlier_method == "grid"
+        else statistical_outlier(cloud, params.outlier_k, params.outlier_std))   # the box crops nothing here
+    down, _ = voxel_grid(replace(fine, normals=grid_normals(fine, 2, 0.02)), params.leaf,
+                         grid_clusters(fine, params.cluster_tolerance))
+    assert result.objects.normals is not None and len(result.objects) == len(down) < len(fine)
     np.testing.assert_array_equal(result.objects.pixels, down.pixels)
     np.testing.assert_array_equal(result.objects.normals, down.normals)
+
+
+def test_perception_without_a_voxel_grid_gets_the_normals_and_clusters_of_the_filtered_cloud(
+        rng=np.random.default_rng(7)):
+    cloud = two_surfaces(rng)
+    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier"),
+                              cluster_min_size=5, cluster_max_size=100000)
+    result = perceive(cloud, params)
+    fine = grid_outlier(cloud, params.outlier_std)
+    np.testing.assert_array_equal(result.objects.points, fine.points)
+    np.testing.assert_array_equal(result.objects.normals, grid_normals(fine, 2, 0.02))
+    np.testing.assert_array_equal(result.labels, filter_sizes(grid_clusters(fine, params.cluster_tolerance), 5, 100000))
+
+
+def test_the_voxel_grid_keeps_each_cube_s_first_normal_label_and_pixel():
+    points = np.array([[0.001, 0.001, 0.001], [0.002, 0.002, 0.002], [0.05, 0.05, 0.05], [0.003, 0.003, 0.003]])
+    normals = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+    cloud = Cloud(points, np.zeros((4, 3)), labels=[0, 1, 1, 0], pixels=[10, 11, 12, 13], normals=normals)
+    down = voxel_grid(cloud, 0.01)
+    order = np.argsort(down.pixels)
+    np.testing.assert_array_equal(down.pixels[order], [10, 12])
+    np.testing.assert_array_equal(down.normals[order], [[1.0, 0, 0], [0, 0, 1.0]])
+    np.testing.assert_array_equal(down.labels[order], [0, 1])
+    grouped, groups = voxel_grid(cloud, 0.01, np.array([0, 1, 0, 1]))    # 0 shares a cube with 1 and 3, not a group
+    order = np.argsort(grouped.pixels)
+    np.testing.assert_array_equal(grouped.pixels[order], [10, 11, 12])
+    np.testing.assert_array_equal(grouped.normals[order], [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
 
 
 def test_the_voxel_grid_gives_open3d_s_points(rng=np.random.default_rng(2)):

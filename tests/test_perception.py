@@ -115,6 +115,15 @@ def test_a_cloud_with_no_plane_is_an_error_naming_the_parameter():
         ransac_plane(cloud_of(points), 0.002, min_inliers=0.05)
 
 
+@pytest.mark.parametrize("points", [
+    np.column_stack([np.linspace(0, 1, 200), np.linspace(0, 2, 200), np.linspace(0, 3, 200)]),   # a line
+    np.tile([0.4, 0.1, 0.7], (200, 1)),                                                            # one point
+])
+def test_ransac_on_points_that_make_no_plane_says_so(points):
+    with pytest.raises(WorkbookError, match="no plane found"):
+        ransac_plane(cloud_of(points), 0.01)
+
+
 # --- clustering ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize("method", ["euclidean", "dbscan"])

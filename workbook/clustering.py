@@ -81,7 +81,7 @@ def grid_clusters(cloud, tolerance: float, neighbours=None) -> np.ndarray:
     n = len(cloud)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    i, j, d = (neighbours if neighbours is not None else ImageNeighbours(cloud)).pairs
+    i, j, d = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud)).pairs
     close = d <= tolerance
     return _components(n, i[close], j[close])
 

@@ -119,10 +119,14 @@ def _check(counts: np.ndarray, points: np.ndarray, colors: np.ndarray):
     if counts.min() < 3:
         raise WorkbookError(f"a cluster needs at least 3 points for features, this one has {counts.min()}",
                             field="cluster")
-    if not np.isfinite(colors.sum()):   # a NaN or an infinity makes the sum one
+    # A NaN or an infinity makes the sum one (so does an overflow: then each value is looked at).
+    with np.errstate(over="ignore", invalid="ignore"):
+        colours_ok = np.isfinite(colors.sum()) or np.isfinite(colors).all()
+        points_ok = np.isfinite(points.sum()) or np.isfinite(points).all()
+    if not colours_ok:
         raise WorkbookError("the cluster's colours contain NaN or infinite values: expected RGB in [0, 1]",
                             field="colors")
-    if not np.isfinite(points.sum()):
+    if not points_ok:
         raise WorkbookError("the cluster's points contain NaN or infinite values", field="points")
 
 
@@ -147,9 +151,11 @@ def _colour_values(colors, space: str) -> np.ndarray:
 
 
 def rgb_to_hsv(colors: np.ndarray) -> np.ndarray:
-    """(N, 3) HSV, each in [0, 1], of (N, 3) RGB colours in [0, 1]: the values
-    of matplotlib's `matplotlib.colors.rgb_to_hsv`, bit for bit (a test
-    compares them), in a column at a time. Matplotlib's takes its maxima over
+    """(N, 3) HSV, each in [0, 1], of (N, 3) RGB colours in [0, 1] (the
+    features clip them first; unlike matplotlib's, this one does not check
+    the range), in double precision: the values of matplotlib's
+    `matplotlib.colors.rgb_to_hsv` on the same array, bit for bit (a test
+    compares them), computed a column at a time. Matplotlib's takes its maxima over
     the last axis of the (N, 3) array and fills the hue through boolean masks
     of rows, and was 0.7 ms of a 15 ms frame here; this is about six times
     faster. As in matplotlib's, where two channels tie for the largest, blue

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cloud import Cloud
+from .clustering import centroids
 from .errors import WorkbookError
 
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -136,17 +137,11 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     starts = np.flatnonzero(new_cube)
     cube = np.empty(n, dtype=np.int64)      # each point's new point
     cube[order] = np.cumsum(new_cube) - 1
-    m = len(starts)
-    counts = np.bincount(cube, minlength=m).astype(float)
-
-    def mean(values):
-        # One weighted count per column (its (N, 3) rows would be summed over 3 columns at a time, slowly).
-        return np.stack([np.bincount(cube, values[:, a], minlength=m) for a in range(3)], axis=1) / counts[:, None]
-
     first = order[starts]
-    down = Cloud(mean(cloud.points), mean(cloud.colors), cloud.labels[first], cloud.pixels[first], list(cloud.names),
-                 None, np.bincount(cube, cloud.weights, minlength=m), cloud.viewpoint,
-                 None if cloud.normals is None else np.take(cloud.normals, first, axis=0))
+    # Each cube's mean: clustering.centroids with the cubes for clusters (bincount a column at a time).
+    down = Cloud(centroids(cloud.points, cube), centroids(cloud.colors, cube), cloud.labels[first],
+                 cloud.pixels[first], list(cloud.names), None, np.bincount(cube, cloud.weights, minlength=len(first)),
+                 cloud.viewpoint, None if cloud.normals is None else np.take(cloud.normals, first, axis=0))
     return down if groups is None else (down, np.asarray(groups)[first])
 
 

@@ -69,9 +69,11 @@ class _Grid:
         return drow * self.width + dcol
 
     def points_at(self, pixels: np.ndarray) -> np.ndarray:
-        """(M,) the point at each of (M,) pixels (flat indices into the image; they must be the cloud's)."""
+        """(M,) the point at each of (M,) pixels, flat indices into the image (-1: no point there)."""
         row, col = np.divmod(np.asarray(pixels), self.image_width)
-        return self.index[(row - self.row0) * self.width + (col - self.col0)]
+        row, col = row - self.row0, col - self.col0
+        inside = (row >= 0) & (row < len(self.index) // self.width) & (col >= 0) & (col < self.width)
+        return np.where(inside, self.index[np.where(inside, row * self.width + col, 0)], -1)
 
     def neighbour(self, offset: int) -> np.ndarray:
         """(N,) the point `offset` away in the image from each point (-1: none)."""
@@ -82,8 +84,9 @@ class ImageNeighbours:
     """The neighbours of each point of an organised `cloud` in its image,
     found once. `pairs` = (i, j, d): every pair of points at neighbouring
     pixels (right and down, so each pair once; i, j (M,) indices into the
-    cloud) and their distance d (M,) in metres. `pad`: how many pixels away
-    neighbours may be looked up (grid_normals needs its `step`).
+    cloud) and their distance d (M,) in metres, found on first use. `pad`:
+    how many pixels away neighbours may be looked up (grid_normals needs its
+    `step`).
 
     `drop(keep)` forgets the points outside `keep` (the outlier filter's
     rejects): they are nobody's neighbour afterwards, so the clustering and
@@ -95,22 +98,37 @@ class ImageNeighbours:
         self.grid = _Grid(cloud, max(1, int(pad)))
         self.columns = np.ascontiguousarray(cloud.points.T)   # (3, N) metres
         self.kept = None                                       # (N,) bool after drop, else None (all)
-        found_i, found_j, found_d = [], [], []
-        for drow, dcol in RING:
-            j = self.grid.neighbour(self.grid.offset(drow, dcol))
-            i = np.flatnonzero(j >= 0)
-            j = j[i]
-            squared = np.zeros(len(i))
-            for x in self.columns:
-                step = x[j] - x[i]
-                squared += step * step
-            found_i.append(i)
-            found_j.append(j)
-            found_d.append(np.sqrt(squared))
-        self.pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
+        self._pairs = None
+
+    @property
+    def pairs(self) -> tuple:
+        if self._pairs is None:
+            found_i, found_j, found_d = [], [], []
+            for drow, dcol in RING:
+                j = self.grid.neighbour(self.grid.offset(drow, dcol))
+                i = np.flatnonzero(j >= 0)
+                j = j[i]
+                squared = np.zeros(len(i))
+                for x in self.columns:
+                    step = x[j] - x[i]
+                    squared += step * step
+                found_i.append(i)
+                found_j.append(j)
+                found_d.append(np.sqrt(squared))
+            self._pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
+        return self._pairs
 
     def __len__(self) -> int:
         return len(self.cloud)
+
+    def check(self, cloud: Cloud, pad: int = 1) -> "ImageNeighbours":
+        """These neighbours, if they are `cloud`'s and look `pad` pixels away; else WorkbookError."""
+        if self.cloud is not cloud:
+            raise WorkbookError("these image neighbours were made for another cloud", field="neighbours")
+        if self.grid.pad < pad:
+            raise WorkbookError(f"these image neighbours look {self.grid.pad} pixels away, not {pad}: make them "
+                                f"with ImageNeighbours(cloud, pad={pad})", field="neighbours")
+        return self
 
     def nearest(self) -> np.ndarray:
         """(N,) metres from each point to the nearest of the points at the 4
@@ -125,11 +143,14 @@ class ImageNeighbours:
 
     def drop(self, keep: np.ndarray) -> "ImageNeighbours":
         """Forget the points where (N,) bool `keep` is False (see the class doc)."""
-        keep = np.asarray(keep, dtype=bool)
+        keep = np.asarray(keep)
+        if keep.dtype != bool or keep.shape != (len(self),):
+            raise WorkbookError(f"expected a boolean mask of {len(self)} points, got {keep.dtype} {keep.shape}",
+                                field="keep")
         self.grid.index[self.grid.at[~keep]] = -1
         i, j, d = self.pairs
         both = keep[i] & keep[j]
-        self.pairs = (i[both], j[both], d[both])
+        self._pairs = (i[both], j[both], d[both])
         self.kept = keep if self.kept is None else self.kept & keep
         return self
 
@@ -162,9 +183,10 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     A point with no tangent one way or the other gets the direction to the
     camera. PCL's integral-image normals, too, take their neighbours from the image.
 
-    With `neighbours` (made from `cloud` with pad >= step, maybe with points
-    dropped), the normals of its kept points only, (M, 3); with `which` (M,)
-    indices into `cloud`, the normals of those points only."""
+    Returns (N, 3) for every point of `cloud`; with `neighbours` (made from
+    `cloud` with pad >= step) that have dropped points, (M, 3) for the M
+    kept points only, in order; with `which` (M,) indices into `cloud`, (M,
+    3) for those points (their neighbours still the kept points only)."""
     if not (isinstance(step, (int, np.integer)) and step >= 1):
         raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
     if not radius > 0:
@@ -173,14 +195,16 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
         raise WorkbookError("grid normals face the camera: the cloud needs its viewpoint", field="viewpoint")
     if neighbours is None:
         neighbours = ImageNeighbours(cloud, int(step))
-    elif neighbours.cloud is not cloud or neighbours.grid.pad < step:
-        raise WorkbookError(f"these neighbours are not of this cloud, or look fewer than {step} pixels away",
-                            field="neighbours")
+    neighbours.check(cloud, int(step))
     grid, p = neighbours.grid, neighbours.columns
     at = grid.at
     if which is None and neighbours.kept is not None:
         which = np.flatnonzero(neighbours.kept)
     if which is not None:
+        which = np.asarray(which, dtype=np.int64)
+        if len(which) and not (which.min() >= 0 and which.max() < len(cloud)):
+            raise WorkbookError(f"expected indices of the cloud's {len(cloud)} points, got some from "
+                                f"{which.min()} to {which.max()}", field="which")
         at, p = at[which], np.take(p, which, axis=1)
     r2 = float(radius) ** 2
     tangents, found = [], []

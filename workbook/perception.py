@@ -200,12 +200,17 @@ def _wants_normals(cloud, p, features) -> bool:
 
 @dataclass
 class _Filtered:
-    """The grid outlier filter's result, `cloud` = `parent.select(keep)`, with
-    the parent's image neighbours, the rejects dropped, for the next stage."""
+    """What the grid outlier filter leaves for the stage right after it (or
+    the clustering, if it is the last stage): its result is
+    `parent.select(keep)`, and `neighbours` are the parent's image
+    neighbours with the rejects dropped."""
     parent: Cloud
     keep: np.ndarray
     neighbours: ImageNeighbours
-    cloud: Cloud
+
+    def clusters(self, tolerance: float) -> np.ndarray:
+        """Grid clustering's components of the filtered cloud, from these neighbours."""
+        return grid_clusters(self.parent, tolerance, self.neighbours)[self.keep]
 
 
 def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
@@ -277,8 +282,6 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     filtered = None    # the grid outlier filter's neighbours, for the stage right after it
     for position, name in enumerate(p.order):
         carried, filtered = filtered, None
-        if carried is not None and carried.cloud is not cloud:
-            carried = None
         if name == "pass_through" and p.order[position + 1:position + 2] == ("ransac",):
             cloud = Subset(cloud, crop_index(cloud, box))   # RANSAC copies the rest
         elif name == "ransac":
@@ -290,14 +293,12 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
         elif name == "outlier" and p.outlier_method == "grid" and is_organised(cloud):
             neighbours = ImageNeighbours(cloud, features.normal_step)
             keep = outlier_mask(neighbours, p.outlier_std)
-            parent, cloud = cloud, cloud.select(keep)
-            filtered = _Filtered(parent, keep, neighbours.drop(keep), cloud)
+            filtered = _Filtered(cloud, keep, neighbours.drop(keep))
+            cloud = cloud.select(keep)
         elif name == "voxel":
             if p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
-                if carried is not None:
-                    components = grid_clusters(carried.parent, p.cluster_tolerance, carried.neighbours)[carried.keep]
-                else:
-                    components = grid_clusters(cloud, p.cluster_tolerance)
+                components = (carried.clusters(p.cluster_tolerance) if carried is not None
+                              else grid_clusters(cloud, p.cluster_tolerance))
                 cluster_ms = lap()
             fine = cloud
             if components is not None:
@@ -312,11 +313,12 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
         if position == 0 and crop_first and len(cloud) < 3:
             check_cloud(raw, "perception")   # an all-NaN cloud says so (else the next stage says what is wrong)
         mark(name, len(cloud))
-    if "voxel" not in p.order:
-        cloud = add_normals(cloud)
+    if "voxel" not in p.order:   # the last stage's cloud, and the outlier filter's neighbours if it was last
+        cloud = add_normals(cloud, None, filtered)
     objects = cloud
-    if components is None and p.cluster_method == "grid" and is_organised(objects):
-        components = grid_clusters(objects, p.cluster_tolerance)   # an order without the voxel grid
+    if components is None and p.cluster_method == "grid" and is_organised(objects):   # an order without the voxel grid
+        components = (filtered.clusters(p.cluster_tolerance) if filtered is not None
+                      else grid_clusters(objects, p.cluster_tolerance))
     if components is not None:
         labels = filter_sizes(components, p.cluster_min_size, p.cluster_max_size)
     else:

@@ -101,6 +101,9 @@ def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inlie
     residual = normals @ np.ascontiguousarray(points.T)                          # (I, N): one row per sample
     residual += offsets[:, None]
     counts = np.count_nonzero(np.abs(residual, out=residual) <= distance, axis=1)  # inliers of each sample
+    if not usable.any():
+        raise WorkbookError(f"no plane found: every sample of three points of the {len(cloud)} was in a line",
+                            field="cloud")
     counts[~usable] = -1
     best = int(np.argmax(counts))
     model = orient_up(np.append(normals[best], offsets[best]))
