@@ -115,6 +115,12 @@ def test_a_cloud_with_no_plane_is_an_error_naming_the_parameter():
         ransac_plane(cloud_of(points), 0.002, min_inliers=0.05)
 
 
+def test_all_finite_sees_nan_and_infinity_but_not_an_overflowing_sum():
+    from workbook.cloud import all_finite
+    assert all_finite(np.ones((4, 3))) and all_finite(np.full((4, 3), 1e308))
+    assert not all_finite(np.array([[0.0, np.nan, 1.0]])) and not all_finite(np.array([[np.inf, 0.0, 0.0]]))
+
+
 @pytest.mark.parametrize("points", [
     np.column_stack([np.linspace(0, 1, 200), np.linspace(0, 2, 200), np.linspace(0, 3, 200)]),   # a line
     np.tile([0.4, 0.1, 0.7], (200, 1)),                                                            # one point

@@ -29,6 +29,15 @@ import numpy as np
 from .errors import WorkbookError
 from .yamlio import atomic_write
 
+def all_finite(values: np.ndarray) -> bool:
+    """True if no value of the array is NaN or infinite. The usual case costs
+    one sum (a NaN or an infinity makes the sum one); only when the sum is
+    not finite, which an overflow of huge finite values also gives, is each
+    value looked at."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return bool(np.isfinite(values.sum()) or np.isfinite(values).all())
+
+
 BACKGROUND = -1
 NOISE = -2
 CLOUD_FORMATS = (".pcd", ".ply")

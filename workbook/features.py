@@ -37,7 +37,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import open3d as o3d
 
-from .cloud import Cloud
+from .cloud import Cloud, all_finite
 from .clustering import centroids
 from .errors import WorkbookError
 
@@ -119,14 +119,10 @@ def _check(counts: np.ndarray, points: np.ndarray, colors: np.ndarray):
     if counts.min() < 3:
         raise WorkbookError(f"a cluster needs at least 3 points for features, this one has {counts.min()}",
                             field="cluster")
-    # A NaN or an infinity makes the sum one (so does an overflow: then each value is looked at).
-    with np.errstate(over="ignore", invalid="ignore"):
-        colours_ok = np.isfinite(colors.sum()) or np.isfinite(colors).all()
-        points_ok = np.isfinite(points.sum()) or np.isfinite(points).all()
-    if not colours_ok:
+    if not all_finite(colors):
         raise WorkbookError("the cluster's colours contain NaN or infinite values: expected RGB in [0, 1]",
                             field="colors")
-    if not points_ok:
+    if not all_finite(points):
         raise WorkbookError("the cluster's points contain NaN or infinite values", field="points")
 
 
@@ -190,13 +186,13 @@ def estimate_normals(points: np.ndarray, radius: float, max_nn: int = 30, viewpo
 def view_frame_normals(normals: np.ndarray, points: np.ndarray, viewpoint) -> np.ndarray:
     """(N, 3) `normals` turned about the world's z axis so that the horizontal
     direction from `viewpoint` (3,) to the centroid of (N, 3) `points` is +x."""
-    angle = _bearing(points, viewpoint)
+    angle = _bearing(np.asarray(points, dtype=float).mean(axis=0), viewpoint)
     return _turn_about_z(np.asarray(normals, dtype=float), np.cos(angle), np.sin(angle))
 
 
-def _bearing(points, viewpoint) -> float:
-    """The angle about z of the direction from `viewpoint` to the points' centroid (rad)."""
-    d = np.asarray(points, dtype=float).mean(axis=0) - np.asarray(viewpoint, dtype=float)
+def _bearing(centre, viewpoint) -> float:
+    """The angle about z of the direction from `viewpoint` (3,) to `centre` (3,) (rad)."""
+    d = np.asarray(centre, dtype=float) - np.asarray(viewpoint, dtype=float)
     return float(np.arctan2(d[1], d[0]))
 
 
@@ -288,8 +284,8 @@ def features_of(clusters, config: FeatureConfig | None = None, normals=None) -> 
     centres = centroids(points, owner)                                # (k, 3) each cluster's mean point
     if config.normal_frame == "view":
         # Each cluster's normals as view_frame_normals turns them (no viewpoint: left as they are).
-        angle = np.array([_bearing(centres[i:i + 1], c.viewpoint) if c.viewpoint is not None else 0.0
-                          for i, c in enumerate(clusters)])
+        angle = np.array([_bearing(centre, c.viewpoint) if c.viewpoint is not None else 0.0
+                          for centre, c in zip(centres, clusters)])
         normals = _turn_about_z(normals, np.cos(angle)[owner], np.sin(angle)[owner])
     parts.append(_batched_histograms(normals, owner, counts, config.normal_bins, config.normal_range))
     if config.extents:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cloud import Cloud
+from .cloud import Cloud, all_finite
 from .clustering import centroids
 from .errors import WorkbookError
 
@@ -26,7 +26,7 @@ def check_cloud(cloud: Cloud, stage: str) -> Cloud:
     """Refuse an empty or all-NaN cloud; drop the NaN points of a partly NaN one."""
     if len(cloud) == 0:
         raise WorkbookError(f"the cloud is empty: {stage} needs points", field="cloud")
-    if np.isfinite(cloud.points.sum()):  # the usual case: a NaN or inf would make the sum one
+    if all_finite(cloud.points):
         return cloud
     finite = np.isfinite(cloud.points).all(axis=1)
     if not finite.any():
@@ -117,7 +117,7 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
         raise WorkbookError(f"expected a positive leaf size in metres, got {leaf}", field="leaf")
     if len(cloud) == 0:
         return cloud if groups is None else (cloud, np.zeros(0, dtype=np.int64))
-    if not np.isfinite(cloud.points.sum()):
+    if not all_finite(cloud.points):
         raise WorkbookError("the cloud has NaN or infinite points: a voxel grid needs finite ones "
                             "(filters.check_cloud drops them)", field="cloud")
     low, high = column_bounds(cloud.points)
