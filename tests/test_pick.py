@@ -106,7 +106,7 @@ def test_the_map_blocks_configurations_that_touch_it_and_ignore_lets_them_throug
 
 def test_the_furniture_is_an_obstacle_without_any_map(planner):
     planner.set_map({})
-    q = planner.robot.ik("left", [0.6, 0.1, 0.6], DOWN, max_seconds=2.0)    # the tool in the table top
+    q = planner.robot.ik("left", [0.6, 0.1, 0.6], DOWN)    # the tool in the table top
     assert q is not None
     assert "table:main" in planner.collisions("left", q)
 
@@ -114,13 +114,13 @@ def test_the_furniture_is_an_obstacle_without_any_map(planner):
 def test_rrt_connect_goes_around_an_obstacle_on_the_straight_path(planner):
     planner.set_map({})
     planner.robot.set_arm("left", HOME["left"])
-    a = planner.robot.ik("left", [0.5, 0.45, 0.95], DOWN, max_seconds=2.0)
-    b = planner.robot.ik("left", [0.5, -0.05, 0.95], DOWN, max_seconds=2.0)
+    a = planner.robot.ik("left", [0.5, 0.45, 0.95], DOWN)
+    b = planner.robot.ik("left", [0.5, -0.05, 0.95], DOWN)
     middle = _tool_at(planner, "left", (a + b) / 2)
     planner.set_map({"wall": middle + np.random.default_rng(1).uniform(-0.06, 0.06, (400, 3))})
     assert planner.free("left", a) and planner.free("left", b)
     assert not planner.segment_free("left", a, b)
-    path = planner.plan("left", a, b, max_seconds=10.0)
+    path = planner.plan("left", a, b)
     assert path is not None and len(path) > 2
     np.testing.assert_allclose(path[0], a)
     np.testing.assert_allclose(path[-1], b)
@@ -260,3 +260,83 @@ def test_run_cli_json_and_bad_input(tmp_path):
         errors = [line for line in bad.stderr.splitlines() if line.startswith("error:")]
         assert bad.returncode == 2 and len(errors) == 1 and needle in errors[0] and "Traceback" not in bad.stderr
         assert not (tmp_path / "bad" / "run_report.json").exists()
+
+
+# -- the judge of the physics -------------------------------------------------------------------
+
+def _scene_with(objects, settle=2.0):
+    """World 1's furniture (no robot) with `objects`: a list of (name, pose x, y, z, yaw, roll, pitch)."""
+    from workbook.worlds import Placement
+    world = load_world(1)
+    world.objects = [Placement(name, tuple(pose)) for name, pose in objects]
+    return build_scene(world, settle=settle, robot=False)
+
+
+def test_objects_lying_on_their_side_on_the_table_are_on_it_and_one_on_the_floor_is_knocked_off():
+    lying = [("glue", (0.55, -0.25, 0.66, 0.3, np.pi / 2, 0.0)), ("book", (0.60, 0.05, 0.70, 0.0, np.pi / 2, 0.0)),
+             ("snacks", (0.55, 0.30, 0.70, 0.5, 0.0, np.pi / 2))]
+    with _scene_with(lying + [("soap", (1.3, 0.0, 0.0, 0.0, 0.0, 0.0))]) as scene:
+        lows = {n: pb.getAABB(b, physicsClientId=scene.client)[0][2] for n, b in scene.bodies.items()}
+        assert lows["book"] < 0.59 and lows["snacks"] < 0.59      # tilted boxes' AABBs reach below the top
+        assert pick_module._on_tables(scene) == ["book", "glue", "snacks"]
+        assert pick_module._knocked_off(scene) == ["soap"]
+
+
+def test_a_pile_on_the_table_is_on_it_and_an_object_in_a_box_is_neither():
+    world = load_world(1)
+    red = {b.group: b for b in world.boxes}["red"]
+    objects = [("eraser", (0.6, 0.0, 0.61, 0.0, 0.0, 0.0)), ("sticky_notes", (0.6, 0.0, 0.67, 0.0, 0.0, 0.0)),
+               ("soap2", (red.position[0], red.position[1], red.position[2] - red.size[2] + red.wall, 0, 0, 0))]
+    with _scene_with(objects) as scene:
+        assert pick_module._on_tables(scene) == ["eraser", "sticky_notes"]    # the notes rest on the eraser
+        assert pick_module._knocked_off(scene) == []
+
+
+def test_the_run_is_judged_after_everything_has_come_to_rest():
+    # glue lying on its side, rolling across the table at 0.15 m/s: still on the table after 1 s, on the floor later
+    with _scene_with([("glue", (0.70, 0.0, 0.64, 0.0, np.pi / 2, 0.0))], settle=0.5) as scene:
+        body = scene.bodies["glue"]
+        pb.resetBaseVelocity(body, [0.15, 0.0, 0.0], [0.0, 0.15 / 0.016, 0.0], physicsClientId=scene.client)
+        seen = []
+        scene.hooks.append(lambda: seen.append(scene.object_pose("glue")[0]))
+        rows, steps = pick_module.judge_run(scene, [])
+        assert seen[pick_module.SETTLE_STEPS - 1][2] > 0.6          # after the first second it was still on the table
+        assert steps > pick_module.SETTLE_STEPS
+        assert scene.object_pose("glue")[0][2] < 0.1
+        assert pick_module._knocked_off(scene) == ["glue"] and pick_module._on_tables(scene) == []
+
+
+def test_an_object_reported_placed_at_its_attempt_that_ends_on_the_table_is_not_counted():
+    world = load_world(1)
+    green = {b.group: b for b in world.boxes}["green"]
+    with _scene_with([("biscuits", (0.54, -0.24, 0.61, -0.8, 0.0, 0.0))]) as scene:
+        body = scene.bodies["biscuits"]
+        inside = [green.position[0], green.position[1], green.position[2] - green.size[2] + 0.1]
+        pb.resetBasePositionAndOrientation(body, inside, [0, 0, 0, 1], physicsClientId=scene.client)
+        scene.step(1.0)
+        result = pick_module.PickResult("biscuits", "right", placed=_inside_box(scene.object_pose("biscuits")[0], green))
+        assert result.placed                                          # in the box when its attempt ended
+        # then it is back on the table (knocked out of the box, say): the report follows the table
+        pb.resetBasePositionAndOrientation(body, [0.6, 0.0, 0.7], [0, 0, 0, 1], physicsClientId=scene.client)
+        rows, _ = pick_module.judge_run(scene, [(result, "biscuits", green)])
+        assert rows[0]["placed"] is False and rows[0]["failure"] == "not in the box"
+        assert pick_module._on_tables(scene) == ["biscuits"]
+
+
+def test_one_physical_object_satisfies_one_request_only():
+    # a fragment of the biscuits labelled soap: both requests are matched to the biscuits, which lie in their box
+    world = load_world(1)
+    green = {b.group: b for b in world.boxes}["green"]
+    floor = green.position[2] - green.size[2] + green.wall
+    with _scene_with([("biscuits", (green.position[0], green.position[1], floor, 0.0, 0.0, 0.0))]) as scene:
+        fragment = pick_module.PickResult("soap", "right")
+        whole = pick_module.PickResult("biscuits", "right")
+        rows, _ = pick_module.judge_run(scene, [(fragment, "biscuits", green), (whole, "biscuits", green)])
+    assert [r["object"] for r in rows] == ["soap", "biscuits"]         # rows stay in request order
+    assert rows[1]["placed"] and not rows[0]["placed"]                 # the request that named it claims it
+    assert rows[0]["failure"] == "biscuits counted for another request"
+    assert sum(r["placed"] for r in rows) == 1
+    with _scene_with([("biscuits", (green.position[0], green.position[1], floor, 0.0, 0.0, 0.0))]) as scene:
+        rows, _ = pick_module.judge_run(scene, [(pick_module.PickResult("soap", "right"), "biscuits", green),
+                                                (pick_module.PickResult("soap2", "right"), "biscuits", green)])
+    assert [r["placed"] for r in rows] == [True, False]                # no rightful claim: the first request

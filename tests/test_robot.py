@@ -112,7 +112,7 @@ def test_ik_reaches_poses_the_arm_can_reach_within_5_mm_and_3_degrees(robot):
             robot.set_arm(side, rng.uniform(lo + 0.2, hi - 0.2))
             position, quaternion = robot.tool_pose(side)
             robot.set_arm(side, HOME[side])
-            q = robot.ik(side, position, quaternion, rng=rng, max_seconds=2.0)
+            q = robot.ik(side, position, quaternion, rng=rng)
             assert q is not None
             assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
             robot.set_arm(side, q)
@@ -127,7 +127,7 @@ def test_ik_gives_up_on_an_unreachable_pose_within_its_iteration_bound(robot, mo
     real = pb.calculateJacobian
     monkeypatch.setattr(pb, "calculateJacobian", lambda *a, **k: calls.append(1) or real(*a, **k))
     before = robot.arm_configuration("left")
-    assert robot.ik("left", [2.5, 0.0, 0.8], [0, 0, 0, 1], max_iterations=20, max_seeds=3, max_seconds=60) is None
+    assert robot.ik("left", [2.5, 0.0, 0.8], [0, 0, 0, 1], max_iterations=20, max_seeds=3) is None
     assert 0 < len(calls) <= 3 * 20
     np.testing.assert_allclose(robot.arm_configuration("left"), before)  # the arm is left where it was
 

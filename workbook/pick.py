@@ -39,10 +39,15 @@ TOP_SLICE = 0.015       # metres below a cluster's top whose points measure its 
 MAX_ATTEMPTS = 3        # tries per object, each from a fresh view, before it is reported
 TRANSIT_Z = 0.95        # the tool travels between table and boxes at least this high, metres,
 TRANSIT_ABOVE_TABLE = 0.35  # and at least this far above the table it picks from
-PLAN_SECONDS = 2.0      # time bound of one RRT-Connect search
+PLAN_ITERATIONS = 1000  # RRT-Connect samples of one search (see Planner.plan); the worlds' need at most about 250
 IK_TRIES = 3            # IK solutions tried for each grasp's pre-grasp
-SETTLE_AFTER = 1.0      # simulated seconds everything settles before the run is judged
-RELEASE_SECONDS = 8.0   # time bound of the search for a way into the box, over all places tried
+SETTLE_STEPS = 240      # simulated steps (1 s) everything settles before the run is judged, at least,
+SETTLE_MAX_STEPS = 2400  # and at most (10 s), while any object still moves:
+REST_SPEED = 0.005      # faster than this (m/s)
+REST_SPIN = 0.05        # or turning faster than this (rad/s)
+CONTACT_DISTANCE = 0.001  # bodies this close (m) or closer touch, for the judge of the physics
+RELEASE_SEARCHES = 4    # carry paths planned in the search for a way into the box, over all places and turns
+                        # (the worlds' picks need one)
 
 
 @dataclass
@@ -352,17 +357,22 @@ class Picker:
         return {"descend": up[::-1][1:] + [q_pre], "above": up[-1], "approach": approach, "lift": lift,
                 "rise": rise}, None
 
-    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, ignore=()):
+    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, ignore=(), max_searches: int = 4):
         """From `start` (7,) at the transit height with the object in hand: a
         path to above `place` (3,) (the box's opening), and the line down to
         where the object's bottom is PLACE_CLEARANCE above the rim, the tool
         turned about z in a few ways. `ignore`: the voxels the object itself
-        left behind on the table. Returns (carry path, lower line) or (None, None)."""
+        left behind on the table. At most `max_searches` carry paths are
+        planned. Returns (carry path, lower line, paths planned), the first
+        two None if none was found."""
         hang = grasp.position[2] - box_obj.bottom
         release = np.array([place[0], place[1], place[2] + PLACE_CLEARANCE + hang])
         above = release.copy()
         above[2] = max(self.transit, release[2])
+        searches = 0
         for yaw in (0.0, np.pi / 2, -np.pi / 2, np.pi):
+            if searches >= max_searches:
+                break
             g_above = Grasp(grasp.kind, above, rpy_matrix(0.0, 0.0, yaw) @ grasp.rotation, grasp.width)
             q_above = self.planner.robot.ik(side, g_above.position, g_above.quaternion, rng=self.rng)
             if q_above is None:
@@ -371,10 +381,11 @@ class Picker:
                                           q_above, ignore, steps=3)
             if lower is None:
                 continue
-            carry = self.planner.plan(side, start, q_above, ignore=ignore, max_seconds=PLAN_SECONDS)
+            carry = self.planner.plan(side, start, q_above, ignore=ignore, max_iterations=PLAN_ITERATIONS)
+            searches += 1
             if carry is not None:
-                return carry, lower
-        return None, None
+                return carry, lower, searches
+        return None, None, searches
 
     # -- one request ----------------------------------------------------------------------------
     def plan_pick(self, side: str, pick) -> "PickPlan":
@@ -414,7 +425,7 @@ class Picker:
             out.failure = "; ".join(dict.fromkeys(reasons)) or "too wide to grasp"
             return out
         out.path = self.planner.plan(side, self.robot.arm_configuration(side), out.plan["above"],
-                                     max_seconds=PLAN_SECONDS)
+                                     max_iterations=PLAN_ITERATIONS)
         if out.path is None:
             out.failure = "no path to above the object"
         return out
@@ -471,13 +482,13 @@ class Picker:
             places = [np.asarray(request["place"], float), np.asarray(box.position, float)]
             places += [place_slot(box, k) for k in range(9)]
             places = list({tuple(np.round(p, 4)): p for p in places}.values())   # each place once, in order
-            deadline = time.perf_counter() + RELEASE_SECONDS
+            searches = 0     # bounded by RELEASE_SEARCHES carry paths over all places, never by time
             for place in places:
-                if time.perf_counter() > deadline:
-                    break
-                carry, lower = self._plan_release(side, grasp, box_obj, place, q_top,
-                                                  ignore=(f"cluster:{planned.target}",))
-                if carry is not None:
+                carry, lower, n = self._plan_release(side, grasp, box_obj, place, q_top,
+                                                     ignore=(f"cluster:{planned.target}",),
+                                                     max_searches=RELEASE_SEARCHES - searches)
+                searches += n
+                if carry is not None or searches >= RELEASE_SEARCHES:
                     break
             self.planner.hold(None)
             if carry is None:
@@ -532,8 +543,8 @@ class Picker:
         start = (rise or [q])[-1]
         if rise:
             self._move(side, [q] + rise)
-        back = (self.planner.plan(side, start, HOME[side], max_seconds=PLAN_SECONDS)
-                or self.planner.plan(side, start, HOME[side], max_seconds=PLAN_SECONDS, margin=CLOSE_MARGIN))
+        back = (self.planner.plan(side, start, HOME[side], max_iterations=PLAN_ITERATIONS)
+                or self.planner.plan(side, start, HOME[side], max_iterations=PLAN_ITERATIONS, margin=CLOSE_MARGIN))
         if back is not None:        # never an unchecked move: without a path the arm stays where it is
             self._move(side, back)
 
@@ -602,9 +613,8 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
             rows.append((r, true_name, right_box))
     finally:
         picker.close()
-    # Judged once everything has come to rest: each object inside the box of its true group.
-    scene.step(SETTLE_AFTER)
-    rows = [_judge(scene, r, true_name, right_box) for r, true_name, right_box in rows]
+    # Judged once everything has come to rest: each object inside the box of its true group, once.
+    rows, settled = judge_run(scene, rows)
     knocked = _knocked_off(scene)
     distractors = {p.name for p in world.objects if p.distractor}
     clusters = [{"label": label, "object": t, "confidence": round(float(c), 4),
@@ -619,33 +629,99 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
             "requests_file": None if out_file is None else str(out_file),
             "rows": rows, "not_found": requests["not_found"],
             "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
-            "knocked_off": knocked, "max_penetration_m": round(picker.monitor.penetration, 4),
+            "knocked_off": knocked, "on_tables": _on_tables(scene), "settle_steps": settled,
+            "max_penetration_m": round(picker.monitor.penetration, 4),
             "assist": assist, "seconds": round(time.perf_counter() - t0, 2)}
 
 
-def _judge(scene, result: PickResult, true_name, right_box) -> dict:
-    row = result.row()
-    body = scene.bodies.get(true_name)
-    row["placed"] = bool(body is not None and right_box is not None
-                         and _inside_box(scene.object_pose(true_name)[0], right_box))
-    if row["failure"] is None and not row["placed"]:
-        row["failure"] = "not in the box"
-    if row["placed"]:
-        row["failure"] = None
-    return row
+def settle(scene, *, min_steps: int = SETTLE_STEPS, max_steps: int = SETTLE_MAX_STEPS, every: int = 24,
+           speed: float = REST_SPEED, spin: float = REST_SPIN) -> int:
+    """Step the physics until every object is at rest: at least `min_steps`
+    time steps, then until, at `every`-step checks, no object moves faster
+    than `speed` (m/s) or turns faster than `spin` (rad/s) at two checks in a
+    row, or `max_steps` steps in all. Counts of simulated steps bound it,
+    never the wall clock. Returns the steps taken."""
+    scene.step_n(min_steps)
+    steps, still = min_steps, 0
+    while steps < max_steps and still < 2:
+        moving = False
+        for body in scene.bodies.values():
+            v, w = pb.getBaseVelocity(body, physicsClientId=scene.client)
+            if np.linalg.norm(v) > speed or np.linalg.norm(w) > spin:
+                moving = True
+                break
+        still = 0 if moving else still + 1
+        if still < 2:
+            n = min(every, max_steps - steps)
+            scene.step_n(n)
+            steps += n
+    return steps
+
+
+def judge_run(scene, results) -> tuple:
+    """Judge the requests of a run from the physics once everything has
+    settled (see `settle`): `results` is a list of (PickResult, the true name
+    of the object its request was matched to, the box of that object's true
+    group). A row is placed when that object rests inside that box (see
+    `_inside_box`); one physical object satisfies one request only: the
+    request that named it rightly claims it first, then the others in order,
+    and a later claim is reported, not counted. Returns (rows as dicts, the
+    settle steps taken)."""
+    steps = settle(scene)
+    order = sorted(range(len(results)), key=lambda i: results[i][0].object != results[i][1])   # stable
+    rows, claimed = [None] * len(results), set()
+    for i in order:
+        result, true_name, right_box = results[i]
+        row = result.row()
+        inside = bool(true_name in scene.bodies and right_box is not None
+                      and _inside_box(scene.object_pose(true_name)[0], right_box))
+        row["placed"] = inside and true_name not in claimed
+        if row["placed"]:
+            claimed.add(true_name)
+            row["failure"] = None
+        elif inside:
+            row["failure"] = f"{true_name} counted for another request"
+        elif row["failure"] is None:
+            row["failure"] = "not in the box"
+        rows[i] = row
+    return rows, steps
+
+
+def _contacts(scene, body, depth: float = CONTACT_DISTANCE) -> set:
+    """Bodies touching `body` (contact distance at most `depth` m) after the last physics step."""
+    return {c[2] for c in pb.getContactPoints(bodyA=body, physicsClientId=scene.client) if c[8] <= depth}
+
+
+def _on_tables(scene) -> list:
+    """Objects resting on a table (sorted names), from the physics' contacts
+    after the last step: touching a table and not the floor, or resting on
+    such an object (a pile is followed down to the table). Objects inside
+    a box are not on a table."""
+    tables = {b for name, b in scene.static.items() if name.startswith("table:")}
+    floor = scene.static.get("floor")
+    touching = {name: _contacts(scene, body) for name, body in scene.bodies.items()}
+    body_name = {body: name for name, body in scene.bodies.items()}
+    boxed = {name for name in scene.bodies
+             if any(_inside_box(scene.object_pose(name)[0], b) for b in scene.world.boxes)}
+    candidates = {name for name, t in touching.items() if floor not in t and name not in boxed}
+    on = {name for name in candidates if touching[name] & tables}
+    for _ in range(len(candidates)):                 # follow piles down: at most one object more per round
+        more = {name for name in candidates - on if {body_name.get(b) for b in touching[name]} & on}
+        if not more:
+            break
+        on |= more
+    return sorted(on)
 
 
 def _knocked_off(scene) -> list:
-    """Objects that are neither on a table top nor inside a box."""
-    out = []
-    for name, body in scene.bodies.items():
-        lo, hi = pb.getAABB(body, physicsClientId=scene.client)
-        on_table = any(t.contains_xy(((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2)) and lo[2] > t.height - 0.02
-                       for t in scene.world.tables.values())
-        in_box = any(_inside_box(scene.object_pose(name)[0], b) for b in scene.world.boxes)
-        if not (on_table or in_box):
-            out.append(name)
-    return out
+    """Objects (sorted names) neither inside a box nor resting on a table
+    (see `_on_tables`): on the floor, against a table's leg or edge but not
+    on its top, on a box's rim, or still in the hand. Judged from PyBullet's
+    contacts, not from bounding boxes (a box lying on its side reaches
+    below the table top while it lies on it)."""
+    on = set(_on_tables(scene))
+    return sorted(name for name in scene.bodies
+                  if name not in on and not any(_inside_box(scene.object_pose(name)[0], b) for b in scene.world.boxes))
 
 
 def snapshot(scene, width: int = 800, height: int = 600) -> np.ndarray:
@@ -733,7 +809,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
             # within reach: a top grasp at its true place has an IK solution, one way round or the other
             target = [origin[0], origin[1], max(hi[2] - GRASP_DEPTH, lo[2] + FINGER_CLEARANCE)]
             reach = any(scene.robot.ik(side, target, Grasp("top", None, _frame([0, 0, -1], sign * closing),
-                                                           width).quaternion, max_seconds=1.0) is not None
+                                                           width).quaternion) is not None
                         for sign in (1.0, -1.0))
             row = rows.get(item.name)
             records.append({"scene": index, "object": item.name, "recognised": row is not None,

@@ -11,9 +11,13 @@ a safety margin; the simulation itself is never touched.
     planner = Planner(world)
     planner.set_map({"table": table_points, "soap": soap_points})
     path = planner.plan("left", q_start, q_goal, ignore=("soap",))   # list of (7,) or None
+
+Every search is bounded by counts (RRT-Connect samples, shortcut tries), never
+by the wall clock, so the same seed plans the same path on any machine.
 """
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 
@@ -25,6 +29,10 @@ VOXEL = 0.02            # collision map voxel edge, metres
 COMPOUND_LIMIT = 16     # boxes per PyBullet compound shape (it keeps no more)
 MARGIN = 0.015          # clearance demanded from obstacles, metres
 CHECK_STEP = 0.02       # largest joint change between checked configurations on a path, rad (about 2 cm at the fingers)
+RRT_ITERATIONS = 2000   # default bound of one RRT-Connect search: random samples drawn
+SHORTCUT_TRIES = 30     # random shortcuts tried on a path RRT-Connect found
+SLOW_SEARCH = 5.0       # seconds after which a search is logged as slow (logged only: it never changes a result)
+log = logging.getLogger(__name__)
 # The shoulder links turn in place inside the torso: they are not checked against the robot's body.
 _SHOULDER_LINKS = ("shoulder_pan", "shoulder_lift")
 _BODY_LINKS = ("base_link", "torso_column", "torso_lift_link", "head_tilt_link")
@@ -87,6 +95,7 @@ class Planner:
         self.held: Held | None = None
         self._held_body = None
         self.checks = 0
+        self.searches: list = []        # one (samples drawn, found) per RRT-Connect search, in order
 
     def close(self):
         if pb.isConnected(self.client):
@@ -234,27 +243,36 @@ class Planner:
         return True
 
     # -- planning -------------------------------------------------------------------------------
-    def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = 2000,
-             max_seconds: float = 5.0, margin: float | None = None) -> list | None:
+    def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = RRT_ITERATIONS,
+             margin: float | None = None) -> list | None:
         """Waypoints [(7,), ...] from `start` to `goal` avoiding collisions
         (within `margin`, default the planner's), or None. The straight joint
-        path if it is free; otherwise RRT-Connect in joint space (bounded by
-        `max_iterations` and `max_seconds`), its path shortened by
-        shortcutting. `start` itself is not checked (the robot is where it
-        is); a colliding goal fails at once."""
+        path if it is free; otherwise RRT-Connect in joint space, bounded by
+        `max_iterations` random samples (each grows one tree a step and the
+        other towards it), its path shortened by SHORTCUT_TRIES random
+        shortcuts. Counts, not time, bound it: the planner's seeded `rng`
+        gives the same path on any machine. `start` itself is not checked
+        (the robot is where it is); a colliding goal fails at once."""
         start, goal = np.asarray(start, float), np.asarray(goal, float)
         if not self.free(side, goal, ignore, margin):
             return None
         if self.segment_free(side, start, goal, ignore, margin):
             return [start, goal]
-        path = self._rrt_connect(side, start, goal, ignore, max_iterations, max_seconds, margin)
+        t0 = time.perf_counter()     # for the log only
+        path, samples = self._rrt_connect(side, start, goal, ignore, max_iterations, margin)
+        self.searches.append((samples, path is not None))
+        seconds = time.perf_counter() - t0
+        if seconds > SLOW_SEARCH:
+            log.info("slow RRT-Connect search: %d samples in %.1f s (%s)", samples, seconds,
+                     "found" if path is not None else "no path")
         return None if path is None else self._shortcut(side, path, ignore, margin)
 
-    def _rrt_connect(self, side, start, goal, ignore, max_iterations, max_seconds, margin=None):
+    def _rrt_connect(self, side, start, goal, ignore, max_iterations, margin=None):
+        """(path, samples drawn): a list of (7,) from `start` to `goal`, or None
+        after `max_iterations` samples."""
         lo, hi = self.robot.lower[side], self.robot.upper[side]
         step = 0.25
         trees = [([start], [-1]), ([goal], [-1])]
-        deadline = time.perf_counter() + max_seconds
 
         def extend(tree, target):
             nodes, parents = tree
@@ -278,8 +296,6 @@ class Planner:
             return out
 
         for it in range(max_iterations):
-            if time.perf_counter() > deadline:
-                return None
             sample = self.rng.uniform(lo, hi)
             a, b = trees[it % 2], trees[(it + 1) % 2]
             ia = extend(a, sample)
@@ -294,10 +310,10 @@ class Planner:
                 if np.max(np.abs(b[0][ib] - target)) < 1e-9:
                     pa, pb_ = trace(a, ia), trace(b, ib)
                     path = pa[::-1] + pb_[1:]
-                    return path if it % 2 == 0 else path[::-1]
-        return None
+                    return (path if it % 2 == 0 else path[::-1]), it + 1
+        return None, max_iterations
 
-    def _shortcut(self, side, path, ignore, margin=None, tries: int = 30):
+    def _shortcut(self, side, path, ignore, margin=None, tries: int = SHORTCUT_TRIES):
         path = list(path)
         for _ in range(tries):
             if len(path) <= 2:

@@ -10,7 +10,6 @@ configurations are (7,) float64 radians in `ARM_JOINTS` order.
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -27,6 +26,8 @@ IK_POSITION_TOL = 0.005       # metres
 IK_ANGLE_TOL = np.radians(3)  # radians
 IK_DAMPING = 0.05            # damped least squares: lambda
 IK_MAX_STEP = 0.3            # largest joint change per refinement step, rad
+IK_ITERATIONS = 60            # damped least-squares steps from each start
+IK_SEEDS = 20                 # starts: the given seed, PyBullet's guess, the current arm, HOME, then random ones
 CONTINUOUS_RANGE = np.pi      # continuous joints are searched within +/- this
 FINGER_FRICTION = 1.2
 SPEED_FRACTION = 0.5          # trajectories run at this fraction of each joint's velocity limit
@@ -154,8 +155,8 @@ class Robot:
         return self.link_pose(self.tool_link(side))
 
     # -- inverse kinematics ------------------------------------------------------------------------
-    def ik(self, side: str, position, quaternion, *, seed=None, max_iterations: int = 60, max_seeds: int = 10,
-           max_seconds: float = 0.5, rng: np.random.Generator | None = None):
+    def ik(self, side: str, position, quaternion, *, seed=None, max_iterations: int = IK_ITERATIONS,
+           max_seeds: int = IK_SEEDS, rng: np.random.Generator | None = None):
         """A (7,) arm configuration within the joint limits that puts the tool
         within IK_POSITION_TOL and IK_ANGLE_TOL of the pose, or None.
 
@@ -166,10 +167,13 @@ class Robot:
         Jacobian (`calculateJacobian`), until the reached pose is within
         tolerance. `seed` (7,), if given, is refined first (a nearby
         solution keeps a short motion short). If that fails, the refinement restarts from the arm's
-        current configuration, `HOME` and random configurations from `rng`:
-        at most `max_seeds` starts of `max_iterations` steps, and
-        `max_seconds` in all, so a failure never hangs. The arm is left
-        where it was.
+        current configuration, `HOME` and random configurations from `rng`
+        (default: a generator seeded 0): at most `max_seeds` starts of
+        `max_iterations` steps each (1200 Jacobian steps by default; the
+        worlds' picks need at most 10 starts), so a
+        failure never hangs. The bound is a count, not a time: the same
+        call gives the same answer on any machine. The arm is left where
+        it was.
         """
         from scipy.spatial.transform import Rotation
         position = np.asarray(position, float)
@@ -185,7 +189,6 @@ class Robot:
         guess = pb.calculateInverseKinematics(self.body, tool, position.tolist(), quaternion.tolist(),
                                               maxNumIterations=100, physicsClientId=self.client)
         seeds = ([np.asarray(seed, float)] if seed is not None else []) + [np.array(guess)[slots], start, HOME[side]]
-        deadline = time.perf_counter() + max_seconds
         zeros = [0.0] * len(movable)
         try:
             for k in range(max_seeds):
@@ -197,8 +200,6 @@ class Robot:
                     e_rot = (target_rot * Rotation.from_quat(r).inv()).as_rotvec()
                     if np.linalg.norm(e_pos) <= 0.8 * IK_POSITION_TOL and np.linalg.norm(e_rot) <= 0.8 * IK_ANGLE_TOL:
                         return q
-                    if time.perf_counter() > deadline:
-                        return None
                     full[slots] = q
                     jt, jr = pb.calculateJacobian(self.body, tool, [0.0, 0.0, 0.0], full.tolist(), zeros, zeros,
                                                   physicsClientId=self.client)
