@@ -140,5 +140,5 @@ def test_the_challenge_world_is_sorted_from_the_side_tables():
     assert report["looked_around"] and report["requested"] == 8
     assert report["distractors_labelled"] == []
     assert sorted(report["recognised"]) == sorted(load_world("challenge").names())
-    assert report["placed_correctly"] >= 6
+    assert report["placed_correctly"] == 8
     assert report["knocked_off"] == [] and report["max_penetration_m"] <= 0.01
