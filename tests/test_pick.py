@@ -9,6 +9,7 @@ import pybullet as pb
 import pytest
 
 from workbook import pick as pick_module
+from workbook import quick
 from workbook.pick import MAX_OPENING, Picker, _inside_box, grasp_candidates, object_box, run_scene, run_world
 from workbook.planning import Planner, voxelize
 from workbook.robot import FINGER_FRICTION, HOME
@@ -340,3 +341,11 @@ def test_one_physical_object_satisfies_one_request_only():
         rows, _ = pick_module.judge_run(scene, [(pick_module.PickResult("soap", "right"), "biscuits", green),
                                                 (pick_module.PickResult("soap2", "right"), "biscuits", green)])
     assert [r["placed"] for r in rows] == [True, False]                # no rightful claim: the first request
+
+
+@pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on six clutter scenes takes minutes")
+def test_pick_and_place_on_the_first_six_clutter_scenes_puts_33_of_the_35_pickable_objects_in_the_right_box():
+    summary = pick_module.run_clutter_picks(6, seed=0, workers=2)
+    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (40, 37, 35)   # the README's figures
+    assert summary["placed"] >= 33
+    assert all(r["scene"] in range(6) for r in summary["records"])

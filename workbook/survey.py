@@ -61,7 +61,8 @@ class TableFind:
 def turn_base(scene, yaw: float, *, tolerance: float = 0.002, max_seconds: float = 6.0) -> float:
     """Turn the robot's base joint to `yaw` (rad) under position control while
     the physics steps, within the joint's velocity limit; returns the yaw
-    reached (rad). Bounded by `max_seconds` of simulated time."""
+    reached (rad). Bounded by `max_seconds` of simulated time: a count of
+    physics steps (max_seconds / TIME_STEP), never the wall clock."""
     from .robot_model import BASE_JOINT
     from .scene import TIME_STEP
     robot = scene.robot
