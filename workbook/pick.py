@@ -357,7 +357,8 @@ class Picker:
         return {"descend": up[::-1][1:] + [q_pre], "above": up[-1], "approach": approach, "lift": lift,
                 "rise": rise}, None
 
-    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, ignore=(), max_searches: int = 4):
+    def _plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, ignore=(),
+                      max_searches: int = RELEASE_SEARCHES):
         """From `start` (7,) at the transit height with the object in hand: a
         path to above `place` (3,) (the box's opening), and the line down to
         where the object's bottom is PLACE_CLEARANCE above the rim, the tool
