@@ -444,3 +444,40 @@ def plot_normal_histograms(histograms: dict, value_range=(-1.0, 1.0), ncols: int
         ax.set_ylabel("fraction of points")
     fig.tight_layout()
     return fig
+
+
+def figure_png(fig, dpi: int = 90) -> bytes:
+    """A figure as PNG bytes (for an ipywidgets.Image), and the figure
+    closed, so that the inline backend does not show it a second time."""
+    import io
+    plt = _plt()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=dpi, bbox_inches="tight", format="png")
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def live(function, *shown, **controls):
+    """Sliders without an Output widget: calls `function(**values)` now and
+    again whenever one of `controls` (ipywidgets, by keyword argument)
+    changes, and returns the controls with the widgets in `shown` below them
+    in a VBox, to display. `function` shows what it made by setting those
+    widgets itself (an Image's value from `figure_png`, an HTML's value) or
+    in the meshcat viewer; what it returns is ignored.
+
+    ipywidgets.interact would put the function's output in an Output widget.
+    Tools that run a notebook unattended (nbclient, hence nbconvert and
+    papermill) imitate an Output widget by sending its outputs back to the
+    kernel on the shell channel, and then can miss the cell's own reply
+    there until their per-cell timeout (jupyter/nbclient#312): a large
+    figure made a 1 s cell take the whole timeout. Widgets whose value is set
+    from the kernel go only from the kernel to the front end."""
+    import ipywidgets as widgets
+
+    def update(_change=None):
+        function(**{name: control.value for name, control in controls.items()})
+
+    for control in controls.values():
+        control.observe(update, names="value")
+    update()
+    return widgets.VBox([*controls.values(), *shown])

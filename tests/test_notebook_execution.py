@@ -1,0 +1,92 @@
+"""Every notebook runs start to finish unattended, as nbconvert --execute,
+papermill and VS Code's runner run it: nbclient executes it cell by cell with
+a per-cell timeout. A cell that leaves the client waiting fails here instead
+of costing the learner the whole timeout (notebook 01's lighting slider did:
+1.4 s of work, 600 s of waiting, jupyter/nbclient#312). Errors fail the test,
+except in the cells tagged raises-exception (the graders of exercise stubs),
+and the cells marked `# NBVAL_CHECK_OUTPUT` must print what is committed.
+
+In quick mode (`make test`) each notebook runs with small sizes; `make
+test-full` runs this file with WORKBOOK_QUICK unset: every notebook in full
+mode, as a learner's Run All does.
+
+Why a cell could hang: nbclient imitates an ipywidgets Output widget by
+sending each output it captures back to the kernel on the shell channel,
+the channel on which it is waiting for the cell's reply; when the reply has
+already arrived, the send swallows the socket's wake-up, and the client
+sleeps until its timeout, then takes the reply without an error. So the test
+checks the cause, which does not depend on timing: nothing but execute
+requests goes to the kernel on the shell channel. The notebooks' sliders use
+`workbook.plots.live`, which needs no Output widget."""
+from pathlib import Path
+
+import pytest
+
+from workbook import quick
+
+NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
+CHECK = "# NBVAL_CHECK_OUTPUT"
+
+
+def cell_timeout() -> int:
+    """Seconds any one cell may take before nbclient gives up: far above the
+    slowest cell (quick mode: about 15 s on the 2-core machine under load;
+    full mode: the captures of notebook 06, about 2 min), far below the 600 s
+    a hung cell used to wait."""
+    return 120 if quick() else 480
+
+
+def printed(cell) -> str:
+    return "".join(o["text"] for o in cell["outputs"] if o["output_type"] == "stream" and o["name"] == "stdout")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_the_notebook_runs_unattended_start_to_finish(path):
+    import nbformat
+    from nbclient import NotebookClient
+    nb = nbformat.read(path, as_version=4)
+    expected = {i: printed(c) for i, c in enumerate(nb.cells) if c.cell_type == "code" and CHECK in c.source}
+    client = NotebookClient(nb, timeout=cell_timeout(), allow_errors=False,
+                            resources={"metadata": {"path": str(path.parent)}})
+    sent = []
+
+    def watch_the_shell_channel(**_):
+        send = client.kc.shell_channel.send
+
+        def recorded(msg):
+            sent.append(msg["header"]["msg_type"])
+            return send(msg)
+        client.kc.shell_channel.send = recorded
+
+    client.on_notebook_start = watch_the_shell_channel
+    client.execute()   # raises CellExecutionError on an error, CellTimeoutError if the kernel is stuck
+    assert sent and set(sent) <= {"execute_request", "kernel_info_request"}, \
+        f"{path.name}: the client sent {sorted(set(sent) - {'execute_request', 'kernel_info_request'})} " \
+        "to the kernel on the shell channel (an Output widget?), which can leave it waiting for its timeout"
+    for i, text in expected.items():
+        assert printed(nb.cells[i]) == text, f"{path.name} cell {i} printed something else"
+
+
+def test_live_calls_the_function_now_and_on_every_change_without_an_output_widget():
+    import ipywidgets as widgets
+    from workbook.plots import figure_png, live
+    import matplotlib.pyplot as plt
+    image = widgets.Image(format="png")
+    calls = []
+
+    def draw(seed=1, size=2.0):
+        calls.append((seed, size))
+        fig, ax = plt.subplots(figsize=(size, size))
+        ax.set_title(str(seed))
+        image.value = figure_png(fig)
+
+    slider, box = widgets.IntSlider(value=3, min=0, max=9), widgets.FloatSlider(value=2.0, min=1.0, max=4.0)
+    panel = live(draw, image, seed=slider, size=box)
+    assert calls == [(3, 2.0)] and image.value[:8] == b"\x89PNG\r\n\x1a\n"
+    first = image.value
+    slider.value = 5
+    box.value = 3.0
+    assert calls == [(3, 2.0), (5, 2.0), (5, 3.0)] and image.value != first
+    assert list(panel.children) == [slider, box, image]
+    assert not any(isinstance(w, widgets.Output) for w in panel.children)
+    assert plt.get_fignums() == []   # figure_png closed every figure it drew
