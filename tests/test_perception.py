@@ -198,10 +198,9 @@ def test_each_world_gives_one_clean_cluster_per_object(world_clouds, world, expe
     matches = match_clusters(result, cloud)
     assert len(matches) == expected
     assert len({m.object for m in matches}) == expected          # each a distinct object
-    assert min(m.purity for m in matches) >= 0.9
-    table = sum(m.table_fraction * m.points for m in matches) / sum(m.points for m in matches)
-    assert table < 0.01
-    assert max(m.centroid_error for m in matches) <= 0.02         # within 2 cm of the visible points' centre
+    assert min(m.purity for m in matches) > 0.99                  # the README: purity over 99%
+    assert sum(m.table_fraction * m.points for m in matches) == 0  # no table points
+    assert max(m.centroid_error for m in matches) <= 0.006        # within 6 mm of the visible points' centre
 
 
 def test_the_writeup_order_finds_the_same_clusters(world_clouds):
@@ -218,13 +217,26 @@ def test_the_pipeline_is_deterministic(world_clouds):
     assert [len(c) for c in a.clusters] == [len(c) for c in b.clusters]
 
 
-def test_stages_record_point_counts_and_times(world_clouds):
+def test_stages_record_point_counts_and_times(world_clouds, monkeypatch):
+    """The stages' times split perceive's time between them, none left out and
+    none counted twice: on a clock that moves 1 ms at every reading, they add
+    up to the clock's whole advance, in whole milliseconds."""
+    import types
+    import workbook.perception as perception
+    readings = []
+
+    def clock():
+        readings.append(len(readings) * 0.001)
+        return readings[-1]
+    monkeypatch.setattr(perception, "time", types.SimpleNamespace(perf_counter=clock))
     result = perceive(world_clouds[3])
     names = [s.name for s in result.stages]
     assert names == ["input", "pass_through", "ransac", "outlier", "voxel", "normals", "cluster"]
     counts = [s.points for s in result.stages]
     assert counts == sorted(counts, reverse=True)  # every stage shrinks the cloud
-    assert all(s.ms >= 0 for s in result.stages) and result.total_ms > 0
+    ms = [s.ms for s in result.stages]
+    assert all(m >= 1 and m == pytest.approx(round(m)) for m in ms), ms
+    assert result.total_ms == pytest.approx(1000 * (readings[-1] - readings[0]))
 
 
 def test_nothing_on_the_table_is_an_empty_result_with_a_warning(tmp_path):
