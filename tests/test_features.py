@@ -1,4 +1,6 @@
 """Features on clusters with known answers, and on the test worlds."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -72,12 +74,23 @@ def test_extents_of_a_box_longest_first():
     assert extents(flat)[2] == 0.0
 
 
-def test_feature_vector_has_the_configured_size_and_key():
+def test_feature_vector_has_the_configured_size_and_key(monkeypatch):
     config = FeatureConfig(colour_bins=8, normal_bins=5, extents=False)
     cloud = Cloud(np.random.default_rng(3).random((200, 3)) * 0.1, np.random.default_rng(4).random((200, 3)))
     f = cluster_features(cloud, config)
     assert f.shape == (config.size,) == (39,)
-    assert FeatureConfig().key() == FeatureConfig().key() != config.key()
+    # the key names the configuration: the same settings made apart give the same key, any one change another
+    assert FeatureConfig(colour_bins=8, normal_bins=5, extents=False).key() == config.key()
+    changes = dict(colour_space="rgb", colour_bins=9, colour_range=(0.0, 0.5), normal_bins=6, normal_range=(0.0, 1.0),
+                   normal_method="pca", normal_step=3, normal_radius=0.03, normal_max_nn=20, normal_frame="world",
+                   extents=True)
+    assert set(changes) == set(config.as_dict()) - {"version"}
+    keys = {replace(config, **{name: value}).key() for name, value in changes.items()}
+    assert len(keys) == len(changes) and config.key() not in keys
+    import workbook.features as features
+    before = config.key()
+    monkeypatch.setattr(features, "FEATURES_VERSION", features.FEATURES_VERSION + 1)   # new feature code
+    assert config.key() != before
 
 
 @pytest.mark.parametrize("cloud, field", [
