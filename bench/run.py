@@ -12,6 +12,10 @@
      closest points (the plain way to put a voxel map into PyBullet).
    Prints the median microseconds per check and the ratio.
 
+Exits 1 if the two checks disagree on any configuration, or if the job
+does not place all 16 objects: a timing is only worth printing for the same
+answers and the work done.
+
     python bench/run.py [--checks N] [--skip-job] [--json]
 """
 from __future__ import annotations
@@ -84,6 +88,11 @@ def main(argv=None):
         qs = [rng.uniform(planner.robot.lower[side], planner.robot.upper[side]) for _ in range(args.checks)]
         # the same answers, or the comparison means nothing
         agree = sum(planner.free(side, q) == baseline_check(planner, side, q, bodies) for q in qs)
+        if agree != len(qs):
+            picker.close()
+            print(f"bench/run.py: ours and the baseline disagree on {len(qs) - agree} of {len(qs)} "
+                  "collision checks", file=sys.stderr)
+            return 1
         ours_t, base_t = [], []
         for q in qs:
             t = time.perf_counter()
@@ -97,9 +106,13 @@ def main(argv=None):
     out["collision_check"] = {"checks": args.checks, "voxels": int(sum(len(v) for v in planner.map_voxels.values())),
                               "agree": agree, "ours_us": round(ours, 1), "baseline_us": round(base, 1),
                               "ratio": round(base / ours, 1)}
+    failed = "job" in out and out["job"]["placed"] != out["job"]["requested"]
+    if failed:   # the time of a job that did not do its work is no benchmark
+        print(f"bench/run.py: the main job placed {out['job']['placed']} of {out['job']['requested']}",
+              file=sys.stderr)
     if args.json:
         print(json.dumps(out, indent=2))
-        return 0
+        return int(failed)
     if "job" in out:
         j = out["job"]
         print(f"main job, worlds 1-3: {j['placed']}/{j['requested']} placed in {j['seconds']:.0f} s "
@@ -108,7 +121,7 @@ def main(argv=None):
     print(f"collision check, world 3 map of {c['voxels']} voxels, {c['checks']} random arm configurations "
           f"({c['agree']} same answers): ours {c['ours_us']:.0f} us, one body per voxel {c['baseline_us']:.0f} us, "
           f"ratio {c['ratio']:.1f}x")
-    return 0
+    return int(failed)
 
 
 if __name__ == "__main__":

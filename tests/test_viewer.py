@@ -281,9 +281,7 @@ def test_show_voxels_sends_one_geometry_for_thousands_of_voxels(vis):
     voxels = {"table": np.column_stack([table, np.full(len(table), 0.61)]),
               "cluster:0": np.array([[0.5, 0.0, 0.65], [0.5, 0.0, 0.67]])}
     m = sum(len(v) for v in voxels.values())
-    t0 = time.perf_counter()
-    show_voxels(vis, voxels, 0.02, path="test/map")
-    assert time.perf_counter() - t0 < 2.0
+    show_voxels(vis, voxels, 0.02, path="test/map")   # how fast: bench/viewer.py
     objects = [c for c in _sent(vis) if c.get("type") == "set_object" and c["path"].startswith("/meshcat/test/map")]
     assert [c["path"] for c in objects] == ["/meshcat/test/map"]
     (geometry,) = objects[0]["object"]["geometries"]
