@@ -2,6 +2,8 @@
 #   make demo   set up (venv, pinned packages, system library) and run the main job:
 #               the PR2 perceives, recognises and sorts worlds 1-3 (writes out/)
 #   make test   set up and run the unit tests and every notebook (quick mode)
+#   make test-full  every notebook in full mode (WORKBOOK_QUICK unset), as a learner's
+#               Run All, and the tests that only run in full mode (.ci/run runs both)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
@@ -11,13 +13,19 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lab bench strip setup system-deps clean
+.PHONY: demo test test-full lab bench strip setup system-deps clean
 
 demo: setup
 	$(PY) -m workbook run --world all
 
 test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest tests notebooks --nbval-lax
+
+# nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),
+# in full mode; the retraining test is skipped in quick mode.
+test-full: setup
+	env -u WORKBOOK_QUICK $(PY) -m pytest tests/test_notebook_execution.py \
+	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file
 
 lab: setup
 	$(VENV)/bin/jupyter lab notebooks
@@ -27,6 +35,7 @@ bench: setup
 	$(PY) bench/perception.py
 	$(PY) bench/features.py
 	$(PY) bench/recognition.py
+	$(PY) bench/viewer.py
 	$(PY) bench/capture.py
 	$(PY) bench/train.py
 	$(PY) bench/run.py

@@ -1,8 +1,9 @@
 """Benchmark: wall time of the SVM study (`python -m workbook train`).
 
-Trains on an existing capture (default out/capture, made by
-`python -m workbook capture`) into a temporary model file, and prints the
-seconds taken and the CV accuracy.
+Trains on an existing capture (default out/bench/capture, made by
+bench/capture.py; `--data out/capture` for the one `python -m workbook
+capture` makes) into a temporary model file, and prints the seconds taken
+and the CV accuracy.
 
     python bench/train.py [--data DIR] [--json]
 """
@@ -19,7 +20,7 @@ from workbook.classifier import train
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--data", default="out/capture")
+    parser.add_argument("--data", default="out/bench/capture")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
