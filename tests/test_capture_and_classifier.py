@@ -151,7 +151,10 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
     from workbook.perception import match_clusters, perceive
     from workbook.scene import build_scene
     model, card = load_model(DATA_DIR.parent / "models" / "default.skops")
-    assert card["cv"]["mean"] >= 0.97
+    # the README: linear SVC, C = 0.01, cross-validated at 1.0000 +/- 0.0000 on 4 000 views (the retraining
+    # test, in make test-full, shows that training on the default capture gives this card again)
+    assert (card["model"]["kernel"], card["model"]["C"], card["capture"]["views"]) == ("linear", 0.01, 4000)
+    assert (f"{card['cv']['mean']:.4f}", f"{card['cv']['std']:.4f}") == ("1.0000", "0.0000")
     for world, expected in ((1, 3), (2, 5), (3, 8)):
         with build_scene(world) as scene:
             cloud = frame_to_cloud(scene.camera().render(seed=0))

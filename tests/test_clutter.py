@@ -25,12 +25,13 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-def test_at_least_95_percent_of_the_well_visible_objects_are_labelled_correctly():
-    scenes = 50  # the figure; about 10 s on two cores, so quick mode runs it too
+def test_the_readme_figure_96_percent_of_273_well_visible_objects_labelled_correctly():
+    scenes = 50  # the README's series 0; about 10 s on two cores, so quick mode runs it too
     records = run_clutter(scenes, seed=0)
     well_visible = accuracy_by_visibility(records)[-1]
-    assert well_visible["objects"] >= 3 * scenes
-    assert well_visible["accuracy"] >= 0.95, well_visible
+    assert well_visible["summary"] and well_visible["from"] == 0.5   # at least half visible
+    assert (well_visible["correct"], well_visible["objects"]) == (262, 273), well_visible
+    assert f"{well_visible['accuracy']:.1%}" == "96.0%"
     assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
 
 
