@@ -47,7 +47,8 @@ def main(argv=None):
         if args.execute and checked:  # only the checked cells keep outputs, so only they need a run
             from nbclient import NotebookClient
             os.environ["WORKBOOK_QUICK"] = "1"
-            # A short per-cell timeout: nbclient can wait forever on ipywidgets cells (nbclient #312).
+            # A short per-cell timeout: nbclient can wait out its timeout on an Output widget (nbclient #312);
+            # the notebooks use none (workbook.plots.live), and tests/test_notebook_execution.py checks it.
             NotebookClient(nb, timeout=120, allow_errors=True, resources={"metadata": {"path": str(path.parent)}}).execute()
         nbformat.write(strip(nb), path)
         print(f"stripped {path}")

@@ -29,10 +29,10 @@ CHECK = "# NBVAL_CHECK_OUTPUT"
 
 
 def cell_timeout() -> int:
-    """Seconds any one cell may take before nbclient gives up: far above the
-    slowest cell (quick mode: about 15 s on the 2-core machine under load;
-    full mode: the captures of notebook 06, about 2 min), far below the 600 s
-    a hung cell used to wait."""
+    """Seconds any one cell may take before nbclient stops waiting: far above
+    the slowest cell (full mode: notebook 08's three worlds, under 2 min on
+    the 2-core machine at a load of 11), far below the 600 s a hung cell used
+    to wait. It bounds a hang; it is not what detects one (see above)."""
     return 120 if quick() else 480
 
 
