@@ -18,21 +18,22 @@ the centre of its footprint, on the surface it stands on.
 """
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .errors import WorkbookError
-from .yamlio import LineDict, load_yaml
+from .errors import WorkbookError, excerpt
+from .yamlio import LineDict, checked_path, load_yaml, regular_file
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 DEFAULT_CATALOGUE = DATA_DIR / "catalogue.yaml"
 
 SHAPES = ("box", "cylinder", "mesh")
 PATTERNS = ("stripes", "bands", "dots", "checks", "label", "waves")
-_HEX = re.compile(r"^#[0-9a-fA-F]{6}$")
+_HEX = re.compile(r"#[0-9a-fA-F]{6}")
 
 
 @dataclass(frozen=True)
@@ -108,55 +109,106 @@ class _Ctx:
         raise WorkbookError(message, file=self.path, field=field_name, line=line)
 
 
-def _number(ctx, d, key, where, *, default=None, positive=False, nonneg=False):
+MAX_EXTENT = 2.0          # metres: the largest object extent (a tabletop object; the sizes of the built-in ones are under 0.3)
+MAX_MASS = 100.0         # kg
+MAX_FRICTION = 10.0
+MAX_ANGLE = 100.0        # radians, in absolute value (any angle fits in 2 pi; this only bounds nonsense)
+MAX_SCALE = 1000.0
+MAX_OBJECTS = 100        # objects in one catalogue
+MAX_COLOURS = 32         # colours in one palette
+MAX_SEED = 2 ** 32 - 1
+MAX_MESH_BYTES = 50_000_000
+MAX_IMAGE_BYTES = 20_000_000
+MAX_IMAGE_SIDE = 8192    # pixels
+MESH_SUFFIXES = (".obj",)
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+NAME = re.compile(r"[A-Za-z0-9_]{1,64}")
+NAME_RULE = "names are 1 to 64 letters, digits and _"
+
+
+def is_number(value) -> bool:
+    """True for a finite int or float that is not a bool (an int too large
+    for a float is not a number here)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def valid_name(value) -> bool:
+    """True for a str of 1 to 64 letters, digits and _ (the whole string: no
+    trailing newline slips through)."""
+    return isinstance(value, str) and NAME.fullmatch(value) is not None
+
+
+def _in_range(ctx, d, key, field_name, value, low, high, positive, nonneg, unit=""):
+    if positive and value <= 0:
+        ctx.fail(d, key, field_name, f"expected a positive number{unit}, got {excerpt(value)}")
+    if nonneg and value < 0:
+        ctx.fail(d, key, field_name, f"expected a number >= 0{unit}, got {excerpt(value)}")
+    if low is not None and value < low:
+        ctx.fail(d, key, field_name, f"expected at least {low:g}{unit}, got {excerpt(value)}")
+    if high is not None and value > high:
+        ctx.fail(d, key, field_name, f"expected at most {high:g}{unit}, got {excerpt(value)}")
+
+
+def _number(ctx, d, key, where, *, default=None, positive=False, nonneg=False, low=None, high=None):
     if key not in d:
         if default is None:
             ctx.fail(d, None, f"{where}.{key}", "missing; expected a number")
         return float(default)
     value = d[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-        ctx.fail(d, key, f"{where}.{key}", f"expected a number, got {value!r}")
-    if positive and value <= 0:
-        ctx.fail(d, key, f"{where}.{key}", f"expected a positive number, got {value!r}")
-    if nonneg and value < 0:
-        ctx.fail(d, key, f"{where}.{key}", f"expected a number >= 0, got {value!r}")
+    if not is_number(value):
+        ctx.fail(d, key, f"{where}.{key}", f"expected a number, got {excerpt(value)}")
+    _in_range(ctx, d, key, f"{where}.{key}", value, low, high, positive, nonneg)
     return float(value)
 
 
-def _vector(ctx, d, key, where, n=3, *, positive=False, default=None):
+def _vector(ctx, d, key, where, n=3, *, positive=False, default=None, low=None, high=None):
     if key not in d:
         if default is None:
             ctx.fail(d, None, f"{where}.{key}", f"missing; expected a list of {n} numbers")
         return tuple(float(v) for v in default)
     value = d[key]
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and n == 3 and key == "scale":
+    if is_number(value) and n == 3 and key == "scale":
         value = [value] * 3
-    ok = isinstance(value, list) and len(value) == n and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value)
+    ok = isinstance(value, list) and len(value) == n and all(is_number(v) for v in value)
     if not ok:
-        ctx.fail(d, key, f"{where}.{key}", f"expected a list of {n} numbers, got {value!r}")
+        ctx.fail(d, key, f"{where}.{key}", f"expected a list of {n} numbers, got {excerpt(value)}")
     if positive and any(v <= 0 for v in value):
-        ctx.fail(d, key, f"{where}.{key}", f"expected positive sizes in metres, got {value!r}")
+        ctx.fail(d, key, f"{where}.{key}", f"expected positive sizes in metres, got {excerpt(value)}")
+    for v in value:
+        _in_range(ctx, d, key, f"{where}.{key}", v, low, high, False, False)
     return tuple(float(v) for v in value)
 
 
 def _colour(ctx, container, key, where, value):
-    if not (isinstance(value, str) and _HEX.match(value)):
-        ctx.fail(container, key, where, f"expected a colour like '#a1b2c3', got {value!r}")
+    if not (isinstance(value, str) and _HEX.fullmatch(value)):
+        ctx.fail(container, key, where, f"expected a colour like '#a1b2c3', got {excerpt(value)}")
     return tuple(int(value[i:i + 2], 16) / 255.0 for i in (1, 3, 5))
 
 
-def _resolve(ctx, d, key, where, base: Path) -> Path:
+def _resolve(ctx, d, key, where, base: Path, suffixes=None, limit=None) -> Path:
     value = d.get(key)
     if not isinstance(value, str) or not value:
-        ctx.fail(d, key if key in d else None, f"{where}.{key}", "expected a file path")
+        ctx.fail(d, key if key in d else None, f"{where}.{key}", f"expected a file path, got {excerpt(value)}")
+    try:
+        checked_path(value, "file")
+    except WorkbookError as exc:
+        ctx.fail(d, key, f"{where}.{key}", str(exc))
     if value.startswith("pybullet_data/"):
         import pybullet_data
         path = Path(pybullet_data.getDataPath()) / value[len("pybullet_data/"):]
     else:
         path = (base / value).resolve()
-    if not path.is_file():
-        ctx.fail(d, key, f"{where}.{key}", f"file not found: {path}")
+    if suffixes and path.suffix.lower() not in suffixes:
+        ctx.fail(d, key, f"{where}.{key}", f"expected a file ending in {' or '.join(suffixes)}, got {excerpt(value)}")
+    try:
+        regular_file(path, "file", limit)
+    except WorkbookError as exc:
+        ctx.fail(d, key, f"{where}.{key}", str(exc))
     return path
 
 
@@ -169,37 +221,72 @@ def _parse_texture(ctx, obj, where, palettes, base):
     if isinstance(palette, str):
         if palette not in palettes:
             ctx.fail(tex, "palette", f"{where}.texture.palette",
-                     f"unknown palette {palette!r}; known: {', '.join(sorted(palettes))}")
+                     f"unknown palette {excerpt(palette)}; known: {', '.join(sorted(palettes))}")
         colours, name = palettes[palette], palette
-    elif isinstance(palette, list) and palette:
+    elif isinstance(palette, list) and 0 < len(palette) <= MAX_COLOURS:
         colours = tuple(_colour(ctx, tex, "palette", f"{where}.texture.palette", c) for c in palette)
         name = None
     else:
         ctx.fail(tex, "palette" if "palette" in tex else None, f"{where}.texture.palette",
-                 "expected a palette name or a list of colours")
+                 f"expected a palette name or a list of 1 to {MAX_COLOURS} colours, got {excerpt(palette)}")
     pattern = tex.get("pattern")
-    if pattern not in PATTERNS:
+    if not isinstance(pattern, str) or pattern not in PATTERNS:
         ctx.fail(tex, "pattern" if "pattern" in tex else None, f"{where}.texture.pattern",
-                 f"expected one of {', '.join(PATTERNS)}, got {pattern!r}")
+                 f"expected one of {', '.join(PATTERNS)}, got {excerpt(pattern)}")
     seed = tex.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        ctx.fail(tex, "seed", f"{where}.texture.seed", f"expected a whole number >= 0, got {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+        ctx.fail(tex, "seed", f"{where}.texture.seed", f"expected a whole number in [0, {MAX_SEED}], got {excerpt(seed)}")
     return TextureSpec(colours=colours, pattern=pattern, seed=seed, palette=name)
 
 
 def _mesh_bounds(path: Path, scale, rpy):
-    """Extents and the offset that puts the footprint centre at the origin."""
+    """Extents and the offset that puts the footprint centre at the origin,
+    or None if no vertex could be read, or a str saying what is wrong with
+    the vertices (not finite, or too large once scaled)."""
     import open3d as o3d
     from .transforms import rpy_matrix
 
-    mesh = o3d.io.read_triangle_mesh(str(path))
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
+        mesh = o3d.io.read_triangle_mesh(str(path))
     vertices = np.asarray(mesh.vertices)
     if len(vertices) == 0:
         return None
-    vertices = (vertices * np.asarray(scale)) @ rpy_matrix(*rpy).T
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    if not np.isfinite(vertices).all():
+        return "holds vertices that are NaN or infinite"
+    with np.errstate(over="ignore", invalid="ignore"):
+        vertices = (vertices * np.asarray(scale)) @ rpy_matrix(*rpy).T
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        extents = hi - lo
+    if not (np.isfinite(extents).all() and np.isfinite(lo).all() and np.isfinite(hi).all()):
+        return "holds vertices too large to be placed"
+    if extents.max() > MAX_EXTENT or np.abs(np.concatenate([lo, hi])).max() > 10 * MAX_EXTENT:
+        return (f"is {extents.max():.3g} m across (or far from its origin) once scaled; "
+                f"at most {MAX_EXTENT} m expected")
+    if extents.min() <= 0:
+        return "is flat: its vertices span no volume"
     offset = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
-    return tuple(float(v) for v in hi - lo), tuple(float(v) for v in offset)
+    return tuple(float(v) for v in extents), tuple(float(v) for v in offset)
+
+
+def check_image(path: Path) -> str | None:
+    """None if `path` is an image PyBullet can use as a texture (PNG or JPEG,
+    RGB or RGBA, 1 to MAX_IMAGE_SIDE pixels a side), else what is wrong."""
+    import warnings
+
+    from PIL import Image
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as image:
+                if image.format not in ("PNG", "JPEG"):
+                    return f"expected a PNG or JPEG image, got {image.format or 'another format'}"
+                width, height = image.size
+                if not (0 < width <= MAX_IMAGE_SIDE and 0 < height <= MAX_IMAGE_SIDE):
+                    return f"expected an image of at most {MAX_IMAGE_SIDE} pixels a side, got {width} x {height}"
+                image.load()   # decodes every pixel: a truncated or garbled file fails here
+    except Exception as exc:  # PIL raises many kinds on a bad file
+        return f"not a readable image ({type(exc).__name__})"
+    return None
 
 
 def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
@@ -207,27 +294,34 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     if not isinstance(obj, dict):
         ctx.fail(obj, None, where, "expected a mapping")
     shape = obj.get("shape")
-    if shape not in SHAPES:
+    if not isinstance(shape, str) or shape not in SHAPES:
         ctx.fail(obj, "shape" if "shape" in obj else None, f"{where}.shape",
-                 f"expected one of {', '.join(SHAPES)}, got {shape!r}")
-    mass = _number(ctx, obj, "mass", where, positive=True)
-    friction = _number(ctx, obj, "friction", where, default=0.8, positive=True)
-    yaw = _number(ctx, obj, "yaw", where, default=0.0)
+                 f"expected one of {', '.join(SHAPES)}, got {excerpt(shape)}")
+    mass = _number(ctx, obj, "mass", where, positive=True, high=MAX_MASS)
+    friction = _number(ctx, obj, "friction", where, default=0.8, positive=True, high=MAX_FRICTION)
+    yaw = _number(ctx, obj, "yaw", where, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE)
     if shape in ("box", "cylinder"):
-        size = _vector(ctx, obj, "size", where, positive=True)
+        size = _vector(ctx, obj, "size", where, positive=True, high=MAX_EXTENT)
         if shape == "cylinder" and abs(size[0] - size[1]) > 1e-9:
             ctx.fail(obj, "size", f"{where}.size",
                      f"a cylinder's x and y extents are its diameter and must be equal, got {list(size)}")
         texture = _parse_texture(ctx, obj, where, palettes, base)
         return ObjectSpec(name=name, shape=shape, size=size, mass=mass, friction=friction,
                           yaw=yaw, texture=texture)
-    mesh = _resolve(ctx, obj, "mesh", where, base)
-    texture_image = _resolve(ctx, obj, "texture_image", where, base) if "texture_image" in obj else None
-    scale = _vector(ctx, obj, "scale", where, positive=True, default=(1.0, 1.0, 1.0))
-    rpy = _vector(ctx, obj, "rpy", where, default=(0.0, 0.0, 0.0))
+    mesh = _resolve(ctx, obj, "mesh", where, base, MESH_SUFFIXES, MAX_MESH_BYTES)
+    texture_image = None
+    if "texture_image" in obj:
+        texture_image = _resolve(ctx, obj, "texture_image", where, base, IMAGE_SUFFIXES, MAX_IMAGE_BYTES)
+        problem = check_image(texture_image)
+        if problem:
+            ctx.fail(obj, "texture_image", f"{where}.texture_image", f"{problem}: {texture_image}")
+    scale = _vector(ctx, obj, "scale", where, positive=True, default=(1.0, 1.0, 1.0), high=MAX_SCALE)
+    rpy = _vector(ctx, obj, "rpy", where, default=(0.0, 0.0, 0.0), low=-MAX_ANGLE, high=MAX_ANGLE)
     bounds = _mesh_bounds(mesh, scale, rpy)
     if bounds is None:
         ctx.fail(obj, "mesh", f"{where}.mesh", f"no vertices could be read from {mesh}")
+    if isinstance(bounds, str):
+        ctx.fail(obj, "mesh", f"{where}.mesh", f"the mesh {bounds}: {mesh}")
     size, offset = bounds
     texture = _parse_texture(ctx, obj, where, palettes, base) if "texture" in obj else None
     return ObjectSpec(name=name, shape="mesh", size=size, mass=mass, friction=friction, yaw=yaw,
@@ -239,9 +333,10 @@ def load_catalogue(path=None) -> Catalogue:
     """Read and validate a catalogue file (default: the built-in one).
 
     Raises WorkbookError naming the file, the line and the field on any
-    problem: malformed YAML, unknown shape, a negative size, a missing mesh.
+    problem: malformed YAML, unknown shape, a negative size, a missing mesh,
+    a value out of range (see the MAX_ bounds above), a bad name.
     """
-    path = Path(path) if path is not None else DEFAULT_CATALOGUE
+    path = checked_path(path, "catalogue") if path is not None else DEFAULT_CATALOGUE
     data = load_yaml(path)
     ctx = _Ctx(path)
     if not isinstance(data, dict):
@@ -251,16 +346,20 @@ def load_catalogue(path=None) -> Catalogue:
     if not isinstance(raw_palettes, dict):
         ctx.fail(data, "palettes", "palettes", "expected a mapping of name: [colours]")
     for pname, colours in raw_palettes.items():
-        if not isinstance(colours, list) or not colours:
-            ctx.fail(raw_palettes, pname, f"palettes.{pname}", "expected a list of colours")
+        if not valid_name(pname):
+            ctx.fail(raw_palettes, pname, f"palettes.{excerpt(pname)}", f"palette {NAME_RULE}")
+        if not isinstance(colours, list) or not 0 < len(colours) <= MAX_COLOURS:
+            ctx.fail(raw_palettes, pname, f"palettes.{pname}", f"expected a list of 1 to {MAX_COLOURS} colours")
         palettes[pname] = tuple(_colour(ctx, raw_palettes, pname, f"palettes.{pname}", c) for c in colours)
     objects = data.get("objects")
     if not isinstance(objects, dict) or not objects:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",
                  "expected a mapping of object name: recipe")
+    if len(objects) > MAX_OBJECTS:
+        ctx.fail(data, "objects", "objects", f"expected at most {MAX_OBJECTS} objects, got {len(objects)}")
     catalogue = Catalogue(path=path, palettes=palettes)
     for name, obj in objects.items():
-        if not isinstance(name, str) or not re.match(r"^[A-Za-z0-9_]+$", name):
-            ctx.fail(objects, name, f"objects.{name}", "object names are letters, digits and _")
+        if not valid_name(name):
+            ctx.fail(objects, name, f"objects.{excerpt(name)}", f"object {NAME_RULE}")
         catalogue.objects[name] = _parse_object(ctx, name, obj, palettes, path.parent)
     return catalogue
