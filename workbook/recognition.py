@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from .classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference
-from .errors import WorkbookError
+from .errors import WorkbookError, excerpt
 from .features import FeatureConfig, features_of
 from .perception import PerceptionParams, perceive
 from .yamlio import atomic_write_text, load_yaml
@@ -163,28 +163,88 @@ def write_requests(requests: dict, path) -> Path:
         raise WorkbookError(f"cannot write the requests ({exc.strerror})", file=path) from None
 
 
-def load_requests(path) -> list:
-    """The `object_list` of a requests file, checked: each entry has
-    test_scene_num, arm_name, object_name, pick_pose and place_pose."""
+REQUEST_KEYS = ("test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose")
+MAX_REQUESTS = 100
+MAX_POSITION = 20.0   # metres from the world's origin
+
+
+def _request_pose(path, entry, key, where) -> np.ndarray:
+    """(3,) the position of entry[key] = {position: {x, y, z}, orientation:
+    {x, y, z, w}}, every number checked (finite, within MAX_POSITION m; a
+    quaternion's components in [-1, 1], not all zero)."""
+    from .catalogue import is_number
+    pose = entry[key]
+    line = entry.line(key) if hasattr(entry, "line") else None
+    if not isinstance(pose, dict) or set(pose) != {"position", "orientation"}:
+        raise WorkbookError("expected {position: {x, y, z}, orientation: {x, y, z, w}}", file=path,
+                            field=f"{where}.{key}", line=line)
+    out = {}
+    for part, names, bound in (("position", "xyz", MAX_POSITION), ("orientation", "xyzw", 1.0)):
+        value = pose[part]
+        part_line = pose.line(part) if hasattr(pose, "line") else line
+        if not isinstance(value, dict) or set(value) != set(names):
+            raise WorkbookError(f"expected a mapping of {', '.join(names)}, got {excerpt(value)}", file=path,
+                                field=f"{where}.{key}.{part}", line=part_line)
+        for n in names:
+            if not is_number(value[n]) or abs(value[n]) > bound:
+                raise WorkbookError(f"expected a number in [-{bound:g}, {bound:g}], got {excerpt(value[n])}",
+                                    file=path, field=f"{where}.{key}.{part}.{n}",
+                                    line=value.line(n) if hasattr(value, "line") else part_line)
+        out[part] = np.array([float(value[n]) for n in names])
+    if not np.any(out["orientation"]):
+        raise WorkbookError("expected a unit quaternion, got all zeros", file=path,
+                            field=f"{where}.{key}.orientation", line=line)
+    return out["position"]
+
+
+def load_requests(path, catalogue=None, test_scene_num: int | None = None) -> list:
+    """The `object_list` of a requests file, every field checked: each entry
+    has exactly test_scene_num (a whole number; `test_scene_num` if given),
+    arm_name (left or right), object_name (a name; one in `catalogue` if
+    given; each at most once), pick_pose and place_pose (see _request_pose).
+    Returns the entries with "pick" and "place" positions (3,) in metres."""
+    from .catalogue import NAME_RULE, valid_name
     data = load_yaml(path)
     if not isinstance(data, dict) or not isinstance(data.get("object_list"), list):
         raise WorkbookError("expected a mapping with an object_list", file=path)
-    out = []
+    if len(data["object_list"]) > MAX_REQUESTS:
+        raise WorkbookError(f"expected at most {MAX_REQUESTS} requests, got {len(data['object_list'])}",
+                            file=path, field="object_list", line=data.line("object_list"))
+    out, seen = [], set()
     for i, entry in enumerate(data["object_list"]):
         where = f"object_list[{i}]"
-        line = entry.line() if hasattr(entry, "line") else None
+        line = entry.line() if hasattr(entry, "line") else data.line("object_list")
         if not isinstance(entry, dict):
-            raise WorkbookError("expected a mapping", file=path, field=where, line=line)
-        for key in ("test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose"):
+            raise WorkbookError(f"expected a mapping, got {excerpt(entry)}", file=path, field=where, line=line)
+        for key in REQUEST_KEYS:
             if key not in entry:
                 raise WorkbookError(f"missing {key}", file=path, field=where, line=line)
-        try:
-            pick = [float(entry["pick_pose"]["position"][k]) for k in "xyz"]
-            place = [float(entry["place_pose"]["position"][k]) for k in "xyz"]
-        except (KeyError, TypeError, ValueError):
-            raise WorkbookError("expected pick_pose and place_pose with position {x, y, z}", file=path,
-                                field=where, line=line) from None
-        out.append({**entry, "pick": np.array(pick), "place": np.array(place)})
+        extra = [k for k in entry if k not in REQUEST_KEYS]
+        if extra:
+            raise WorkbookError(f"unexpected key {excerpt(extra[0])}; expected {', '.join(REQUEST_KEYS)}",
+                                file=path, field=where, line=entry.line(extra[0]))
+        num = entry["test_scene_num"]
+        if isinstance(num, bool) or not isinstance(num, int) or (test_scene_num is not None and num != test_scene_num):
+            expected = f"{test_scene_num}, the world's" if test_scene_num is not None else "a whole number"
+            raise WorkbookError(f"expected {expected}, got {excerpt(num)}", file=path,
+                                field=f"{where}.test_scene_num", line=entry.line("test_scene_num"))
+        if entry["arm_name"] not in ("left", "right"):
+            raise WorkbookError(f"expected left or right, got {excerpt(entry['arm_name'])}", file=path,
+                                field=f"{where}.arm_name", line=entry.line("arm_name"))
+        name = entry["object_name"]
+        if not valid_name(name):
+            raise WorkbookError(f"expected an object name ({NAME_RULE}), got {excerpt(name)}", file=path,
+                                field=f"{where}.object_name", line=entry.line("object_name"))
+        if catalogue is not None and name not in catalogue:
+            raise WorkbookError(f"unknown object {name!r}: not in catalogue {catalogue.path}", file=path,
+                                field=f"{where}.object_name", line=entry.line("object_name"))
+        if name in seen:
+            raise WorkbookError(f"{name!r} is requested twice", file=path, field=f"{where}.object_name",
+                                line=entry.line("object_name"))
+        seen.add(name)
+        pick = _request_pose(path, entry, "pick_pose", where)
+        place = _request_pose(path, entry, "place_pose", where)
+        out.append({**entry, "pick": pick, "place": place})
     return out
 
 
@@ -200,11 +260,13 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
     the pick pose's distance (m) from the centre of the object's visible
     points (rendered with `seed`)."""
     from .camera import frame_to_cloud
+    from .catalogue import Catalogue, load_catalogue
     from .scene import build_scene
-    from .worlds import load_pick_list, load_world
+    from .worlds import load_world, world_pick_list
+    catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
     world_spec = load_world(world)
-    requests = load_requests(path)
-    pick_list = load_pick_list(pick_list if pick_list is not None else world_spec.test_scene_num)
+    pick_list = world_pick_list(world_spec, catalogue, pick_list)
+    requests = load_requests(path, catalogue, world_spec.test_scene_num)
     boxes = {b.group: b for b in world_spec.boxes}
     with build_scene(world_spec, catalogue) as scene:
         cloud = frame_to_cloud(scene.camera().render(seed=seed))

@@ -9,18 +9,31 @@ unknown name is an error that names the file and the line.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .catalogue import DATA_DIR, Catalogue, _colour, _Ctx, _number, _vector
-from .errors import WorkbookError
-from .yamlio import load_yaml
+from .catalogue import (DATA_DIR, MAX_ANGLE, NAME_RULE, Catalogue, _colour, _Ctx, _number, _vector, is_number,
+                        valid_name)
+from .errors import WorkbookError, excerpt
+from .yamlio import checked_path, load_yaml
 
 LAYOUT_FILE = DATA_DIR / "layout.yaml"
 BOXES_FILE = DATA_DIR / "dropbox.yaml"
 WORLD_NAMES = ("1", "2", "3", "challenge")
+PICK_LISTS = (1, 2, 3, 4)   # the test_scene_num of the built-in pick lists (4: the challenge world)
+
+# Bounds on what a world, layout or box file may say (metres, radians).
+MAX_REACH = 20.0            # |x|, |y| of anything placed in the world
+MAX_HEIGHT = 5.0            # z of anything placed, and a table's height
+MAX_FURNITURE = 20.0        # a table's or a drop box's extent
+MAX_PLACED = 100            # objects in one world, items in one pick list
+MAX_BOXES = 8
+MAX_TABLES = 16
+MAX_SCENE_NUM = 10 ** 6
+WORLD_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")   # it becomes part of file names
 
 
 @dataclass(frozen=True)
@@ -110,6 +123,7 @@ class World:
     robot: RobotMount
     camera: CameraSpec
     distractors: Path | None = None
+    scene_num_line: int | None = None   # the line of test_scene_num in the world file
 
     def names(self, include_distractors: bool = False) -> list:
         return [p.name for p in self.objects if include_distractors or not p.distractor]
@@ -154,40 +168,59 @@ def _mapping(ctx, data, what):
     return data
 
 
+def _section(ctx, data, key, what):
+    """The mapping `data[key]` (an empty one if missing or null)."""
+    value = data.get(key, {})
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        ctx.fail(data, key, key, f"expected a mapping of {what}, got {excerpt(value)}")
+    return value
+
+
 def _parse_tables(ctx, tables, where="tables") -> dict:
-    if not isinstance(tables, dict) or not tables:
-        raise WorkbookError("expected a mapping of table name: {centre, size, height}",
+    if not isinstance(tables, dict) or not tables or len(tables) > MAX_TABLES:
+        raise WorkbookError(f"expected a mapping of 1 to {MAX_TABLES} table name: {{centre, size, height}}",
                             file=ctx.path, field=where)
     out = {}
     for name, t in tables.items():
+        if not valid_name(name):
+            ctx.fail(tables, name, f"{where}.{excerpt(name)}", f"table {NAME_RULE}")
         w = f"{where}.{name}"
         if not isinstance(t, dict):
             ctx.fail(tables, name, w, "expected a mapping with centre, size and height")
-        out[name] = Table(name=name, centre=_vector(ctx, t, "centre", w, n=2),
-                          size=_vector(ctx, t, "size", w, n=2, positive=True),
-                          height=_number(ctx, t, "height", w, positive=True),
-                          yaw=_number(ctx, t, "yaw", w, default=0.0))
+        out[name] = Table(name=name, centre=_vector(ctx, t, "centre", w, n=2, low=-MAX_REACH, high=MAX_REACH),
+                          size=_vector(ctx, t, "size", w, n=2, positive=True, high=MAX_FURNITURE),
+                          height=_number(ctx, t, "height", w, positive=True, high=MAX_HEIGHT),
+                          yaw=_number(ctx, t, "yaw", w, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE))
     return out
 
 
 def _parse_boxes(ctx, boxes, where="boxes") -> list:
-    if not isinstance(boxes, list) or not boxes:
-        raise WorkbookError("expected a list of drop boxes", file=ctx.path, field=where)
+    if not isinstance(boxes, list) or not boxes or len(boxes) > MAX_BOXES:
+        raise WorkbookError(f"expected a list of 1 to {MAX_BOXES} drop boxes", file=ctx.path, field=where)
     out = []
     for i, b in enumerate(boxes):
         w = f"{where}[{i}]"
         if not isinstance(b, dict):
             raise WorkbookError("expected a mapping", file=ctx.path, field=w)
         for key in ("name", "arm", "group"):
-            if not isinstance(b.get(key), str):
-                ctx.fail(b, key if key in b else None, f"{w}.{key}", "expected a name")
+            if not valid_name(b.get(key)):
+                ctx.fail(b, key if key in b else None, f"{w}.{key}",
+                         f"expected a name ({NAME_RULE}), got {excerpt(b.get(key))}")
         if b["arm"] not in ("left", "right"):
-            ctx.fail(b, "arm", f"{w}.arm", f"expected left or right, got {b['arm']!r}")
+            ctx.fail(b, "arm", f"{w}.arm", f"expected left or right, got {excerpt(b['arm'])}")
+        position = _vector(ctx, b, "position", w, low=-MAX_REACH, high=MAX_REACH)
+        if not 0 <= position[2] <= MAX_HEIGHT:
+            ctx.fail(b, "position", f"{w}.position", f"expected a height (z) in [0, {MAX_HEIGHT}] m, got {position[2]}")
+        size = _vector(ctx, b, "size", w, positive=True, high=MAX_FURNITURE)
+        wall = _number(ctx, b, "wall", w, default=0.01, positive=True)
+        if wall >= min(size[:2]) / 2:
+            ctx.fail(b, "wall", f"{w}.wall", f"expected a wall thinner than half the box ({min(size[:2]) / 2:g} m), "
+                     f"got {wall:g}")
         out.append(DropBox(name=b["name"], arm=b["arm"], group=b["group"],
                            colour=_colour(ctx, b, "colour", f"{w}.colour", b.get("colour")),
-                           position=_vector(ctx, b, "position", w),
-                           size=_vector(ctx, b, "size", w, positive=True),
-                           wall=_number(ctx, b, "wall", w, default=0.01, positive=True)))
+                           position=position, size=size, wall=wall))
     groups = [b.group for b in out]
     if len(set(groups)) != len(groups):
         raise WorkbookError(f"two boxes share a group: {groups}", file=ctx.path, field=where)
@@ -196,7 +229,7 @@ def _parse_boxes(ctx, boxes, where="boxes") -> list:
 
 def load_boxes(path=None) -> list:
     """The drop boxes (default: `data/dropbox.yaml`)."""
-    path = Path(path) if path is not None else BOXES_FILE
+    path = checked_path(path, "box file") if path is not None else BOXES_FILE
     ctx = _Ctx(path)
     data = _mapping(ctx, load_yaml(path), "a 'boxes' list")
     return _parse_boxes(ctx, data.get("boxes"))
@@ -204,28 +237,36 @@ def load_boxes(path=None) -> list:
 
 def load_layout(path=None):
     """Tables, robot mount and camera (default: `data/layout.yaml`)."""
-    path = Path(path) if path is not None else LAYOUT_FILE
+    path = checked_path(path, "layout file") if path is not None else LAYOUT_FILE
     ctx = _Ctx(path)
     data = _mapping(ctx, load_yaml(path), "tables, robot and camera")
     tables = _parse_tables(ctx, data.get("tables"))
-    r = data.get("robot", {}) or {}
+    r = _section(ctx, data, "robot", "robot figures")
     d = RobotMount()
-    robot = RobotMount(base_size=_vector(ctx, r, "base_size", "robot", positive=True, default=d.base_size),
-                       base_link_z=_number(ctx, r, "base_link_z", "robot", default=d.base_link_z),
-                       torso_origin=_vector(ctx, r, "torso_origin", "robot", default=d.torso_origin),
-                       torso_lift=_number(ctx, r, "torso_lift", "robot", default=d.torso_lift))
-    c = data.get("camera", {}) or {}
+    robot = RobotMount(base_size=_vector(ctx, r, "base_size", "robot", positive=True, default=d.base_size,
+                                         high=MAX_FURNITURE),
+                       base_link_z=_number(ctx, r, "base_link_z", "robot", default=d.base_link_z, low=0, high=1),
+                       torso_origin=_vector(ctx, r, "torso_origin", "robot", default=d.torso_origin, low=-2, high=2),
+                       torso_lift=_number(ctx, r, "torso_lift", "robot", default=d.torso_lift, low=0.0, high=0.33))
+    c = _section(ctx, data, "camera", "camera figures")
     dc = CameraSpec()
-    camera = CameraSpec(mount=_vector(ctx, c, "mount", "camera", default=dc.mount),
-                        pitch=_number(ctx, c, "pitch", "camera", default=dc.pitch),
-                        width=int(_number(ctx, c, "width", "camera", default=dc.width, positive=True)),
-                        height=int(_number(ctx, c, "height", "camera", default=dc.height, positive=True)),
-                        hfov=_number(ctx, c, "hfov", "camera", default=dc.hfov, positive=True),
-                        near=_number(ctx, c, "near", "camera", default=dc.near, positive=True),
-                        far=_number(ctx, c, "far", "camera", default=dc.far, positive=True))
+    camera = CameraSpec(mount=_vector(ctx, c, "mount", "camera", default=dc.mount, low=-2, high=2),
+                        pitch=_number(ctx, c, "pitch", "camera", default=dc.pitch, low=-MAX_ANGLE, high=MAX_ANGLE),
+                        width=_whole(ctx, c, "width", "camera", dc.width, 16, 4096),
+                        height=_whole(ctx, c, "height", "camera", dc.height, 16, 4096),
+                        hfov=_number(ctx, c, "hfov", "camera", default=dc.hfov, positive=True, high=3.1),
+                        near=_number(ctx, c, "near", "camera", default=dc.near, positive=True, high=100),
+                        far=_number(ctx, c, "far", "camera", default=dc.far, positive=True, high=100))
     if camera.far <= camera.near:
         ctx.fail(c, "far", "camera.far", f"expected more than camera.near ({camera.near}), got {camera.far}")
     return tables, robot, camera
+
+
+def _whole(ctx, d, key, where, default, low, high) -> int:
+    value = d.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        ctx.fail(d, key, f"{where}.{key}", f"expected a whole number in [{low}, {high}], got {excerpt(value)}")
+    return int(value)
 
 
 def world_path(world) -> Path:
@@ -234,15 +275,31 @@ def world_path(world) -> Path:
     key = str(world)
     if key in WORLD_NAMES:
         return DATA_DIR / "worlds" / (f"world{key}.yaml" if key.isdigit() else f"{key}.yaml")
-    path = Path(key)
+    path = checked_path(key, "world file")
     if path.suffix in (".yaml", ".yml"):
         return path
-    raise WorkbookError(f"unknown world {world!r}: expected 1, 2, 3, challenge or a .yaml file")
+    raise WorkbookError(f"unknown world {excerpt(key)}: expected 1, 2, 3, challenge or a .yaml file")
+
+
+def _pose(ctx, o, w) -> tuple:
+    pose = o.get("pose")
+    if not (isinstance(pose, list) and len(pose) in (4, 6) and all(is_number(v) for v in pose)):
+        ctx.fail(o, "pose" if "pose" in o else None, f"{w}.pose",
+                 f"expected [x, y, z, yaw] or [x, y, z, yaw, roll, pitch], got {excerpt(pose)}")
+    x, y, z, *angles = pose
+    if abs(x) > MAX_REACH or abs(y) > MAX_REACH or not -1.0 <= z <= MAX_HEIGHT:
+        ctx.fail(o, "pose", f"{w}.pose", f"expected |x|, |y| <= {MAX_REACH} m and z in [-1, {MAX_HEIGHT}] m, "
+                 f"got {excerpt(pose)}")
+    if any(abs(a) > MAX_ANGLE for a in angles):
+        ctx.fail(o, "pose", f"{w}.pose", f"expected angles within +-{MAX_ANGLE} rad, got {excerpt(pose)}")
+    return tuple(float(v) for v in pose) + (0.0,) * (6 - len(pose))
 
 
 def load_world(world, layout=None, boxes=None) -> World:
     """Read a world: its objects and poses, with the default furniture and
-    boxes unless the world file gives its own `tables` and `boxes`."""
+    boxes unless the world file gives its own `tables` and `boxes`. Its
+    `name` (default: the file's stem) must be a plain name, since output
+    files are named after it."""
     path = world_path(world)
     ctx = _Ctx(path)
     data = _mapping(ctx, load_yaml(path), "name, test_scene_num and objects")
@@ -250,45 +307,73 @@ def load_world(world, layout=None, boxes=None) -> World:
     if "tables" in data:
         tables = _parse_tables(ctx, data["tables"])
     box_list = _parse_boxes(ctx, data["boxes"]) if "boxes" in data else load_boxes(boxes)
+    name = data.get("name", path.stem)
+    if not (isinstance(name, str) and WORLD_NAME.fullmatch(name)):
+        ctx.fail(data, "name" if "name" in data else None, "name",
+                 "expected a world name of 1 to 64 letters, digits, _, - and . (not first), as output files are "
+                 f"named after it; got {excerpt(name)}" + ("" if "name" in data else " (the file's name)"))
     num = data.get("test_scene_num")
-    if isinstance(num, bool) or not isinstance(num, int):
+    if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_SCENE_NUM:
         ctx.fail(data, "test_scene_num" if "test_scene_num" in data else None, "test_scene_num",
-                 f"expected a whole number, got {num!r}")
+                 f"expected a whole number in [1, {MAX_SCENE_NUM}], got {excerpt(num)}")
     objects = data.get("objects")
-    if not isinstance(objects, list):
+    if not isinstance(objects, list) or len(objects) > MAX_PLACED:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",
-                 "expected a list of {name, pose}")
+                 f"expected a list of at most {MAX_PLACED} {{name, pose}}, got {excerpt(objects)}")
     placements = []
     for i, o in enumerate(objects):
         w = f"objects[{i}]"
-        if not isinstance(o, dict) or not isinstance(o.get("name"), str):
-            raise WorkbookError("expected {name: ..., pose: [x, y, z, yaw]}", file=path, field=w)
-        pose = o.get("pose")
-        ok = isinstance(pose, list) and len(pose) in (4, 6) and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in pose)
-        if not ok:
-            ctx.fail(o, "pose" if "pose" in o else None, f"{w}.pose",
-                     f"expected [x, y, z, yaw] or [x, y, z, yaw, roll, pitch], got {pose!r}")
-        pose = [float(v) for v in pose] + [0.0] * (6 - len(pose))
-        placements.append(Placement(name=o["name"], pose=tuple(pose),
-                                    distractor=bool(o.get("distractor", False)), line=o.line()))
+        if not isinstance(o, dict) or not valid_name(o.get("name")):
+            line = o.line() if isinstance(o, dict) else data.line("objects")
+            raise WorkbookError(f"expected {{name: ..., pose: [x, y, z, yaw]}} with a name ({NAME_RULE})",
+                                file=path, field=w, line=line)
+        distractor = o.get("distractor", False)
+        if not isinstance(distractor, bool):
+            ctx.fail(o, "distractor", f"{w}.distractor", f"expected true or false, got {excerpt(distractor)}")
+        placements.append(Placement(name=o["name"], pose=_pose(ctx, o, w), distractor=distractor, line=o.line()))
     names = [p.name for p in placements]
     if len(set(names)) != len(names):
-        raise WorkbookError(f"an object is placed twice: {names}", file=path, field="objects")
+        raise WorkbookError(f"an object is placed twice: {excerpt(names)}", file=path, field="objects")
     distractors = None
     if "distractors" in data:
-        distractors = (path.parent / str(data["distractors"])).resolve()
-    return World(name=str(data.get("name", path.stem)), test_scene_num=num, path=path,
+        value = data["distractors"]
+        if not isinstance(value, str) or not value:
+            ctx.fail(data, "distractors", "distractors", f"expected a catalogue file path, got {excerpt(value)}")
+        try:
+            distractors = (path.parent / checked_path(value, "distractor catalogue")).resolve()
+        except WorkbookError as exc:
+            ctx.fail(data, "distractors", "distractors", str(exc))
+    return World(name=name, test_scene_num=num, path=path,
                  objects=placements, tables=tables, boxes=box_list, robot=robot, camera=camera,
-                 distractors=distractors)
+                 distractors=distractors, scene_num_line=data.line("test_scene_num"))
 
 
 def pick_list_path(world) -> Path:
+    """The built-in pick list of 1, 2, 3 or 'challenge' (or of test scene
+    1 to 4), or `world` itself if it is a path to a YAML file."""
     key = str(world)
     num = {"challenge": "4"}.get(key, key)
     if num in ("1", "2", "3", "4"):
         return DATA_DIR / "pick_lists" / f"pick_list_{num}.yaml"
-    return Path(key)
+    path = checked_path(key, "pick list")
+    if path.suffix in (".yaml", ".yml"):
+        return path
+    raise WorkbookError(f"no built-in pick list {excerpt(key)}: expected 1, 2, 3, challenge or a .yaml file")
+
+
+def world_pick_list(world: World, catalogue: Catalogue | None = None, pick_list=None) -> "PickList":
+    """The pick list for `world`: `pick_list` (a path) if given, else the
+    built-in one of its test_scene_num; checked against the catalogue and
+    the world's box groups. A world whose test_scene_num has no built-in
+    list is an error naming the world file's line."""
+    groups = [b.group for b in world.boxes]
+    if pick_list is not None:
+        return load_pick_list(pick_list, catalogue, groups=groups)
+    if world.test_scene_num not in PICK_LISTS:
+        raise WorkbookError(f"there is no built-in pick list for test scene {world.test_scene_num} (only for "
+                            f"{', '.join(map(str, PICK_LISTS))}); give one with --pick-list",
+                            file=world.path, line=world.scene_num_line, field="test_scene_num")
+    return load_pick_list(world.test_scene_num, catalogue, groups=groups)
 
 
 def load_pick_list(world, catalogue: Catalogue | None = None, groups=None) -> PickList:
@@ -298,19 +383,26 @@ def load_pick_list(world, catalogue: Catalogue | None = None, groups=None) -> Pi
     ctx = _Ctx(path)
     data = _mapping(ctx, load_yaml(path), "test_scene_num and object_list")
     items = data.get("object_list")
-    if not isinstance(items, list):
+    if not isinstance(items, list) or len(items) > MAX_PLACED:
         ctx.fail(data, "object_list" if "object_list" in data else None, "object_list",
-                 "expected a list of {name, group}")
+                 f"expected a list of at most {MAX_PLACED} {{name, group}}, got {excerpt(items)}")
+    num = data.get("test_scene_num")
+    if num is not None and (isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_SCENE_NUM):
+        ctx.fail(data, "test_scene_num", "test_scene_num", f"expected a whole number in [1, {MAX_SCENE_NUM}], "
+                 f"got {excerpt(num)}")
     out = []
     for i, it in enumerate(items):
         w = f"object_list[{i}]"
-        if not isinstance(it, dict) or not isinstance(it.get("name"), str) or not isinstance(it.get("group"), str):
+        if not isinstance(it, dict) or not valid_name(it.get("name")) or not valid_name(it.get("group")):
             line = it.line() if isinstance(it, dict) else data.line("object_list")
-            raise WorkbookError("expected {name: ..., group: ...}", file=path, field=w, line=line)
+            raise WorkbookError(f"expected {{name: ..., group: ...}} with names ({NAME_RULE})", file=path,
+                                field=w, line=line)
         if groups is not None and it["group"] not in groups:
-            ctx.fail(it, "group", f"{w}.group", f"expected one of {', '.join(groups)}, got {it['group']!r}")
+            ctx.fail(it, "group", f"{w}.group", f"expected one of {', '.join(groups)}, got {excerpt(it['group'])}")
+        if any(p.name == it["name"] for p in out):
+            ctx.fail(it, "name", f"{w}.name", f"{it['name']!r} is listed twice")
         out.append(PickItem(name=it["name"], group=it["group"], line=it.line()))
-    pick_list = PickList(test_scene_num=data.get("test_scene_num"), items=out, path=path)
+    pick_list = PickList(test_scene_num=num, items=out, path=path)
     if catalogue is not None:
         pick_list.check_names(catalogue)
     return pick_list
