@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -36,10 +37,16 @@ from pathlib import Path
 import numpy as np
 
 from .catalogue import Catalogue, load_catalogue
-from .errors import WorkbookError
+from .errors import WorkbookError, excerpt, quiet_import
 from .yamlio import atomic_write, atomic_write_text
 
 CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
+MAX_MANIFEST_BYTES = 1_000_000
+MAX_CHUNK_BYTES = 200_000_000        # one chunk file; a chunk of 25 views is about 1 MB
+MAX_CHUNK_UNPACKED = 1_000_000_000   # its arrays once decompressed
+CHUNK_ARRAYS = {"views": 1, "sizes": 1, "purity": 1, "viewpoints": 2, "missed": 1,
+                "points": 2, "colors": 2, "normals": 2, "weights": 1}   # name: dimensions
+_CHUNK_NAME = re.compile(r"[A-Za-z0-9_]{1,64}_[0-9]{4,}\.npz")
 
 
 @dataclass(frozen=True)
@@ -195,8 +202,33 @@ def _chunk_path(out: Path, name: str, index: int) -> Path:
     return out / "chunks" / f"{name}_{index:04d}.npz"
 
 
+_WATCHING = {"pid": None}
+
+
+def exit_with_parent(poll_seconds: float = 1.0) -> None:
+    """In a worker process (joblib's loky), start a daemon thread that ends
+    the process as soon as its parent is gone (the worker is re-parented),
+    so that workers do not outlive a killed capture. Does nothing in the
+    main process. The poll only decides when to exit, never a result."""
+    import multiprocessing
+    import os
+    import threading
+    if multiprocessing.current_process().name == "MainProcess" or _WATCHING["pid"] == os.getpid():
+        return
+    _WATCHING["pid"] = os.getpid()
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll_seconds)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig, out: str) -> str:
     """Capture views [index*chunk, (index+1)*chunk) of object `name` into one file."""
+    exit_with_parent()
+    quiet_import("pybullet")
     out = Path(out)
     path = _chunk_path(out, name, index)
     if path.exists():
@@ -233,24 +265,38 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     from joblib import Parallel, delayed
     from tqdm.auto import tqdm
 
+    from .yamlio import check_out_dir
     config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed, mode=mode)).validate()
+    if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
+        raise WorkbookError(f"expected a whole number >= 0, got {excerpt(config.seed)}", field="seed")
+    if isinstance(workers, bool) or not isinstance(workers, int) or not (workers == -1 or workers >= 1):
+        raise WorkbookError(f"expected a number of processes >= 1, or -1 for one per core, got {excerpt(workers)}",
+                            field="workers")
     catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
-    out = Path(out)
+    out = check_out_dir(out, "out")
+    manifest_path = out / "capture.json"
+    identity = json.loads(json.dumps({"config": config.as_dict(), "catalogue": str(catalogue.path),
+                                      "catalogue_hash": catalogue_hash(catalogue), "objects": catalogue.names}))
+    stale = False
+    if manifest_path.exists() or manifest_path.is_symlink():
+        try:
+            old = read_manifest(manifest_path)
+        except WorkbookError as exc:
+            if not overwrite:
+                raise WorkbookError(f"{exc}; use another --out, delete it, or pass --overwrite") from None
+            stale = True
+        else:
+            stale = {k: old.get(k) for k in identity} != identity
+            if stale and not overwrite:
+                raise WorkbookError("this folder holds a capture with other settings; use another --out, "
+                                    "delete it, or pass --overwrite", file=manifest_path)
     try:
         (out / "chunks").mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise WorkbookError(f"cannot create the capture folder ({exc.strerror})", file=out) from None
-    manifest_path = out / "capture.json"
-    identity = json.loads(json.dumps({"config": config.as_dict(), "catalogue": str(catalogue.path),
-                                      "catalogue_hash": catalogue_hash(catalogue), "objects": catalogue.names}))
-    if manifest_path.exists():
-        old = json.loads(manifest_path.read_text())
-        if {k: old.get(k) for k in identity} != identity:
-            if not overwrite:
-                raise WorkbookError("this folder holds a capture with other settings; use another --out, "
-                                    "delete it, or pass --overwrite", file=manifest_path)
-            for stale in list((out / "chunks").glob("*.npz")) + list(out.glob("features-*.npz")):
-                stale.unlink()
+    if stale:
+        for old_file in list((out / "chunks").glob("*.npz")) + list(out.glob("features-*.npz")):
+            old_file.unlink()
     atomic_write_text(manifest_path, json.dumps({**identity, "complete": False}, indent=2))
     n_chunks = -(-config.samples_per_object // config.chunk)
     tasks = [(name, i, c) for i, name in enumerate(catalogue.names) for c in range(n_chunks)
@@ -274,24 +320,21 @@ def load_capture(out) -> dict:
     """Every stored cluster of a capture folder: `clusters` (list of Clouds),
     `labels` (K,) object indices, `names`, `missed` views, and `hash`."""
     from .cloud import Cloud
-    out = Path(out)
+    from .yamlio import checked_path
+    out = checked_path(out, "capture folder")
     manifest_path = out / "capture.json"
-    if not manifest_path.is_file():
+    if not (manifest_path.exists() or manifest_path.is_symlink()):
         raise WorkbookError("no capture here (capture.json is missing): run `python -m workbook capture` first",
                             file=out)
-    manifest = json.loads(manifest_path.read_text())
+    manifest = read_manifest(manifest_path)
     names = manifest["objects"]
     clusters, labels, missed = [], [], 0
     digest = hashlib.sha256()
     for path in sorted((out / "chunks").glob("*.npz")):
         name = path.stem.rsplit("_", 1)[0]
-        if name not in names:
+        if name not in names or not _CHUNK_NAME.fullmatch(path.name):
             continue
-        try:
-            with np.load(path) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise WorkbookError(f"unreadable capture chunk ({exc}); delete it and capture again", file=path) from None
+        arrays = read_chunk(path)
         digest.update(path.name.encode())
         for key in ("views", "points", "colors", "normals", "weights"):   # all that training reads
             digest.update(arrays[key].tobytes())
@@ -304,3 +347,78 @@ def load_capture(out) -> dict:
         missed += len(arrays["missed"])
     return {"clusters": clusters, "labels": np.array(labels, dtype=np.int64), "names": names, "missed": missed,
             "hash": digest.hexdigest()[:16], "manifest": manifest}
+
+
+def read_manifest(path) -> dict:
+    """A capture's capture.json, checked: a JSON object with `objects` (a
+    list of different object names), `config` (with whole numbers `seed`
+    and `samples_per_object`), `catalogue` and `catalogue_hash` (strings)."""
+    from .catalogue import MAX_OBJECTS, valid_name
+    from .yamlio import read_text
+    path = Path(path)
+    text = read_text(path, "capture manifest", MAX_MANIFEST_BYTES)
+    try:
+        manifest = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise WorkbookError(f"not JSON ({exc.msg})", file=path, line=exc.lineno) from None
+    except RecursionError:
+        raise WorkbookError("not JSON (nested too deep)", file=path) from None
+    if not isinstance(manifest, dict):
+        raise WorkbookError(f"expected a JSON object, got {excerpt(manifest)}", file=path)
+    objects = manifest.get("objects")
+    if (not isinstance(objects, list) or not 0 < len(objects) <= MAX_OBJECTS or not all(map(valid_name, objects))
+            or len(set(objects)) != len(objects)):
+        raise WorkbookError(f"expected a list of different object names, got {excerpt(objects)}", file=path,
+                            field="objects")
+    config = manifest.get("config")
+    if not isinstance(config, dict):
+        raise WorkbookError(f"expected a mapping, got {excerpt(config)}", file=path, field="config")
+    for key in ("seed", "samples_per_object"):
+        value = config.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise WorkbookError(f"expected a whole number >= 0, got {excerpt(value)}", file=path, field=f"config.{key}")
+    for key in ("catalogue", "catalogue_hash"):
+        if not isinstance(manifest.get(key), str):
+            raise WorkbookError(f"expected a string, got {excerpt(manifest.get(key))}", file=path, field=key)
+    return manifest
+
+
+def read_chunk(path) -> dict:
+    """The arrays of one capture chunk, checked: exactly CHUNK_ARRAYS (no
+    pickles), bounded once decompressed, of consistent lengths (`sizes`
+    adding up to the points), finite, and of the expected widths."""
+    import zipfile
+
+    from .yamlio import regular_file
+    path, _ = regular_file(path, "capture chunk", MAX_CHUNK_BYTES)
+    hint = "; delete it and capture again"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+            if sum(m.file_size for m in members) > MAX_CHUNK_UNPACKED:
+                raise WorkbookError(f"unpacks to more than {MAX_CHUNK_UNPACKED} bytes{hint}", file=path)
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in CHUNK_ARRAYS if k not in z.files]
+            if missing:
+                raise WorkbookError(f"an unreadable capture chunk: no array {missing[0]!r}{hint}", file=path)
+            arrays = {k: z[k] for k in CHUNK_ARRAYS}
+    except WorkbookError:
+        raise
+    except Exception as exc:  # zipfile and numpy raise many kinds on a corrupted file
+        raise WorkbookError(f"an unreadable capture chunk ({type(exc).__name__}){hint}", file=path) from None
+    for key, ndim in CHUNK_ARRAYS.items():
+        a = arrays[key]
+        if a.ndim != ndim or a.dtype.kind not in "iuf" or (ndim == 2 and a.shape[1] != 3):
+            raise WorkbookError(f"{key}: expected a {'(N, 3)' if ndim == 2 else '1-D'} numeric array, got "
+                                f"{a.dtype} {a.shape}{hint}", file=path)
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            raise WorkbookError(f"{key}: holds NaN or infinite values{hint}", file=path)
+    sizes, n = arrays["sizes"], len(arrays["points"])
+    if sizes.dtype.kind not in "iu" or (sizes < 0).any() or int(sizes.sum()) != n:
+        raise WorkbookError(f"sizes: expected counts >= 0 adding up to the {n} points{hint}", file=path)
+    if any(len(arrays[k]) != n for k in ("colors", "normals", "weights")):
+        raise WorkbookError(f"points, colors, normals and weights: expected {n} rows each{hint}", file=path)
+    if any(len(arrays[k]) != len(sizes) for k in ("views", "purity", "viewpoints")):
+        raise WorkbookError(f"views, purity and viewpoints: expected one per stored view ({len(sizes)}){hint}",
+                            file=path)
+    return arrays

@@ -2,19 +2,24 @@
 
 Every command takes `--json` (machine-readable output on stdout) and
 `--catalogue FILE` (your own objects instead of the built-in catalogue).
-Bad input prints one line naming the file or value and exits with status 2.
+Bad input prints one line naming the file (line and field) or value and
+exits with status 2; anything else that goes wrong is a bug, said in one
+line with exit status 1 (`--debug` adds the traceback). Every command
+checks its arguments and its output paths before it writes anything.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .errors import WorkbookError
+from .errors import WorkbookError, excerpt, one_line, quiet_import
 
 
 def _common() -> argparse.ArgumentParser:
@@ -22,7 +27,92 @@ def _common() -> argparse.ArgumentParser:
     common.add_argument("--json", action="store_true", help="print machine-readable JSON")
     common.add_argument("--catalogue", metavar="FILE", default=None,
                         help="object catalogue YAML (default: the built-in data/catalogue.yaml)")
+    common.add_argument("--debug", action="store_true", help="on an unexpected error, print the traceback")
     return common
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error on one line (exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+# Every numeric option's range: (low, high), checked before a command runs.
+ARG_RANGES = {
+    "seed": (0, 2 ** 32 - 1),
+    "samples_per_object": (1, 100_000),
+    "scenes": (1, 10_000),
+    "attempts": (1, 100),
+    "clutter": (0, 10_000),
+}
+MAX_WORKERS = 256
+
+# Each command's output paths: (option, "folder" or the file endings it may have).
+OUTPUTS = {
+    "perceive": (("out", "folder"), ("cloud", (".pcd", ".ply"))),
+    "capture": (("out", "folder"),),
+    "train": (("out", (".skops",)), ("report", "folder")),
+    "recognize": (("out", "folder"),),
+    "clutter": (("png", (".png",)),),
+    "run": (("out", "folder"),),
+}
+
+
+def check_args(args) -> None:
+    """Refuse (WorkbookError naming the option) a numeric option out of range
+    or an output path that cannot be written, before anything runs."""
+    from .yamlio import check_out_dir, check_out_file
+    for name, (low, high) in ARG_RANGES.items():
+        value = getattr(args, name, None)
+        if value is not None and not low <= value <= high:
+            raise WorkbookError(f"expected a whole number in [{low}, {high}], got {excerpt(value)}",
+                                field="--" + name.replace("_", "-"))
+    workers = getattr(args, "workers", None)
+    if workers is not None and not (workers == -1 or 1 <= workers <= MAX_WORKERS):
+        raise WorkbookError(f"expected a number of processes in [1, {MAX_WORKERS}], or -1 for one per core, "
+                            f"got {excerpt(workers)}", field="--workers")
+    for option, kind in OUTPUTS.get(args.command, ()):
+        value = getattr(args, option, None)
+        if value is None:
+            continue
+        if kind == "folder":
+            check_out_dir(value, "--" + option)
+        else:
+            check_out_file(value, "--" + option, kind)
+
+
+def _flush_c_stdio():
+    """Flush C's stdio buffers (PyBullet and Open3D print through them)."""
+    import ctypes
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+
+
+@contextlib.contextmanager
+def quiet_stdout(enabled: bool = True):
+    """While enabled, stdout is kept for the JSON alone: what Python code
+    prints goes to stderr, and what C libraries print at the file-descriptor
+    level (PyBullet's banner and warnings, Open3D's) is dropped."""
+    if not enabled:
+        yield
+        return
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    _flush_c_stdio()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        _flush_c_stdio()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
 
 
 def _table(rows, headers) -> str:
@@ -150,12 +240,11 @@ def cmd_recognize(args) -> dict:
     from .perception import match_clusters
     from .recognition import card_matches_catalogue, plan_requests, recognize, write_requests
     from .scene import build_scene
-    from .worlds import load_pick_list, load_world
+    from .worlds import load_world, world_pick_list
 
     catalogue = load_catalogue(args.catalogue)
     world = load_world(args.world)
-    pick_list = load_pick_list(args.pick_list if args.pick_list else world.test_scene_num, catalogue,
-                               groups=[b.group for b in world.boxes])
+    pick_list = world_pick_list(world, catalogue, args.pick_list)
     model, card = load_model(args.model or DEFAULT_MODEL)
     card_matches_catalogue(card, catalogue)
     out = Path(args.out) / f"output_{world.test_scene_num}.yaml"
@@ -199,7 +288,12 @@ def cmd_grade(args) -> dict:
 
 
 def cmd_clutter(args) -> dict:
+    from .catalogue import load_catalogue
+    from .classifier import DEFAULT_MODEL, load_model
     from .clutter import accuracy_by_visibility, run_clutter
+    from .recognition import card_matches_catalogue
+    _, card = load_model(args.model or DEFAULT_MODEL)   # checked here, before any worker loads it
+    card_matches_catalogue(card, load_catalogue(args.catalogue))
     t0 = time.perf_counter()
     records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json)
     rows = accuracy_by_visibility(records)
@@ -225,6 +319,7 @@ def cmd_run(args) -> dict:
     from .classifier import DEFAULT_MODEL, load_model
     from .pick import run_clutter_picks, run_world
     from .recognition import card_matches_catalogue
+    from .worlds import load_world, world_pick_list
 
     catalogue = load_catalogue(args.catalogue)
     model, card = load_model(args.model or DEFAULT_MODEL)
@@ -246,6 +341,8 @@ def cmd_run(args) -> dict:
                   f"{time.perf_counter() - t0:.0f} s")
         return summary
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
+    for w in worlds:   # every world and its pick list checked before the first one runs
+        world_pick_list(load_world(w), catalogue)
     reports = [run_world(w, catalogue=catalogue, model=model, card=card, seed=args.seed, assist=args.assist,
                          max_attempts=args.attempts, out_dir=args.out, gui=args.gui, progress=not args.json)
                for w in worlds]
@@ -288,7 +385,7 @@ def _jsonable(o):
 
 def build_parser() -> argparse.ArgumentParser:
     common = _common()
-    parser = argparse.ArgumentParser(prog="python -m workbook", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="python -m workbook", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("catalogue", parents=[common], help="list (and check) the object catalogue")
     p.set_defaults(func=cmd_catalogue)
@@ -354,13 +451,36 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one command. The one place where errors become exit statuses:
+    bad input (WorkbookError) is one line and 2, Ctrl-C one line and 130,
+    anything else one line saying it is a bug and 1 (with --debug, the
+    traceback too). Python warnings are hidden unless --debug."""
+    import traceback
+    import warnings
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug, as_json = getattr(args, "debug", False), getattr(args, "json", False)
     try:
-        result = args.func(args)
+        with warnings.catch_warnings():
+            if not debug:
+                warnings.simplefilter("ignore")
+            check_args(args)
+            quiet_import("pybullet")
+            with quiet_stdout(as_json):
+                result = args.func(args)
+            text = json.dumps(result, indent=2, default=_jsonable, allow_nan=False) if as_json else None
     except WorkbookError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.json:
-        print(json.dumps(result, indent=2, default=_jsonable))
+    except KeyboardInterrupt:
+        print("interrupted; run the same command to resume", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the one place that turns any other error into one line
+        if debug:
+            traceback.print_exc()
+        print(f"error: a bug in the workbook, not in your input ({type(exc).__name__}: {excerpt(str(exc), 120)}); "
+              "please report it" + ("" if debug else ", with the traceback that --debug prints"), file=sys.stderr)
+        return 1
+    if as_json:
+        print(text)
     return 0

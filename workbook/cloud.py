@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import WorkbookError
+from .errors import WorkbookError, excerpt
 from .yamlio import atomic_write
 
 def all_finite(values: np.ndarray) -> bool:
@@ -143,13 +143,100 @@ def _cloud_path(path) -> Path:
     return path
 
 
+MAX_CLOUD_BYTES = 2_000_000_000
+MAX_CLOUD_POINTS = 50_000_000
+_PCD_TYPES = ("ascii", "binary", "binary_compressed")
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _header_int(path, field, text) -> int:
+    if not (text.isdigit() and len(text) <= 12):
+        raise WorkbookError(f"expected a whole number, got {excerpt(text)}", file=path, field=field)
+    return int(text)
+
+
+def _check_pcd_header(path: Path, head: bytes, size: int) -> None:
+    """Refuse a PCD header that asks for more points than the file can hold."""
+    lines, offset = {}, 0
+    for raw in head.split(b"\n"):
+        offset += len(raw) + 1
+        line = raw.decode("ascii", "replace").strip()
+        if not line or line.startswith("#"):
+            continue
+        key, _, rest = line.partition(" ")
+        lines[key.upper()] = rest.split()
+        if key.upper() == "DATA":
+            break
+    else:
+        raise WorkbookError("not a PCD file: no DATA line in its header", file=path)
+    fields = lines.get("FIELDS") or []
+    sizes = [_header_int(path, "SIZE", v) for v in lines.get("SIZE", [])]
+    counts = [_header_int(path, "COUNT", v) for v in lines.get("COUNT", ["1"] * len(sizes))]
+    if not fields or len(sizes) != len(fields) or len(counts) != len(fields) or not all(1 <= n <= 8 for n in sizes):
+        raise WorkbookError("expected FIELDS, SIZE (1 to 8 bytes) and COUNT of one length", file=path, field="SIZE")
+    points = _header_int(path, "POINTS", (lines.get("POINTS") or ["?"])[0])
+    width = _header_int(path, "WIDTH", (lines.get("WIDTH") or [str(points)])[0])
+    height = _header_int(path, "HEIGHT", (lines.get("HEIGHT") or ["1"])[0])
+    data = (lines.get("DATA") or ["?"])[0].lower()
+    if data not in _PCD_TYPES:
+        raise WorkbookError(f"expected ascii, binary or binary_compressed, got {excerpt(data)}", file=path, field="DATA")
+    if width * height != points or points > MAX_CLOUD_POINTS:
+        raise WorkbookError(f"expected WIDTH x HEIGHT = POINTS <= {MAX_CLOUD_POINTS}, got {width} x {height} and "
+                            f"{points}", file=path, field="POINTS")
+    per_point = sum(n * c for n, c in zip(sizes, counts))
+    room = size - offset
+    need = {"binary": points * per_point, "ascii": points * len(fields),
+            "binary_compressed": 8 + points * per_point // 1000}[data]   # LZF shrinks at most about 100-fold
+    if need > room:
+        raise WorkbookError(f"the header claims {points} points, more than the file's {size} bytes can hold",
+                            file=path, field="POINTS")
+
+
+def _check_ply_header(path: Path, head: bytes, size: int) -> None:
+    """Refuse a PLY header whose element counts need more bytes than the file has."""
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        raise WorkbookError("not a PLY file: no 'ply' ... 'end_header' header", file=path)
+    binary, need, element = False, 0, None
+    for raw in head[:end].decode("ascii", "replace").splitlines():
+        words = raw.split()
+        if not words:
+            continue
+        if words[0] == "format" and len(words) >= 2:
+            binary = words[1] != "ascii"
+        elif words[0] == "element" and len(words) == 3:
+            element = _header_int(path, "element", words[2])
+            if element > MAX_CLOUD_POINTS * 10:
+                raise WorkbookError(f"expected at most {MAX_CLOUD_POINTS * 10} entries, got {element}",
+                                    file=path, field="element")
+        elif words[0] == "property" and element is not None and len(words) >= 3:
+            kind = words[2] if words[1] == "list" else words[1]   # a list takes at least its count
+            need += element * (_PLY_SIZES.get(kind, 1) if binary else 2)   # ascii: a digit and a separator
+    if need > size:
+        raise WorkbookError(f"the header claims more entries than the file's {size} bytes can hold", file=path,
+                            field="element")
+
+
 def load_cloud(path) -> Cloud:
-    """Read a PCD or PLY file into a Cloud (points and colours)."""
+    """Read a PCD or PLY file into a Cloud (points and colours). The file is
+    untrusted: its header may not ask for more points than its size can
+    hold, and points that are NaN or infinite are refused."""
     import open3d as o3d
+
+    from .yamlio import read_bytes, regular_file
     path = _cloud_path(path)
-    if not path.is_file():
-        raise WorkbookError("file not found", file=path)
-    pcd = o3d.io.read_point_cloud(str(path))
+    _, size = regular_file(path, "point cloud file", MAX_CLOUD_BYTES)
+    head = read_bytes(path, "point cloud file", MAX_CLOUD_BYTES, count=65536)
+    if path.suffix.lower() == ".pcd":
+        _check_pcd_header(path, head, size)
+    else:
+        _check_ply_header(path, head, size)
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
+        pcd = o3d.io.read_point_cloud(str(path))
     if len(pcd.points) == 0:
         raise WorkbookError("no points could be read", file=path)
-    return Cloud.from_open3d(pcd)
+    cloud = Cloud.from_open3d(pcd)
+    if not (all_finite(cloud.points) and all_finite(cloud.colors)):
+        raise WorkbookError("holds points or colours that are NaN or infinite", file=path)
+    return cloud

@@ -56,3 +56,32 @@ class WorkbookError(ValueError):
         if len(text) > MESSAGE_LIMIT:
             text = text[:MESSAGE_LIMIT] + "..."
         super().__init__(text)
+
+
+def quiet_import(module: str):
+    """Import `module` with what it prints at the file-descriptor level while
+    loading dropped (PyBullet prints a build-time banner on stderr), so that
+    an error stays the only line on stderr. Returns the module."""
+    import contextlib
+    import ctypes
+    import importlib
+    import os
+    import sys
+    if module in sys.modules:
+        return sys.modules[module]
+    with contextlib.suppress(Exception):
+        sys.stderr.flush()
+        sys.stdout.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        return importlib.import_module(module)
+    finally:
+        with contextlib.suppress(Exception):
+            ctypes.CDLL(None).fflush(None)
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [devnull]:
+            os.close(fd)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .catalogue import ObjectSpec, TextureSpec
+from .errors import WorkbookError
 from .yamlio import atomic_write
 
 TEXTURE_SIZE = 256
@@ -29,7 +30,11 @@ def cache_dir() -> Path:
     """Where generated textures and meshes go (`WORKBOOK_CACHE`, default
     ~/.cache/workbook). Nothing there is committed; it is rebuilt on demand."""
     path = Path(os.environ.get("WORKBOOK_CACHE", Path.home() / ".cache" / "workbook"))
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except (OSError, ValueError) as exc:
+        raise WorkbookError(f"cannot use this cache folder ({getattr(exc, 'strerror', None) or exc})",
+                            file=path, field="WORKBOOK_CACHE") from None
     return path
 
 

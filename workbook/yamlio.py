@@ -242,30 +242,30 @@ def load_yaml(path: str | os.PathLike) -> Any:
 
 # --- writing files ------------------------------------------------------------------------
 
-def check_out_dir(path, field: str) -> Path:
+def check_out_dir(path, field: str, _shown: Path | None = None) -> Path:
     """Refuse (WorkbookError naming `field`) an output folder that cannot be
     written: it or a parent is a file, or the nearest existing folder is not
     writable. Creates nothing, so a command can check all its outputs before
     it writes any."""
     path = checked_path(path, "output folder")
+    shown = _shown or path   # the path the user gave, named in messages
     probe = path.absolute()
     while True:
         try:
             info = os.stat(probe)
-        except FileNotFoundError:
+        except OSError as exc:
+            if exc.errno not in (errno.ENOENT, errno.ENOTDIR):
+                raise WorkbookError(f"cannot use this folder ({exc.strerror or exc})", file=path, field=field) from None
             if probe.parent == probe:
                 break
-            probe = probe.parent
+            probe = probe.parent   # not there (or under a file): look at what holds it
             continue
-        except OSError as exc:
-            if exc.errno == errno.ENOTDIR:
-                raise WorkbookError("a part of this path is a file, not a folder", file=path, field=field) from None
-            raise WorkbookError(f"cannot use this folder ({exc.strerror or exc})", file=path, field=field) from None
         if not stat.S_ISDIR(info.st_mode):
-            what = "is a file" if probe == path.absolute() else f"is under {probe}, which is a file"
-            raise WorkbookError(f"expected a folder; this {what}", file=path, field=field)
+            what = "this is a file" if probe == shown.absolute() else f"this is under {probe}, which is a file"
+            raise WorkbookError(f"expected a {'folder' if _shown is None else 'file path'}; {what}",
+                                file=shown, field=field)
         if not os.access(probe, os.W_OK | os.X_OK):
-            raise WorkbookError(f"cannot write here: {probe} is read-only", file=path, field=field)
+            raise WorkbookError(f"cannot write here: {probe} is read-only", file=shown, field=field)
         break
     return path
 
@@ -279,7 +279,7 @@ def check_out_file(path, field: str, suffixes: tuple | None = None) -> Path:
                             file=path, field=field)
     if path.is_dir():
         raise WorkbookError("expected a file name, got a folder", file=path, field=field)
-    check_out_dir(path.parent, field)
+    check_out_dir(path.parent, field, _shown=path)
     return path
 
 
