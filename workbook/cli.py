@@ -317,13 +317,13 @@ def cmd_clutter(args) -> dict:
 def cmd_run(args) -> dict:
     from .catalogue import load_catalogue
     from .classifier import DEFAULT_MODEL, load_model
-    from .pick import run_clutter_picks, run_world
     from .recognition import card_matches_catalogue
     from .worlds import load_world, world_pick_list
 
     catalogue = load_catalogue(args.catalogue)
     model, card = load_model(args.model or DEFAULT_MODEL)
     card_matches_catalogue(card, catalogue)
+    from .pick import run_clutter_picks, run_world   # the robot's modules, once the inputs are known good
     if args.attempts < 1:
         raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
     if args.seed < 0:
