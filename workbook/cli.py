@@ -164,11 +164,11 @@ def cmd_perceive(args) -> dict:
                 for m in matches]
     counts = cloud.label_counts()
     png = Path(args.out) / f"perceive_{world_name}.png"
+    saved_cloud = str(cloud.save(args.cloud)) if args.cloud else None   # first: the path outside --out
     import matplotlib.pyplot as plt
     fig = plot_frame_and_cloud(frame, cloud, clusters=result.clusters)
     save_figure(fig, png)
     plt.close(fig)
-    saved_cloud = str(cloud.save(args.cloud)) if args.cloud else None
     out = {"world": world_name, "seed": args.seed, "image": [frame.intrinsics.width, frame.intrinsics.height],
            "points": int(len(cloud)), "noise_points": int((cloud.labels == NOISE).sum()),
            "visible_objects": counts, "clusters": clusters, "stages": result.stage_table(),

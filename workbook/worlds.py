@@ -18,7 +18,7 @@ import numpy as np
 from .catalogue import (DATA_DIR, MAX_ANGLE, NAME_RULE, Catalogue, _colour, _Ctx, _number, _vector, is_number,
                         valid_name)
 from .errors import WorkbookError, excerpt
-from .yamlio import checked_path, load_yaml
+from .yamlio import checked_path, load_yaml, regular_file
 
 LAYOUT_FILE = DATA_DIR / "layout.yaml"
 BOXES_FILE = DATA_DIR / "dropbox.yaml"
@@ -341,6 +341,7 @@ def load_world(world, layout=None, boxes=None) -> World:
             ctx.fail(data, "distractors", "distractors", f"expected a catalogue file path, got {excerpt(value)}")
         try:
             distractors = (path.parent / checked_path(value, "distractor catalogue")).resolve()
+            regular_file(distractors, "distractor catalogue")
         except WorkbookError as exc:
             ctx.fail(data, "distractors", "distractors", str(exc))
     return World(name=name, test_scene_num=num, path=path,
