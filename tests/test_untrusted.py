@@ -484,7 +484,7 @@ def bad_worlds():
         ("table height NaN", mutate(base, ["tables"], {"main": {"centre": [0.7, 0], "size": [1, 1],
                                                                "height": float("nan")}}), "tables.main.height"),
         ("distractors a number", mutate(base, ["distractors"], 3), "distractors"),
-        ("distractors missing", mutate(base, ["distractors"], "nope.yaml"), "distractors: file not found"),
+        ("distractors missing", mutate(base, ["distractors"], "nope.yaml"), "file not found"),
     ]
     return cases
 

@@ -313,9 +313,9 @@ def load_world(world, layout=None, boxes=None) -> World:
                  "expected a world name of 1 to 64 letters, digits, _, - and . (not first), as output files are "
                  f"named after it; got {excerpt(name)}" + ("" if "name" in data else " (the file's name)"))
     num = data.get("test_scene_num")
-    if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_SCENE_NUM:
+    if isinstance(num, bool) or not isinstance(num, int) or not 0 <= num <= MAX_SCENE_NUM:
         ctx.fail(data, "test_scene_num" if "test_scene_num" in data else None, "test_scene_num",
-                 f"expected a whole number in [1, {MAX_SCENE_NUM}], got {excerpt(num)}")
+                 f"expected a whole number in [0, {MAX_SCENE_NUM}], got {excerpt(num)}")
     objects = data.get("objects")
     if not isinstance(objects, list) or len(objects) > MAX_PLACED:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",
@@ -388,8 +388,8 @@ def load_pick_list(world, catalogue: Catalogue | None = None, groups=None) -> Pi
         ctx.fail(data, "object_list" if "object_list" in data else None, "object_list",
                  f"expected a list of at most {MAX_PLACED} {{name, group}}, got {excerpt(items)}")
     num = data.get("test_scene_num")
-    if num is not None and (isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_SCENE_NUM):
-        ctx.fail(data, "test_scene_num", "test_scene_num", f"expected a whole number in [1, {MAX_SCENE_NUM}], "
+    if num is not None and (isinstance(num, bool) or not isinstance(num, int) or not 0 <= num <= MAX_SCENE_NUM):
+        ctx.fail(data, "test_scene_num", "test_scene_num", f"expected a whole number in [0, {MAX_SCENE_NUM}], "
                  f"got {excerpt(num)}")
     out = []
     for i, it in enumerate(items):
