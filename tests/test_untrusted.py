@@ -797,3 +797,26 @@ def test_killing_a_capture_ends_its_workers(tmp_path):
     proc.kill()
     proc.communicate(timeout=60)
     assert _gone(children, polls=300), "joblib workers outlived the killed capture"
+
+
+def test_odd_model_files_are_refused(tmp_path, capfd):
+    (tmp_path / "folder.skops").mkdir()
+    os.symlink("/dev/zero", tmp_path / "zero.skops")
+    fifo_card = copy_default_model(tmp_path, "fifocard")
+    card_path(fifo_card).unlink()
+    os.mkfifo(card_path(fifo_card))   # a card nobody writes: reading it would block
+    deep = copy_default_model(tmp_path, "deep")
+    with zipfile.ZipFile(deep, "w") as archive:
+        archive.writestr("schema.json", "[" * 100_000 + "]" * 100_000)
+    many = copy_default_model(tmp_path, "many")
+    with zipfile.ZipFile(many, "w") as archive:
+        for i in range(10_001):
+            archive.writestr(f"{i}.npy", b"")
+    pickled = tmp_path / "p.skops"
+    pickled.write_bytes(b"\x80\x04K\x01.")
+    cases = [(tmp_path / "folder.skops", "got a folder"), (tmp_path / "zero.skops", "FIFO, socket or device"),
+             (fifo_card, "fifocard.card.json: expected a regular model card"), (deep, "corrupted or foreign"),
+             (many, "10000 files"), (pickled, "refusing a pickle"), (tmp_path / "none.skops", "not found")]
+    for model, needle in cases:
+        rc, out, err = run_main(capfd, "recognize", "--world", "1", "--model", model, "--out", tmp_path / "o")
+        assert_refused(rc, out, err, [needle], out_dir=tmp_path / "o")

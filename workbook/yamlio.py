@@ -40,19 +40,19 @@ def _short(text: str, limit: int = 100) -> str:
     return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
-def checked_path(path, what: str = "file") -> Path:
+def checked_path(path, what: str = "file", field: str | None = None) -> Path:
     """`path` as a Path, refused (WorkbookError) if it holds a NUL or a
     component longer than the file system allows."""
     text = os.fspath(path) if isinstance(path, os.PathLike) else path
     if not isinstance(text, str):
-        raise WorkbookError(f"expected a {what} path, got {excerpt(text)}")
+        raise WorkbookError(f"expected a path for the {what}, got {excerpt(text)}", field=field)
     if "\x00" in text:
-        raise WorkbookError(f"the {what} path holds a NUL character", file=_short(text))
+        raise WorkbookError(f"the {what} path holds a NUL character", file=_short(text), field=field)
     if not text:
-        raise WorkbookError(f"expected a {what} path, got an empty one")
+        raise WorkbookError(f"expected a path for the {what}, got an empty one", field=field)
     if any(len(part.encode("utf-8", "surrogateescape")) > MAX_NAME for part in Path(text).parts):
         raise WorkbookError(f"a name in the {what} path is longer than {MAX_NAME} bytes",
-                            file=_short(text))
+                            file=_short(text), field=field)
     return Path(text)
 
 
@@ -247,7 +247,7 @@ def check_out_dir(path, field: str, _shown: Path | None = None) -> Path:
     written: it or a parent is a file, or the nearest existing folder is not
     writable. Creates nothing, so a command can check all its outputs before
     it writes any."""
-    path = checked_path(path, "output folder")
+    path = checked_path(path, "output folder", field)
     shown = _shown or path   # the path the user gave, named in messages
     probe = path.absolute()
     while True:
@@ -273,7 +273,7 @@ def check_out_dir(path, field: str, _shown: Path | None = None) -> Path:
 def check_out_file(path, field: str, suffixes: tuple | None = None) -> Path:
     """Refuse an output file that cannot be written (see `check_out_dir`), is
     a folder, or does not end in one of `suffixes` (e.g. (".png",))."""
-    path = checked_path(path, "output file")
+    path = checked_path(path, "output file", field)
     if suffixes and path.suffix.lower() not in suffixes:
         raise WorkbookError(f"expected a file name ending in {' or '.join(suffixes)}, got {excerpt(path.name)}",
                             file=path, field=field)
