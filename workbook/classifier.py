@@ -314,11 +314,13 @@ def model_binding(model_bytes: bytes, classes) -> str:
     return hashlib.sha256(model_bytes + b"\n" + json.dumps(list(classes)).encode()).hexdigest()[:16]
 
 
-def _archive_schema(path: Path):
-    """The schema of a skops archive, after bounding the archive's members."""
+def _archive_schema(data: bytes, path: Path):
+    """The schema of a skops archive (its bytes, read from `path`), after
+    bounding the archive's members."""
+    import io
     import zipfile
     try:
-        with zipfile.ZipFile(path) as archive:
+        with zipfile.ZipFile(io.BytesIO(data)) as archive:
             members = archive.infolist()
             if len(members) > 10_000 or sum(m.file_size for m in members) > MAX_MODEL_UNPACKED:
                 raise WorkbookError(f"the archive unpacks to more than {MAX_MODEL_UNPACKED} bytes or 10000 files",
@@ -341,7 +343,7 @@ def _card_error(cpath, field, problem):
     return WorkbookError(problem, file=cpath, field=field)
 
 
-def read_card(cpath: Path, config: FeatureConfig) -> dict:
+def read_card(cpath: Path) -> dict:
     """A model card (JSON), every field the workbook uses checked by type
     and range; a WorkbookError names the card and the field."""
     from .catalogue import valid_name
@@ -487,14 +489,15 @@ def load_model(path, config: FeatureConfig | None = None):
                             "skops files; retrain with `python -m workbook train`", file=path)
     if not path.exists() and not path.is_symlink():
         raise WorkbookError("model file not found", file=path)
-    regular_file(path, "model file", MAX_MODEL_BYTES)
-    head = read_bytes(path, "model file", MAX_MODEL_BYTES, count=4)
+    regular_file(path, "model file", MAX_MODEL_BYTES)   # its size, before a byte is read
+    model_bytes = read_bytes(path, "model file", MAX_MODEL_BYTES)   # read once: checked and loaded from memory
+    head = model_bytes[:4]
     if head[:1] == b"\x80":
         raise WorkbookError("refusing a pickle file: pickles can run any code when loaded. Models are "
                             "skops files; retrain with `python -m workbook train`", file=path)
     if head != b"PK\x03\x04":
         raise WorkbookError("not a skops model file (expected a zip archive)", file=path)
-    schema = _archive_schema(path)
+    schema = _archive_schema(model_bytes, path)
     for module, cls, loader in _schema_types(schema):
         if (module, cls, loader) not in MODEL_NODES:
             raise WorkbookError(f"refusing a model that holds the type {excerpt(f'{module}.{cls}', 80)} "
@@ -502,8 +505,7 @@ def load_model(path, config: FeatureConfig | None = None):
     cpath = card_path(path)
     if not cpath.exists():
         raise WorkbookError(f"the model card {cpath.name} is missing beside the model", file=path)
-    card = read_card(cpath, config)
-    model_bytes = read_bytes(path, "model file", MAX_MODEL_BYTES)
+    card = read_card(cpath)
     if model_binding(model_bytes, card["classes"]) != card["binding"]:
         raise WorkbookError("the card does not belong to this model file, or its classes are not in the model's "
                             "order (binding); retrain with `python -m workbook train`", file=cpath, field="binding")
