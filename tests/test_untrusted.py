@@ -820,3 +820,12 @@ def test_odd_model_files_are_refused(tmp_path, capfd):
     for model, needle in cases:
         rc, out, err = run_main(capfd, "recognize", "--world", "1", "--model", model, "--out", tmp_path / "o")
         assert_refused(rc, out, err, [needle], out_dir=tmp_path / "o")
+
+
+def test_a_world_named_after_its_file_gets_a_plain_name(tmp_path):
+    from workbook.worlds import load_world
+    world = yaml.safe_load((DATA_DIR / "worlds" / "world1.yaml").read_text())
+    world.pop("name")
+    path = tmp_path / "..my world!.yaml"
+    path.write_text(yaml.safe_dump(world))
+    assert load_world(path).name == "my_world_"

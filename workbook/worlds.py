@@ -278,7 +278,7 @@ def world_path(world) -> Path:
     path = checked_path(key, "world file")
     if path.suffix in (".yaml", ".yml"):
         return path
-    raise WorkbookError(f"unknown world {excerpt(key)}: expected 1, 2, 3, challenge or a .yaml file")
+    raise WorkbookError(f"unknown world {excerpt(key)}: expected 1, 2, 3, challenge or a .yaml file", field="world")
 
 
 def _pose(ctx, o, w) -> tuple:
@@ -307,11 +307,12 @@ def load_world(world, layout=None, boxes=None) -> World:
     if "tables" in data:
         tables = _parse_tables(ctx, data["tables"])
     box_list = _parse_boxes(ctx, data["boxes"]) if "boxes" in data else load_boxes(boxes)
-    name = data.get("name", path.stem)
+    # Output files are named after the world: a name given must be a plain one; the file's own
+    # name, the default, is made one (other characters become _).
+    name = data.get("name", re.sub(r"[^A-Za-z0-9_.-]", "_", path.stem)[:64].lstrip(".") or "world")
     if not (isinstance(name, str) and WORLD_NAME.fullmatch(name)):
-        ctx.fail(data, "name" if "name" in data else None, "name",
-                 "expected a world name of 1 to 64 letters, digits, _, - and . (not first), as output files are "
-                 f"named after it; got {excerpt(name)}" + ("" if "name" in data else " (the file's name)"))
+        ctx.fail(data, "name", "name", "expected a world name of 1 to 64 letters, digits, _, - and . (not "
+                 f"first), as output files are named after it; got {excerpt(name)}")
     num = data.get("test_scene_num")
     if isinstance(num, bool) or not isinstance(num, int) or not 0 <= num <= MAX_SCENE_NUM:
         ctx.fail(data, "test_scene_num" if "test_scene_num" in data else None, "test_scene_num",
