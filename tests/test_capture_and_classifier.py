@@ -9,10 +9,11 @@ import pytest
 
 from workbook import quick
 from workbook.capture import CaptureConfig, capture, load_capture
-from workbook.catalogue import DATA_DIR, load_catalogue
+from workbook.catalogue import load_catalogue
 from workbook.classifier import card_path, load_model, train
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig
+from workbook.resources import resource_dir
 
 SMALL = dict(samples_per_object=6, seed=3)
 
@@ -150,7 +151,7 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
     from workbook.features import features_of
     from workbook.perception import match_clusters, perceive
     from workbook.scene import build_scene
-    model, card = load_model(DATA_DIR.parent / "models" / "default.skops")
+    model, card = load_model(resource_dir("models") / "default.skops")
     assert card["cv"]["mean"] >= 0.97
     for world, expected in ((1, 3), (2, 5), (3, 8)):
         with build_scene(world) as scene:
@@ -163,15 +164,15 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
 
 @pytest.mark.skipif(quick(), reason="the full default capture and training take about 90 s; run without WORKBOOK_QUICK")
 def test_retraining_the_default_model_reproduces_its_card_and_file(tmp_path):
-    card = json.loads((DATA_DIR.parent / "models" / "default.card.json").read_text())
+    card = json.loads((resource_dir("models") / "default.card.json").read_text())
     manifest = capture(tmp_path, samples_per_object=card["capture"]["samples_per_object"],
                        seed=card["capture"]["seed"], progress=False)
     assert manifest["data_hash"] == card["capture"]["data_hash"]
     again = train(tmp_path, tmp_path / "again.skops", seed=card["model"]["seed"])
     assert again["cv"] == card["cv"] and again["grid"] == card["grid"]
-    assert (tmp_path / "again.skops").read_bytes() == (DATA_DIR.parent / "models" / "default.skops").read_bytes()
+    assert (tmp_path / "again.skops").read_bytes() == (resource_dir("models") / "default.skops").read_bytes()
     assert ((tmp_path / "again.novelty.npz").read_bytes()
-            == (DATA_DIR.parent / "models" / "default.novelty.npz").read_bytes())
+            == (resource_dir("models") / "default.novelty.npz").read_bytes())
     assert {**again["novelty"], "file": None} == {**card["novelty"], "file": None}   # the file is named after the model
 
 

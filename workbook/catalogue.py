@@ -27,7 +27,8 @@ import numpy as np
 from .errors import WorkbookError
 from .yamlio import LineDict, load_yaml
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+from .resources import resource_dir
+DATA_DIR = resource_dir("data")
 DEFAULT_CATALOGUE = DATA_DIR / "catalogue.yaml"
 
 SHAPES = ("box", "cylinder", "mesh")

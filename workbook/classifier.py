@@ -22,9 +22,9 @@ from .errors import WorkbookError
 from .features import FeatureConfig, features_of
 from .yamlio import atomic_write, atomic_write_text
 
-from .catalogue import DATA_DIR
+from .resources import resource_dir
 
-DEFAULT_MODEL = DATA_DIR.parent / "models" / "default.skops"
+DEFAULT_MODEL = resource_dir("models") / "default.skops"
 KERNELS = ("linear", "rbf", "poly", "sigmoid")
 C_VALUES = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
 DEFAULT_KERNEL, DEFAULT_C = "rbf", 10.0

@@ -1,0 +1,37 @@
+"""Where the workbook's own files are: the built-in `data/` and `models/`.
+
+In the repository they sit at the top level, beside the `workbook/` package.
+The wheel carries them inside the package, as `workbook/data` and
+`workbook/models` (see `[tool.setuptools.package-dir]` in pyproject.toml), so
+an installed package finds them through `importlib.resources`; a checkout
+(run from the source tree, or installed editable, where the mapping points
+back at the checkout) finds them beside the package.
+
+    resource_dir("data") / "catalogue.yaml"
+
+A user's own files come in through the command line (`--catalogue`,
+`--world`, `--model`) and never through here.
+"""
+from __future__ import annotations
+
+from importlib.resources import files
+from pathlib import Path
+
+KINDS = ("data", "models")
+
+
+def resource_dir(kind: str) -> Path:
+    """The folder of the built-in `kind` ("data" or "models") as a real path
+    on disk (PyBullet and skops open files by name): the installed package's
+    `workbook/<kind>` if there is one, else the checkout's `<kind>/` beside
+    the package. Raises LookupError if neither exists."""
+    if kind not in KINDS:
+        raise ValueError(f"expected one of {KINDS}, got {kind!r}")
+    installed = files(__package__).joinpath(kind)
+    if isinstance(installed, Path) and installed.is_dir():
+        return installed.resolve()
+    checkout = Path(__file__).resolve().parent.parent / kind
+    if checkout.is_dir():
+        return checkout
+    raise LookupError(f"the workbook's {kind}/ folder is neither in the installed package ({installed}) "
+                      f"nor beside it ({checkout}); reinstall the package")
