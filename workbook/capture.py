@@ -197,10 +197,17 @@ def _chunk_path(out: Path, name: str, index: int) -> Path:
 
 def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig, out: str) -> str:
     """Capture views [index*chunk, (index+1)*chunk) of object `name` into one file."""
-    out = Path(out)
-    path = _chunk_path(out, name, index)
-    if path.exists():
-        return str(path)
+    path = _chunk_path(Path(out), name, index)
+    if not path.exists():
+        arrays = chunk_arrays(catalogue_path, name, obj_index, index, config)
+        atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
+    return str(path)
+
+
+def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) -> dict:
+    """The arrays of chunk `index` of object `name` (views [index*chunk,
+    (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
+    the task a worker runs. `catalogue_path` None is the built-in catalogue."""
     from .scene import object_shapes
     spec = load_catalogue(catalogue_path)[name]
     first = index * config.chunk
@@ -217,24 +224,25 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
     for key in ("points", "colors", "normals", "weights"):
         parts = [g[key] for _, g in kept]
         arrays[key] = np.concatenate(parts) if parts else np.zeros((0, 3) if key != "weights" else 0, np.float32)
-    atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
-    return str(path)
+    return arrays
 
 
 def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, workers: int = -1,
             progress: bool = True, config: CaptureConfig | None = None, mode: str = "table",
-            overwrite: bool = False) -> dict:
+            overwrite: bool = False, backend=None) -> dict:
     """Capture `samples_per_object` views of every catalogue object into `out`.
 
     Resumes a killed capture (chunks already written are kept). A folder
     holding a capture made with other settings is refused, or, with
-    `overwrite`, emptied first. Returns the manifest.
+    `overwrite`, emptied first. The chunks run on `backend` (a
+    `scaleout.Backend`; default: `workers` joblib processes here) and are
+    written here as each comes back. Returns the manifest.
     """
-    from joblib import Parallel, delayed
-    from tqdm.auto import tqdm
+    from .scaleout import Backend, worker_path
 
     config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed, mode=mode)).validate()
     catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
+    backend = (backend or Backend(workers=workers)).validate()
     out = Path(out)
     try:
         (out / "chunks").mkdir(parents=True, exist_ok=True)
@@ -257,10 +265,12 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
              if not _chunk_path(out, name, c).exists()]
     t0 = time.perf_counter()
     if tasks:
-        jobs = (delayed(capture_chunk)(str(catalogue.path), name, i, c, config, str(out)) for name, i, c in tasks)
-        results = Parallel(n_jobs=workers, return_as="generator_unordered")(jobs)
-        for _ in tqdm(results, total=len(tasks), desc="capture", unit="chunk", disable=not progress):
-            pass
+        path = worker_path(catalogue.path)
+        with backend.session() as run:
+            for k, arrays in run(chunk_arrays, [(path, name, i, c, config) for name, i, c in tasks],
+                                 desc="capture", unit="chunk", progress=progress):
+                atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
+                             lambda tmp: np.savez_compressed(tmp, **arrays))
     seconds = time.perf_counter() - t0
     data = load_capture(out)
     manifest = {**identity, "complete": True, "views": int(len(data["labels"])),

@@ -25,6 +25,21 @@ def _common() -> argparse.ArgumentParser:
     return common
 
 
+def _cluster_options(p) -> None:
+    """--scheduler and --local-cluster: run the tasks on Dask instead of local processes."""
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="run the tasks on a running Dask scheduler, e.g. tcp://10.0.0.5:8786 "
+                        "(default: $DASK_SCHEDULER_ADDRESS if set, else local processes)")
+    p.add_argument("--local-cluster", metavar="N", type=int, default=None,
+                   help="run the tasks on a Dask LocalCluster of N worker processes, started here and closed after")
+
+
+def _backend(args):
+    """The scaleout.Backend that --workers, --scheduler and --local-cluster (or the environment) ask for."""
+    from .scaleout import Backend
+    return Backend.from_options(getattr(args, "workers", -1), args.scheduler, args.local_cluster)
+
+
 def _table(rows, headers) -> str:
     cells = [[str(h) for h in headers]] + [[str(c) for c in r] for r in rows]
     widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
@@ -104,7 +119,7 @@ def cmd_capture(args) -> dict:
     from .capture import capture
     t0 = time.perf_counter()
     manifest = capture(args.out, args.samples_per_object, args.seed, args.catalogue, workers=args.workers,
-                       progress=not args.json, mode=args.mode, overwrite=args.overwrite)
+                       progress=not args.json, mode=args.mode, overwrite=args.overwrite, backend=_backend(args))
     seconds = time.perf_counter() - t0
     result = {"out": str(args.out), "views": manifest["views"], "missed": manifest["missed"],
               "objects": manifest["objects"], "seed": args.seed, "seconds": round(seconds, 2),
@@ -201,7 +216,8 @@ def cmd_grade(args) -> dict:
 def cmd_clutter(args) -> dict:
     from .clutter import accuracy_by_visibility, run_clutter
     t0 = time.perf_counter()
-    records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json)
+    records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json,
+                          backend=_backend(args))
     rows = accuracy_by_visibility(records)
     seconds = time.perf_counter() - t0
     if args.png:
@@ -235,10 +251,14 @@ def cmd_run(args) -> dict:
         raise WorkbookError(f"expected a seed >= 0, got {args.seed}", field="--seed")
     if args.workers == 0:
         raise WorkbookError("expected a number of processes, or -1 for one per core, not 0", field="--workers")
+    if not args.clutter and (args.scheduler or args.local_cluster is not None):
+        raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
+                            else "--local-cluster")
     t0 = time.perf_counter()
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
-                                    assist=args.assist, progress=not args.json, workers=args.workers)
+                                    assist=args.assist, progress=not args.json, workers=args.workers,
+                                    backend=_backend(args))
         if not args.json:
             print(f"{args.clutter} clutter scenes of series {args.seed}: {summary['placed']} of "
                   f"{summary['pickable']} recognised objects within reach placed in the right box "
@@ -310,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=("table", "floating"), default="table",
                    help="objects resting on the table (default) or floating alone, as the original captured them")
     p.add_argument("--overwrite", action="store_true", help="replace a capture made with other settings in --out")
+    _cluster_options(p)
     p.set_defaults(func=cmd_capture)
     p = sub.add_parser("train", parents=[common], help="the SVM study on a capture; save the chosen model")
     p.add_argument("--data", default="out/capture", help="capture folder (default out/capture)")
@@ -335,6 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
     p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
+    _cluster_options(p)
     p.set_defaults(func=cmd_clutter)
     p = sub.add_parser("run", parents=[common],
                        help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
@@ -349,6 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="instead: pick-and-place on N random clutter scenes and print the success rate")
     p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    _cluster_options(p)
     p.set_defaults(func=cmd_run)
     return parser
 

@@ -119,19 +119,19 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
 
 
 def run_clutter(scenes: int = 50, seed: int = 0, catalogue=None, model=None, workers: int = -1,
-                progress: bool = False) -> list:
-    """All records of `scenes` scenes of the series `seed`, in scene order."""
-    from joblib import Parallel, delayed
-    from tqdm.auto import tqdm
+                progress: bool = False, backend=None) -> list:
+    """All records of `scenes` scenes of the series `seed`, in scene order,
+    the scenes run on `backend` (a `scaleout.Backend`; default: `workers`
+    joblib processes here)."""
+    from .scaleout import Backend, worker_path
     if not (isinstance(scenes, int) and scenes >= 1):
         raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
-    catalogue_path = catalogue.path if isinstance(catalogue, Catalogue) else catalogue
-    jobs = (delayed(clutter_scene)(i, seed, catalogue_path, model) for i in range(scenes))
-    results = Parallel(n_jobs=workers, return_as="generator")(jobs)
-    out = []
-    for records in tqdm(results, total=scenes, desc="clutter", unit="scene", disable=not progress):
-        out.extend(records)
-    return out
+    backend = (backend or Backend(workers=workers)).validate()
+    catalogue_path = worker_path(catalogue.path if isinstance(catalogue, Catalogue) else catalogue)
+    tasks = [(i, seed, catalogue_path, worker_path(model)) for i in range(scenes)]
+    with backend.session() as run:
+        by_scene = dict(run(clutter_scene, tasks, desc="clutter", unit="scene", progress=progress))
+    return [r for i in range(scenes) for r in by_scene[i]]
 
 
 def accuracy_by_visibility(records, bins=VISIBILITY_BINS) -> list:

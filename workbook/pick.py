@@ -743,22 +743,21 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
 
 
 def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_path=None, assist: bool = False,
-                      workers: int = -1, progress: bool = False) -> dict:
-    """Pick-and-place on `scenes` clutter scenes of the series `seed`;
+                      workers: int = -1, progress: bool = False, backend=None) -> dict:
+    """Pick-and-place on `scenes` clutter scenes of the series `seed` (run
+    on `backend`, a `scaleout.Backend`; default: `workers` joblib processes);
     returns the records and the figure: of the objects recognised and
     pickable, the fraction placed in the right box."""
-    from joblib import Parallel, delayed
-    from tqdm.auto import tqdm
-
     from .catalogue import Catalogue
+    from .scaleout import Backend, worker_path
     if not (isinstance(scenes, int) and scenes >= 1):
         raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
-    catalogue_path = catalogue.path if isinstance(catalogue, Catalogue) else catalogue
-    jobs = (delayed(clutter_pick_scene)(i, seed, catalogue_path, model_path, assist) for i in range(scenes))
-    records = []
-    for part in tqdm(Parallel(n_jobs=workers, return_as="generator")(jobs), total=scenes, desc="clutter picks",
-                     unit="scene", disable=not progress):
-        records.extend(part)
+    backend = (backend or Backend(workers=workers)).validate()
+    catalogue_path = worker_path(catalogue.path if isinstance(catalogue, Catalogue) else catalogue)
+    tasks = [(i, seed, catalogue_path, worker_path(model_path), assist) for i in range(scenes)]
+    with backend.session() as run:
+        by_scene = dict(run(clutter_pick_scene, tasks, desc="clutter picks", unit="scene", progress=progress))
+    records = [r for i in range(scenes) for r in by_scene[i]]
     eligible = [r for r in records if r["recognised"] and r["pickable"]]
     placed = sum(r["placed"] for r in eligible)
     return {"scenes": scenes, "seed": seed, "objects": len(records),
