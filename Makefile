@@ -5,6 +5,7 @@
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
+#   make test-wheel  build the wheel, install it in a fresh venv, run it from an empty folder
 
 PYTHON ?= python3
 VENV   := .venv
@@ -33,6 +34,10 @@ bench: setup
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute
+
+.PHONY: test-wheel
+test-wheel:
+	PYTHON=$(PYTHON) bash .ci/wheel-check
 
 setup: system-deps $(STAMP)
 

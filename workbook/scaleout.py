@@ -100,12 +100,21 @@ class Backend:
     @contextmanager
     def _client(self):
         from distributed import Client
+        from distributed.comm import get_address_host_port, parse_address
+        from distributed.comm.registry import get_backend
+
+        def refuse(exc):
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            return WorkbookError(f"no Dask scheduler answers at {self.scheduler!r} ({reason})", field=self.source)
+        try:   # the address's form first: a Client made with a bad one hangs on its way out
+            get_backend(parse_address(self.scheduler)[0])
+            get_address_host_port(self.scheduler)
+        except (ValueError, TypeError) as exc:
+            raise refuse(exc) from None
         try:
             client = Client(self.scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
         except (OSError, ValueError, TypeError) as exc:
-            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise WorkbookError(f"no Dask scheduler answers at {self.scheduler!r} ({reason})",
-                                field=self.source) from None
+            raise refuse(exc) from None
         try:
             yield client
         finally:
