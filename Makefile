@@ -31,6 +31,7 @@ bench: setup
 	$(PY) bench/capture.py
 	$(PY) bench/train.py
 	$(PY) bench/run.py
+	$(PY) bench/scaleout.py
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute

@@ -21,9 +21,9 @@ a new PyBullet client, so a chunk's result does not depend on which worker
 ran it or when. Chunks are written atomically as
 compressed `.npz` files under `DIR/chunks/`; a capture that was killed
 resumes by skipping the chunks already there. Chunks run in parallel with
-joblib, each worker process keeping its own PyBullet DIRECT client; joblib's
-Dask or Ray backends (`with joblib.parallel_config(backend="dask"): ...`) run
-the same tasks on a cluster unchanged.
+joblib, or on a Dask cluster (`scaleout.Backend`: `--scheduler`,
+`--local-cluster`); a worker computes a chunk's arrays (`chunk_arrays`) and
+the caller writes them as each comes back.
 """
 from __future__ import annotations
 

@@ -75,13 +75,6 @@ class Backend:
     def kind(self) -> str:
         return "local-cluster" if self.local_cluster is not None else "scheduler" if self.scheduler else "joblib"
 
-    def describe(self) -> str:
-        if self.kind == "local-cluster":
-            return f"a local Dask cluster of {self.local_cluster} worker processes"
-        if self.kind == "scheduler":
-            return f"the Dask scheduler at {self.scheduler}"
-        return "local processes (joblib)"
-
     def validate(self) -> "Backend":
         """Check the options; for a scheduler, that it answers at its address
         (so that a wrong address is refused before anything is written)."""
