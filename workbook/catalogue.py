@@ -28,7 +28,8 @@ import numpy as np
 from .errors import WorkbookError, excerpt
 from .yamlio import LineDict, checked_path, load_yaml, regular_file
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+from .resources import resource_dir
+DATA_DIR = resource_dir("data")
 DEFAULT_CATALOGUE = DATA_DIR / "catalogue.yaml"
 
 SHAPES = ("box", "cylinder", "mesh")
