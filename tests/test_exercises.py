@@ -1,126 +1,274 @@
-"""The graders pass the reference solution and catch the usual mistakes."""
+"""Every exercise's grader passes right answers, refuses the package's own
+function, and names the mistake of at least six realistic wrong answers,
+each with its own hint."""
+import collections
+
 import numpy as np
 import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
+from workbook import exercises
 from workbook.camera import depth_to_points
-from workbook.exercises import ExerciseFailed, grade_depth_to_points
+from workbook.classifier import fit_novelty, nearest_reference
+from workbook.clustering import euclidean_clusters
+from workbook.exercises import EXERCISES, ExerciseFailed, solutions
+from workbook.features import normal_histogram
+from workbook.pick import object_box
+from workbook.segmentation import fit_plane_ransac, plane_from_points, point_plane_distance
+
+# Each exercise: (grader, [(wrong answer, mistake, part of the hint), ...]), filled in below.
+WRONG = collections.defaultdict(list)
 
 
-def test_grader_passes_the_reference(capsys):
-    assert grade_depth_to_points(depth_to_points) is True
-    assert "all checks passed" in capsys.readouterr().out
+def wrong(exercise, mistake, hint):
+    def register(fn):
+        WRONG[exercise].append((fn, mistake, hint))
+        return fn
+    return register
 
+
+def grader(exercise):
+    return getattr(exercises, next(e.grader for e in EXERCISES if e.function == exercise))
+
+
+# --- 01 back-projection ------------------------------------------------------------------------
 
 def _valid(depth):
     v, u = np.nonzero(np.isfinite(depth))
     return u, v, depth[v, u]
 
 
+@wrong("my_depth_to_points", "swapped_xy", "x and y are swapped")
 def swapped(depth, K):
     u, v, z = _valid(depth)
     return np.column_stack([(v - K[0, 2]) * z / K[0, 0], (u - K[1, 2]) * z / K[1, 1], z])
 
 
+@wrong("my_depth_to_points", "no_principal_point", "principal point is missing")
 def no_principal_point(depth, K):
     u, v, z = _valid(depth)
     return np.column_stack([u * z / K[0, 0], v * z / K[1, 1], z])
 
 
+@wrong("my_depth_to_points", "not_scaled_by_depth", "scaled by the depth")
 def not_scaled_by_depth(depth, K):
     u, v, z = _valid(depth)
     return np.column_stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], z])
 
 
+@wrong("my_depth_to_points", "focal_lengths_swapped", "fx and fy are swapped")
 def focal_lengths_swapped(depth, K):
     u, v, z = _valid(depth)
     return np.column_stack([(u - K[0, 2]) * z / K[1, 1], (v - K[1, 2]) * z / K[0, 0], z])
 
 
+@wrong("my_depth_to_points", "fx_for_y", "y uses fx")
+def fx_for_y(depth, K):
+    u, v, z = _valid(depth)
+    return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[0, 0], z])
+
+
+@wrong("my_depth_to_points", "multiplies_by_focal_length", "divides by the focal length")
+def multiplies_by_focal_length(depth, K):
+    u, v, z = _valid(depth)
+    return np.column_stack([(u - K[0, 2]) * K[0, 0] / z, (v - K[1, 2]) * K[1, 1] / z, z])
+
+
+@wrong("my_depth_to_points", "keeps_nan_pixels", "drop NaN")
 def keeps_nan_pixels(depth, K):
     v, u = np.indices(depth.shape).reshape(2, -1)
     z = depth.reshape(-1)
     return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
 
 
+@wrong("my_depth_to_points", "wrong_order", "wrong order: go through the pixels row by row")
 def column_major(depth, K):
     u, v = np.nonzero(np.isfinite(depth).T)
     z = depth[v, u]
     return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
 
 
-def image_centre(depth, K):
+@wrong("my_depth_to_points", "image_centre", "not the centre of the image")
+def image_centre_minus_one(depth, K):
     u, v, z = _valid(depth)
     h, w = depth.shape
     return np.column_stack([(u - (w - 1) / 2) * z / K[0, 0], (v - (h - 1) / 2) * z / K[1, 1], z])
 
 
+@wrong("my_depth_to_points", "image_centre", "not the centre of the image")
+def image_centre_half(depth, K):
+    u, v, z = _valid(depth)
+    h, w = depth.shape
+    return np.column_stack([(u - w / 2) * z / K[0, 0], (v - h / 2) * z / K[1, 1], z])
+
+
+@wrong("my_depth_to_points", "one_based_pixels", "start at 0")
+def one_based_pixels(depth, K):
+    u, v, z = _valid(depth)
+    u, v = u + 1, v + 1
+    return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
+
+
+@wrong("my_depth_to_points", "millimetres", "1000 times too large")
+def millimetres(depth, K):
+    return depth_to_points(depth, K) * 1000
+
+
+@wrong("my_depth_to_points", "depth_as_ray_length", "not the length of the ray")
+def depth_as_ray_length(depth, K):
+    u, v, z = _valid(depth)
+    ray = np.column_stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(z)])
+    return ray / np.linalg.norm(ray, axis=1, keepdims=True) * z[:, None]
+
+
+@wrong("my_depth_to_points", "flipped_y", "do not flip its sign")
 def flipped_y(depth, K):
     return depth_to_points(depth, K) * [1, -1, 1]
 
 
+@wrong("my_depth_to_points", "wrong_shape", "expected an (N, 3) array")
 def transposed_output(depth, K):
     return depth_to_points(depth, K).T
 
 
-@pytest.mark.parametrize("wrong, hint", [
-    (swapped, "x and y are swapped"),
-    (no_principal_point, "principal point is missing"),
-    (not_scaled_by_depth, "scaled by the depth"),
-    (focal_lengths_swapped, "fx and fy are swapped"),
-    (keeps_nan_pixels, "drop NaN"),
-    (column_major, "wrong order"),
-    (flipped_y, "do not flip its sign"),
-    (transposed_output, "expected an (N, 3) array"),
-    (lambda d, K: depth_to_points(d, K)[:, [1, 0, 2]], "columns are in the wrong order"),
-    (image_centre, "not the centre of the image"),
-    (lambda d, K: None, "returned None"),
-    (lambda d, K: depth_to_points(d, K) + 0.001, "expected"),
-])
-def test_grader_names_the_mistake(wrong, hint):
-    with pytest.raises(ExerciseFailed) as exc:
-        grade_depth_to_points(wrong)
-    assert hint in str(exc.value)
+@wrong("my_depth_to_points", "columns_reordered", "columns are in the wrong order")
+def yx_columns(depth, K):
+    return depth_to_points(depth, K)[:, [1, 0, 2]]
 
 
-def test_unfinished_stub_raises_not_implemented():
-    def stub(depth, K):
-        raise NotImplementedError("write depth -> points here")
-    with pytest.raises(NotImplementedError):
-        grade_depth_to_points(stub)
+@wrong("my_depth_to_points", "returned_none", "returned None")
+def forgot_return(depth, K):
+    depth_to_points(depth, K)
 
 
-# --- the RANSAC plane exercise ------------------------------------------------------------
-
-from workbook.exercises import grade_plane_fit  # noqa: E402
-from workbook.segmentation import fit_plane_ransac, plane_from_points, point_plane_distance  # noqa: E402
-
-
-def reference_plane(points, distance, iterations, seed):
-    return fit_plane_ransac(points, distance, iterations, seed)
+@wrong("my_depth_to_points", "other", "mm off")
+def slightly_off(depth, K):
+    return depth_to_points(depth, K) + 0.001
 
 
-def last_sample_not_best(points, distance, iterations, seed):
+# --- 02 radius outlier filter --------------------------------------------------------------------
+
+def _neighbours(points, radius):
+    return cKDTree(points).query_ball_point(points, radius, return_length=True)
+
+
+@wrong("my_radius_outlier", "counts_itself", "counts the point itself")
+def counts_itself(points, radius, min_points):
+    return _neighbours(points, radius) >= min_points
+
+
+@wrong("my_radius_outlier", "strictly_more", "at least min_points (>=)")
+def strictly_more(points, radius, min_points):
+    return _neighbours(points, radius) - 1 > min_points
+
+
+@wrong("my_radius_outlier", "inverted_mask", "inverted")
+def inverted_outliers(points, radius, min_points):
+    return _neighbours(points, radius) - 1 < min_points
+
+
+@wrong("my_radius_outlier", "radius_as_diameter", "not its diameter")
+def radius_as_diameter(points, radius, min_points):
+    return _neighbours(points, radius / 2) - 1 >= min_points
+
+
+@wrong("my_radius_outlier", "radius_doubled", "not twice it")
+def radius_doubled(points, radius, min_points):
+    return _neighbours(points, 2 * radius) - 1 >= min_points
+
+
+@wrong("my_radius_outlier", "squared_radius", "squared distances with the radius")
+def squared_distances(points, radius, min_points):
+    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2)
+    return (d2 <= radius).sum(axis=1) - 1 >= min_points
+
+
+@wrong("my_radius_outlier", "returned_indices", "not the indices")
+def kept_indices(points, radius, min_points):
+    return np.flatnonzero(_neighbours(points, radius) - 1 >= min_points)
+
+
+@wrong("my_radius_outlier", "returned_points", "not the kept points")
+def kept_points(points, radius, min_points):
+    return points[_neighbours(points, radius) - 1 >= min_points]
+
+
+@wrong("my_radius_outlier", "other", "points differ")
+def half_the_neighbours(points, radius, min_points):
+    return _neighbours(points, radius) - 1 >= min_points // 2
+
+
+# --- 03 RANSAC plane --------------------------------------------------------------------------------
+
+def ransac(points, distance, iterations, seed, make_d=lambda n, p0: -n @ p0, threshold=None, pick_last=False):
+    """A learner's RANSAC with one knob per mistake."""
     rng = np.random.default_rng(seed)
+    best, best_count = None, -1
+    threshold = distance if threshold is None else threshold
     for _ in range(iterations):
-        model = plane_from_points(points[rng.choice(len(points), 3, replace=False)])
+        p0, p1, p2 = points[rng.choice(len(points), 3, replace=False)]
+        n = np.cross(p1 - p0, p2 - p0)
+        n /= np.linalg.norm(n)
+        model = np.append(n, make_d(n, p0))
+        count = np.sum(np.abs(points @ n + model[3]) < threshold)
+        if pick_last or count > best_count:
+            best, best_count = model, count
+    return best, np.abs(points @ best[:3] + best[3]) < threshold
+
+
+@wrong("my_fit_plane", "not_the_best_sample", "MOST inliers")
+def last_sample_not_best(points, distance, iterations, seed):
+    return ransac(points, distance, iterations, seed, pick_last=True)
+
+
+@wrong("my_fit_plane", "d_sign", "d has the wrong sign")
+def d_wrong_sign(points, distance, iterations, seed):
+    return ransac(points, distance, iterations, seed, make_d=lambda n, p0: n @ p0)
+
+
+@wrong("my_fit_plane", "wrong_threshold", "use `distance` as given")
+def distance_in_cm(points, distance, iterations, seed):
+    return ransac(points, distance, iterations, seed, threshold=100 * distance)
+
+
+@wrong("my_fit_plane", "least_squares_all", "least-squares plane through ALL the points")
+def least_squares_all(points, distance, iterations, seed):
+    centre = points.mean(axis=0)
+    n = np.linalg.svd(points - centre)[2][-1]
+    model = np.append(n, -n @ centre)
     return model, point_plane_distance(points, model) < distance
 
 
+@wrong("my_fit_plane", "stale_inliers", "count them again from the refitted plane")
+def refit_with_old_mask(points, distance, iterations, seed):
+    model, inliers = ransac(points, distance, iterations, seed)
+    centre = points[inliers].mean(axis=0)
+    n = np.linalg.svd(points[inliers] - centre)[2][-1]
+    return np.append(n, -n @ centre), inliers
+
+
+@wrong("my_fit_plane", "unnormalised", "normalise the plane")
 def unnormalised(points, distance, iterations, seed):
     model, inliers = fit_plane_ransac(points, distance, iterations, seed)
     return model * 3, inliers
 
 
+@wrong("my_fit_plane", "inverted_mask", "inverted")
 def inverted_mask(points, distance, iterations, seed):
     model, inliers = fit_plane_ransac(points, distance, iterations, seed)
     return model, ~inliers
 
 
+@wrong("my_fit_plane", "not_a_mask", "boolean mask")
 def index_list(points, distance, iterations, seed):
     model, inliers = fit_plane_ransac(points, distance, iterations, seed)
     return model, np.flatnonzero(inliers)
 
 
+@wrong("my_fit_plane", "offset_plane", "offset")
 def wrong_offset(points, distance, iterations, seed):
     model, _ = fit_plane_ransac(points, distance, iterations, seed)
     model = model.copy()
@@ -128,49 +276,511 @@ def wrong_offset(points, distance, iterations, seed):
     return model, point_plane_distance(points, model) < distance
 
 
-def test_plane_grader_passes_the_reference(capsys):
-    assert grade_plane_fit(reference_plane) is True
+@wrong("my_fit_plane", "bad_normal", "check how you make the normal")
+def normal_from_one_edge(points, distance, iterations, seed):
+    # The normal taken as the second edge itself, not a cross product: a plane across the table.
+    rng = np.random.default_rng(seed)
+    best, best_count = None, -1
+    for _ in range(iterations):
+        p0, p1, p2 = points[rng.choice(len(points), 3, replace=False)]
+        n = (p2 - p0) / np.linalg.norm(p2 - p0)
+        model = np.append(n, -n @ p0)
+        count = np.sum(point_plane_distance(points, model) < distance)
+        if count > best_count:
+            best, best_count = model, count
+    return best, point_plane_distance(points, best) < distance
+
+
+@wrong("my_fit_plane", "not_a_pair", "return a pair")
+def model_only(points, distance, iterations, seed):
+    return fit_plane_ransac(points, distance, iterations, seed)[0]
+
+
+# --- 04 clusters from neighbour pairs ----------------------------------------------------------
+
+def components(points, tolerance):
+    pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(points),) * 2)
+    return connected_components(graph, directed=False)[1]
+
+
+def size_filter(comp, keep):
+    sizes = np.bincount(comp)
+    ok = keep(sizes)
+    new = np.full(len(sizes), -1)
+    new[ok] = np.arange(ok.sum())
+    return new[comp]
+
+
+@wrong("my_cluster_labels", "no_size_filter", "filter the clusters by size")
+def no_size_filter(points, tolerance, min_size, max_size):
+    return components(points, tolerance)
+
+
+@wrong("my_cluster_labels", "no_min_size", "smaller than min_size")
+def no_min_size(points, tolerance, min_size, max_size):
+    return size_filter(components(points, tolerance), lambda s: s <= max_size)
+
+
+@wrong("my_cluster_labels", "no_max_size", "larger than max_size")
+def no_max_size(points, tolerance, min_size, max_size):
+    return size_filter(components(points, tolerance), lambda s: s >= min_size)
+
+
+@wrong("my_cluster_labels", "exclusive_sizes", "bounds are inclusive")
+def exclusive_sizes(points, tolerance, min_size, max_size):
+    return size_filter(components(points, tolerance), lambda s: (s > min_size) & (s < max_size))
+
+
+@wrong("my_cluster_labels", "tolerance_halved", "not tolerance / 2")
+def tolerance_as_diameter(points, tolerance, min_size, max_size):
+    return size_filter(components(points, tolerance / 2), lambda s: (s >= min_size) & (s <= max_size))
+
+
+@wrong("my_cluster_labels", "tolerance_doubled", "not 2 * tolerance")
+def tolerance_doubled(points, tolerance, min_size, max_size):
+    return size_filter(components(points, 2 * tolerance), lambda s: (s >= min_size) & (s <= max_size))
+
+
+@wrong("my_cluster_labels", "squared_tolerance", "not with tolerance ** 2")
+def squared_tolerance(points, tolerance, min_size, max_size):
+    return size_filter(components(points, tolerance ** 2), lambda s: (s >= min_size) & (s <= max_size))
+
+
+@wrong("my_cluster_labels", "clusters_split", "grow each cluster")
+def one_ball_per_seed(points, tolerance, min_size, max_size):
+    tree = cKDTree(points)
+    labels = np.full(len(points), -1)
+    k = 0
+    for i in range(len(points)):
+        if labels[i] >= 0:
+            continue
+        near = np.asarray(tree.query_ball_point(points[i], tolerance))
+        labels[near[labels[near] < 0]] = k
+        k += 1
+    return size_filter(labels, lambda s: (s >= min_size) & (s <= max_size))
+
+
+@wrong("my_cluster_labels", "no_noise_label", "get -1")
+def zero_for_noise(points, tolerance, min_size, max_size):
+    return size_filter(components(points, tolerance), lambda s: (s >= min_size) & (s <= max_size)) + 1
+
+
+@wrong("my_cluster_labels", "list_of_clusters", "not a list of clusters")
+def list_of_clusters(points, tolerance, min_size, max_size):
+    labels = euclidean_clusters(points, tolerance, min_size, max_size)
+    return [np.flatnonzero(labels == k) for k in range(labels.max() + 1)]
+
+
+# --- 05 normal histogram --------------------------------------------------------------------------
+
+def _hist(normals, bins, rng=(-1, 1), **kw):
+    return np.concatenate([np.histogram(normals[:, i], bins=bins, range=rng, **kw)[0]
+                           for i in range(3)]).astype(float)
+
+
+@wrong("my_normal_histogram", "not_normalised", "divide each component")
+def raw_counts(n, b):
+    return _hist(n, b)
+
+
+@wrong("my_normal_histogram", "normalised_together", "on its own")
+def normalised_together(n, b):
+    return _hist(n, b) / _hist(n, b).sum()
+
+
+@wrong("my_normal_histogram", "normalised_by_max", "not by the largest")
+def normalised_by_max(n, b):
+    return _hist(n, b) / _hist(n, b).reshape(3, b).max(axis=1).repeat(b)
+
+
+@wrong("my_normal_histogram", "range_0_1", "use range=(-1, 1)")
+def range_0_1(n, b):
+    return _hist(n, b, (0, 1)) / len(n)
+
+
+@wrong("my_normal_histogram", "no_range", "without it the bins span")
+def no_range(n, b):
+    return np.concatenate([np.histogram(n[:, i], bins=b)[0] for i in range(3)]) / len(n)
+
+
+@wrong("my_normal_histogram", "density", "density=True divides by the bin width")
+def density(n, b):
+    return np.concatenate([np.histogram(n[:, i], bins=b, range=(-1, 1), density=True)[0] for i in range(3)])
+
+
+@wrong("my_normal_histogram", "rows_not_columns", "the components are the columns")
+def rows_not_columns(n, b):
+    return np.concatenate([np.histogram(n[i], bins=b, range=(-1, 1))[0] for i in range(3)]) / 3
+
+
+@wrong("my_normal_histogram", "abs_components", "do not take abs")
+def abs_components(n, b):
+    return np.concatenate([np.histogram(np.abs(n[:, i]), bins=b, range=(-1, 1))[0] for i in range(3)]) / len(n)
+
+
+@wrong("my_normal_histogram", "not_flat", "one flat array")
+def stacked_2d(n, b):
+    return np.stack([np.histogram(n[:, i], bins=b, range=(-1, 1))[0] / len(n) for i in range(3)])
+
+
+@wrong("my_normal_histogram", "one_histogram", "one histogram per component")
+def one_histogram(n, b):
+    return np.histogram(n.ravel(), bins=b, range=(-1, 1))[0] / n.size
+
+
+@wrong("my_normal_histogram", "returned_none", "returned None")
+def histogram_none(n, b):
+    return None
+
+
+# --- 06 confusion matrix ---------------------------------------------------------------------------
+
+def counts(y_true, y_pred, k):
+    m = np.zeros((k, k))
+    np.add.at(m, (y_true, y_pred), 1)
+    return m
+
+
+def rows(m):
+    s = m.sum(axis=1, keepdims=True)
+    return np.divide(m, s, out=np.zeros_like(m), where=s > 0)
+
+
+@wrong("my_confusion_matrix", "transposed", "rows are the TRUE class")
+def transposed(y_true, y_pred, k):
+    return rows(counts(y_pred, y_true, k))
+
+
+@wrong("my_confusion_matrix", "not_normalised", "divide each row")
+def not_normalised(y_true, y_pred, k):
+    return counts(y_true, y_pred, k)
+
+
+@wrong("my_confusion_matrix", "normalised_by_total", "not by all the views")
+def by_total(y_true, y_pred, k):
+    m = counts(y_true, y_pred, k)
+    return m / m.sum()
+
+
+@wrong("my_confusion_matrix", "normalised_columns", "not each column")
+def by_columns(y_true, y_pred, k):
+    m = counts(y_true, y_pred, k)
+    s = m.sum(axis=0, keepdims=True)
+    return np.divide(m, s, out=np.zeros_like(m), where=s > 0)
+
+
+@wrong("my_confusion_matrix", "buffered_increment", "counts each (true, predicted) pair only once")
+def buffered_increment(y_true, y_pred, k):
+    m = np.zeros((k, k))
+    m[y_true, y_pred] += 1
+    return rows(m)
+
+
+@wrong("my_confusion_matrix", "nan_rows", "instead of NaN")
+def nan_rows(y_true, y_pred, k):
+    m = counts(y_true, y_pred, k)
+    with np.errstate(invalid="ignore"):
+        return m / m.sum(axis=1, keepdims=True)
+
+
+@wrong("my_confusion_matrix", "size_from_labels", "size it from n_classes")
+def size_from_labels(y_true, y_pred, k):
+    from sklearn.metrics import confusion_matrix
+    return confusion_matrix(y_true, y_pred, normalize="true")[: len(np.unique(y_true)), : len(np.unique(y_true))]
+
+
+@wrong("my_confusion_matrix", "one_based", "no 1-based indexing")
+def one_based(y_true, y_pred, k):
+    return rows(counts(y_true + 1, y_pred + 1, k + 1))
+
+
+@wrong("my_confusion_matrix", "scalar", "not one number")
+def accuracy_only(y_true, y_pred, k):
+    return np.mean(y_true == y_pred)
+
+
+# --- 07 pick request -------------------------------------------------------------------------------------
+
+def pose(p, q=(0.0, 0.0, 0.0, 1.0)):
+    return {"position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
+            "orientation": dict(zip("xyzw", (float(v) for v in q)))}
+
+
+def request(scene, name, centroid, box, place, **change):
+    r = {"test_scene_num": int(scene), "arm_name": box.arm, "object_name": name,
+         "pick_pose": pose(centroid), "place_pose": pose(place)}
+    r.update(change)
+    return r
+
+
+@wrong("my_pick_request", "arm_from_group", "not the box's group")
+def arm_from_group(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, arm_name=box.group)
+
+
+@wrong("my_pick_request", "arm_swapped", "not the other arm")
+def arm_by_colour_guess(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, arm_name="right" if box.group == "red" else "left")
+
+
+@wrong("my_pick_request", "numpy_numbers", "cannot write NumPy numbers")
+def numpy_numbers(scene, name, centroid, box, place):
+    p = {"position": dict(zip("xyz", centroid)), "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+    return request(scene, name, centroid, box, place, pick_pose=p)
+
+
+@wrong("my_pick_request", "zero_quaternion", "all-zero quaternion")
+def zero_quaternion(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, pick_pose=pose(centroid, (0, 0, 0, 0)))
+
+
+@wrong("my_pick_request", "scalar_first", "the scalar last")
+def scalar_first(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, place_pose=pose(place, (1, 0, 0, 0)))
+
+
+@wrong("my_pick_request", "poses_swapped", "the poses are swapped")
+def poses_swapped(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, pick_pose=pose(place), place_pose=pose(centroid))
+
+
+@wrong("my_pick_request", "pose_as_list", "not lists")
+def pose_as_list(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place,
+                   pick_pose={"position": [float(v) for v in centroid], "orientation": [0.0, 0.0, 0.0, 1.0]})
+
+
+@wrong("my_pick_request", "scene_num", "as an int")
+def scene_as_string(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, test_scene_num=str(scene))
+
+
+@wrong("my_pick_request", "missing_key", "has no 'arm_name'")
+def arm_key_misnamed(scene, name, centroid, box, place):
+    r = request(scene, name, centroid, box, place)
+    r["arm"] = r.pop("arm_name")
+    return r
+
+
+@wrong("my_pick_request", "pick_position", "the cluster's centroid")
+def pick_at_box_centre(scene, name, centroid, box, place):
+    return request(scene, name, centroid, box, place, pick_pose=pose(box.position))
+
+
+# --- 08 grasp width and yaw --------------------------------------------------------------------------
+
+def principal(points):
+    xy = points[:, :2] - points[:, :2].mean(axis=0)
+    vecs = np.linalg.eigh(np.cov(xy.T))[1]
+    return xy, vecs[:, 0], vecs[:, 1]
+
+
+@wrong("my_grasp_width_yaw", "long_side", "close across the NARROW side")
+def eigh_order_misread(points):
+    xy, short, long = principal(points)        # takes the last eigenvector for the short axis
+    a = xy @ long
+    return np.ptp(a), np.arctan2(long[1], long[0])
+
+
+@wrong("my_grasp_width_yaw", "yaw_of_long_axis", "not the long one")
+def yaw_of_long_axis(points):
+    xy, short, long = principal(points)
+    return np.ptp(xy @ short), np.arctan2(long[1], long[0])
+
+
+@wrong("my_grasp_width_yaw", "axis_aligned", "not world x and y")
+def axis_aligned(points):
+    ext = np.ptp(points[:, :2], axis=0)
+    return ext.min(), 0.0 if ext[0] <= ext[1] else np.pi / 2
+
+
+@wrong("my_grasp_width_yaw", "degrees", "in radians")
+def yaw_in_degrees(points):
+    xy, short, _ = principal(points)
+    return np.ptp(xy @ short), np.degrees(np.arctan2(short[1], short[0]))
+
+
+@wrong("my_grasp_width_yaw", "std_not_extent", "not their standard deviation")
+def std_width(points):
+    xy, short, _ = principal(points)
+    return (xy @ short).std(), np.arctan2(short[1], short[0])
+
+
+@wrong("my_grasp_width_yaw", "half_width", "not half of it")
+def half_width(points):
+    xy, short, _ = principal(points)
+    return np.ptp(xy @ short) / 2, np.arctan2(short[1], short[0])
+
+
+@wrong("my_grasp_width_yaw", "millimetres", "in metres")
+def width_mm(points):
+    xy, short, _ = principal(points)
+    return 1000 * np.ptp(xy @ short), np.arctan2(short[1], short[0])
+
+
+@wrong("my_grasp_width_yaw", "pca_3d", "x and y only")
+def pca_3d(points):
+    c = points - points.mean(axis=0)
+    vecs = np.linalg.eigh(np.cov(c.T))[1]
+    short = vecs[:, 1]                         # "the middle one must be the short side"
+    return np.ptp(c @ short), np.arctan2(short[1], short[0])
+
+
+@wrong("my_grasp_width_yaw", "not_a_pair", "return two numbers")
+def width_only(points):
+    xy, short, _ = principal(points)
+    return np.ptp(xy @ short)
+
+
+# --- 09 unknown-object threshold -----------------------------------------------------------------------
+
+def own_class(held, held_labels, reference, ref_labels, metric="cityblock"):
+    d = cdist(held, reference, metric=metric)
+    return np.where(held_labels[:, None] == ref_labels[None, :], d, np.nan)
+
+
+@wrong("my_novelty_threshold", "euclidean", "L1 (city-block)")
+def euclidean(held, hl, ref, rl, q):
+    return np.quantile(np.nanmin(own_class(held, hl, ref, rl, "euclidean"), axis=1), q)
+
+
+@wrong("my_novelty_threshold", "squared_euclidean", "not the squared Euclidean")
+def squared_euclidean(held, hl, ref, rl, q):
+    return np.quantile(np.nanmin(own_class(held, hl, ref, rl, "sqeuclidean"), axis=1), q)
+
+
+@wrong("my_novelty_threshold", "any_class", "its OWN class")
+def any_class(held, hl, ref, rl, q):
+    return np.quantile(cdist(held, ref, metric="cityblock").min(axis=1), q)
+
+
+@wrong("my_novelty_threshold", "mean_distance", "not the mean distance")
+def mean_distance(held, hl, ref, rl, q):
+    return np.quantile(np.nanmean(own_class(held, hl, ref, rl), axis=1), q)
+
+
+@wrong("my_novelty_threshold", "farthest_reference", "not the farthest")
+def farthest(held, hl, ref, rl, q):
+    return np.quantile(np.nanmax(own_class(held, hl, ref, rl), axis=1), q)
+
+
+@wrong("my_novelty_threshold", "percentile_of_fraction", "np.percentile takes percent")
+def percentile_of_fraction(held, hl, ref, rl, q):
+    return np.percentile(np.nanmin(own_class(held, hl, ref, rl), axis=1), q)
+
+
+@wrong("my_novelty_threshold", "max_not_quantile", "not their maximum")
+def maximum(held, hl, ref, rl, q):
+    return np.nanmin(own_class(held, hl, ref, rl), axis=1).max()
+
+
+@wrong("my_novelty_threshold", "mean_not_quantile", "not their mean")
+def mean_threshold(held, hl, ref, rl, q):
+    return np.nanmin(own_class(held, hl, ref, rl), axis=1).mean()
+
+
+@wrong("my_novelty_threshold", "median_not_quantile", "not the median")
+def median_threshold(held, hl, ref, rl, q):
+    return np.median(np.nanmin(own_class(held, hl, ref, rl), axis=1))
+
+
+@wrong("my_novelty_threshold", "not_one_number", "return one number")
+def distances_not_threshold(held, hl, ref, rl, q):
+    return np.nanmin(own_class(held, hl, ref, rl), axis=1)
+
+
+# --- the tests -------------------------------------------------------------------------------------------
+
+CASES = [(ex, fn, mistake, hint) for ex in WRONG for fn, mistake, hint in WRONG[ex]]
+
+
+def test_every_exercise_has_six_wrong_answers_with_their_own_hints():
+    assert {e.function for e in EXERCISES} == set(WRONG)
+    assert len(EXERCISES) >= 9 and {e.notebook[:2] for e in EXERCISES} == {f"0{i}" for i in range(1, 10)}
+    for ex, cases in WRONG.items():
+        named = {m for _, m, _ in cases if m not in ("other", "returned_none", "wrong_shape")}
+        assert len(named) >= 6, (ex, named)
+
+
+@pytest.mark.parametrize("exercise, fn, mistake, hint", CASES, ids=[f"{c[0]}-{c[1].__name__}" for c in CASES])
+def test_grader_names_the_mistake(exercise, fn, mistake, hint):
+    with pytest.raises(ExerciseFailed) as exc:
+        grader(exercise)(fn)
+    assert exc.value.mistake == mistake, str(exc.value)
+    assert hint in str(exc.value)
+    if mistake != "other":
+        assert "expected [" not in str(exc.value), "a named mistake gets a hint, not raw numbers"
+
+
+@pytest.mark.parametrize("exercise", sorted(WRONG))
+def test_each_mistake_has_its_own_hint(exercise):
+    """Different mistakes of one exercise never get the same message."""
+    messages = {}
+    for fn, mistake, _ in WRONG[exercise]:
+        with pytest.raises(ExerciseFailed) as exc:
+            grader(exercise)(fn)
+        messages.setdefault(mistake, set()).add(str(exc.value))
+    flat = [(m, msg) for m, msgs in messages.items() for msg in msgs]
+    for m, msg in flat:
+        assert not any(msg == other for o, other in flat if o != m), (m, msg)
+
+
+@pytest.mark.parametrize("exercise", [e.function for e in EXERCISES])
+def test_reference_solution_passes(exercise, capsys):
+    assert grader(exercise)(solutions.load(exercise)) is True
     assert "all checks passed" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("wrong, hint", [
-    (last_sample_not_best, "MOST inliers"),
-    (unnormalised, "normalise the plane"),
-    (inverted_mask, "inverted"),
-    (index_list, "boolean mask"),
-    (wrong_offset, "offset"),
-    (lambda p, d, i, s: fit_plane_ransac(p, d, i, s)[0], "return a pair"),
-])
-def test_plane_grader_names_the_mistake(wrong, hint):
-    with pytest.raises(ExerciseFailed) as exc:
-        grade_plane_fit(wrong)
-    assert hint in str(exc.value)
+def test_other_right_answers_pass():
+    # Different but right ways to write them.
+    assert exercises.grade_normal_histogram(lambda n, b: _hist(n, b) / len(n))
+    assert exercises.grade_radius_outlier(   # the min_points-th nearest other point within the radius
+        lambda p, r, m: cKDTree(p).query(p, k=m + 1)[0][:, m] <= r)
+    assert exercises.grade_cluster_labels(   # numbered otherwise: the package's labels shifted by 7
+        lambda p, t, lo, hi: np.where((lab := euclidean_clusters(p, t, lo, hi)) >= 0, lab + 7, -1))
+    assert exercises.grade_plane_fit(        # refit to the inliers, and the inliers counted again
+        lambda p, d, i, s: fit_plane_ransac(p, d, i, s))
+    assert exercises.grade_grasp_width_yaw(  # the yaw pointing the other way along the same axis
+        lambda p: (solutions.load("my_grasp_width_yaw")(p)[0], solutions.load("my_grasp_width_yaw")(p)[1] + np.pi))
+    assert exercises.grade_confusion_matrix(
+        lambda t, p, k: __import__("sklearn.metrics").metrics.confusion_matrix(t, p, labels=range(k), normalize="true"))
 
 
-# --- the normal histogram exercise ------------------------------------------------------
+@pytest.mark.parametrize("exercise, references", [
+    ("my_depth_to_points", [depth_to_points]),
+    ("my_fit_plane", [fit_plane_ransac]),
+    ("my_cluster_labels", [euclidean_clusters]),
+    ("my_normal_histogram", [normal_histogram]),
+    ("my_grasp_width_yaw", [object_box]),
+    ("my_novelty_threshold", [fit_novelty, nearest_reference]),
+] + [(e.function, [getattr(solutions, e.function)]) for e in EXERCISES])
+def test_grader_refuses_the_package_function(exercise, references):
+    import functools
+    for ref in references:
+        with pytest.raises(ExerciseFailed) as exc:
+            grader(exercise)(ref)
+        assert exc.value.mistake == "package_reference"
+        wrapped = functools.wraps(ref)(lambda *a: ref(*a))
+        with pytest.raises(ExerciseFailed, match="package's own"):
+            grader(exercise)(wrapped)
 
-from workbook.exercises import grade_normal_histogram  # noqa: E402
-from workbook.features import normal_histogram  # noqa: E402
+
+@pytest.mark.parametrize("exercise", [e.function for e in EXERCISES])
+def test_unfinished_stub_raises_not_implemented(exercise):
+    def stub(*args):
+        raise NotImplementedError("your code here")
+    with pytest.raises(NotImplementedError):
+        grader(exercise)(stub)
 
 
-def _hist(normals, bins, rng=(-1, 1)):
-    return np.concatenate([np.histogram(normals[:, i], bins=bins, range=rng)[0] for i in range(3)]).astype(float)
-
-
-@pytest.mark.parametrize("right", [normal_histogram, lambda n, b: _hist(n, b) / len(n)])
-def test_normal_grader_passes_right_answers(right):
-    assert grade_normal_histogram(right) is True
-
-
-@pytest.mark.parametrize("wrong, hint", [
-    (lambda n, b: _hist(n, b), "divide each component"),
-    (lambda n, b: _hist(n, b) / _hist(n, b).sum(), "on its own"),
-    (lambda n, b: _hist(n, b) / _hist(n, b).reshape(3, b).max(axis=1).repeat(b), "not by the largest"),
-    (lambda n, b: _hist(n, b, (0, 1)) / len(n), "range=(-1, 1)"),
-    (lambda n, b: np.histogram(n.ravel(), bins=b, range=(-1, 1))[0] / n.size, "one histogram per component"),
-    (lambda n, b: None, "returned None"),
-])
-def test_normal_grader_names_the_mistake(wrong, hint):
-    with pytest.raises(ExerciseFailed) as exc:
-        grade_normal_histogram(wrong)
-    assert hint in str(exc.value)
+def test_plane_grader_catches_stale_inliers_on_the_noisy_table():
+    """The refit with the old mask only shows where many points lie near the
+    threshold: the third, noisier table is there for it."""
+    from workbook.exercises.plane import _plane_case
+    points, _, _ = _plane_case(2, 0.006)
+    model, inliers = refit_with_old_mask(points, 0.01, 200, 2)
+    assert (inliers != (point_plane_distance(points, model) < 0.01)).sum() > 0
+    points, _, _ = _plane_case(0, 0.002)
+    model, inliers = refit_with_old_mask(points, 0.01, 200, 0)
+    assert (inliers == (point_plane_distance(points, model) < 0.01)).all()
