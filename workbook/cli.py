@@ -282,6 +282,46 @@ def cmd_run(args) -> dict:
     return result
 
 
+# --- grade-notebooks (issue 18): grading a class's submitted notebooks ---------------------------
+
+def cmd_grade_notebooks(args) -> dict:
+    from .grading import grade_notebooks, rows_to_csv
+    from .yamlio import atomic_write_text
+    t0 = time.perf_counter()
+    done = (lambda name, rows: print(f"{name}: {sum(r['score'] for r in rows)} of {sum(r['points'] for r in rows)} "
+                                     f"points ({rows[0]['status']})", file=sys.stderr)) if not args.json else None
+    rows = grade_notebooks(args.folder, cell_timeout=args.cell_timeout, notebook_timeout=args.notebook_timeout,
+                           quick=not args.full, cells=args.cells, jobs=args.jobs, progress=done)
+    if args.csv:
+        atomic_write_text(Path(args.csv), rows_to_csv(rows))
+    result = {"folder": str(args.folder), "rows": rows, "csv": args.csv,
+              "notebooks": len({r["notebook"] for r in rows}), "seconds": round(time.perf_counter() - t0, 1)}
+    if not args.json:
+        print(_table([[r["notebook"], r["exercise"] or "-", "yes" if r["passed"] else "NO", f"{r['score']}/{r['points']}",
+                       f"{r['seconds']:.1f}", r["status"], r["hint"]] for r in rows],
+                     ["notebook", "exercise", "passed", "points", "seconds", "status", "hint"]))
+        print(f"{result['notebooks']} notebooks graded in {result['seconds']:.0f} s"
+              + (f"; scores in {args.csv}" if args.csv else ""))
+    return result
+
+
+def _add_grade_notebooks(sub, common) -> None:
+    p = sub.add_parser("grade-notebooks", parents=[common],
+                       help="run and grade every exercise of a folder of submitted notebooks, one kernel each")
+    p.add_argument("folder", metavar="DIR", help="folder of submitted notebooks (*.ipynb)")
+    p.add_argument("--csv", metavar="FILE", default=None, help="write the scores here (one row per notebook and exercise)")
+    p.add_argument("--cell-timeout", type=float, default=60.0, help="seconds each cell may run (default 60)")
+    p.add_argument("--notebook-timeout", type=float, default=600.0,
+                   help="seconds a whole notebook may take before it is stopped (default 600)")
+    p.add_argument("--cells", choices=("exercises", "all"), default="exercises",
+                   help="run the setup cell's imports and the exercise cells only (default), or every cell")
+    p.add_argument("--full", action="store_true", help="run the kernels in full mode (default: WORKBOOK_QUICK=1)")
+    p.add_argument("--jobs", type=int, default=1, help="notebooks graded at once (default 1)")
+    p.set_defaults(func=cmd_grade_notebooks)
+
+# --- end of grade-notebooks -------------------------------------------------------------------------
+
+
 def _jsonable(o):
     return o.tolist() if isinstance(o, np.ndarray) else str(o)
 
@@ -350,6 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     p.set_defaults(func=cmd_run)
+    _add_grade_notebooks(sub, common)
     return parser
 
 
