@@ -784,3 +784,13 @@ def test_plane_grader_catches_stale_inliers_on_the_noisy_table():
     points, _, _ = _plane_case(0, 0.002)
     model, inliers = refit_with_old_mask(points, 0.01, 200, 0)
     assert (inliers == (point_plane_distance(points, model) < 0.01)).all()
+
+
+def test_graders_work_without_the_solutions_module(monkeypatch):
+    """An instructor may hand out the package without the reference solutions."""
+    import sys
+    monkeypatch.setitem(sys.modules, "workbook.exercises.solutions", None)   # import now raises ImportError
+    fn = solutions.load("my_confusion_matrix")
+    assert exercises.grade_confusion_matrix(fn)
+    with pytest.raises(ExerciseFailed, match="package's own"):
+        exercises.grade_normal_histogram(normal_histogram)

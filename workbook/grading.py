@@ -107,14 +107,14 @@ def _error_of(cell):
     return None
 
 
-def _hint(exercise, error, solution_error) -> str:
+def _hint(exercise, error, solution_error, cell_timeout: float) -> str:
     ename, evalue = error
+    if ename in (TIMEOUT_NAME, "KeyboardInterrupt"):     # only a time-out interrupts the kernel
+        return f"timed out after {cell_timeout:g} s (an endless loop?)"
     if ename == "ExerciseFailed":
         return evalue
     if ename == "NotImplementedError":
         return "not done: the stub still raises NotImplementedError"
-    if ename == TIMEOUT_NAME:
-        return evalue
     if ename == "NameError" and exercise.function in evalue:
         why = f" (its cell raised {solution_error[0]}: {solution_error[1]})" if solution_error else ""
         return f"{exercise.function} is not defined{why}"
@@ -187,7 +187,7 @@ def _child(path: Path, cell_timeout: float, cells: str) -> dict:
         else:
             error = _error_of(cell)
             passed = error is None
-            hint = "" if passed else _hint(e, error, sol_errors[0] if sol_errors else None)
+            hint = "" if passed else _hint(e, error, sol_errors[0] if sol_errors else None, cell_timeout)
         rows.append({"exercise": e.function, "grade_id": e.grade_id, "points": e.points, "passed": passed,
                      "score": e.points if passed else 0, "hint": hint,
                      "seconds": round(seconds.get(e.grade_id, 0.0), 2)})

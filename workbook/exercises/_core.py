@@ -38,6 +38,16 @@ def refuse_reference(fn, *references) -> None:
                                      "yourself (the grader compares yours with it)", "package_reference")
 
 
+def solutions_for(key: str) -> tuple:
+    """The reference solution objects for exercise `key`, or () when the
+    solutions module is not there (a copy handed out without it)."""
+    try:
+        from .solutions import reference_functions
+    except ImportError:
+        return ()
+    return reference_functions(key)
+
+
 def fn_name(fn) -> str:
     return getattr(fn, "__name__", "your function")
 

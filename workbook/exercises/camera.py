@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..camera import depth_to_points
-from ._core import ExerciseFailed, as_array, passed, refuse_reference
+from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _test_depths(seed: int = 0):
@@ -64,8 +64,7 @@ def grade_depth_to_points(fn) -> bool:
     (H, W) metres along the optical axis with NaN holes, `K` (3, 3); the
     points (metres, camera optical frame) of the valid pixels in row-major
     order (see `workbook.camera.depth_to_points` for the contract)."""
-    from .solutions import reference_functions
-    refuse_reference(fn, depth_to_points, *reference_functions("depth_to_points"))
+    refuse_reference(fn, depth_to_points, *solutions_for("depth_to_points"))
     for case, (depth, K) in enumerate(_test_depths()):
         expected = depth_to_points(depth, K)
         got = as_array(fn(depth.copy(), K.copy()), "the (N, 3) array of points")

@@ -8,7 +8,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..clustering import euclidean_clusters
-from ._core import ExerciseFailed, as_array, passed, refuse_reference
+from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 TOLERANCE, MIN_SIZE, MAX_SIZE = 0.01, 10, 500
 
@@ -108,8 +108,7 @@ def grade_cluster_labels(fn) -> bool:
     min_size..max_size points (inclusive), numbered 0, 1, ... in any order;
     -1 for the points of no kept cluster (see
     `workbook.clustering.euclidean_clusters`)."""
-    from .solutions import reference_functions
-    refuse_reference(fn, euclidean_clusters, *reference_functions("euclidean_clusters"))
+    refuse_reference(fn, euclidean_clusters, *solutions_for("euclidean_clusters"))
     for seed in (0, 1):
         points = _cluster_case(seed)
         expected = euclidean_clusters(points, TOLERANCE, MIN_SIZE, MAX_SIZE)

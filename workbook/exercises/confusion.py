@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._core import ExerciseFailed, as_array, passed, refuse_reference
+from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _confusion_case(seed: int, k: int):
@@ -60,8 +60,7 @@ def grade_confusion_matrix(fn) -> bool:
     [i, j] the fraction of the views of true class i predicted as class j
     (classes 0..K-1, K = n_classes); a class with no views has a row of zeros
     (scikit-learn's confusion_matrix(..., normalize="true"))."""
-    from .solutions import reference_functions
-    refuse_reference(fn, *reference_functions("confusion_matrix"))
+    refuse_reference(fn, *solutions_for("confusion_matrix"))
     from sklearn.metrics import confusion_matrix
     for seed, k in ((0, 5), (1, 8)):
         y_true, y_pred = _confusion_case(seed, k)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._core import ExerciseFailed, as_array, passed, refuse_reference
+from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _radius_case(seed: int):
@@ -58,8 +58,7 @@ def grade_radius_outlier(fn) -> bool:
     """Grade a learner's `fn(points, radius, min_points) -> (N,) bool`: True
     for each of the (N, 3) points (metres) to KEEP, those with at least
     `min_points` other points within `radius` metres."""
-    from .solutions import reference_functions
-    refuse_reference(fn, *reference_functions("radius_outlier"))
+    refuse_reference(fn, *solutions_for("radius_outlier"))
     for seed, radius, min_points in ((0, 0.01, 6), (1, 0.008, 3)):
         points = _radius_case(seed)
         expected = _expected(points, radius, min_points)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..pick import object_box
-from ._core import ExerciseFailed, passed, refuse_reference
+from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
 
 
 def _box_surface(rng, size, yaw, centre, n=1500):
@@ -80,8 +80,7 @@ def grade_grasp_width_yaw(fn) -> bool:
     `width` (m) the extent along the short one (max - min of the points'
     projections on it), `yaw` (rad) the short axis's angle about z from world x,
     any multiple of pi apart (see `workbook.pick.object_box`)."""
-    from .solutions import reference_functions
-    refuse_reference(fn, object_box, *reference_functions("object_box"))
+    refuse_reference(fn, object_box, *solutions_for("object_box"))
     for case, points in enumerate(_cases()):
         width, yaw = reference(points)
         out = fn(points.copy())

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..features import normal_histogram
-from ._core import ExerciseFailed, as_array, passed, refuse_reference
+from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _hist(normals, bins, value_range=(-1, 1), density=False):
@@ -40,8 +40,7 @@ def grade_normal_histogram(fn) -> bool:
     the x, y and z components of (N, 3) unit normals over [-1, 1], each
     normalised to sum to 1, concatenated into one flat array (see
     `workbook.features.normal_histogram`)."""
-    from .solutions import reference_functions
-    refuse_reference(fn, normal_histogram, *reference_functions("normal_histogram"))
+    refuse_reference(fn, normal_histogram, *solutions_for("normal_histogram"))
     rng = np.random.default_rng(0)
     for n, bins in ((500, 8), (1234, 5)):
         v = rng.normal(size=(n, 3)) * [1.0, 0.3, 2.0]

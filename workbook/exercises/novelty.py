@@ -5,7 +5,7 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from ..classifier import fit_novelty, nearest_reference
-from ._core import ExerciseFailed, passed, refuse_reference
+from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
 
 
 def _novelty_case(seed: int, k: int = 4, bins: int = 24):
@@ -62,8 +62,7 @@ def grade_novelty_threshold(fn) -> bool:
     int class labels; each held-out view's L1 distance to the nearest
     reference of its own class, and the `quantile` (a fraction, 0.98) of
     those distances (see `workbook.classifier.fit_novelty`)."""
-    from .solutions import reference_functions
-    refuse_reference(fn, fit_novelty, nearest_reference, *reference_functions("novelty_threshold"))
+    refuse_reference(fn, fit_novelty, nearest_reference, *solutions_for("novelty_threshold"))
     for seed, q in ((0, 0.98), (1, 0.9)):
         held, held_labels, reference, ref_labels = _novelty_case(seed)
         expected = float(np.quantile(nearest_reference(held, held_labels, reference, ref_labels), q))

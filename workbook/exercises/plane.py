@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..segmentation import fit_plane_ransac, point_plane_distance
-from ._core import ExerciseFailed, fn_name, passed, refuse_reference
+from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
 
 
 def _plane_case(seed: int, noise: float = 0.002):
@@ -84,8 +84,7 @@ def grade_plane_fit(fn) -> bool:
     RANSAC plane fit of (N, 3) points (metres): `model` (4,) = (a, b, c, d)
     with a unit normal, `inliers` an (N,) boolean mask of the points within
     `distance` metres of it (see `workbook.segmentation.fit_plane_ransac`)."""
-    from .solutions import reference_functions
-    refuse_reference(fn, fit_plane_ransac, *reference_functions("fit_plane_ransac"))
+    refuse_reference(fn, fit_plane_ransac, *solutions_for("fit_plane_ransac"))
     distance = 0.01
     for seed, noise in ((0, 0.002), (1, 0.002), (2, 0.006)):
         points, truth, is_plane = _plane_case(seed, noise)
@@ -120,5 +119,3 @@ def grade_plane_fit(fn) -> bool:
             raise ExerciseFailed(f"{wrong:.0%} of the points above the table count as inliers", "too_many_inliers")
     return passed(fn, "a tilted table with 50% outliers, two seeds, and a noisier table")
 
-
-__all__ = ["grade_plane_fit", "fn_name"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import yaml
 
-from ._core import ExerciseFailed, passed, refuse_reference
+from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
 
 KEYS = ("test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose")
 
@@ -52,8 +52,7 @@ def grade_pick_request(fn) -> bool:
     arm_name, object_name, pick_pose (at the centroid) and place_pose (at
     `place`), poses with the identity orientation, all plain Python numbers
     that yaml.safe_dump can write."""
-    from .solutions import reference_functions
-    refuse_reference(fn, *reference_functions("pick_request"))
+    refuse_reference(fn, *solutions_for("pick_request"))
     for scene, name, centroid, box, place in _cases():
         got = fn(scene, name, centroid.copy(), box, place.copy())
         if not isinstance(got, dict):
