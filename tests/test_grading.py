@@ -69,6 +69,16 @@ def test_solve_notebook_puts_the_reference_solution_in_the_stub():
                       != "ex04_cluster_labels"]
 
 
+def test_exercises_are_found_by_grade_id_by_definition_or_by_file_name():
+    from workbook.grading import exercises_of
+    ids = lambda nb, name="": [e.grade_id for e in exercises_of(nb, name)]
+    assert ids(_nb("03_ransac.ipynb")) == ["ex03_fit_plane"]
+    bare = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("def my_confusion_matrix(t, p, k):\n    pass")])
+    assert ids(bare) == ["ex06_confusion_matrix"]
+    assert ids(nbformat.v4.new_notebook(), "alice_08_pick_and_place.ipynb") == ["ex08_grasp_width_yaw"]
+    assert ids(nbformat.v4.new_notebook(), "notes.ipynb") == []
+
+
 def test_imports_only_keeps_the_setup_cells_imports():
     source = "import numpy as np\nfrom a import (b,\n    c)\n%matplotlib inline\nx = slow()\nprint(x)"
     assert _imports_only(source) == "import numpy as np\nfrom a import (b,\n    c)"

@@ -229,7 +229,7 @@ def grade_one(path: Path, scratch_root: Path, *, cell_timeout: float, notebook_t
     scratch = Path(tempfile.mkdtemp(prefix="nb-", dir=scratch_root))
     work = scratch / "work"
     (work / "tmp").mkdir(parents=True)
-    copy = work / "submission.ipynb"
+    copy = work / path.name             # its own name: it may say which notebook it is
     shutil.copyfile(path, copy)
     env = dict(os.environ, TMPDIR=str(work / "tmp"), MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
     env.pop("WORKBOOK_QUICK", None)
