@@ -693,6 +693,16 @@ def distances_not_threshold(held, hl, ref, rl, q):
 # --- the tests -------------------------------------------------------------------------------------------
 
 CASES = [(ex, fn, mistake, hint) for ex in WRONG for fn, mistake, hint in WRONG[ex]]
+_FAILURES = {}
+
+
+def failure(exercise, fn) -> ExerciseFailed:
+    """What the grader raises for a wrong answer (each wrong answer graded once per session)."""
+    if (exercise, fn) not in _FAILURES:
+        with pytest.raises(ExerciseFailed) as exc:
+            grader(exercise)(fn)
+        _FAILURES[exercise, fn] = exc.value
+    return _FAILURES[exercise, fn]
 
 
 def test_every_exercise_has_six_wrong_answers_with_their_own_hints():
@@ -705,12 +715,11 @@ def test_every_exercise_has_six_wrong_answers_with_their_own_hints():
 
 @pytest.mark.parametrize("exercise, fn, mistake, hint", CASES, ids=[f"{c[0]}-{c[1].__name__}" for c in CASES])
 def test_grader_names_the_mistake(exercise, fn, mistake, hint):
-    with pytest.raises(ExerciseFailed) as exc:
-        grader(exercise)(fn)
-    assert exc.value.mistake == mistake, str(exc.value)
-    assert hint in str(exc.value)
+    exc = failure(exercise, fn)
+    assert exc.mistake == mistake, str(exc)
+    assert hint in str(exc)
     if mistake != "other":
-        assert "expected [" not in str(exc.value), "a named mistake gets a hint, not raw numbers"
+        assert "expected [" not in str(exc), "a named mistake gets a hint, not raw numbers"
 
 
 @pytest.mark.parametrize("exercise", sorted(WRONG))
@@ -718,9 +727,7 @@ def test_each_mistake_has_its_own_hint(exercise):
     """Different mistakes of one exercise never get the same message."""
     messages = {}
     for fn, mistake, _ in WRONG[exercise]:
-        with pytest.raises(ExerciseFailed) as exc:
-            grader(exercise)(fn)
-        messages.setdefault(mistake, set()).add(str(exc.value))
+        messages.setdefault(mistake, set()).add(str(failure(exercise, fn)))
     flat = [(m, msg) for m, msgs in messages.items() for msg in msgs]
     for m, msg in flat:
         assert not any(msg == other for o, other in flat if o != m), (m, msg)
