@@ -11,7 +11,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lab bench strip setup system-deps clean
+.PHONY: demo test lab lab-settings bench strip setup system-deps clean
 
 demo: setup
 	$(PY) -m workbook run --world all
@@ -19,8 +19,9 @@ demo: setup
 test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest tests notebooks --nbval-lax
 
+# JupyterLab refuses to run as root unless told; a learner's container often is root.
 lab: setup
-	$(VENV)/bin/jupyter lab notebooks
+	$(VENV)/bin/jupyter lab notebooks $$( [ "$$(id -u)" = 0 ] && echo --allow-root )
 
 bench: setup
 	$(PY) bench/camera.py
@@ -41,7 +42,17 @@ $(STAMP): environment.txt pyproject.toml
 	$(PY) -m pip install --quiet --upgrade "pip>=23"
 	$(PY) -m pip install --quiet -r environment.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e . || $(PY) -m pip install --quiet --no-deps -e .
+	$(MAKE) --no-print-directory lab-settings
 	touch $(STAMP)
+
+# JupyterLab as a learner should meet it. Dash (which Open3D pulls in) drops a source extension
+# that asks for a "Build" in a dialog every time a notebook opens; the workbook does not use
+# it, so it is uninstalled with JupyterLab's own command. The news pop-up is switched off.
+lab-settings:
+	$(VENV)/bin/jupyter labextension uninstall --no-build @plotly/dash-jupyterlab >/dev/null 2>&1 || true
+	mkdir -p $(VENV)/share/jupyter/lab/settings
+	printf '%s\n' '{"@jupyterlab/apputils-extension:notification": {"fetchNews": "false", "checkForUpdates": false}}' \
+	  > $(VENV)/share/jupyter/lab/settings/overrides.json
 
 # Open3D's Linux wheels need libusb-1.0 from the system (Debian/Ubuntu: libusb-1.0-0).
 system-deps:

@@ -1,4 +1,5 @@
 import os
+import shutil
 
 import pytest
 
@@ -28,3 +29,25 @@ def flat_floor():
     pb.createMultiBody(0, col, vis, basePosition=[0, 0, -0.01], physicsClientId=client)
     yield client
     pb.disconnect(client)
+
+
+def headless_chromium(width: int = 800, height: int = 600):
+    """A Selenium driver for the system's headless Chromium. Without Chromium
+    and ChromeDriver the test is skipped with the reason, except in CI, where
+    it fails: CI installs them (.ci/run)."""
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    driver = shutil.which("chromedriver")
+    if not (chromium and driver):
+        reason = "Chromium and ChromeDriver are not installed (Debian: apt-get install chromium chromium-driver)"
+        if os.environ.get("CI"):
+            pytest.fail(reason + "; CI must install them")
+        pytest.skip(reason)
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+    options = webdriver.ChromeOptions()
+    options.binary_location = chromium
+    for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
+                 "--enable-unsafe-swiftshader", f"--window-size={width},{height}", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"):
+        options.add_argument(flag)
+    return webdriver.Chrome(service=Service(driver), options=options)

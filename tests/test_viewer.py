@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pybullet as pb
 import pytest
+from conftest import headless_chromium
 
 from workbook.viewer import (Recorder, robot_link_transforms, robot_visuals, scene_paths, show_cloud,
                              show_clusters, show_grasp, show_labels, show_object_box, show_points, show_robot,
@@ -40,28 +41,9 @@ def test_each_helper_clears_its_path_first(vis):
     assert "/meshcat/again/0" in paths and "/meshcat/again/3" not in paths
 
 
-def _browser():
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    driver = shutil.which("chromedriver")
-    if not (chromium and driver):
-        reason = "Chromium and ChromeDriver are not installed (Debian: apt-get install chromium chromium-driver)"
-        if os.environ.get("CI"):
-            pytest.fail(reason + "; CI must install them")
-        pytest.skip(reason)
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    options = webdriver.ChromeOptions()
-    options.binary_location = chromium
-    for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
-                 "--enable-unsafe-swiftshader", "--window-size=800,600", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"):
-        options.add_argument(flag)
-    return webdriver.Chrome(service=Service(driver), options=options)
-
-
 def test_headless_chromium_shows_the_cloud_in_its_colours(vis, tmp_path):
     from PIL import Image
-    browser = _browser()
+    browser = headless_chromium()
     try:
         vis.delete()
         g = np.mgrid[-1.5:1.5:200j, -1.5:1.5:200j].reshape(2, -1).T

@@ -241,13 +241,19 @@ def scene_paths(vis) -> list:
     return sorted(paths)
 
 
+# meshcat's default camera: a three.js PerspectiveCamera with a 75 degree vertical field of view.
+CAMERA_FOV_DEG = 75.0
+# A light background, so that the dark points of a shadowed table still show.
+BACKGROUND = ((0.98, 0.98, 0.98), (0.80, 0.82, 0.85))
+
+
 def set_view(vis, target=(0.6, 0.0, 0.65), eye=(-0.3, 0.0, 1.45), grid: bool = False):
     """Look from `eye` at `target` (metres, world frame); the default looks at
     the main table from the robot's head. meshcat 0.3's camera always orbits
     the origin, so this shifts the drawing (the path /meshcat) to put
     `target` there; what you draw keeps its world coordinates under it. The
     grid and axes, which would cut through the table there, are hidden
-    unless `grid`."""
+    unless `grid`; the background is made light (`BACKGROUND`, top and bottom)."""
     import meshcat.transformations as tf
     target = np.asarray(target, dtype=float)
     offset = np.asarray(eye, dtype=float) - target
@@ -256,6 +262,51 @@ def set_view(vis, target=(0.6, 0.0, 0.65), eye=(-0.3, 0.0, 1.45), grid: bool = F
     vis["/Cameras/default/rotated/<object>"].set_property("position", [offset[0], offset[2], -offset[1]])
     vis["/Grid"].set_property("visible", grid)
     vis["/Axes"].set_property("visible", grid)
+    vis["/Background"].set_property("top_color", list(BACKGROUND[0]))
+    vis["/Background"].set_property("bottom_color", list(BACKGROUND[1]))
+
+
+def framing(points, direction=(-0.75, 0.0, 0.66), margin: float = 1.05, aspect: float = 2.0) -> tuple:
+    """(target, eye), metres in the world frame, that frame (N, 3) points.
+
+    The eye looks along -`direction` (a world-frame vector from the content
+    towards the eye; the default is from behind and above, as the robot's
+    head sees the table) at the middle of the points, as near as it can be
+    with 99% of them inside the camera's field of view (`CAMERA_FOV_DEG`
+    high, `aspect` times as wide as high; a Jupyter output is at least that
+    wide); `margin` > 1 leaves a border. The middle and the 99% are taken
+    per coordinate between the 1st and 99th percentiles, so a few specks of
+    sensor noise do not pull the camera back. Rows with NaN are ignored."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    points = points[np.isfinite(points).all(axis=1)]
+    if not len(points):
+        raise ValueError("framing needs at least one finite point")
+    if len(points) > 20_000:                           # plenty to place a camera
+        points = points[np.linspace(0, len(points) - 1, 20_000).astype(int)]
+    back = np.asarray(direction, dtype=float)
+    back = back / np.linalg.norm(back)                 # from the target towards the eye
+    right = np.cross(back, (0.0, 0.0, 1.0))
+    right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([0.0, 1.0, 0.0])
+    up = np.cross(right, back)
+    camera = points @ np.column_stack([right, up, back])          # (N, 3): across, up, towards the eye
+    lo, hi = np.percentile(camera, [1, 99], axis=0)
+    middle = (lo + hi) / 2
+    centred = camera - middle
+    tan_v = np.tan(np.radians(CAMERA_FOV_DEG) / 2)
+    # A point at depth (d - z) is in view when |y| <= (d - z) tan_v and |x| <= (d - z) aspect tan_v.
+    need = centred[:, 2] + np.maximum(np.abs(centred[:, 1]) / tan_v, np.abs(centred[:, 0]) / (aspect * tan_v))
+    distance = margin * max(float(np.percentile(need, 99)), 0.1)
+    target = middle @ np.vstack([right, up, back])
+    return target, target + distance * back
+
+
+def frame_view(vis, points, direction=(-0.75, 0.0, 0.66), margin: float = 1.05, grid: bool = False):
+    """Point the camera at (N, 3) points (metres, world frame) so that they
+    fill the view: `framing` chooses the target and the eye, `set_view`
+    puts the camera there. Returns (target, eye)."""
+    target, eye = framing(points, direction, margin)
+    set_view(vis, target, eye, grid)
+    return target, eye
 
 
 # -- the robot, its motion, the collision map and grasps ----------------------------------------------

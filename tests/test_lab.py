@@ -1,0 +1,229 @@
+"""The notebooks as a learner meets them: JupyterLab in headless Chromium.
+
+A JupyterLab server is started on a copy of notebooks 02 and 04 (quick
+mode), Chromium opens each one, runs it with Run All, then moves one slider
+by typing a value into its readout, as a learner would. Checked: no dialog
+opens, no cell fails (other than the graders of unsolved exercises, tagged
+`raises-exception`), every widget renders, the status line follows the
+slider, and the meshcat view is framed on the cloud. Only the processes the
+test started (the server, in its own session, and its kernels) are stopped.
+"""
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import headless_chromium
+
+NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
+TOKEN = "workbook-browser-test"
+
+# Every code cell's output in the notebook, as JupyterLab's model holds it.
+OUTPUTS_JS = """
+const nb = window.jupyterapp.shell.currentWidget;
+const cells = nb.content.model.cells;
+const rows = [];
+for (let i = 0; i < cells.length; i++) {
+  const c = cells.get(i);
+  if (c.type !== 'code') continue;
+  const outs = [];
+  for (let j = 0; j < c.outputs.length; j++) outs.push(c.outputs.get(j).toJSON());
+  rows.push({index: i, count: c.executionCount, tags: c.getMetadata('tags') || [], outputs: outs});
+}
+return {status: nb.sessionContext.session ? nb.sessionContext.session.kernel.status : 'none', cells: rows};
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    """(base URL, folder) of a JupyterLab server on a copy of notebooks 02 and 04."""
+    if not shutil.which("chromium") and not shutil.which("chromium-browser") and not os.environ.get("CI"):
+        pytest.skip("Chromium is not installed (Debian: apt-get install chromium chromium-driver)")
+    root = tmp_path_factory.mktemp("lab")
+    for name in ("02_filtering.ipynb", "04_clustering.ipynb"):
+        shutil.copy(NOTEBOOKS / name, root / name)
+    home = tmp_path_factory.mktemp("home")
+    env = dict(os.environ, WORKBOOK_QUICK="1", JUPYTER_CONFIG_DIR=str(home / "config"),
+               JUPYTER_RUNTIME_DIR=str(home / "runtime"), IPYTHONDIR=str(home / "ipython"),
+               JUPYTERLAB_SETTINGS_DIR=str(home / "settings"), JUPYTERLAB_WORKSPACES_DIR=str(home / "ws"))
+    port = _free_port()
+    command = [sys.executable, "-m", "jupyter", "lab", "--no-browser", f"--port={port}", "--ip=127.0.0.1",
+               f"--ServerApp.token={TOKEN}", f"--ServerApp.root_dir={root}", "--LabApp.expose_app_in_browser=True"]
+    if os.geteuid() == 0:
+        command.append("--allow-root")
+    log = open(home / "server.log", "wb")
+    server = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(120):
+            try:
+                urllib.request.urlopen(f"{base}/api/status?token={TOKEN}", timeout=2).read()
+                break
+            except OSError:
+                if server.poll() is not None:
+                    pytest.fail(f"jupyter lab exited: {(home / 'server.log').read_text()[-2000:]}")
+                time.sleep(0.5)
+        else:
+            pytest.fail("jupyter lab did not start within 60 s")
+        yield base, root
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)   # the server and the kernels it started, nothing else
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait()
+        log.close()
+
+
+def _wait(predicate, seconds: float, what: str, every: float = 0.5):
+    """Poll `predicate` until it returns something true; fail naming `what`."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(every)
+    pytest.fail(f"timed out after {seconds:.0f} s waiting for {what}")
+
+
+def _run_all(browser, base: str, name: str) -> dict:
+    """Open a notebook, Run All, wait for every code cell to finish; return OUTPUTS_JS's answer."""
+    browser.get(f"{base}/lab/tree/{name}?token={TOKEN}")
+    _wait(lambda: browser.execute_script(
+        "const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
+        "return !!(w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel"
+        " && w.sessionContext.session.kernel.status === 'idle');"), 90, f"{name}'s kernel")
+    time.sleep(2)   # JupyterLab shows a build or news dialog shortly after it opens, if it is going to
+    assert not browser.find_elements("css selector", ".jp-Dialog"), \
+        f"a dialog opened with {name}: {[d.text for d in browser.find_elements('css selector', '.jp-Dialog')]}"
+    browser.execute_script("window.jupyterapp.commands.execute('notebook:run-all-cells');")
+
+    def finished():
+        state = browser.execute_script(OUTPUTS_JS)
+        done = state["status"] == "idle" and all(c["count"] is not None for c in state["cells"])
+        return state if done else None
+    _wait(finished, 420, f"Run All of {name}", every=1.0)
+    time.sleep(1)
+    state = browser.execute_script(OUTPUTS_JS)
+    assert all(c["count"] is not None for c in state["cells"]), "Run All stopped early"
+    return state
+
+
+def _check_outputs(state: dict, name: str):
+    for cell in state["cells"]:
+        errors = [o for o in cell["outputs"] if o["output_type"] == "error"]
+        if "raises-exception" not in cell["tags"]:
+            assert not errors, f"{name} cell {cell['index']}: {errors[0]['ename']}: {errors[0]['evalue']}"
+        for o in cell["outputs"]:
+            text = "".join(o.get("text", "")) + "".join(o.get("data", {}).get("text/plain", ""))
+            assert "Cloud(points=array" not in text and not text.startswith("np.int64("), \
+                f"{name} cell {cell['index']} prints a return value: {text[:80]}"
+
+
+def _status_text(browser, index: int = 0) -> str:
+    """The text the interactive cell's output widget shows (the `index`-th such widget on the page)."""
+    areas = browser.find_elements("css selector", ".widget-output")
+    return areas[index].text if len(areas) > index else ""
+
+
+def _type_into_slider(browser, slider_index: int, value: str):
+    """Type `value` into a slider's readout and press Enter, as a learner does."""
+    from selenium.webdriver.common.keys import Keys
+    readout = browser.find_elements("css selector", ".widget-slider .widget-readout")[slider_index]
+    browser.execute_script("arguments[0].scrollIntoView({block: 'center'});", readout)
+    readout.click()
+    readout.send_keys(Keys.CONTROL, "a")
+    readout.send_keys(value, Keys.ENTER)
+
+
+def _content(png: Path) -> tuple:
+    """(share, width, height) of what the meshcat frame shows: the share of its
+    pixels that are content, and the part of the frame's width and height that
+    the content spans (2nd to 98th percentile of the content pixels' columns
+    and rows). The background is a vertical gradient, so each row's own
+    background is read off its two ends (the outer 3% of the row, where a
+    framed view has no content), and a pixel is content when it is far from
+    its row's background. The control panel's black bar at the top is left out."""
+    from PIL import Image
+    rgb = np.asarray(Image.open(png).convert("RGB"), dtype=float)[30:] / 255
+    edge = max(2, rgb.shape[1] // 33)
+    background = np.median(np.concatenate([rgb[:, :edge], rgb[:, -edge:]], axis=1), axis=1)   # (rows, 3)
+    distance = np.linalg.norm(rgb - background[:, None, :], axis=-1)
+    rows, cols = np.nonzero(distance > 0.12)
+    if len(rows) < 100:
+        return 0.0, 0.0, 0.0
+    (r0, r1), (c0, c1) = np.percentile(rows, [2, 98]), np.percentile(cols, [2, 98])
+    return len(rows) / distance.size, (c1 - c0) / distance.shape[1], (r1 - r0) / distance.shape[0]
+
+
+def _check_framing(browser, tmp_path: Path, name: str):
+    """The meshcat view shows its content large: it spans at least half the
+    frame's width or height and covers at least 4% of its pixels (points are
+    drawn apart, so the share stays well below the span)."""
+    frame = browser.find_element("css selector", ".jp-OutputArea-output iframe")
+    browser.execute_script("arguments[0].scrollIntoView({block: 'start'});", frame)
+    shot = tmp_path / f"{name}.png"
+
+    def framed():
+        time.sleep(1)
+        frame.screenshot(str(shot))
+        share, width, height = _content(shot)
+        return share >= 0.04 and max(width, height) >= 0.5
+    try:
+        _wait(framed, 40, "the cloud in the meshcat view")
+    except pytest.fail.Exception:
+        share, width, height = _content(shot)
+        pytest.fail(f"{name}: the meshcat view's content covers {share:.1%} of the frame (need 4%) and spans "
+                    f"{width:.0%} of its width, {height:.0%} of its height (need 50% of one); screenshot {shot}")
+
+
+def test_filtering_notebook_in_jupyterlab(lab, tmp_path):
+    base, _ = lab
+    browser = headless_chromium(1400, 1000)
+    try:
+        state = _run_all(browser, base, "02_filtering.ipynb")
+        _check_outputs(state, "02")
+        assert not browser.execute_script("return document.body.innerText.includes('Error displaying widget')")
+        assert len(browser.find_elements("css selector", ".widget-slider")) >= 4
+        status = _wait(lambda: _status_text(browser), 20, "the sliders' status line")
+        assert "leaf 7.5 mm" in status, status          # after Run All the output matches the slider
+        _check_framing(browser, tmp_path, "02")
+        _type_into_slider(browser, 0, "0.0150")
+        _wait(lambda: "leaf 15.0 mm" in _status_text(browser), 30, f"the status to follow the slider: "
+              f"{_status_text(browser)!r}")
+        assert browser.find_elements("css selector", ".widget-slider .widget-readout")[0].text.startswith("0.0150")
+    finally:
+        browser.quit()
+
+
+def test_clustering_notebook_in_jupyterlab(lab, tmp_path):
+    base, _ = lab
+    browser = headless_chromium(1400, 1000)
+    try:
+        state = _run_all(browser, base, "04_clustering.ipynb")
+        _check_outputs(state, "04")
+        assert not browser.execute_script("return document.body.innerText.includes('Error displaying widget')")
+        status = _wait(lambda: _status_text(browser), 20, "the controls' status line")
+        assert "euclidean, tolerance 12.5 mm" in status and ": 8 clusters" in status, status
+        _check_framing(browser, tmp_path, "04")
+        _type_into_slider(browser, 0, "0.0600")
+        _wait(lambda: "tolerance 60.0 mm" in _status_text(browser), 30,
+              f"the status to follow the slider: {_status_text(browser)!r}")
+        merged = int(_status_text(browser).split(": ")[1].split()[0])
+        assert merged < 8, _status_text(browser)     # a 6 cm tolerance merges neighbours
+    finally:
+        browser.quit()
