@@ -294,3 +294,33 @@ def test_show_grasp_puts_the_pads_either_side_of_the_grasp_point(vis):
     T = sent["/meshcat/test/box"]
     np.testing.assert_allclose(T[:3, 3], box.centre, atol=1e-9)
     np.testing.assert_allclose(T[:3, 0], [0, 1, 0], atol=1e-9)
+
+
+def _in_view(points, target, eye, aspect):
+    """Which (N, 3) points a camera at `eye` looking at `target` sees, with meshcat's field of view."""
+    from workbook.viewer import CAMERA_FOV_DEG
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points - eye
+    depth = rel @ forward
+    tan_v = np.tan(np.radians(CAMERA_FOV_DEG) / 2)
+    return (depth > 0) & (np.abs(rel @ up) <= depth * tan_v) & (np.abs(rel @ right) <= depth * aspect * tan_v)
+
+
+@pytest.mark.parametrize("direction", [(-0.75, 0.0, 0.66), (1.0, -1.0, 0.8), (0.0, 0.3, 1.0)])
+def test_framing_keeps_the_points_in_view_and_comes_as_near_as_it_can(direction):
+    """frame_view's camera sees (nearly) all the points, looks along -direction,
+    and is near: from 15% nearer, more of them fall outside the view."""
+    from workbook.viewer import framing
+    rng = np.random.default_rng(3)
+    points = rng.uniform([0.3, -0.45, 0.62], [0.9, 0.45, 0.85], (4000, 3))
+    points = np.vstack([points, [[5.0, 5.0, 5.0]]])           # a far speck must not pull the camera back
+    target, eye = framing(points, direction, margin=1.0, aspect=2.0)
+    back = (eye - target) / np.linalg.norm(eye - target)
+    assert np.allclose(back, np.asarray(direction) / np.linalg.norm(direction))
+    assert np.mean(_in_view(points, target, eye, 2.0)) >= 0.97
+    nearer = target + 0.85 * (eye - target)
+    assert np.mean(_in_view(points, target, nearer, 2.0)) < 0.97
+    assert np.linalg.norm(eye - target) < 1.5               # the speck at 5 m is ignored
