@@ -159,6 +159,6 @@ def fit_plane_ransac(points: np.ndarray, distance: float, iterations: int = 200,
         raise WorkbookError("no plane: every sample of three points was in a line", field="points")
     inliers = point_plane_distance(points, best_model) < distance
     centre = points[inliers].mean(axis=0)
-    normal = np.linalg.svd(points[inliers] - centre)[2][-1]
+    normal = np.linalg.svd(points[inliers] - centre, full_matrices=False)[2][-1]
     model = orient_up(np.append(normal, -normal @ centre))
     return model, point_plane_distance(points, model) < distance
