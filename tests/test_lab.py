@@ -134,10 +134,13 @@ def _check_outputs(state: dict, name: str):
                 f"{name} cell {cell['index']} prints a return value: {text[:80]}"
 
 
-def _status_text(browser, index: int = 0) -> str:
-    """The text the interactive cell's output widget shows (the `index`-th such widget on the page)."""
-    areas = browser.find_elements("css selector", ".widget-output")
-    return areas[index].text if len(areas) > index else ""
+def _status_text(browser) -> str:
+    """The status line under the controls: the Label widget (`plots.live` shows
+    one) whose text ends in the milliseconds the cell took."""
+    return browser.execute_script(
+        "const texts = Array.from(document.querySelectorAll('.jupyter-widgets.widget-label'))"
+        "  .map(e => e.textContent).filter(t => / ms$/.test(t.trim()));"
+        "return texts.length ? texts[0] : '';")
 
 
 def _type_into_slider(browser, slider_index: int, value: str):
