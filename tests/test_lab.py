@@ -136,10 +136,10 @@ def _check_outputs(state: dict, name: str):
 
 def _status_text(browser) -> str:
     """The status line under the controls: the Label widget (`plots.live` shows
-    one) whose text ends in the milliseconds the cell took."""
+    one) whose text gives the milliseconds the stages took."""
     return browser.execute_script(
         "const texts = Array.from(document.querySelectorAll('.jupyter-widgets.widget-label'))"
-        "  .map(e => e.textContent).filter(t => / ms$/.test(t.trim()));"
+        "  .map(e => e.textContent).filter(t => / ms\\b/.test(t));"
         "return texts.length ? texts[0] : '';")
 
 
