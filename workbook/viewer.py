@@ -303,10 +303,8 @@ def framing(points, direction=(-0.75, 0.0, 0.66), margin: float = 1.05, aspect: 
 def frame_view(vis, points, direction=(-0.75, 0.0, 0.66), margin: float = 1.05, grid: bool = False):
     """Point the camera at (N, 3) points (metres, world frame) so that they
     fill the view: `framing` chooses the target and the eye, `set_view`
-    puts the camera there. Returns (target, eye)."""
-    target, eye = framing(points, direction, margin)
-    set_view(vis, target, eye, grid)
-    return target, eye
+    puts the camera there (`framing` alone gives the two points)."""
+    set_view(vis, *framing(points, direction, margin), grid)
 
 
 # -- the robot, its motion, the collision map and grasps ----------------------------------------------
