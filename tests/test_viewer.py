@@ -8,6 +8,7 @@ import time
 import numpy as np
 import pybullet as pb
 import pytest
+from conftest import headless_chromium
 
 from workbook.viewer import (Recorder, robot_link_transforms, robot_visuals, scene_paths, show_cloud,
                              show_clusters, show_grasp, show_labels, show_object_box, show_points, show_robot,
@@ -40,28 +41,9 @@ def test_each_helper_clears_its_path_first(vis):
     assert "/meshcat/again/0" in paths and "/meshcat/again/3" not in paths
 
 
-def _browser():
-    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
-    driver = shutil.which("chromedriver")
-    if not (chromium and driver):
-        reason = "Chromium and ChromeDriver are not installed (Debian: apt-get install chromium chromium-driver)"
-        if os.environ.get("CI"):
-            pytest.fail(reason + "; CI must install them")
-        pytest.skip(reason)
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    options = webdriver.ChromeOptions()
-    options.binary_location = chromium
-    for flag in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
-                 "--enable-unsafe-swiftshader", "--window-size=800,600", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"):
-        options.add_argument(flag)
-    return webdriver.Chrome(service=Service(driver), options=options)
-
-
 def test_headless_chromium_shows_the_cloud_in_its_colours(vis, tmp_path):
     from PIL import Image
-    browser = _browser()
+    browser = headless_chromium()
     try:
         vis.delete()
         g = np.mgrid[-1.5:1.5:200j, -1.5:1.5:200j].reshape(2, -1).T
@@ -310,3 +292,33 @@ def test_show_grasp_puts_the_pads_either_side_of_the_grasp_point(vis):
     T = sent["/meshcat/test/box"]
     np.testing.assert_allclose(T[:3, 3], box.centre, atol=1e-9)
     np.testing.assert_allclose(T[:3, 0], [0, 1, 0], atol=1e-9)
+
+
+def _in_view(points, target, eye, aspect):
+    """Which (N, 3) points a camera at `eye` looking at `target` sees, with meshcat's field of view."""
+    from workbook.viewer import CAMERA_FOV_DEG
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points - eye
+    depth = rel @ forward
+    tan_v = np.tan(np.radians(CAMERA_FOV_DEG) / 2)
+    return (depth > 0) & (np.abs(rel @ up) <= depth * tan_v) & (np.abs(rel @ right) <= depth * aspect * tan_v)
+
+
+@pytest.mark.parametrize("direction", [(-0.75, 0.0, 0.66), (1.0, -1.0, 0.8), (0.0, 0.3, 1.0)])
+def test_framing_keeps_the_points_in_view_and_comes_as_near_as_it_can(direction):
+    """frame_view's camera sees (nearly) all the points, looks along -direction,
+    and is near: from 15% nearer, more of them fall outside the view."""
+    from workbook.viewer import framing
+    rng = np.random.default_rng(3)
+    points = rng.uniform([0.3, -0.45, 0.62], [0.9, 0.45, 0.85], (4000, 3))
+    points = np.vstack([points, [[5.0, 5.0, 5.0]]])           # a far speck must not pull the camera back
+    target, eye = framing(points, direction, margin=1.0, aspect=2.0)
+    back = (eye - target) / np.linalg.norm(eye - target)
+    assert np.allclose(back, np.asarray(direction) / np.linalg.norm(direction))
+    assert np.mean(_in_view(points, target, eye, 2.0)) >= 0.97
+    nearer = target + 0.85 * (eye - target)
+    assert np.mean(_in_view(points, target, nearer, 2.0)) < 0.97
+    assert np.linalg.norm(eye - target) < 1.5               # the speck at 5 m is ignored
