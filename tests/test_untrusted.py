@@ -139,9 +139,10 @@ MODEL_COMMANDS = {
 
 
 def test_every_command_that_takes_a_model_is_in_the_payload_test():
-    parser = build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, type(parser._subparsers._group_actions[0])))
+    import argparse
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     taking = {name for name, p in sub.choices.items() if any("--model" in a.option_strings for a in p._actions)}
+    assert {"recognize", "run", "clutter"} <= taking
     assert taking <= {c.split()[0] for c in MODEL_COMMANDS}, taking
 
 
@@ -649,6 +650,13 @@ def test_a_read_only_out_folder_is_refused(tmp_path, capfd):
     ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
     rc, out, err = run_main(capfd, "perceive", "--world", "1", "--out", ro / "x")
     assert_refused(rc, out, err, ["--out", "read-only"])
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/sys"), reason="needs Linux's /proc/sys, a read-only file system")
+def test_an_out_folder_on_a_read_only_file_system_is_refused(capfd):
+    for argv in (["perceive", "--world", "1", "--out", "/proc/sys/x"], ["clutter", "--png", "/proc/sys/x/c.png"]):
+        rc, out, err = run_main(capfd, *argv)
+        assert_refused(rc, out, err, ["/proc/sys/x", "read-only"])
 
 
 # --- capture folders -------------------------------------------------------------------------
