@@ -155,6 +155,8 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
     # test, in make test-full, shows that training on the default capture gives this card again)
     assert (card["model"]["kernel"], card["model"]["C"], card["capture"]["views"]) == ("linear", 0.01, 4000)
     assert (f"{card['cv']['mean']:.4f}", f"{card['cv']['std']:.4f}") == ("1.0000", "0.0000")
+    # and its unknown-object test: 100 reference views per class, the 98th percentile of the held-out views
+    assert (card["novelty"]["per_class"], card["novelty"]["quantile"]) == (100, 0.98)
     for world, expected in ((1, 3), (2, 5), (3, 8)):
         with build_scene(world) as scene:
             cloud = frame_to_cloud(scene.camera().render(seed=0))
