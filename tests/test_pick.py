@@ -315,7 +315,8 @@ def test_an_object_reported_placed_at_its_attempt_that_ends_on_the_table_is_not_
         inside = [green.position[0], green.position[1], green.position[2] - green.size[2] + 0.1]
         pb.resetBasePositionAndOrientation(body, inside, [0, 0, 0, 1], physicsClientId=scene.client)
         scene.step(1.0)
-        result = pick_module.PickResult("biscuits", "right", placed=_inside_box(scene.object_pose("biscuits")[0], green))
+        in_box = _inside_box(scene.object_pose("biscuits")[0], green)
+        result = pick_module.PickResult("biscuits", "right", placed=in_box)
         assert result.placed                                          # in the box when its attempt ended
         # then it is back on the table (knocked out of the box, say): the report follows the table
         pb.resetBasePositionAndOrientation(body, [0.6, 0.0, 0.7], [0, 0, 0, 1], physicsClientId=scene.client)

@@ -809,8 +809,9 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
             lo, hi = boxes[item.name]
             # within reach: a top grasp at its true place has an IK solution, one way round or the other
             target = [origin[0], origin[1], max(hi[2] - GRASP_DEPTH, lo[2] + FINGER_CLEARANCE)]
+            # (bounded by the IK's own counts; each call draws its random starts from a generator seeded 0)
             reach = any(scene.robot.ik(side, target, Grasp("top", None, _frame([0, 0, -1], sign * closing),
-                                                           width).quaternion) is not None
+                                                           width).quaternion, rng=np.random.default_rng(0)) is not None
                         for sign in (1.0, -1.0))
             row = rows.get(item.name)
             records.append({"scene": index, "object": item.name, "recognised": row is not None,
