@@ -40,6 +40,11 @@ def processes_marked(mark):
     return found
 
 
+def chunks(out):
+    """The chunk files written so far (not the hidden temporary file of one being written)."""
+    return [p for p in (out / "chunks").glob("*.npz") if not p.name.startswith(".")]
+
+
 def gone(pids):
     """True once none of `pids` runs (dead or a zombie waiting to be reaped)."""
     for _ in range(POLLS):
@@ -91,13 +96,13 @@ def test_a_worker_killed_during_a_capture_is_replaced_and_the_hash_is_the_same(t
     # Wait until a worker is running a chunk, with chunks still to come, then kill its process.
     for _ in range(POLLS):
         busy = {w: keys for w, keys in client.processing().items() if keys}
-        if busy and list((tmp_path / "chunks").glob("*.npz")):
+        if busy and chunks(tmp_path):
             break
         time.sleep(0.05)
     assert busy, "no worker ever ran a chunk"
     victim = next(iter(busy))
     pid = client.run(os.getpid, workers=[victim])[victim]
-    written = len(list((tmp_path / "chunks").glob("*.npz")))
+    written = len(chunks(tmp_path))
     os.kill(pid, signal.SIGKILL)
     run.join()
     total = 8 * -(-CONFIG.samples_per_object // CONFIG.chunk)
@@ -130,12 +135,12 @@ def test_an_interrupted_capture_on_a_local_cluster_resumes_to_the_same_hash(tmp_
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env={**os.environ, "WORKBOOK_TEST_MARK": mark})
     for _ in range(POLLS):
-        if len(list((out / "chunks").glob("*.npz"))) >= 2 or proc.poll() is not None:
+        if len(chunks(out)) >= 2 or proc.poll() is not None:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)   # Ctrl-C
     proc.communicate(timeout=120)
-    kept = len(list((out / "chunks").glob("*.npz")))
+    kept = len(chunks(out))
     assert proc.returncode != 0 and 2 <= kept < 8, (proc.returncode, kept)
     assert gone(processes_marked(mark)), "worker processes left after the interrupt"
     resumed = cli(*args[3:], env={"WORKBOOK_TEST_MARK": mark})
