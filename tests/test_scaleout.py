@@ -191,6 +191,15 @@ def test_a_bad_cluster_option_is_one_line_exit_2_and_nothing_written(tmp_path, a
     assert proc.stdout == "" and not out.exists() and list(tmp_path.iterdir()) == []
 
 
+def test_a_scheduler_without_workers_is_refused_rather_than_waited_for(tmp_path):
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as empty:
+        proc = cli("clutter", "--scenes", "1", "--json", "--png", "", "--scheduler", empty.scheduler_address,
+                   cwd=tmp_path)
+    assert proc.returncode == 2 and "has no workers" in proc.stderr, proc.stderr
+    assert proc.stdout == "" and list(tmp_path.iterdir()) == []
+
+
 def test_run_takes_the_cluster_options_only_with_clutter(tmp_path):
     proc = cli("run", "--world", "1", "--local-cluster", "2", "--out", str(tmp_path), cwd=tmp_path)
     assert proc.returncode == 2 and "only run --clutter N runs its scenes on Dask" in proc.stderr

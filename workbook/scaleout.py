@@ -77,7 +77,8 @@ class Backend:
 
     def validate(self) -> "Backend":
         """Check the options; for a scheduler, that it answers at its address
-        (so that a wrong address is refused before anything is written)."""
+        and has a worker (so that a wrong address is refused before anything
+        is written, and a run cannot wait for ever)."""
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers == 0:
             raise WorkbookError(f"expected a number of processes, or -1 for one per core, got {self.workers!r}",
                                 field="--workers")
@@ -86,8 +87,12 @@ class Backend:
             raise WorkbookError(f"expected a whole number of worker processes >= 1, got {self.local_cluster!r}",
                                 field="--local-cluster")
         if self.kind == "scheduler":
-            with self._client():
-                pass
+            with self._client() as client:
+                try:   # a scheduler without workers would take the tasks and never run them
+                    client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+                except TimeoutError:
+                    raise WorkbookError(f"the Dask scheduler at {self.scheduler!r} has no workers "
+                                        f"(none joined within {CONNECT_TIMEOUT} s)", field=self.source) from None
         return self
 
     @contextmanager
