@@ -44,7 +44,7 @@ setup: system-deps $(STAMP)
 
 $(STAMP): environment.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade "pip>=23"
+	$(PY) -m pip install --quiet --upgrade "pip>=23" "setuptools>=77"
 	$(PY) -m pip install --quiet -r environment.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e . || $(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
