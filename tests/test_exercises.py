@@ -291,6 +291,19 @@ def normal_from_one_edge(points, distance, iterations, seed):
     return best, point_plane_distance(points, best) < distance
 
 
+@wrong("my_fit_plane", "mask_not_distance", "exactly the points within `distance` of your plane")
+def mask_of_the_last_sample(points, distance, iterations, seed):
+    # The best plane, but the mask left over from the loop's last sample.
+    rng = np.random.default_rng(seed)
+    best, best_count, inliers = None, -1, None
+    for _ in range(iterations):
+        model = plane_from_points(points[rng.choice(len(points), 3, replace=False)])
+        inliers = point_plane_distance(points, model) < distance
+        if inliers.sum() > best_count:
+            best, best_count = model, inliers.sum()
+    return best, inliers
+
+
 @wrong("my_fit_plane", "not_a_pair", "return a pair")
 def model_only(points, distance, iterations, seed):
     return fit_plane_ransac(points, distance, iterations, seed)[0]
@@ -801,3 +814,42 @@ def test_graders_work_without_the_solutions_module(monkeypatch):
     assert exercises.grade_confusion_matrix(fn)
     with pytest.raises(ExerciseFailed, match="package's own"):
         exercises.grade_normal_histogram(normal_histogram)
+
+
+# Answers that are not realistic mistakes but reach the graders' other checks.
+OTHER_BRANCHES = [
+    ("my_depth_to_points", lambda d, K: depth_to_points(d, K)[:-1], "wrong_count"),
+    ("my_depth_to_points", "not a function", "not_a_function"),
+    ("my_radius_outlier", lambda p, r, m: (cKDTree(p).query_ball_point(p, r, return_length=True) > m).astype(float),
+     "not_bool"),
+    ("my_radius_outlier", lambda p, r, m: np.ones(len(p) - 1, bool), "wrong_length"),
+    ("my_fit_plane", lambda p, d, i, s: (fit_plane_ransac(p, d, i, s)[0][:3], fit_plane_ransac(p, d, i, s)[1]),
+     "model_shape"),
+    ("my_cluster_labels", lambda p, t, lo, hi: euclidean_clusters(p, t, lo, hi).astype(float), "not_int"),
+    ("my_cluster_labels", lambda p, t, lo, hi: euclidean_clusters(p, t, lo, hi)[:-1], "wrong_length"),
+    ("my_cluster_labels", lambda p, t, lo, hi: np.zeros(len(p), int), "other"),
+    ("my_normal_histogram", lambda n, b: _hist(n, b)[:-1] / len(n), "wrong_length"),
+    ("my_confusion_matrix", lambda t, p, k: np.eye(k), "other"),
+    ("my_confusion_matrix", lambda t, p, k: np.zeros((k, 2)), "wrong_shape"),
+    ("my_pick_request", lambda *a: [request(*a)], "not_a_dict"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, object_name="box"), "object_name"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, arm_name="both"), "arm_name"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, place_pose=pose(np.zeros(3))), "place_position"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, pick_pose=pose(c, (0, 0, 1, 0))), "orientation"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, pick_pose={"position": pose(c)["position"]}),
+     "pose_layout"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, pick_pose={
+        "position": {"X": 0.0, "Y": 0.0, "Z": 0.0}, "orientation": pose(c)["orientation"]}), "pose_keys"),
+    ("my_pick_request", lambda s, n, c, b, p: request(s, n, c, b, p, score=1.0), "extra_keys"),
+    ("my_grasp_width_yaw", lambda p: (0.5, 0.0), "width"),
+    ("my_grasp_width_yaw", lambda p: (solutions.load("my_grasp_width_yaw")(p)[0], 0.3), "yaw"),
+    ("my_novelty_threshold", lambda *a: "high", "not_a_number"),
+    ("my_novelty_threshold", lambda *a: 0.123, "other"),
+]
+
+
+@pytest.mark.parametrize("exercise, fn, mistake", OTHER_BRANCHES, ids=[f"{e}-{m}" for e, _, m in OTHER_BRANCHES])
+def test_graders_other_checks(exercise, fn, mistake):
+    with pytest.raises(ExerciseFailed) as exc:
+        grader(exercise)(fn)
+    assert exc.value.mistake == mistake, str(exc.value)

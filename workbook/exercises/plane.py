@@ -109,13 +109,12 @@ def grade_plane_fit(fn) -> bool:
                                  "normal (the cross product of two edges of the sampled triangle)", "bad_normal")
         if noise > 0.002:       # the noisy table only checks that the mask is the returned plane's
             continue
+        # (With the mask checked against the plane and the plane within 2 degrees of the table, the points
+        # 3 cm and more above it cannot be inliers: only an offset is left to find.)
         found = inliers[is_plane].mean()
-        wrong = inliers[~is_plane].mean()
         if found < 0.98:
             raise ExerciseFailed(f"only {found:.0%} of the table's points are inliers: your plane is parallel to "
                                  "the table but offset from it (d = -n . p0 for a point p0 of the sample)",
                                  "offset_plane")
-        if wrong > 0.1:
-            raise ExerciseFailed(f"{wrong:.0%} of the points above the table count as inliers", "too_many_inliers")
     return passed(fn, "a tilted table with 50% outliers, two seeds, and a noisier table")
 
