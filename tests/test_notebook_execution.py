@@ -29,11 +29,13 @@ CHECK = "# NBVAL_CHECK_OUTPUT"
 
 
 def cell_timeout() -> int:
-    """Seconds any one cell may take before nbclient stops waiting: far above
-    the slowest cell (full mode: notebook 08's three worlds, under 2 min on
-    the 2-core machine at a load of 11), far below the 600 s a hung cell used
-    to wait. It bounds a hang; it is not what detects one (see above)."""
-    return 120 if quick() else 480
+    """Seconds any one cell may take before nbclient stops waiting. It bounds
+    a hang; it is not what detects one (see above), so it is generous: a
+    learner's laptop or a shared runner may be several times slower than the
+    2-core machine, where the slowest cell (notebook 09's challenge job, in
+    quick mode too) takes under a minute idle and took over 2 minutes at a
+    load of 15."""
+    return 600 if quick() else 900
 
 
 def printed(cell) -> str:
