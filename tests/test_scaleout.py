@@ -191,9 +191,11 @@ def test_a_bad_cluster_option_is_one_line_exit_2_and_nothing_written(tmp_path, a
     assert proc.stdout == "" and not out.exists() and list(tmp_path.iterdir()) == []
 
 
-def test_a_scheduler_without_workers_is_refused_rather_than_waited_for(tmp_path):
+def test_a_scheduler_without_workers_is_refused_rather_than_waited_for(tmp_path, tmp_path_factory):
+    import dask
     from distributed import LocalCluster
-    with LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as empty:
+    with dask.config.set({"temporary-directory": str(tmp_path_factory.mktemp("dask"))}), \
+            LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as empty:
         proc = cli("clutter", "--scenes", "1", "--json", "--png", "", "--scheduler", empty.scheduler_address,
                    cwd=tmp_path)
     assert proc.returncode == 2 and "has no workers" in proc.stderr, proc.stderr
