@@ -481,3 +481,22 @@ def live(function, *shown, **controls):
         control.observe(update, names="value")
     update()
     return widgets.VBox([*controls.values(), *shown])
+
+
+def plot_scores(scores: dict, ax=None, title=None, xlabel="cross-validated accuracy"):
+    """A horizontal bar per choice, {name: accuracy (a fraction)}, with its
+    value written beside it, in the order given."""
+    plt = _plt()
+    names, values = list(scores), [float(v) for v in scores.values()]
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.5, 0.45 * len(names) + 1.0))
+    bars = ax.barh(range(len(names)), values, color="tab:blue")
+    ax.bar_label(bars, labels=[f"{v:.3f}" for v in values], padding=3)
+    ax.set_yticks(range(len(names)), names)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1.1)
+    ax.set_xlabel(xlabel)
+    if title:
+        ax.set_title(title)
+    ax.figure.tight_layout()
+    return ax.figure
