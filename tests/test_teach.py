@@ -1,8 +1,8 @@
-"""The study helpers of notebooks 05 and 06 on clusters whose answers are known."""
+"""The teaching helpers of notebooks 05 and 06 on clusters whose answers are known."""
 import numpy as np
 import pytest
 
-from workbook import study
+from workbook import teach
 from workbook.classifier import cross_validate, make_model
 from workbook.cloud import Cloud
 from workbook.features import FeatureConfig, features_of
@@ -30,19 +30,19 @@ def views(per_class=10, seed=0):
 
 def test_parts_and_columns_name_each_part_of_the_feature_vector():
     config = FeatureConfig(colour_bins=8, normal_bins=4)
-    spans = study.parts(config)
+    spans = teach.parts(config)
     assert spans == {"colour": slice(0, 24), "normals": slice(24, 36), "extents": slice(36, 39)}
-    assert "extents" not in study.parts(FeatureConfig(extents=False))
-    assert study.columns(config, ("colour",)).tolist() == list(range(24))
-    assert study.columns(config, ("normals", "extents")).tolist() == list(range(24, 39))
+    assert "extents" not in teach.parts(FeatureConfig(extents=False))
+    assert teach.columns(config, ("colour",)).tolist() == list(range(24))
+    assert teach.columns(config, ("normals", "extents")).tolist() == list(range(24, 39))
     with pytest.raises(ValueError, match="extents"):
-        study.columns(FeatureConfig(extents=False), ("colour", "extents"))
+        teach.columns(FeatureConfig(extents=False), ("colour", "extents"))
 
 
 def test_features_rebin_the_normals_the_clusters_carry():
     clusters, _ = views(per_class=2)
     config = FeatureConfig(colour_bins=8, normal_bins=4, extents=False)
-    X = study.features(clusters, config)
+    X = teach.features(clusters, config)
     np.testing.assert_array_equal(X, features_of(clusters, config, [c.normals for c in clusters]))
     # Open3D's normals of a random box of points are not the stored ones, so the histograms differ.
     assert not np.array_equal(X, features_of(clusters, FeatureConfig(colour_bins=8, normal_bins=4, extents=False,
@@ -51,21 +51,21 @@ def test_features_rebin_the_normals_the_clusters_carry():
 
 def test_compare_scores_every_choice_on_the_same_folds():
     clusters, y = views()
-    X = study.features(clusters, FeatureConfig(colour_bins=8, normal_bins=4, extents=False))
+    X = teach.features(clusters, FeatureConfig(colour_bins=8, normal_bins=4, extents=False))
     noise = np.random.default_rng(1).random(X.shape)
-    scores = study.compare(y, matrices={"features": X, "again": X.copy(), "noise": noise})
+    scores = teach.compare(y, matrices={"features": X, "again": X.copy(), "noise": noise})
     assert scores["features"] == scores["again"]   # the same data and folds give the same score
     assert scores["features"] == pytest.approx(cross_validate(make_model("linear", 1.0), X, y).mean())
     assert scores["noise"] < scores["features"] - 0.2
-    models = study.compare(y, X=X, models={"linear": ("linear", 1.0), "poly, C=0.01": ("poly", 0.01)})
+    models = teach.compare(y, X=X, models={"linear": ("linear", 1.0), "poly, C=0.01": ("poly", 0.01)})
     assert models["linear"] == scores["features"]
     with pytest.raises(ValueError):
-        study.compare(y, X=X, matrices={"features": X}, models={"linear": ("linear", 1.0)})
+        teach.compare(y, X=X, matrices={"features": X}, models={"linear": ("linear", 1.0)})
 
 
 def test_score_confuses_only_the_look_alike_pair():
     clusters, y = views()
-    result = study.score(clusters, y, FeatureConfig(colour_bins=8, normal_bins=4, extents=False))
+    result = teach.score(clusters, y, FeatureConfig(colour_bins=8, normal_bins=4, extents=False))
     raw = result["raw"]
     assert raw.shape == (4, 4) and raw.sum() == len(y)
     assert result["accuracy"] == pytest.approx(np.trace(raw) / len(y))
@@ -73,31 +73,31 @@ def test_score_confuses_only_the_look_alike_pair():
     # red and blue are always right; green and green2 look the same, so some of their views are swapped
     assert raw[0, 0] == 10 and raw[2, 2] == 10
     assert raw[green, green2] + raw[green2, green] > 0
-    assert study.off_diagonal(raw) == study.look_alike_errors(raw, NAMES, (("green", "green2"),))
-    assert study.confused_pairs(raw, NAMES)[0][1:] == ("green", "green2")
+    assert teach.off_diagonal(raw) == teach.look_alike_errors(raw, NAMES, (("green", "green2"),))
+    assert teach.confused_pairs(raw, NAMES)[0][1:] == ("green", "green2")
     # colour alone gives the same answer here: the normals are the same for every class
-    only = study.score(clusters, y, FeatureConfig(colour_bins=8, normal_bins=4, extents=False), use=("colour",))
+    only = teach.score(clusters, y, FeatureConfig(colour_bins=8, normal_bins=4, extents=False), use=("colour",))
     assert only["raw"][0, 0] == 10 and only["raw"][2, 2] == 10
 
 
 def test_confused_pairs_count_both_ways_and_leave_out_pairs_never_confused():
     raw = np.array([[5, 2, 0], [1, 6, 0], [0, 3, 4]])
-    assert study.confused_pairs(raw, ["a", "b", "c"]) == [(3, "a", "b"), (3, "b", "c")]
-    assert study.confused_pairs(raw, ["a", "b", "c"], top=1) == [(3, "a", "b")]
-    assert study.confused_pairs(np.eye(3, dtype=int), ["a", "b", "c"]) == []
-    assert study.off_diagonal(raw) == 6
-    assert study.look_alike_errors(raw, ["a", "b", "c"], (("a", "b"),)) == 3
+    assert teach.confused_pairs(raw, ["a", "b", "c"]) == [(3, "a", "b"), (3, "b", "c")]
+    assert teach.confused_pairs(raw, ["a", "b", "c"], top=1) == [(3, "a", "b")]
+    assert teach.confused_pairs(np.eye(3, dtype=int), ["a", "b", "c"]) == []
+    assert teach.off_diagonal(raw) == 6
+    assert teach.look_alike_errors(raw, ["a", "b", "c"], (("a", "b"),)) == 3
 
 
 def test_teaching_set_captures_floating_views_of_every_object(tmp_path):
-    data = study.teaching_set(tmp_path / "teach", 1, seed=17, workers=1)
+    data = teach.teaching_set(tmp_path / "teach", 1, seed=17, workers=1)
     assert np.bincount(data["labels"]).tolist() == [1] * len(data["names"]) and data["missed"] == 0
     import json
     manifest = json.loads((tmp_path / "teach" / "capture.json").read_text())
     assert manifest["config"]["mode"] == "floating" and manifest["config"]["seed"] == 17
     assert all(c.normals is not None and len(c.normals) == len(c) for c in data["clusters"])
-    again = study.teaching_set(tmp_path / "teach", 1, seed=17, workers=1)   # reused, and the same
-    np.testing.assert_array_equal(study.features(again["clusters"]), study.features(data["clusters"]))
+    again = teach.teaching_set(tmp_path / "teach", 1, seed=17, workers=1)   # reused, and the same
+    np.testing.assert_array_equal(teach.features(again["clusters"]), teach.features(data["clusters"]))
 
 
 def test_plot_scores_draws_one_bar_per_choice_at_its_value():
