@@ -1,8 +1,8 @@
 """The feature and SVM study of notebooks 05 and 06, as one call per question.
 
-The default capture (500 views of each object resting on the table, HSV
-colour, normals and extents) separates the eight objects so well that every
-choice scores 1.000. To see what a choice does, the notebooks first work in a
+On the default capture (views of each object resting on the table, HSV
+colour, normals and extents) colour alone cross-validates at 1.000 and the
+kernels and Cs worth trying score close to it. To see what a choice does, the notebooks first work in a
 *teaching regime* like the original exercise's: a few views of each object
 floating alone in a random orientation under a random light (the capture's
 `mode="floating"`), and features without the box's extents, so that the
