@@ -80,6 +80,18 @@ def test_score_confuses_only_the_look_alike_pair():
     assert only["raw"][0, 0] == 10 and only["raw"][2, 2] == 10
 
 
+def test_difference_is_one_score_minus_the_other_on_the_same_folds():
+    clusters, y = views()
+    config = FeatureConfig(colour_bins=8, normal_bins=4, extents=False)
+    colour = teach.score(clusters, y, config, use=("colour",))["accuracy"]
+    normals = teach.score(clusters, y, config, use=("normals",))["accuracy"]
+    assert colour - normals > 0.2   # every class has the same faces here, so the normals tell nothing
+    assert teach.difference(clusters, y, {"use": ("colour",)}, {"use": ("normals",)}, config=config) == \
+        pytest.approx(colour - normals)
+    assert teach.difference(clusters, y, {"use": ("normals",)}, {"use": ("colour",)}, config=config) == \
+        pytest.approx(normals - colour)
+
+
 def test_confused_pairs_count_both_ways_and_leave_out_pairs_never_confused():
     raw = np.array([[5, 2, 0], [1, 6, 0], [0, 3, 4]])
     assert teach.confused_pairs(raw, ["a", "b", "c"]) == [(3, "a", "b"), (3, "b", "c")]

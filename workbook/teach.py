@@ -17,6 +17,8 @@ be told apart by colour and normals alone.
   matrices, or of several models on one matrix, with the same folds for all;
 * `score`: one choice (features, parts of them, kernel, C) scored by CV,
   with its confusion matrix: what a notebook's slider calls;
+* `difference`: how far one choice is ahead of another (checked on other
+  seeds' teaching sets in the notebooks);
 * `confused_pairs`, `off_diagonal`, `look_alike_errors`: what a confusion
   matrix mixes up.
 
@@ -105,6 +107,14 @@ def score(clusters, labels, config: FeatureConfig = TEACHING_CONFIG, use=("colou
     X = features(clusters, config)[:, columns(config, use)]
     raw = confusion(make_model(kernel, C, seed), X, labels, list(range(int(labels.max()) + 1)), seed, k)["raw"]
     return {"accuracy": float(np.trace(raw) / raw.sum()), "raw": raw}
+
+
+def difference(clusters, labels, first: dict, second: dict, **common) -> float:
+    """How much more accurate (a fraction; negative if less) the choice
+    `first` is than `second`, each a dict of `score`'s keyword arguments
+    (config, use, kernel, C) on top of `common`, on the same views and folds."""
+    return score(clusters, labels, **{**common, **first})["accuracy"] - \
+        score(clusters, labels, **{**common, **second})["accuracy"]
 
 
 def confused_pairs(raw, names, top: int = 3) -> list:
