@@ -164,10 +164,10 @@ def test_clutter_20_scenes_on_a_local_cluster_gives_the_same_report(tmp_path):
     assert gone(processes_marked(mark)) and not processes_marked(mark)
 
 
-def test_scheduler_from_the_environment_runs_clutter_there(cluster):
+def test_scheduler_from_the_environment_runs_clutter_there(cluster, tmp_path):
     c, client, _ = cluster
-    local = cli("clutter", "--scenes", "1", "--seed", "3", "--json", "--png", "")
-    there = cli("clutter", "--scenes", "1", "--seed", "3", "--json", "--png", "",
+    local = cli("clutter", "--scenes", "1", "--seed", "3", "--json", "--png", str(tmp_path / "local.png"))
+    there = cli("clutter", "--scenes", "1", "--seed", "3", "--json", "--png", str(tmp_path / "there.png"),
                 env={SCHEDULER_ENV: c.scheduler_address})
     assert local.returncode == 0 and there.returncode == 0, local.stderr + there.stderr
     assert json.loads(there.stdout)["records"] == json.loads(local.stdout)["records"]
@@ -196,8 +196,8 @@ def test_a_scheduler_without_workers_is_refused_rather_than_waited_for(tmp_path,
     from distributed import LocalCluster
     with dask.config.set({"temporary-directory": str(tmp_path_factory.mktemp("dask"))}), \
             LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1", dashboard_address=None) as empty:
-        proc = cli("clutter", "--scenes", "1", "--json", "--png", "", "--scheduler", empty.scheduler_address,
-                   cwd=tmp_path)
+        proc = cli("clutter", "--scenes", "1", "--json", "--png", str(tmp_path / "c.png"), "--scheduler",
+                   empty.scheduler_address, cwd=tmp_path)
     assert proc.returncode == 2 and "has no workers" in proc.stderr, proc.stderr
     assert proc.stdout == "" and list(tmp_path.iterdir()) == []
 
