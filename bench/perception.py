@@ -2,15 +2,15 @@
 
 On one frame of each of worlds 1, 2 and 3, in one process, alternating:
 
-* ours: the `PerceptionParams()` defaults: pass-through, RANSAC, then on
-  the object points only the outlier filter and Euclidean clustering with
-  their neighbours from the image grid, and the voxel grid; without the
-  features' normals (`normals=False`), which the baseline does not make
-  either (bench/recognition.py times them);
+* ours: `perceive` with the `PerceptionParams()` defaults: pass-through,
+  RANSAC, then on the object points only the outlier filter and Euclidean
+  clustering with their neighbours from the image grid, and the voxel grid;
+  without the features' normals (no `GridNormals` stage), which the
+  baseline does not make either (bench/recognition.py times them);
 * baseline: the same stages and parameters the write-ups' way
-  (`writeup_params`): the k-d tree statistical outlier filter on the full
-  cloud first, then voxel grid, pass-through, RANSAC and k-d tree Euclidean
-  clustering.
+  (`writeup_order.perceive_writeup`): the k-d tree statistical outlier
+  filter on the full cloud first, then voxel grid, pass-through, RANSAC and
+  k-d tree Euclidean clustering.
 
 Prints the median milliseconds per stage and in total (cloud in, clusters
 and centroids out; rendering excluded), the ratio baseline / ours for each
@@ -27,8 +27,9 @@ import statistics
 
 from workbook import quick
 from workbook.camera import frame_to_cloud
-from workbook.perception import PerceptionParams, perceive, writeup_params
+from workbook.perception import PerceptionParams, perceive
 from workbook.scene import build_scene
+from workbook.writeup_order import perceive_writeup
 
 STAGE_NAMES = ("input", "pass_through", "ransac", "outlier", "voxel", "cluster")
 
@@ -38,19 +39,20 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    ours = PerceptionParams(normals=False)
-    baseline = writeup_params(ours)
+    params = PerceptionParams()
+    pipelines = (("ours", lambda cloud: perceive(cloud, params)),
+                 ("baseline", lambda cloud: perceive_writeup(cloud, params)))
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
             clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
-    perceive(clouds[1], ours)  # warm up Open3D and SciPy
+    perceive(clouds[1], params)  # warm up Open3D and SciPy
     results = {}
     for world, cloud in clouds.items():
         runs = {"ours": [], "baseline": []}
         for _ in range(args.repeats):
-            for name, params in (("ours", ours), ("baseline", baseline)):
-                runs[name].append(perceive(cloud, params))
+            for name, pipeline in pipelines:
+                runs[name].append(pipeline(cloud))
         row = {"points": len(cloud)}
         for name, rs in runs.items():
             assert len({len(r.clusters) for r in rs}) == 1

@@ -34,13 +34,13 @@ from workbook import quick  # noqa: E402
 from workbook.camera import frame_to_cloud  # noqa: E402
 from workbook.classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference  # noqa: E402
 from workbook.features import FeatureConfig, estimate_normals, extents, view_frame_normals  # noqa: E402
-from workbook.perception import perceive, writeup_params  # noqa: E402
+from workbook.writeup_order import perceive_writeup  # noqa: E402
 from workbook.recognition import recognize  # noqa: E402
 from workbook.scene import build_scene  # noqa: E402
 
 
 def baseline(cloud, model, card, config):
-    result = perceive(cloud, writeup_params())
+    result = perceive_writeup(cloud)
     rows = []
     for c in result.clusters:
         normals = estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint)

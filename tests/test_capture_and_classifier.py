@@ -148,7 +148,7 @@ def test_loading_refuses_corrupted_and_foreign_files(tmp_path, small_model):
 
 def test_the_default_model_labels_every_object_of_the_test_worlds():
     from workbook.camera import frame_to_cloud
-    from workbook.features import features_of
+    from workbook.features import GridNormals, features_of
     from workbook.perception import match_clusters, perceive
     from workbook.scene import build_scene
     model, card = load_model(resource_dir("models") / "default.skops")
@@ -161,7 +161,7 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
     for world, expected in ((1, 3), (2, 5), (3, 8)):
         with build_scene(world) as scene:
             cloud = frame_to_cloud(scene.camera().render(seed=0))
-        result = perceive(cloud)
+        result = perceive(cloud, normals=GridNormals())
         truth = [m.object for m in match_clusters(result, cloud)]
         predicted = [card["classes"][i] for i in model.predict(features_of(result.clusters))]
         assert len(truth) == expected and predicted == truth, (world, predicted, truth)

@@ -11,7 +11,9 @@ from workbook.clustering import filter_sizes, grid_clusters
 from workbook.errors import WorkbookError
 from workbook.filters import statistical_outlier, voxel_grid
 from workbook.organised import ImageNeighbours, grid_normals, grid_outlier, is_organised
-from workbook.perception import PerceptionParams, perceive
+from workbook.features import GridNormals
+from workbook.perception import PerceptionParams
+from workbook.writeup_order import perceive_in_order
 
 H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
 
@@ -138,9 +140,9 @@ def test_image_neighbours_refuse_what_they_cannot_answer(rng=np.random.default_r
 def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_method, order,
                                                                           rng=np.random.default_rng(5)):
     cloud = two_surfaces(rng)
-    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006, order=order,
+    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006,
                               outlier_method=outlier_method, cluster_min_size=5)
-    result = perceive(cloud, params)
+    result = perceive_in_order(cloud, params, order, GridNormals())
     # step by step: every raw point's normal, then the voxel grid keeps each cube's first point's
     fine = cloud if "outlier" not in order else (
         grid_outlier(cloud, params.outlier_std) if outlier_method == "grid"
@@ -155,9 +157,9 @@ def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_
 def test_perception_without_a_voxel_grid_gets_the_normals_and_clusters_of_the_filtered_cloud(
         rng=np.random.default_rng(7)):
     cloud = two_surfaces(rng)
-    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier"),
-                              cluster_min_size=5, cluster_max_size=100000)
-    result = perceive(cloud, params)
+    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), cluster_min_size=5,
+                              cluster_max_size=100000)
+    result = perceive_in_order(cloud, params, ("pass_through", "outlier"), GridNormals())
     fine = grid_outlier(cloud, params.outlier_std)
     np.testing.assert_array_equal(result.objects.points, fine.points)
     np.testing.assert_array_equal(result.objects.normals, grid_normals(fine, 2, 0.02))
@@ -207,13 +209,14 @@ def test_the_grid_methods_fall_back_to_the_k_d_tree_on_a_cloud_that_is_not_organ
     depth[:, W // 2:] = 1.3
     cloud = camera_cloud(depth)
     flat = Cloud(cloud.points, cloud.colors)          # the same points, read from a file: no pixels
-    box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier", "voxel"),
-               leaf=0.005, cluster_min_size=5)
-    grid, tree = perceive(cloud, PerceptionParams(**box)), perceive(flat, PerceptionParams(**box))
+    box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.005, cluster_min_size=5)
+    order = ("pass_through", "outlier", "voxel")
+    grid, tree = (perceive_in_order(c, PerceptionParams(**box), order, GridNormals()) for c in (cloud, flat))
     assert [s.name for s in grid.stages if s.name != "normals"] == [s.name for s in tree.stages]
     assert grid.clusters[0].normals is not None and tree.clusters[0].normals is None   # no grid, no grid normals
     assert len(grid.clusters) == len(tree.clusters) == 2
-    by_tree = perceive(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"))
+    by_tree = perceive_in_order(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"),
+                                order)
     np.testing.assert_array_equal(tree.centroids, by_tree.centroids)
 
 
@@ -222,9 +225,8 @@ def test_an_organised_cloud_without_a_viewpoint_is_perceived_without_grid_normal
     depth[:, W // 2:] = 1.3
     cloud = camera_cloud(depth)
     cloud.viewpoint = None
-    box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), order=("pass_through", "outlier", "voxel"),
-               leaf=0.005, cluster_min_size=5)
-    result = perceive(cloud, PerceptionParams(**box))
+    box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.005, cluster_min_size=5)
+    result = perceive_in_order(cloud, PerceptionParams(**box), ("pass_through", "outlier", "voxel"), GridNormals())
     assert len(result.clusters) == 2 and result.clusters[0].normals is None
     assert "normals" not in [s.name for s in result.stages]
 

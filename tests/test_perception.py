@@ -8,8 +8,10 @@ from workbook.cloud import Cloud
 from workbook.clustering import centroids, dbscan_clusters, euclidean_clusters
 from workbook.errors import WorkbookError
 from workbook.filters import crop, pass_through, statistical_outlier, voxel_grid
-from workbook.perception import WRITEUP_ORDER, PerceptionParams, match_clusters, perceive, writeup_params
+from workbook.features import GridNormals
+from workbook.perception import PerceptionParams, match_clusters, perceive
 from workbook.segmentation import fit_plane_ransac, point_plane_distance, ransac_plane
+from workbook.writeup_order import WRITEUP_ORDER, perceive_writeup
 
 
 def cloud_of(points, labels=None):
@@ -206,7 +208,7 @@ def test_each_world_gives_one_clean_cluster_per_object(world_clouds, world, expe
 def test_the_writeup_order_finds_the_same_clusters(world_clouds):
     cloud = world_clouds[3]
     ours = perceive(cloud)
-    theirs = perceive(cloud, writeup_params())
+    theirs = perceive_writeup(cloud)
     assert sorted(m.object for m in match_clusters(ours, cloud)) == sorted(m.object for m in match_clusters(theirs, cloud))
     assert [s.name for s in theirs.stages[1:5]] == list(WRITEUP_ORDER)
 
@@ -229,7 +231,7 @@ def test_stages_record_point_counts_and_times(world_clouds, monkeypatch):
         readings.append(len(readings) * 0.001)
         return readings[-1]
     monkeypatch.setattr(perception, "time", types.SimpleNamespace(perf_counter=clock))
-    result = perceive(world_clouds[3])
+    result = perceive(world_clouds[3], normals=GridNormals())
     names = [s.name for s in result.stages]
     assert names == ["input", "pass_through", "ransac", "outlier", "voxel", "normals", "cluster"]
     counts = [s.points for s in result.stages]

@@ -153,20 +153,21 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     import pybullet as pb
 
     from .camera import Lighting, frame_to_cloud
-    from .features import cluster_normals
-    from .perception import PerceptionParams, perceive
+    from .features import GridNormals, cluster_normals
     from .scene import _object_body, aabb_corners
     from .worlds import Placement
+    from .writeup_order import STAGES, perceive_in_order
 
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
     features = config.features()
+    order = STAGES
     if config.mode == "floating":
         from scipy.spatial.transform import Rotation
         quat = Rotation.random(random_state=rng).as_quat()
         centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), 0.8])
         R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
         origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
-        params = (params or PerceptionParams()).with_(order=("pass_through", "voxel", "outlier"))
+        order = ("pass_through", "voxel", "outlier")
     else:
         origin, quat = _random_pose(rng, spec, config, scene.world.tables["main"].height)
     rpy = pb.getEulerFromQuaternion(quat)
@@ -183,7 +184,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                result = perceive(cloud, params, features)
+                result = perceive_in_order(cloud, params, order, GridNormals(features))
             except WorkbookError:
                 return None
         if not result.clusters:

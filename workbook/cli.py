@@ -154,6 +154,7 @@ def cmd_catalogue(args) -> dict:
 def cmd_perceive(args) -> dict:
     from .camera import frame_to_cloud
     from .cloud import NOISE
+    from .features import GridNormals
     from .perception import PerceptionParams, match_clusters, perceive
     from .plots import plot_frame_and_cloud, save_figure
     from .scene import build_scene
@@ -170,7 +171,7 @@ def cmd_perceive(args) -> dict:
         cloud = frame_to_cloud(frame)
         timings["cloud_ms"] = 1000 * (time.perf_counter() - t0)
         world_name = scene.world.name
-    result = perceive(cloud, params)
+    result = perceive(cloud, params, GridNormals())
     timings["perception_ms"] = result.total_ms
     matches = match_clusters(result, cloud)
     clusters = [{"cluster": m.index, "points": m.points, "centroid": [round(float(v), 4) for v in m.centroid],

@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import open3d as o3d
 
 from .errors import WorkbookError, excerpt
-from .yamlio import atomic_write
+from .yamlio import atomic_write, read_bytes, regular_file
 
 def all_finite(values: np.ndarray) -> bool:
     """True if no value of the array is NaN or infinite. The usual case costs
@@ -111,7 +112,7 @@ class Cloud:
         return {name: int(c) for name, c in zip(self.names, counts)}
 
     def to_open3d(self):
-        import open3d as o3d
+        """This cloud's points and colours as an Open3D PointCloud."""
         pcd = o3d.geometry.PointCloud()
         pcd.points = o3d.utility.Vector3dVector(self.points)
         pcd.colors = o3d.utility.Vector3dVector(self.colors)
@@ -126,7 +127,6 @@ class Cloud:
     def save(self, path) -> Path:
         """Write PCD or PLY (by the file's ending), atomically. Points and
         colours only: the ground-truth labels do not travel in these formats."""
-        import open3d as o3d
         path = _cloud_path(path)
         pcd = self.to_open3d()
 
@@ -222,9 +222,6 @@ def load_cloud(path) -> Cloud:
     """Read a PCD or PLY file into a Cloud (points and colours). The file is
     untrusted: its header may not ask for more points than its size can
     hold, and points that are NaN or infinite are refused."""
-    import open3d as o3d
-
-    from .yamlio import read_bytes, regular_file
     path = _cloud_path(path)
     _, size = regular_file(path, "point cloud file", MAX_CLOUD_BYTES)
     head = read_bytes(path, "point cloud file", MAX_CLOUD_BYTES, count=65536)

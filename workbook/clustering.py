@@ -28,6 +28,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .errors import WorkbookError
+from .organised import ImageNeighbours
 
 
 def _relabel_by_size(labels: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -75,7 +76,6 @@ def grid_clusters(cloud, tolerance: float, neighbours=None) -> np.ndarray:
     (organised.ImageNeighbours; pass `neighbours` made from `cloud` to use
     them, points it dropped then being components of their own); components
     are numbered from 0, unfiltered."""
-    from .organised import ImageNeighbours
     if not tolerance > 0:
         raise WorkbookError(f"expected a positive tolerance in metres, got {tolerance}", field="cluster_tolerance")
     n = len(cloud)

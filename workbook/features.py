@@ -10,8 +10,10 @@ A feature vector is the concatenation of
   (default [-1, 1]). With `normal_method='grid'` (the default) the normals
   come from the organised image (organised.grid_normals: the points
   `normal_step` pixels away along its rows and columns, within
-  `normal_radius` metres): perception estimates one for each point of a
-  cluster, at the raw point its voxel keeps (`Cloud.normals`). A cluster without normals, and `normal_method='pca'`,
+  `normal_radius` metres): `GridNormals`, the features' stage of the
+  pipeline (`perceive(cloud, params, GridNormals(config))`), estimates one
+  for each point of a cluster, at the raw point its voxel keeps
+  (`Cloud.normals`). A cluster without normals, and `normal_method='pca'`,
   get Open3D's (`estimate_normals`: the plane through the neighbours within
   `normal_radius` metres, at most `normal_max_nn` of them, the original's
   way). Normals face the camera. With `normal_frame='view'` (the default) they are
@@ -32,7 +34,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 import open3d as o3d
@@ -40,6 +42,8 @@ import open3d as o3d
 from .cloud import Cloud, all_finite
 from .clustering import centroids
 from .errors import WorkbookError
+from .neighbourhood import Neighbourhood
+from .organised import grid_normals, is_organised
 
 FEATURES_VERSION = 2  # bump when the feature code changes what it computes
 
@@ -111,6 +115,37 @@ class FeatureConfig:
     def key(self) -> str:
         """A short hash of the configuration and the feature code's version."""
         return hashlib.sha256(json.dumps(self.as_dict(), sort_keys=True).encode()).hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class GridNormals:
+    """The features' normals as a stage of the pipeline, after the voxel
+    grid: `perception.perceive(cloud, params, GridNormals(config))`.
+
+    Each point in play gets the grid normal (organised.grid_normals, with
+    `config.normal_step` and `config.normal_radius`) of the raw point it
+    keeps the pixel of (its voxel's first raw point), from the image
+    neighbours the pipeline found already (neighbourhood.Neighbourhood,
+    the outlier filter's rejects dropped): the same as estimating every raw
+    point's normal before the voxel grid and keeping the first, for a
+    quarter of the work. Unit vectors, world frame, facing the camera."""
+
+    config: FeatureConfig = field(default_factory=FeatureConfig)
+
+    def applies(self, work: Neighbourhood) -> bool:
+        """True if the configuration asks for grid normals and the raw points
+        are an organised cloud with a viewpoint and no normals yet."""
+        raw = work.raw
+        return (self.config.normal_method == "grid" and raw.normals is None and raw.viewpoint is not None
+                and is_organised(raw))
+
+    def __call__(self, work: Neighbourhood) -> Neighbourhood:
+        """`work` with its cloud's (M, 3) normals set (a new cloud)."""
+        step, radius = self.config.normal_step, self.config.normal_radius
+        neighbours = work.image_neighbours(step)
+        which = neighbours.grid.points_at(work.cloud.pixels)
+        normals = grid_normals(neighbours.cloud, step, radius, neighbours, which)
+        return work.but(source=replace(work.cloud, normals=normals), index=None, neighbours=neighbours)
 
 
 def _check(counts: np.ndarray, points: np.ndarray, colors: np.ndarray):

@@ -51,9 +51,11 @@ def crop(cloud: Cloud, box) -> Cloud:
     return cloud.select(crop_index(cloud, box))
 
 
-def crop_index(cloud: Cloud, box) -> np.ndarray:
-    """The indices of the points of `cloud` inside `box` (see crop). The z
-    range goes first, since on a tabletop it rejects the most points."""
+def crop_index(cloud, box) -> np.ndarray:
+    """(M,) the indices of the points of `cloud` inside `box` (see crop). Only
+    `cloud.points` (N, 3) is read (a Cloud, or the pipeline's
+    neighbourhood.Neighbourhood). The z range goes first, since on a
+    tabletop it rejects the most points."""
     for (low, high), axis in zip(box, AXES):
         if not low <= high:
             raise WorkbookError(f"the range of the {axis} pass-through is empty: {low} > {high}",
@@ -72,23 +74,6 @@ def crop_index(cloud: Cloud, box) -> np.ndarray:
     return keep[inside]
 
 
-class Subset:
-    """The points `index` (M,) of `parent` with only their positions copied
-    (`points`, (M, 3)): what RANSAC reads. `select` takes every attribute
-    from the parent for the points it keeps, so a crop followed by RANSAC
-    copies the objects' attributes once, not the whole crop's first."""
-
-    def __init__(self, parent: Cloud, index: np.ndarray):
-        self.parent, self.index = parent, index
-        self.points = np.take(parent.points, index, axis=0)
-
-    def __len__(self) -> int:
-        return len(self.index)
-
-    def select(self, which) -> Cloud:
-        return self.parent.select(self.index[which])
-
-
 def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     """Down-sample to one point per `leaf`-metre cube: Open3D's voxel grid.
 
@@ -98,7 +83,7 @@ def voxel_grid(cloud: Cloud, leaf: float, groups: np.ndarray | None = None):
     of theirs, so weighted centroids stay those of the raw cloud. The result
     is no longer organised (`image_shape` None). (Perception makes the
     features' normals after the voxel grid, at each cube's first point, which
-    gives the same normals for a quarter of the work; see perceive.)
+    gives the same normals for a quarter of the work; see features.GridNormals.)
 
     With `groups` (N,) ints (cluster labels, say), points of different
     groups never share a cube, and the result is (Cloud, (M,) group of each

@@ -130,6 +130,18 @@ class ImageNeighbours:
                                 f"with ImageNeighbours(cloud, pad={pad})", field="neighbours")
         return self
 
+    def reaching(self, pad: int) -> "ImageNeighbours":
+        """These neighbours if they look `pad` pixels away; else the same ones
+        (the same dropped points) on a grid laid out with room for `pad`."""
+        if self.grid.pad >= pad:
+            return self
+        wider = ImageNeighbours(self.cloud, pad)
+        wider._pairs = self._pairs
+        if self.kept is not None:
+            wider.grid.index[wider.grid.at[~self.kept]] = -1
+            wider.kept = self.kept
+        return wider
+
     def nearest(self) -> np.ndarray:
         """(N,) metres from each point to the nearest of the points at the 4
         pixels beside it (inf if there is none)."""

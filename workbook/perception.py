@@ -1,21 +1,23 @@
 """The perception pipeline: a raw cloud in, one cluster per object out.
 
-    result = perceive(cloud)                  # default PerceptionParams()
+    result = perceive(cloud)                        # default PerceptionParams()
+    result = perceive(cloud, params, GridNormals(features))   # with the features' normals
     result.clusters, result.centroids, result.stages
 
-Stages, in the default (cheap) order: pass-through, RANSAC table removal,
-then on the objects only the statistical outlier filter, Euclidean
-clustering, the voxel grid, which keeps the clusters apart, and the
-features' normals. The outlier filter and the clustering take each point's
-neighbours from the image grid (`outlier_method="grid"`,
-`cluster_method="grid"`, see organised.py), which a cloud straight from the
-camera gives for free; a cloud that is not organised (a fused map, a file)
-gets the k-d tree versions (Open3D's outlier filter; Euclidean clustering
-after the voxel grid, as PCL does it).
-`PerceptionParams.order` reorders the first four, so the write-ups' way
-(`writeup_params()`: the k-d tree outlier filter on the full cloud first)
-can be timed against it. Each stage's output size and milliseconds are
-recorded in `result.stages` (grid clustering's among them, listed last).
+`perceive` runs the stages as notebooks 02-04 teach them, one line each
+(stages.py): the pass-through, RANSAC's table taken away, then, on the
+objects' points only, the statistical outlier filter, clustering and the
+voxel grid, which keeps the clusters apart. The outlier filter and the
+clustering take each point's neighbours from the image grid
+(`outlier_method="grid"`, `cluster_method="grid"`, see organised.py), which
+a cloud straight from the camera gives for free; what they find is passed
+from stage to stage in one `Neighbourhood` (neighbourhood.py). A cloud that
+is not organised (a fused map, a file) gets the k-d tree versions (Open3D's
+outlier filter; Euclidean clustering after the voxel grid, as PCL does it).
+The features' normals are the features' own stage (features.GridNormals),
+run after the voxel grid when one is given. The write-ups' order, kept to be
+timed against, runs the same stages in another order (writeup_order.py).
+Each stage's output size and milliseconds are recorded in `result.stages`.
 """
 from __future__ import annotations
 
@@ -26,16 +28,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .cloud import BACKGROUND, Cloud
-from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes, grid_clusters
+from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes
 from .errors import WorkbookError
-from .features import FeatureConfig
-from .filters import Subset, check_cloud, crop, crop_index, statistical_outlier, voxel_grid
-from .organised import ImageNeighbours, grid_normals, is_organised, outlier_mask
-from .segmentation import ransac_plane
+from .neighbourhood import Neighbourhood
+from .segmentation import PlaneResult
+from .stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
 
-STAGES = ("pass_through", "ransac", "outlier", "voxel")
-WRITEUP_ORDER = ("outlier", "voxel", "pass_through", "ransac")
-OUTLIER_METHODS = ("grid", "kdtree")
 CLUSTER_METHODS = ("grid", "euclidean", "dbscan")
 
 
@@ -59,21 +57,14 @@ class PerceptionParams:
         table. ransac_iterations: RANSAC samples (count).
     cluster_method: 'grid' (Euclidean clustering with neighbours from the
         image grid, on the raw points just before the voxel grid, which then
-        keeps the clusters apart, or after the last stage if the order has
-        no voxel grid; when the voxel grid is not the last stage, or the
-        cloud there is not organised, it is 'euclidean'), 'euclidean'
-        (neighbours from a k-d tree, after the voxel grid, as PCL does it)
-        or 'dbscan'.
+        keeps the clusters apart; on a cloud that is not organised there, it
+        is 'euclidean'), 'euclidean' (neighbours from a k-d tree, after the
+        voxel grid, as PCL does it) or 'dbscan'.
     cluster_tolerance: metres between neighbours in one cluster (grid and
         Euclidean).
     cluster_min_size, cluster_max_size: points a cluster may hold after the
         voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
-    normals: estimate the features' surface normals from the image grid,
-        at the voxel grid (after the last stage if the order has none), on
-        an organised cloud with a viewpoint (see `perceive`).
-    order: the stages before clustering, in order (see STAGES; leaving out
-        "ransac" suits a cloud with no table, like a floating capture).
     seed: RANSAC's random seed.
     """
 
@@ -92,11 +83,10 @@ class PerceptionParams:
     cluster_max_size: int = 5000
     dbscan_eps: float = 0.0125
     dbscan_min_points: int = 5
-    normals: bool = True
-    order: tuple = STAGES
     seed: int = 0
 
     def validate(self) -> "PerceptionParams":
+        """These parameters, if every one is in range; else WorkbookError naming the field."""
         for name in ("pass_x", "pass_y", "pass_z"):
             low, high = getattr(self, name)
             if not low <= high:
@@ -116,37 +106,57 @@ class PerceptionParams:
         if self.cluster_method not in CLUSTER_METHODS:
             raise WorkbookError(f"expected one of {', '.join(CLUSTER_METHODS)}, got {self.cluster_method!r}",
                                 field="cluster_method")
-        if len(set(self.order)) != len(self.order) or not set(self.order) <= set(STAGES):
-            raise WorkbookError(f"expected distinct stages among {', '.join(STAGES)}, got {self.order}",
-                                field="order")
         return self
 
     def with_(self, **changes) -> "PerceptionParams":
+        """A validated copy with `changes` (field name -> value)."""
         return replace(self, **changes).validate()
 
+    @property
+    def box(self) -> tuple:
+        """((x0, x1), (y0, y1), (z0, z1)) metres, world frame: the pass-through's box."""
+        return (self.pass_x, self.pass_y, self.pass_z)
 
-@dataclass
+
+@dataclass(frozen=True)
 class Stage:
+    """One stage's record: its `name`, the `points` it left (count) and its
+    milliseconds (logged only; nothing depends on them)."""
+
     name: str
     points: int
     ms: float
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class PerceptionResult:
-    """`clusters`: one Cloud per object found, largest first; `centroids`
-    (K, 3) metres, world frame; `objects`: the cloud after every stage but
-    clustering, and `labels` its cluster of each point (-1: none); `table`
-    and `plane` (4,): RANSAC's plane and its points, when the order holds
-    "ransac"; `stages`: size and time after each stage."""
+    """What recognition works on, from `perceive` (one table) or
+    `survey.perceive_tables` (a fused map, table by table). Metres, world frame.
+
+    clusters: K Clouds, one per object found (perceive: largest first;
+        perceive_tables: table by table).
+    centroids: (K, 3) each cluster's weighted mean point.
+    tables: K names of the table each cluster stands on (perceive_tables),
+        or K times None (perceive).
+    found_plane: segmentation.PlaneResult, RANSAC's table (None without
+        RANSAC, and for perceive_tables: see per_table).
+    objects: the cloud after every stage but clustering (N points; None for
+        perceive_tables), and labels (N,) its cluster of each point (-1: none).
+    stages: each stage's Stage record, in the order they ran.
+    params: the PerceptionParams used (perceive_tables: as given, before
+        each table's pass-through box).
+    per_table: table name -> that table's PerceptionResult (perceive_tables; else empty).
+    """
 
     clusters: list
     centroids: np.ndarray
-    found_plane: object
-    objects: Cloud | None
-    labels: np.ndarray
+    tables: list
+    found_plane: PlaneResult | None = None
+    objects: Cloud | None = None
+    labels: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     stages: list = field(default_factory=list)
     params: PerceptionParams | None = None
+    per_table: dict = field(default_factory=dict)
 
     @property
     def table(self) -> Cloud | None:
@@ -160,25 +170,46 @@ class PerceptionResult:
 
     @property
     def total_ms(self) -> float:
-        return float(sum(s.ms for s in self.stages))
+        """Milliseconds of every stage (and of every table's, for perceive_tables)."""
+        return float(sum(s.ms for s in self.stages) + sum(r.total_ms for r in self.per_table.values()))
 
     def stage_table(self) -> list:
+        """The stages as rows {'stage', 'points', 'ms'} (for a report)."""
         return [{"stage": s.name, "points": s.points, "ms": round(s.ms, 2)} for s in self.stages]
 
 
-def writeup_params(params: "PerceptionParams | None" = None) -> PerceptionParams:
-    """`params` (default: the defaults) the write-ups' way: their order, with
-    the k-d tree outlier filter on the full cloud first, Euclidean
-    clustering with a k-d tree after the voxel grid (PCL's), and no normals
-    (they estimated them per cluster, in the features)."""
-    return (params or PerceptionParams()).with_(order=WRITEUP_ORDER, outlier_method="kdtree",
-                                                cluster_method="euclidean", normals=False)
+class StageLog:
+    """The stages' records as they run: `log(name, work)` records the stage
+    that just returned `work` (its `count()` of points, and the time since
+    the last record); `log.hold(name, work)` keeps the time of a stage that
+    is recorded later (grid clustering, begun before the voxel grid). Every
+    moment between two records goes to one stage."""
+
+    def __init__(self):
+        self.stages = []
+        self._held = {}
+        self._last = time.perf_counter()
+
+    def _lap(self) -> float:
+        now = time.perf_counter()
+        ms, self._last = 1000 * (now - self._last), now
+        return ms
+
+    def __call__(self, name: str, work: Neighbourhood) -> Neighbourhood:
+        self.stages.append(Stage(name, work.count(), self._held.pop(name, 0.0) + self._lap()))
+        return work
+
+    def hold(self, name: str, work: Neighbourhood) -> Neighbourhood:
+        self._held[name] = self._held.get(name, 0.0) + self._lap()
+        return work
 
 
-def _run_filter(name, cloud, p):
-    if name == "pass_through":
-        return crop(cloud, (p.pass_x, p.pass_y, p.pass_z))
-    return statistical_outlier(cloud, p.outlier_k, p.outlier_std)
+def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
+    """(N,) cluster of each of (N, 3) points with the k-d tree method and
+    sizes of `p` ('grid', which needs the image, is 'euclidean' here)."""
+    if p.cluster_method in ("grid", "euclidean"):
+        return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
+    return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
 
 
 def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
@@ -193,144 +224,51 @@ def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
     return [together.select(slice(a, b)) for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(order)])]
 
 
-def _wants_normals(cloud, p, features) -> bool:
-    return (p.normals and features.normal_method == "grid" and cloud.normals is None and cloud.viewpoint is not None
-            and is_organised(cloud))
+def clusters_of(work: Neighbourhood, p: PerceptionParams, log: StageLog) -> PerceptionResult:
+    """The last stage, clustering finished after the voxel grid, where the
+    sizes are counted: grid clustering's components (join_neighbours) kept
+    if `p` allows their size, else the k-d tree methods on the points in
+    play; each cluster's cloud and centroid. Recorded as stage 'cluster'
+    (with the time grid clustering took before the voxel grid); warns when
+    nothing is found."""
+    objects = work.cloud
+    if work.components is not None:
+        labels = filter_sizes(work.components, p.cluster_min_size, p.cluster_max_size)
+    else:
+        labels = cluster_labels(objects.points, p)
+    k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
+    clusters = split_clusters(objects, labels, k)
+    cents = centroids(objects.points, labels, objects.weights)
+    log("cluster", work.but(labels=labels))
+    if k == 0:
+        warnings.warn("nothing found on the table: no clusters", stacklevel=3)
+    return PerceptionResult(clusters, cents, [None] * k, work.table, objects, labels, log.stages, p)
 
 
-@dataclass
-class _Filtered:
-    """What the grid outlier filter leaves for the stage right after it (or
-    the clustering, if it is the last stage): its result is
-    `parent.select(keep)`, and `neighbours` are the parent's image
-    neighbours with the rejects dropped."""
-    parent: Cloud
-    keep: np.ndarray
-    neighbours: ImageNeighbours
+def perceive(cloud: Cloud, params: PerceptionParams | None = None, normals=None) -> PerceptionResult:
+    """Run the pipeline on a world-frame `cloud`, stage by stage as notebooks
+    02-04 teach it (stages.py; what the stages pass on: neighbourhood.py).
 
-    def clusters(self, tolerance: float) -> np.ndarray:
-        """Grid clustering's components of the filtered cloud, from these neighbours."""
-        return grid_clusters(self.parent, tolerance, self.neighbours)[self.keep]
-
-
-def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
-    """Cluster (N, 3) points with the method and sizes of `p` ('grid', which
-    needs the image, falls back to 'euclidean' here)."""
-    if p.cluster_method in ("grid", "euclidean"):
-        return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
-    return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
-
-
-def perceive(cloud: Cloud, params: PerceptionParams | None = None,
-             features: FeatureConfig | None = None) -> PerceptionResult:
-    """Run the pipeline on a world-frame cloud.
-
-    With `params.normals` (the default) and `features.normal_method` 'grid'
-    (the default FeatureConfig's), the surface normals the features use are
-    estimated from the image grid after the voxel grid: each new point gets
-    the normal at its cube's first raw point, the point whose label and pixel
-    it keeps (organised.grid_normals with the raw points as neighbours; the
-    same as estimating every raw point's normal before the voxel grid and
-    keeping the first, for a quarter of the work). A cloud that is not
-    organised there gets none, and its clusters Open3D's later.
+    `normals`: the features' normals stage (features.GridNormals(config)),
+    run after the voxel grid if it applies (an organised cloud there, with
+    a viewpoint); None: the clusters carry no normals (the features then
+    estimate Open3D's).
 
     Raises WorkbookError for an empty or all-NaN cloud, bad parameters, or a
     cloud with no plane; warns and returns no clusters when nothing stands on
     the table.
     """
     p = (params or PerceptionParams()).validate()
-    stages = []
-    t = time.perf_counter()
-
-    def lap() -> float:
-        """Milliseconds since the last lap."""
-        nonlocal t
-        now = time.perf_counter()
-        ms, t = 1000 * (now - t), now
-        return ms
-
-    def mark(name, n):
-        stages.append(Stage(name, int(n), lap()))
-
-    def add_normals(c, fine=None, filtered=None):
-        """`c` with the features' grid normals, if wanted: at each of its points or, for `c` a
-        voxel grid of the organised `fine`, at each cube's first point of `fine` (the point whose
-        label and pixel the cube keeps)."""
-        source = c if fine is None else fine
-        if not _wants_normals(source, p, features):
-            return c
-        if filtered is not None:   # the outlier filter's neighbours, its rejects dropped
-            source, neighbours = filtered.parent, filtered.neighbours
-        else:
-            neighbours = ImageNeighbours(source, features.normal_step)
-        which = None if fine is None else neighbours.grid.points_at(c.pixels)
-        c = replace(c, normals=grid_normals(source, features.normal_step, features.normal_radius, neighbours, which))
-        mark("normals", len(c))
-        return c
-
-    features = features or FeatureConfig()
-    raw, box = cloud, (p.pass_x, p.pass_y, p.pass_z)
-    # A finite pass-through box drops NaN and infinite points itself (a comparison with NaN is false),
-    # so a cloud that meets one first is checked for them only if nothing is left after it.
-    crop_first = p.order[:1] == ("pass_through",) and bool(np.isfinite(box).all())
-    if len(cloud) == 0 or not crop_first:
-        cloud = check_cloud(cloud, "perception")
-    mark("input", len(cloud))
-    found = None
-    components = None  # grid clustering: each point's component, found on the raw points before the voxel grid
-    cluster_ms = 0.0   # its time, added to the cluster stage at the end
-    filtered = None    # the grid outlier filter's neighbours, for the stage right after it
-    for position, name in enumerate(p.order):
-        carried, filtered = filtered, None
-        if name == "pass_through" and p.order[position + 1:position + 2] == ("ransac",):
-            cloud = Subset(cloud, crop_index(cloud, box))   # RANSAC copies the rest
-        elif name == "ransac":
-            if len(cloud) < 3:
-                raise WorkbookError(f"only {len(cloud)} points are left before RANSAC: no table to find "
-                                    "(check pass_x, pass_y, pass_z)", field="pass_z")
-            found = ransac_plane(cloud, p.ransac_distance, p.ransac_iterations, seed=p.seed)
-            cloud = found.outliers
-        elif name == "outlier" and p.outlier_method == "grid" and is_organised(cloud):
-            neighbours = ImageNeighbours(cloud, features.normal_step)
-            keep = outlier_mask(neighbours, p.outlier_std)
-            filtered = _Filtered(cloud, keep, neighbours.drop(keep))
-            cloud = cloud.select(keep)
-        elif name == "voxel":
-            if p.cluster_method == "grid" and name == p.order[-1] and is_organised(cloud):
-                components = (carried.clusters(p.cluster_tolerance) if carried is not None
-                              else grid_clusters(cloud, p.cluster_tolerance))
-                cluster_ms = lap()
-            fine = cloud
-            if components is not None:
-                cloud, components = voxel_grid(cloud, p.leaf, components)
-            else:
-                cloud = voxel_grid(cloud, p.leaf)
-            mark("voxel", len(cloud))
-            cloud = add_normals(cloud, fine, carried)
-            continue
-        else:
-            cloud = _run_filter(name, cloud, p)
-        if position == 0 and crop_first and len(cloud) < 3:
-            check_cloud(raw, "perception")   # an all-NaN cloud says so (else the next stage says what is wrong)
-        mark(name, len(cloud))
-    if "voxel" not in p.order:   # the last stage's cloud, and the outlier filter's neighbours if it was last
-        cloud = add_normals(cloud, None, filtered)
-    objects = cloud
-    if components is None and p.cluster_method == "grid" and is_organised(objects):   # an order without the voxel grid
-        components = (filtered.clusters(p.cluster_tolerance) if filtered is not None
-                      else grid_clusters(objects, p.cluster_tolerance))
-    if components is not None:
-        labels = filter_sizes(components, p.cluster_min_size, p.cluster_max_size)
-    else:
-        labels = cluster_labels(objects.points, p)
-    k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
-    clusters = split_clusters(objects, labels, k)
-    cents = centroids(objects.points, labels, objects.weights)
-    # Listed last, as the stage that gives the clusters, with the time of grid clustering before the voxel grid.
-    stages.append(Stage("cluster", int((labels >= 0).sum()), cluster_ms + lap()))
-    if k == 0:
-        warnings.warn("nothing found on the table: no clusters", stacklevel=2)
-    return PerceptionResult(clusters, cents, found, objects, labels, stages, p)
+    log = StageLog()
+    work = log("input", start(cloud, p.box))
+    work = log("pass_through", crop_box(work, p.box))
+    work = log("ransac", remove_table(work, p.ransac_distance, p.ransac_iterations, p.seed))
+    work = log("outlier", drop_outliers(work, p.outlier_method, p.outlier_k, p.outlier_std))
+    work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance))
+    work = log("voxel", downsample(work, p.leaf))
+    if normals is not None and normals.applies(work):
+        work = log("normals", normals(work))
+    return clusters_of(work, p, log)
 
 
 @dataclass

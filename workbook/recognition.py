@@ -21,7 +21,7 @@ import yaml
 
 from .classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference
 from .errors import WorkbookError, excerpt
-from .features import FeatureConfig, features_of
+from .features import FeatureConfig, GridNormals, features_of
 from .perception import PerceptionParams, perceive
 from .yamlio import atomic_write_text, load_yaml
 
@@ -99,7 +99,7 @@ def recognize(cloud, model=None, card=None, params: PerceptionParams | None = No
     models/default.skops); see `label_clusters`."""
     features = features or FeatureConfig()
     model, card = model_and_card(model, card, features)
-    result = perceive(cloud, params, features)
+    result = perceive(cloud, params, GridNormals(features))
     labels, confidence, novelty = label_clusters(result.clusters, model, card, features)
     return Recognition(labels, confidence, result.centroids if result.clusters else np.zeros((0, 3)), result,
                        list(card["classes"]), novelty)

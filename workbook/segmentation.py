@@ -24,12 +24,12 @@ from .errors import WorkbookError
 @dataclass
 class PlaneResult:
     """`model` (4,) = (a, b, c, d), metres; `mask` (N,) marks the plane's
-    points in `cloud` (a Cloud, or after a crop in the pipeline a
-    filters.Subset of one: only its points are copied). `inliers` (the
-    plane, e.g. the table) and `outliers` (the rest, e.g. the objects) are
-    Clouds made on first use."""
+    points in `cloud` (a Cloud, or in the pipeline a
+    neighbourhood.Neighbourhood whose crop is not copied yet: anything with
+    `points` (N, 3) and `select`). `inliers` (the plane, e.g. the table) and
+    `outliers` (the rest, e.g. the objects) are Clouds made on first use."""
 
-    cloud: Cloud
+    cloud: object
     mask: np.ndarray
     model: np.ndarray
 
@@ -61,9 +61,11 @@ def _near_plane(points: np.ndarray, model: np.ndarray, distance: float) -> np.nd
     return np.abs(residual, out=residual) <= distance
 
 
-def ransac_plane(cloud: Cloud, distance: float, iterations: int = 100, min_inliers: float = 0.05,
+def ransac_plane(cloud, distance: float, iterations: int = 100, min_inliers: float = 0.05,
                  seed: int = 0, max_points: int | None = 2000) -> PlaneResult:
-    """Fit the dominant plane with RANSAC, vectorised over the iterations.
+    """Fit the dominant plane of `cloud` (a Cloud, or anything with `points`
+    (N, 3) metres and `select`, see PlaneResult) with RANSAC, vectorised
+    over the iterations.
 
     `distance` (m): how far a point may be from the plane and still belong to
     it. `iterations`: samples of three points tried. `min_inliers`: the least

@@ -3,27 +3,33 @@ find the objects on every table.
 
     views = look_around(scene)                  # turn left, right, back to centre
     fused = fuse([v.cloud for v in views])      # one cloud, world frame, voxel-merged
-    found = perceive_tables(fused, scene.world, views)
+    found = perceive_tables(fused, scene.world, views)   # a PerceptionResult
 
 The clouds are already in the world frame (each camera pose follows the base
 joint), so fusing is concatenation followed by a voxel grid: where two views
 see the same surface, their points fall into the same voxels and merge, so
 each object appears once. Each table is then perceived on its own, with the
 pass-through box over its top (tables have different heights), and each
-cluster keeps the position of the camera that saw it best, for orienting its
-normals.
+cluster gets the position of the camera that saw it best as its viewpoint,
+for turning its normals into the view frame (a new cloud: the views and the
+fused map are left as they are).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pybullet as pb
 
+from .camera import frame_to_cloud
 from .cloud import Cloud
 from .errors import WorkbookError
 from .features import FeatureConfig
-from .perception import PerceptionParams, perceive
+from .filters import voxel_grid
+from .organised import grid_normals, is_organised
+from .perception import PerceptionParams, PerceptionResult, perceive
+from .robot_model import BASE_JOINT
+from .scene import TIME_STEP
 
 LOOK_YAWS = (np.pi / 2, -np.pi / 2, 0.0)   # left, right, back to centre (rad)
 ABOVE_TABLE = 0.45                          # metres above a table top that its pass-through keeps
@@ -46,25 +52,11 @@ class View:
         return self.frame.world_from_camera[:3, 2]
 
 
-@dataclass
-class TableFind:
-    """The objects found on the tables: `clusters` (list of Cloud),
-    `centroids` (K, 3) metres, `tables` (K,) the name of the table each
-    stands on, `results` table name -> PerceptionResult."""
-
-    clusters: list = field(default_factory=list)
-    centroids: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    tables: list = field(default_factory=list)
-    results: dict = field(default_factory=dict)
-
-
 def turn_base(scene, yaw: float, *, tolerance: float = 0.002, max_seconds: float = 6.0) -> float:
     """Turn the robot's base joint to `yaw` (rad) under position control while
     the physics steps, within the joint's velocity limit; returns the yaw
     reached (rad). Bounded by `max_seconds` of simulated time: a count of
     physics steps (max_seconds / TIME_STEP), never the wall clock."""
-    from .robot_model import BASE_JOINT
-    from .scene import TIME_STEP
     robot = scene.robot
     joint = robot.joints[BASE_JOINT]
     limit = pb.getJointInfo(robot.body, joint, physicsClientId=scene.client)[11]
@@ -81,7 +73,6 @@ def turn_base(scene, yaw: float, *, tolerance: float = 0.002, max_seconds: float
 def look_around(scene, yaws=LOOK_YAWS, seed: int = 0) -> list:
     """Turn the base to each of `yaws` in turn and take a frame there; returns
     one View per yaw (noise seeds seed, seed + 1, ...)."""
-    from .camera import frame_to_cloud
     if scene.robot is None:
         raise WorkbookError("looking around needs the robot: build the scene with robot=True")
     views = []
@@ -98,8 +89,6 @@ def fuse(clouds, leaf: float = 0.005, features: FeatureConfig | None = None) -> 
     fused map is no longer organised, so each camera cloud gets its grid
     normals first (organised.grid_normals, as `features` asks for them), and
     each voxel keeps its first point's, as in perception."""
-    from .filters import voxel_grid
-    from .organised import grid_normals, is_organised
     features = features or FeatureConfig()
     clouds = [c for c in clouds if len(c)]
     if not clouds:
@@ -136,23 +125,28 @@ def object_tables(world) -> dict:
             if not any(t.contains_xy(b.position[:2]) for b in world.boxes)}
 
 
-def perceive_tables(cloud: Cloud, world, views=(), params: PerceptionParams | None = None) -> TableFind:
+def best_view(views, centre) -> "View":
+    """The view of `views` whose camera looked most squarely at `centre` (3,) metres, world frame."""
+    def facing(view):
+        d = centre - view.camera_position
+        return float(np.dot(d / np.linalg.norm(d), view.forward))
+    return max(views, key=facing)
+
+
+def perceive_tables(cloud: Cloud, world, views=(), params: PerceptionParams | None = None) -> PerceptionResult:
     """Perceive each object-carrying table of `world` in `cloud` (a fused map)
-    with its own pass-through box. Each cluster gets as viewpoint the camera
-    of `views` that looked most squarely at it."""
-    found, centroids = TableFind(), []
-    for name, table in object_tables(world).items():
-        result = perceive(cloud, table_params(table, params))
-        found.results[name] = result
-        for cluster, centroid in zip(result.clusters, result.centroids):
-            if views:
-                def facing(v):
-                    d = centroid - v.camera_position
-                    return float(np.dot(d / np.linalg.norm(d), v.forward))
-                cluster.viewpoint = max(views, key=facing).camera_position
-            found.clusters.append(cluster)
-            found.tables.append(name)
-            centroids.append(centroid)
-    if centroids:
-        found.centroids = np.stack(centroids)
-    return found
+    with its own pass-through box (table_params). Returns one
+    PerceptionResult of all the tables' clusters, table by table: `tables`
+    names each cluster's table and `per_table` holds each table's own
+    result. Each cluster is a new Cloud whose viewpoint is the camera of
+    `views` that looked most squarely at it (without views, the cluster as
+    perceived)."""
+    per_table = {name: perceive(cloud, table_params(table, params)) for name, table in object_tables(world).items()}
+    clusters, tables, centres = [], [], []
+    for name, result in per_table.items():
+        for cluster, centre in zip(result.clusters, result.centroids):
+            clusters.append(replace(cluster, viewpoint=best_view(views, centre).camera_position) if views else cluster)
+            tables.append(name)
+            centres.append(centre)
+    return PerceptionResult(clusters, np.stack(centres) if centres else np.zeros((0, 3)), tables,
+                            params=params, per_table=per_table)
