@@ -6,8 +6,8 @@ import pytest
 
 from workbook.cloud import Cloud
 from workbook.errors import WorkbookError
-from workbook.features import (FeatureConfig, channel_histograms, cluster_features, colour_histogram, estimate_normals,
-                               extents, features_of, normal_histogram, rgb_to_hsv)
+from workbook.features import (FeatureConfig, GridNormals, channel_histograms, cluster_features, colour_histogram,
+                               estimate_normals, extents, features_of, normal_histogram, rgb_to_hsv)
 
 
 def test_channel_histograms_count_each_column_and_sum_to_one():
@@ -115,9 +115,9 @@ def test_world3_features_tell_the_shared_palettes_apart_only_with_shape(world3):
     each other than to any other object's, and their extents differ."""
     from workbook.perception import match_clusters, perceive
     scene, frame, cloud = world3
-    result = perceive(cloud)
-    names = [m.object for m in match_clusters(result, cloud)]
     config = FeatureConfig()
+    result = perceive(cloud, normals=GridNormals(config))
+    names = [m.object for m in match_clusters(result, cloud)]
     F = dict(zip(names, features_of(result.clusters, config)))
     colour = {n: f[:3 * config.colour_bins] for n, f in F.items()}
     nearest = min((n for n in colour if n != "soap"), key=lambda n: np.abs(colour[n] - colour["soap"]).sum())
@@ -167,3 +167,23 @@ def test_normals_must_come_one_per_point_of_each_cluster():
         features_of([a, b], FeatureConfig(), [np.ones((6, 3)), np.ones((6, 3))])
     assert FeatureConfig(normal_max_nn=10).normals_key() == FeatureConfig().normals_key()   # not used by grid normals
     assert FeatureConfig(normal_method="pca", normal_step=5).normals_key() == FeatureConfig(normal_method="pca").normals_key()
+
+
+def test_the_features_normals_are_their_own_stage_of_the_pipeline(world3):
+    """perceive makes the same clusters with or without the features' normals
+    stage; with it (grid normals) each cluster point carries a unit normal
+    facing the camera, and the stage is listed after the voxel grid; a PCA
+    configuration does not ask for it."""
+    from workbook.perception import perceive
+    scene, frame, cloud = world3
+    plain, with_normals = perceive(cloud), perceive(cloud, normals=GridNormals())
+    assert all(c.normals is None for c in plain.clusters)
+    assert [len(c) for c in plain.clusters] == [len(c) for c in with_normals.clusters] and len(plain.clusters) == 8
+    for a, b in zip(plain.clusters, with_normals.clusters):
+        np.testing.assert_array_equal(a.points, b.points)
+        np.testing.assert_allclose(np.linalg.norm(b.normals, axis=1), 1.0)
+        assert np.all(np.sum(b.normals * (b.viewpoint - b.points), axis=1) > 0)   # facing the camera
+    names = [s.name for s in with_normals.stages]
+    assert names.index("normals") == names.index("voxel") + 1 and "normals" not in [s.name for s in plain.stages]
+    pca = perceive(cloud, normals=GridNormals(FeatureConfig(normal_method="pca")))
+    assert "normals" not in [s.name for s in pca.stages] and pca.clusters[0].normals is None

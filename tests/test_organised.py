@@ -11,7 +11,7 @@ from workbook.clustering import filter_sizes, grid_clusters
 from workbook.errors import WorkbookError
 from workbook.filters import statistical_outlier, voxel_grid
 from workbook.organised import ImageNeighbours, grid_normals, grid_outlier, is_organised
-from workbook.features import GridNormals
+from workbook.features import FeatureConfig, GridNormals
 from workbook.perception import PerceptionParams
 from workbook.writeup_order import perceive_in_order
 
@@ -152,6 +152,25 @@ def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_
     assert result.objects.normals is not None and len(result.objects) == len(down) < len(fine)
     np.testing.assert_array_equal(result.objects.pixels, down.pixels)
     np.testing.assert_array_equal(result.objects.normals, down.normals)
+
+
+def test_normals_that_look_farther_than_the_pipeline_s_grid_get_a_wider_grid(rng=np.random.default_rng(8)):
+    """The outlier filter lays the image grid out with room for 2 pixels; a
+    normal_step of 3 needs a wider one, with the same dropped points."""
+    cloud = two_surfaces(rng)
+    params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006, cluster_min_size=5)
+    result = perceive_in_order(cloud, params, ("pass_through", "outlier", "voxel"),
+                               GridNormals(FeatureConfig(normal_step=3)))
+    fine = grid_outlier(cloud, params.outlier_std)
+    down, _ = voxel_grid(replace(fine, normals=grid_normals(fine, 3, 0.02)), params.leaf,
+                         grid_clusters(fine, params.cluster_tolerance))
+    np.testing.assert_array_equal(result.objects.normals, down.normals)
+    assert not np.array_equal(result.objects.normals, voxel_grid(replace(fine, normals=grid_normals(fine, 2, 0.02)),
+                                                                 params.leaf, grid_clusters(fine, 0.0125))[0].normals)
+    neighbours = ImageNeighbours(cloud, 2).drop(fine_mask := np.isin(cloud.pixels, fine.pixels))
+    wider = neighbours.reaching(3)
+    assert wider is not neighbours and wider.grid.pad == 3 and neighbours.reaching(2) is neighbours
+    np.testing.assert_array_equal(grid_normals(cloud, 3, 0.02, wider), grid_normals(cloud.select(fine_mask), 3, 0.02))
 
 
 def test_perception_without_a_voxel_grid_gets_the_normals_and_clusters_of_the_filtered_cloud(

@@ -259,3 +259,30 @@ def test_perceive_on_a_cloud_with_no_plane_names_the_parameter():
     with pytest.raises(WorkbookError) as exc:
         perceive(cloud_of(points))
     assert exc.value.field == "ransac_distance" and "no plane found" in str(exc.value)
+
+
+def test_perceive_tables_returns_one_perception_result_of_new_clusters():
+    """A fused map, table by table: the same result type as perceive, each
+    cluster a new cloud with the viewpoint of the camera that faced it, and
+    the table's own result (per_table) left as perceived."""
+    from types import SimpleNamespace
+
+    from workbook.perception import PerceptionResult
+    from workbook.survey import perceive_tables
+    rng = np.random.default_rng(11)
+    table = SimpleNamespace(yaw=0.0, size=(0.6, 0.6), centre=(0.7, 0.0), height=0.7, contains_xy=lambda xy: True)
+    world = SimpleNamespace(tables={"main": table}, boxes=[])
+    top = np.column_stack([rng.uniform(0.45, 0.95, 6000), rng.uniform(-0.25, 0.25, 6000), np.full(6000, 0.7)])
+    box = rng.uniform([0.65, -0.05, 0.72], [0.75, 0.05, 0.82], (3000, 3))
+    cloud = cloud_of(np.concatenate([top, box]), [-1] * 6000 + [0] * 3000)
+    ahead = SimpleNamespace(camera_position=np.array([0.0, 0.0, 1.5]), forward=np.array([0.7071, 0.0, -0.7071]))
+    aside = SimpleNamespace(camera_position=np.array([0.7, 1.0, 1.5]), forward=np.array([0.0, 1.0, 0.0]))
+    found = perceive_tables(cloud, world, [aside, ahead])
+    assert isinstance(found, PerceptionResult) and found.tables == ["main"] and len(found.clusters) == 1
+    own = found.per_table["main"]
+    assert isinstance(own, PerceptionResult) and own.clusters[0] is not found.clusters[0]
+    np.testing.assert_array_equal(found.clusters[0].viewpoint, ahead.camera_position)
+    assert own.clusters[0].viewpoint is None and cloud.viewpoint is None          # nothing changed in place
+    np.testing.assert_array_equal(found.clusters[0].points, own.clusters[0].points)
+    np.testing.assert_array_equal(found.centroids, own.centroids)
+    assert np.all(found.clusters[0].labels == 0) and found.total_ms == own.total_ms
