@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
@@ -121,3 +122,14 @@ class Neighbourhood:
     def on_grid(self) -> bool:
         """True if the points in play are organised (one per pixel: before the voxel grid)."""
         return is_organised(self.cloud)
+
+
+class NormalsStage(Protocol):
+    """A stage the pipeline runs after the voxel grid for a later part of the
+    package (the features' normals: features.GridNormals): `applies(work)`
+    says whether it has anything to do, and calling it returns the new
+    Neighbourhood."""
+
+    def applies(self, work: Neighbourhood) -> bool: ...
+
+    def __call__(self, work: Neighbourhood) -> Neighbourhood: ...

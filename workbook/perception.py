@@ -30,7 +30,7 @@ import numpy as np
 from .cloud import BACKGROUND, Cloud
 from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes
 from .errors import WorkbookError
-from .neighbourhood import Neighbourhood
+from .neighbourhood import Neighbourhood, NormalsStage
 from .segmentation import PlaneResult
 from .stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
 
@@ -245,7 +245,8 @@ def clusters_of(work: Neighbourhood, p: PerceptionParams, log: StageLog) -> Perc
     return PerceptionResult(clusters, cents, [None] * k, work.table, objects, labels, log.stages, p)
 
 
-def perceive(cloud: Cloud, params: PerceptionParams | None = None, normals=None) -> PerceptionResult:
+def perceive(cloud: Cloud, params: PerceptionParams | None = None,
+             normals: NormalsStage | None = None) -> PerceptionResult:
     """Run the pipeline on a world-frame `cloud`, stage by stage as notebooks
     02-04 teach it (stages.py; what the stages pass on: neighbourhood.py).
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from .cloud import Cloud
 from .errors import WorkbookError
+from .neighbourhood import Neighbourhood, NormalsStage
 from .perception import PerceptionParams, PerceptionResult, StageLog, clusters_of
 from .stages import crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
 
@@ -44,7 +45,7 @@ def check_order(order) -> tuple:
 
 
 def perceive_in_order(cloud: Cloud, params: PerceptionParams | None = None, order=WRITEUP_ORDER,
-                      normals=None) -> PerceptionResult:
+                      normals: NormalsStage | None = None) -> PerceptionResult:
     """`perception.perceive` with its stages in `order` (a tuple of STAGES;
     leaving out "ransac" suits a cloud with no table, like a floating
     capture). `normals`: the features' normals stage, as for perceive."""
@@ -60,10 +61,16 @@ def perceive_in_order(cloud: Cloud, params: PerceptionParams | None = None, orde
         if name == "voxel" == order[-1]:
             work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance))
         work = log(name, run[name](work))
-        if name == "voxel" and normals is not None and normals.applies(work):
-            work = log("normals", normals(work))
+        if name == "voxel":
+            work = _with_normals(work, normals, log)
     if "voxel" not in order:
         work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance))
-        if normals is not None and normals.applies(work):
-            work = log("normals", normals(work))
+        work = _with_normals(work, normals, log)
     return clusters_of(work, p, log)
+
+
+def _with_normals(work: Neighbourhood, normals: NormalsStage | None, log: StageLog) -> Neighbourhood:
+    """`work` after the normals stage, recorded as 'normals', if it is given and applies."""
+    if normals is None or not normals.applies(work):
+        return work
+    return log("normals", normals(work))
