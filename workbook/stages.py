@@ -27,8 +27,8 @@ from .cloud import Cloud
 from .clustering import grid_clusters
 from .errors import WorkbookError
 from .filters import check_cloud, crop_index, statistical_outlier, voxel_grid
-from .neighbourhood import Neighbourhood
-from .organised import outlier_mask
+from .neighbourhood import GRID_PAD, Neighbourhood
+from .organised import ImageNeighbours, outlier_mask
 from .segmentation import ransac_plane
 
 OUTLIER_METHODS = ("grid", "kdtree")
@@ -67,15 +67,16 @@ def remove_table(work: Neighbourhood, distance: float, iterations: int, seed: in
 def drop_outliers(work: Neighbourhood, method: str, k: int, std_ratio: float) -> Neighbourhood:
     """The statistical outlier filter: with `method` 'grid' on an organised
     cloud, the 4 pixels beside each point are its neighbours, found here
-    once and passed on with the rejects dropped; else ('kdtree', or a cloud
-    off the image grid) its `k` nearest points (Open3D). A point goes if its
-    distance is `std_ratio` standard deviations above the mean."""
+    (the first stage to need them) and passed on with the rejects dropped;
+    else ('kdtree', or a cloud off the image grid) its `k` nearest points
+    (Open3D). A point goes if its distance is more than `std_ratio` standard
+    deviations above the mean."""
     if method not in OUTLIER_METHODS:
         raise WorkbookError(f"expected grid or kdtree, got {method!r}", field="outlier_method")
     if method == "grid" and work.on_grid():
-        neighbours = work.image_neighbours()
+        neighbours = ImageNeighbours(work.cloud, GRID_PAD)   # new: drop() forgets the rejects in place
         keep = outlier_mask(neighbours, std_ratio)
-        return work.with_cloud(neighbours.cloud.select(keep), neighbours=neighbours.drop(keep))
+        return work.with_cloud(work.cloud.select(keep), neighbours=neighbours.drop(keep))
     return work.with_cloud(statistical_outlier(work.cloud, k, std_ratio))
 
 
