@@ -32,14 +32,14 @@ from features import loop_features  # noqa: E402  (the baseline's per-point hist
 
 from workbook import quick  # noqa: E402
 from workbook.camera import frame_to_cloud  # noqa: E402
-from workbook.classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference  # noqa: E402
+from workbook.classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model  # noqa: E402
 from workbook.features import FeatureConfig, estimate_normals, extents, view_frame_normals  # noqa: E402
 from workbook.perception import perceive, writeup_params  # noqa: E402
 from workbook.recognition import recognize  # noqa: E402
 from workbook.scene import build_scene  # noqa: E402
 
 
-def baseline(cloud, model, card, config):
+def baseline(cloud, classifier, config):
     result = perceive(cloud, writeup_params())
     rows = []
     for c in result.clusters:
@@ -50,10 +50,10 @@ def baseline(cloud, model, card, config):
     if not rows:
         return [], result.centroids
     X = np.stack(rows)
-    predicted = model.predict(X)
-    test = card["novelty"]
-    far = nearest_reference(colour_part(X, config), predicted, test["reference"], test["labels"]) > test["threshold"]
-    return [UNKNOWN if f else card["classes"][i] for i, f in zip(predicted, far)], result.centroids
+    predicted = classifier.pipeline.predict(X)
+    test = classifier.novelty
+    far = test.distances(colour_part(X, config), predicted) > test.threshold
+    return [UNKNOWN if f else classifier.classes[i] for i, f in zip(predicted, far)], result.centroids
 
 
 def main(argv=None):
@@ -61,21 +61,21 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    model, card = load_model(DEFAULT_MODEL)
+    classifier = load_model(DEFAULT_MODEL)
     config = FeatureConfig()
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
             clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
-    recognize(clouds[1], model, card)  # warm up
+    recognize(clouds[1], classifier)  # warm up
     results = {}
     for world, cloud in clouds.items():
         ours_t, base_t = [], []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
-            rec = recognize(cloud, model, card)
+            rec = recognize(cloud, classifier)
             t1 = time.perf_counter()
-            labels, _ = baseline(cloud, model, card, config)
+            labels, _ = baseline(cloud, classifier, config)
             t2 = time.perf_counter()
             ours_t.append(1000 * (t1 - t0))
             base_t.append(1000 * (t2 - t1))

@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from workbook.classifier import train
+from workbook.training import train
 
 
 def main(argv=None):

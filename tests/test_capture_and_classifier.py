@@ -10,10 +10,13 @@ import pytest
 from workbook import quick
 from workbook.capture import CaptureConfig, capture, load_capture
 from workbook.catalogue import load_catalogue
-from workbook.classifier import card_path, load_model, train
+from workbook.card import card_path
+from workbook.classifier import load_model
 from workbook.errors import WorkbookError
-from workbook.features import FeatureConfig
+from workbook.features import FeatureConfig, features_of
 from workbook.resources import resource_dir
+from workbook.teach import save_training_report
+from workbook.training import dataset_features, train
 
 SMALL = dict(samples_per_object=6, seed=3)
 
@@ -35,8 +38,6 @@ def test_capture_stores_one_cluster_per_view_of_every_object(small_capture):
 
 
 def test_training_reuses_the_captured_grid_normals_and_refuses_other_grid_settings(small_capture):
-    from workbook.classifier import dataset_features
-    from workbook.features import features_of
     out, _ = small_capture
     data = load_capture(out)
     X, *_ = dataset_features(out, cache=False)
@@ -80,7 +81,8 @@ def test_a_capture_folder_refuses_other_settings(small_capture):
 def small_model(small_capture, tmp_path_factory):
     out, _ = small_capture
     folder = tmp_path_factory.mktemp("model")
-    card = train(out, folder / "small.skops", Cs=(0.1, 10.0), k=3, sizes=(3, 6), report=folder / "report")
+    card = train(out, folder / "small.skops", Cs=(0.1, 10.0), k=3, sizes=(3, 6))
+    save_training_report(card, folder / "report")
     return folder / "small.skops", card
 
 
@@ -113,7 +115,7 @@ def test_loading_refuses_a_model_made_for_other_features(small_model):
 
 def test_loading_refuses_a_pickle(tmp_path, small_model):
     path, _ = small_model
-    model, _ = load_model(path)
+    model = load_model(path).pipeline
     bad = tmp_path / "model.pkl"
     bad.write_bytes(pickle.dumps(model))
     with pytest.raises(WorkbookError, match="refusing a pickle"):
@@ -148,10 +150,10 @@ def test_loading_refuses_corrupted_and_foreign_files(tmp_path, small_model):
 
 def test_the_default_model_labels_every_object_of_the_test_worlds():
     from workbook.camera import frame_to_cloud
-    from workbook.features import features_of
     from workbook.perception import match_clusters, perceive
     from workbook.scene import build_scene
-    model, card = load_model(resource_dir("models") / "default.skops")
+    classifier = load_model(resource_dir("models") / "default.skops")
+    card = classifier.card
     # the README: linear SVC, C = 0.01, cross-validated at 1.0000 +/- 0.0000 on 4 000 views (the retraining
     # test, in make test-full, shows that training on the default capture gives this card again)
     assert (card["model"]["kernel"], card["model"]["C"], card["capture"]["views"]) == ("linear", 0.01, 4000)
@@ -163,7 +165,7 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
             cloud = frame_to_cloud(scene.camera().render(seed=0))
         result = perceive(cloud)
         truth = [m.object for m in match_clusters(result, cloud)]
-        predicted = [card["classes"][i] for i in model.predict(features_of(result.clusters))]
+        predicted = [classifier.classes[i] for i in classifier.pipeline.predict(features_of(result.clusters))]
         assert len(truth) == expected and predicted == truth, (world, predicted, truth)
 
 

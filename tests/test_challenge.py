@@ -6,11 +6,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, nearest_reference, novelty_path
+from workbook.card import novelty_path
+from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, nearest_reference
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig
 from workbook.pick import run_scene
-from workbook.recognition import label_clusters
+from workbook.recognition import default_classifier
 from workbook.scene import build_scene
 from workbook.survey import LOOK_YAWS, fuse, look_around, object_tables, perceive_tables, table_params
 from workbook.worlds import load_world
@@ -66,7 +67,7 @@ def test_the_boxes_table_is_not_searched_and_each_table_gets_its_own_pass_throug
 
 def test_every_catalogue_object_is_recognised_and_no_distractor_gets_a_catalogue_name(survey):
     scene, _, _, found = survey
-    labels, confidence, novelty = label_clusters(found.clusters)
+    labels, confidence, novelty = default_classifier().label(found.clusters)
     truth = [majority(c) for c in found.clusters]
     distractors = {p.name for p in scene.world.objects if p.distractor}
     for t, label in zip(truth, labels):
@@ -114,15 +115,15 @@ def test_a_known_object_in_strange_colours_is_unknown():
         cloud = frame_to_cloud(scene.camera().render(seed=0))
     clusters = perceive(cloud).clusters
     painted = [replace(c, colors=np.tile([1.0, 0.0, 1.0], (len(c), 1))) for c in clusters]
-    assert UNKNOWN not in label_clusters(clusters)[0]
-    assert label_clusters(painted)[0] == [UNKNOWN] * len(painted)
+    assert UNKNOWN not in default_classifier().label(clusters)[0]
+    assert default_classifier().label(painted)[0] == [UNKNOWN] * len(painted)
 
 
 def test_a_model_whose_reference_does_not_match_its_card_is_refused(tmp_path):
     for f in (DEFAULT_MODEL, DEFAULT_MODEL.with_name("default.card.json"), novelty_path(DEFAULT_MODEL)):
         shutil.copy(f, tmp_path / f.name)
-    model, card = load_model(tmp_path / "default.skops")
-    assert len(card["novelty"]["reference"]) == len(card["novelty"]["labels"]) > 0
+    novelty = load_model(tmp_path / "default.skops").novelty
+    assert len(novelty.reference) == len(novelty.labels) > 0
     with np.load(tmp_path / "default.novelty.npz") as z:
         arrays = {k: z[k] for k in z.files}
     arrays["reference"][0, 0] += 1.0

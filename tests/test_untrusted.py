@@ -26,7 +26,8 @@ import pytest
 import yaml
 
 from workbook.catalogue import DATA_DIR, DEFAULT_CATALOGUE
-from workbook.classifier import DEFAULT_MODEL, card_path, load_model, model_binding, novelty_path
+from workbook.card import card_path, model_binding, novelty_path
+from workbook.classifier import DEFAULT_MODEL, load_model
 from workbook.cli import build_parser, main
 from workbook.errors import WorkbookError
 from workbook.yamlio import load_yaml
@@ -256,10 +257,10 @@ def novelty_cases():
 @pytest.mark.parametrize("name, arrays, needle", list(novelty_cases()), ids=[c[0] for c in novelty_cases()])
 def test_a_bad_novelty_file_is_refused(tmp_path, name, arrays, needle):
     import hashlib
-    from workbook.classifier import _write_npz
+    from workbook.card import write_npz
     model = copy_default_model(tmp_path)
     npath = novelty_path(model)
-    _write_npz(arrays, str(npath))
+    write_npz(arrays, str(npath))
     card = json.loads(card_path(model).read_text())
     card["novelty"]["sha256"] = hashlib.sha256(npath.read_bytes()).hexdigest()[:16]   # a card that matches it
     write_card(model, card)

@@ -21,7 +21,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from workbook.catalogue import DATA_DIR, DEFAULT_CATALOGUE, load_catalogue
-from workbook.classifier import DEFAULT_MODEL, _write_npz, card_path, load_model, model_binding, novelty_path
+from workbook.card import card_path, model_binding, novelty_path, write_npz
+from workbook.classifier import DEFAULT_MODEL, load_model
 from workbook.errors import WorkbookError
 from workbook.recognition import load_requests
 from workbook.worlds import load_pick_list, load_world
@@ -169,7 +170,7 @@ def test_the_card_loader_on_random_cards(model_copy):
     card_field()
     card_bytes()
     card_path(model).write_text(json.dumps(base))
-    assert load_model(model)[1]["classes"] == base["classes"]
+    assert list(load_model(model).classes) == base["classes"]
 
 
 def test_the_novelty_loader_on_random_arrays(model_copy):
@@ -186,7 +187,7 @@ def test_the_novelty_loader_on_random_arrays(model_copy):
         if not keep_all:
             content.pop(drop, None)
         npath = novelty_path(model)
-        _write_npz(content, str(npath))
+        write_npz(content, str(npath))
         card = json.loads(json.dumps(base))
         card["novelty"]["sha256"] = hashlib.sha256(npath.read_bytes()).hexdigest()[:16]
         card["binding"] = model_binding(model.read_bytes(), card["classes"])
@@ -196,4 +197,4 @@ def test_the_novelty_loader_on_random_arrays(model_copy):
     arrays()
     shutil.copy(novelty_path(DEFAULT_MODEL), novelty_path(model))
     card_path(model).write_text(json.dumps(base))
-    assert len(load_model(model)[1]["novelty"]["reference"]) > 0
+    assert len(load_model(model).novelty.reference) > 0

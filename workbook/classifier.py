@@ -1,79 +1,47 @@
-"""Stage 6: the object classifier, its study, and its safe storage.
+"""Stage 6: the object classifier, and the test for objects it does not know.
 
-* `dataset_features`: the feature matrix of a capture (cached beside it);
 * `make_model`: a scikit-learn Pipeline, StandardScaler then SVC (or
-  LinearSVC);
-* `study`: GridSearchCV over kernels and C with stratified k-fold CV;
-* `confusion`, `learning_curve`: what gets confused, and how many samples
-  are enough;
-* `save_model` / `load_model`: skops files (never pickle) with a JSON model
-  card beside them. Loading treats every file as untrusted: it refuses a
-  pickle outright, any type but the pipeline's exact ones, a card that is
-  not this model's or whose feature configuration is not the caller's.
+  LinearSVC); `folds`, `cross_validate`: stratified k-fold CV of one;
+* `fit_novelty`, `nearest_reference`, `NoveltyTest`: the unknown-object
+  test, colour histograms against reference views of the predicted class;
+* `Classifier`: a fitted pipeline with its classes, its feature
+  configuration, its unknown-object test and its card; it labels clusters;
+* `load_model` / `save_model`: a Classifier from and to its files (the
+  skops model, the JSON card and the unknown-object reference beside it;
+  the checks of untrusted files are in `workbook.card`).
+
+The study that chooses the kernel and C, and `train`, are in
+`workbook.training`.
 """
 from __future__ import annotations
 
-import hashlib
-import json
-from pathlib import Path
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.spatial.distance import cdist
+from sklearn.model_selection import StratifiedKFold, cross_val_score
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.svm import SVC, LinearSVC
 
-from .errors import WorkbookError, excerpt
+from .card import read_model_files, write_model_files
+from .errors import WorkbookError
 from .features import FeatureConfig, features_of
-from .yamlio import atomic_write, atomic_write_text
-
 from .resources import resource_dir
 
 DEFAULT_MODEL = resource_dir("models") / "default.skops"
 KERNELS = ("linear", "rbf", "poly", "sigmoid")
 C_VALUES = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
 DEFAULT_KERNEL, DEFAULT_C = "rbf", 10.0
-CARD_SUFFIX = ".card.json"
-
-
-# --- data --------------------------------------------------------------------------------
-
-def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bool = True):
-    """(X (K, D), y (K,), names, data hash) of a capture folder, for `config`.
-    Features are cached in the folder as features-<config key>.npz."""
-    from .capture import load_capture
-    config = (config or FeatureConfig()).validate()
-    capture_dir = Path(capture_dir)
-    data = load_capture(capture_dir)
-    path = capture_dir / f"features-{config.key()}-{data['hash']}.npz"
-    if cache and path.exists():
-        with np.load(path) as z:
-            return z["X"], z["y"], list(data["names"]), data["hash"]
-    captured = data["manifest"]["config"]
-    wanted = config.normals_key()
-    if {k: captured.get(k) for k in wanted} == wanted:
-        normals = [c.normals for c in data["clusters"]]
-    elif config.normal_method == "grid":
-        raise WorkbookError(f"the capture's normals were made with {({k: captured.get(k) for k in wanted})}, "
-                            f"these features need {wanted}: grid normals need the camera's image, so capture "
-                            "again with those settings", file=capture_dir)
-    else:
-        normals = None   # Open3D's, from each cluster's points (features.cluster_normals)
-    X = features_of(data["clusters"], config, normals)
-    y = data["labels"]
-    if cache:
-        atomic_write(path, lambda tmp: np.savez_compressed(tmp, X=X, y=y))
-    return X, y, list(data["names"]), data["hash"]
-
-
-def subset_per_class(y: np.ndarray, n: int) -> np.ndarray:
-    """Indices of the first `n` samples of each class."""
-    return np.sort(np.concatenate([np.flatnonzero(y == k)[:n] for k in np.unique(y)]))
+NOVELTY_REFERENCE = 100   # training views per class kept as the reference
+NOVELTY_QUANTILE = 0.98   # of the held-out views' distances: the threshold
+UNKNOWN = "unknown"
 
 
 # --- models ------------------------------------------------------------------------------
 
 def make_model(kernel: str = DEFAULT_KERNEL, C: float = DEFAULT_C, seed: int = 0, linear_svc: bool = False):
     """StandardScaler, then an SVC with `kernel` and `C` (or LinearSVC)."""
-    from sklearn.pipeline import Pipeline
-    from sklearn.preprocessing import StandardScaler
-    from sklearn.svm import SVC, LinearSVC
     if linear_svc:
         svm = LinearSVC(C=C, random_state=seed, max_iter=20000)
     else:
@@ -83,117 +51,17 @@ def make_model(kernel: str = DEFAULT_KERNEL, C: float = DEFAULT_C, seed: int = 0
     return Pipeline([("scale", StandardScaler()), ("svm", svm)])
 
 
-def folds(seed: int = 0, k: int = 5):
-    from sklearn.model_selection import StratifiedKFold
+def folds(seed: int = 0, k: int = 5) -> StratifiedKFold:
+    """The k stratified folds, shuffled with `seed`, that every comparison uses."""
     return StratifiedKFold(n_splits=k, shuffle=True, random_state=seed)
 
 
 def cross_validate(model, X, y, seed: int = 0, k: int = 5) -> np.ndarray:
     """(k,) accuracies of stratified k-fold cross-validation."""
-    from sklearn.model_selection import cross_val_score
     return cross_val_score(model, X, y, cv=folds(seed, k), n_jobs=1)
 
 
-def study(X, y, kernels=KERNELS, Cs=C_VALUES, seed: int = 0, k: int = 5, n_jobs: int = -1) -> dict:
-    """GridSearchCV over kernel x C. Returns `table` (a list of {kernel, C,
-    mean, std}) and `best` {kernel, C, mean, std, scores (one per fold)}."""
-    from sklearn.model_selection import GridSearchCV
-    grid = GridSearchCV(make_model(seed=seed), {"svm__kernel": list(kernels), "svm__C": list(Cs)},
-                        cv=folds(seed, k), n_jobs=n_jobs)
-    grid.fit(X, y)
-    r = grid.cv_results_
-    table = [{"kernel": p["svm__kernel"], "C": float(p["svm__C"]), "mean": float(m), "std": float(s)}
-             for p, m, s in zip(r["params"], r["mean_test_score"], r["std_test_score"])]
-    best = {"kernel": grid.best_params_["svm__kernel"], "C": float(grid.best_params_["svm__C"]),
-            "mean": float(grid.best_score_), "std": float(r["std_test_score"][grid.best_index_]),
-            "scores": [float(r[f"split{i}_test_score"][grid.best_index_]) for i in range(k)]}
-    return {"table": table, "best": best}
-
-
-def confusion(model, X, y, names, seed: int = 0, k: int = 5) -> dict:
-    """Cross-validated predictions, and the raw and row-normalised confusion matrices."""
-    from sklearn.metrics import confusion_matrix
-    from sklearn.model_selection import cross_val_predict
-    predicted = cross_val_predict(model, X, y, cv=folds(seed, k))
-    raw = confusion_matrix(y, predicted, labels=range(len(names)))
-    return {"predicted": predicted, "raw": raw, "normalised": raw / np.maximum(raw.sum(axis=1, keepdims=True), 1)}
-
-
-def learning_curve(X, y, sizes=(5, 50, 500), kernel=DEFAULT_KERNEL, C=DEFAULT_C, seed: int = 0) -> list:
-    """CV accuracy (mean, std) training on the first n views of each object,
-    for each n in `sizes` that the data holds."""
-    out = []
-    available = np.bincount(y).min()
-    for n in sizes:
-        if n > available:
-            continue
-        idx = subset_per_class(y, n)
-        scores = cross_validate(make_model(kernel, C, seed), X[idx], y[idx], seed, k=min(5, n))
-        out.append({"samples_per_object": int(n), "mean": float(scores.mean()), "std": float(scores.std())})
-    return out
-
-
-# --- storage -----------------------------------------------------------------------------
-
-def card_path(model_path) -> Path:
-    model_path = Path(model_path)
-    return model_path.with_name(model_path.name.removesuffix(".skops") + CARD_SUFFIX)
-
-
-def library_versions() -> dict:
-    import open3d
-    import scipy
-    import sklearn
-    import skops
-    from importlib.metadata import version
-    return {"numpy": np.__version__, "scipy": scipy.__version__, "scikit-learn": sklearn.__version__,
-            "skops": skops.__version__, "open3d": open3d.__version__, "pybullet": version("pybullet")}
-
-
-def novelty_path(model_path) -> Path:
-    return Path(model_path).with_suffix(".novelty.npz")
-
-
-def save_model(path, model, card: dict, novelty: dict | None = None) -> tuple:
-    """Write the model with skops and its card as JSON beside it, atomically;
-    with `novelty` (see `fit_novelty`), also its reference views as an .npz
-    (arrays only, no pickle), whose hash goes on the card."""
-    import skops.io as sio
-    path = Path(path)
-    if path.suffix != ".skops":
-        raise WorkbookError(f"expected a .skops file name, got {path.name!r}", file=path)
-    atomic_write(path, lambda tmp: _normalised_zip(sio.dumps(model), tmp))
-    if "classes" in card:
-        card = {**card, "binding": model_binding(path.read_bytes(), card["classes"])}
-    if novelty is not None:
-        arrays = {"reference": novelty["reference"], "labels": novelty["labels"]}
-        atomic_write(novelty_path(path), lambda tmp: _write_npz(arrays, tmp))
-        card = {**card, "novelty": {**{k: v for k, v in novelty.items() if k not in arrays},
-                                    "file": novelty_path(path).name,
-                                    "sha256": hashlib.sha256(novelty_path(path).read_bytes()).hexdigest()[:16]}}
-    atomic_write_text(card_path(path), json.dumps(card, indent=2, sort_keys=True) + "\n")
-    return path, card_path(path)
-
-
-def _write_npz(arrays: dict, out: str):
-    """An .npz (NumPy arrays, no pickles) with fixed time stamps: the same arrays give the same bytes."""
-    import io
-    import zipfile
-    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as dst:
-        for name, array in arrays.items():
-            buf = io.BytesIO()
-            np.lib.format.write_array(buf, np.ascontiguousarray(array), allow_pickle=False)
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            dst.writestr(info, buf.getvalue())
-
-
 # --- knowing what it does not know ---------------------------------------------------------
-
-NOVELTY_REFERENCE = 100   # training views per class kept as the reference
-NOVELTY_QUANTILE = 0.98   # of the held-out views' distances: the threshold
-UNKNOWN = "unknown"
-
 
 def colour_part(X: np.ndarray, config: FeatureConfig) -> np.ndarray:
     """The colour histograms of (K, D) feature rows: (K, 3 * colour_bins)."""
@@ -204,7 +72,6 @@ def nearest_reference(colours: np.ndarray, labels, reference: np.ndarray, ref_la
     """(K,) for each colour histogram, the L1 distance to the nearest reference
     histogram of its own label (inf if the label has none): one cdist call
     per label, against that label's references only."""
-    from scipy.spatial.distance import cdist
     colours, labels, ref_labels = np.asarray(colours), np.asarray(labels), np.asarray(ref_labels)
     out = np.full(len(colours), np.inf)
     for label in np.unique(labels):
@@ -222,7 +89,9 @@ def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOV
     the other views' distances to the nearest reference of
     their class give the threshold, their `quantile`. A cluster whose colours
     are farther than that from every reference view of the class the SVM
-    gives it is "unknown"."""
+    gives it is "unknown". Returns the card's entry (threshold, quantile,
+    per_class, held_out_max, measure) with the arrays `reference` (M, 3 *
+    colour_bins) and `labels` (M,)."""
     rng = np.random.default_rng(seed)
     colours = colour_part(X, config)
     per_class = min(per_class, max(1, int(np.bincount(y).min()) // 2))   # small captures keep half as reference
@@ -242,345 +111,94 @@ def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOV
             "measure": "L1 distance between colour histograms, to the nearest reference view of the predicted class"}
 
 
-def _normalised_zip(data: bytes, out: str):
-    """Rewrite a skops archive so that the same model gives the same bytes:
-    skops names arrays and memo entries after object addresses and stamps the
-    current time; number them in order of appearance and use a fixed time."""
-    import io
-    import re
-    import zipfile
-    src = zipfile.ZipFile(io.BytesIO(data))
-    schema = src.read("schema.json").decode()
-    names = [i.filename for i in src.infolist() if i.filename != "schema.json"]
-    order = sorted(names, key=lambda n: (schema.find(f'"{n}"') if f'"{n}"' in schema else len(schema), n))
-    rename = {n: f"{k:04d}{Path(n).suffix}" for k, n in enumerate(order)}
-    schema = re.sub(r'"([^"]+\.npy)"', lambda m: f'"{rename.get(m.group(1), m.group(1))}"', schema)
-    ids = {}  # skops's memo ids are addresses too: number them in order of appearance
-    schema = re.sub(r'"__id__": (\d+)', lambda m: f'"__id__": {ids.setdefault(m.group(1), len(ids) + 1)}', schema)
-    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as dst:
-        for name, content in [("schema.json", schema.encode())] + [(rename[n], src.read(n)) for n in order]:
-            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            dst.writestr(info, content)
+@dataclass(frozen=True, eq=False)
+class NoveltyTest:
+    """The unknown-object test of a fitted classifier: the colour histograms
+    `reference` (M, 3 * colour_bins) of training views, their classes
+    `labels` (M,), and the `threshold` on the L1 distance (see fit_novelty)."""
+
+    reference: np.ndarray = field(repr=False)
+    labels: np.ndarray = field(repr=False)
+    threshold: float = 0.0
+
+    def distances(self, colours: np.ndarray, predicted: np.ndarray) -> np.ndarray:
+        """(K,) each colour histogram's distance to the nearest reference view of its predicted class."""
+        return nearest_reference(colours, predicted, self.reference, self.labels)
 
 
-# --- loading an untrusted model ------------------------------------------------------------
+# --- the classifier ------------------------------------------------------------------------
 
-MAX_MODEL_BYTES = 100_000_000      # a workbook model is under 1 MB
-MAX_MODEL_UNPACKED = 500_000_000   # bytes of all the archive's members once decompressed
-MAX_SCHEMA_BYTES = 20_000_000
-MAX_CARD_BYTES = 1_000_000
-MAX_NOVELTY_BYTES = 100_000_000
-MAX_CLASSES = 100
-
-# The exact types a workbook model (make_model's pipeline, fitted) is made of, as skops
-# stores them: (module, class, skops loader). A schema naming anything else is refused
-# before skops builds a single object, whatever skops itself would trust.
-MODEL_NODES = frozenset({
-    ("builtins", "dict", "DictNode"), ("builtins", "list", "ListNode"), ("builtins", "tuple", "TupleNode"),
-    ("builtins", "str", "JsonNode"), ("builtins", "int", "JsonNode"), ("builtins", "float", "JsonNode"),
-    ("builtins", "bool", "JsonNode"), ("builtins", "NoneType", "JsonNode"), ("builtins", "str", "TypeNode"),
-    ("numpy", "ndarray", "NdArrayNode"), ("numpy", "float64", "NdArrayNode"), ("numpy", "float32", "NdArrayNode"),
-    ("numpy", "int32", "NdArrayNode"), ("numpy", "int64", "NdArrayNode"),
-    ("sklearn.pipeline", "Pipeline", "ObjectNode"),
-    ("sklearn.preprocessing._data", "StandardScaler", "ObjectNode"),
-    ("sklearn.svm._classes", "SVC", "ObjectNode"), ("sklearn.svm._classes", "LinearSVC", "ObjectNode"),
-})
-# What skops.io.load is told to trust: the estimator types above, by exact name, nothing by prefix.
-TRUSTED_TYPES = ("sklearn.pipeline.Pipeline", "sklearn.preprocessing._data.StandardScaler",
-                 "sklearn.svm._classes.SVC", "sklearn.svm._classes.LinearSVC")
+def _softmax(values: np.ndarray) -> np.ndarray:
+    z = values - values.max(axis=1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=1, keepdims=True)
 
 
-def _schema_types(schema) -> list:
-    """Every (module, class, loader) named in a skops schema, depth first.
-    A node with any other key layout is reported as its own kind."""
-    found, stack = [], [schema]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, dict):
-            if "__class__" in node or "__loader__" in node:
-                found.append((node.get("__module__"), node.get("__class__"), node.get("__loader__")))
-            stack.extend(node.values())
-        elif isinstance(node, list):
-            stack.extend(node)
-    return found
+@dataclass(frozen=True, eq=False)
+class Classifier:
+    """A fitted `pipeline` (make_model's) that tells the objects `classes`
+    apart (class i is `classes[i]`), from features made with `features`;
+    `novelty` its unknown-object test (None: every cluster gets a class);
+    `card` the model card as read or written (plain JSON, for the record).
+    Every part is given to the constructor; nothing is computed later."""
+
+    pipeline: Pipeline
+    classes: tuple
+    features: FeatureConfig = FeatureConfig()
+    novelty: NoveltyTest | None = None
+    card: dict = field(default_factory=dict, repr=False)
+
+    def label_features(self, X: np.ndarray) -> tuple:
+        """(labels (K,), confidence (K,), novelty (K,)) for feature rows X (K, D).
+        The SVM gives the label and, through the softmax of its class scores,
+        the confidence; a row whose colours are farther than the unknown-object
+        test's threshold from every reference view of that class is labelled
+        UNKNOWN instead. `novelty` is that distance (NaN without the test)."""
+        if len(X) == 0:
+            return [], np.zeros(0), np.zeros(0)
+        scores = np.atleast_2d(self.pipeline.decision_function(X))
+        if scores.shape[1] == 1:  # two classes: one decision value
+            scores = np.hstack([-scores, scores])
+        probs = _softmax(scores)
+        best = probs.argmax(axis=1)
+        labels = [self.classes[i] for i in best]
+        novelty = np.full(len(best), np.nan)
+        if self.novelty is not None:
+            novelty = self.novelty.distances(colour_part(X, self.features), best)
+            labels = [UNKNOWN if d > self.novelty.threshold else label for label, d in zip(labels, novelty)]
+        return labels, probs[np.arange(len(best)), best], novelty
+
+    def label(self, clusters) -> tuple:
+        """(labels (K,), confidence (K,), novelty (K,)) for a list of K
+        clusters (Clouds, world frame), from their features; see `label_features`."""
+        if not clusters:
+            return [], np.zeros(0), np.zeros(0)
+        return self.label_features(features_of(clusters, self.features))
+
+    def with_threshold(self, threshold: float) -> Classifier:
+        """The same classifier with its unknown-object test's threshold moved."""
+        if self.novelty is None:
+            raise WorkbookError("this classifier has no unknown-object test", field="threshold")
+        return replace(self, novelty=replace(self.novelty, threshold=float(threshold)))
 
 
-def model_binding(model_bytes: bytes, classes) -> str:
-    """The card's `binding`: sha256 of the model file's bytes and the class
-    names in order (16 hex digits). A card is accepted only beside the model
-    it was written for, with its classes in the model's order: it catches a
-    card copied from another model or edited by hand, not a forgery."""
-    return hashlib.sha256(model_bytes + b"\n" + json.dumps(list(classes)).encode()).hexdigest()[:16]
+# --- files ---------------------------------------------------------------------------------
+
+def save_model(path, pipeline, card: dict, novelty: dict | None = None) -> tuple:
+    """Write the fitted `pipeline` with skops and its `card` as JSON beside
+    it, atomically; with `novelty` (see `fit_novelty`), also its reference
+    views as an .npz (arrays only, no pickle), whose hash goes on the card.
+    Returns (model path, card path); see `workbook.card.write_model_files`."""
+    return write_model_files(path, pipeline, card, novelty)
 
 
-def _archive_schema(data: bytes, path: Path):
-    """The schema of a skops archive (its bytes, read from `path`), after
-    bounding the archive's members."""
-    import io
-    import zipfile
-    try:
-        with zipfile.ZipFile(io.BytesIO(data)) as archive:
-            members = archive.infolist()
-            if len(members) > 10_000 or sum(m.file_size for m in members) > MAX_MODEL_UNPACKED:
-                raise WorkbookError(f"the archive unpacks to more than {MAX_MODEL_UNPACKED} bytes or 10000 files",
-                                    file=path)
-            names = {m.filename: m for m in members}
-            if "schema.json" not in names:
-                raise WorkbookError("not a skops model file (no schema.json in the archive)", file=path)
-            if names["schema.json"].file_size > MAX_SCHEMA_BYTES:
-                raise WorkbookError(f"its schema is larger than {MAX_SCHEMA_BYTES} bytes", file=path)
-            text = archive.read("schema.json")
-        return json.loads(text.decode("utf-8"))
-    except WorkbookError:
-        raise
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, UnicodeDecodeError, ValueError, RecursionError, OSError,
-            EOFError, NotImplementedError) as exc:
-        raise WorkbookError(f"corrupted or foreign model file ({type(exc).__name__})", file=path) from None
-
-
-def _card_error(cpath, field, problem):
-    return WorkbookError(problem, file=cpath, field=field)
-
-
-def read_card(cpath: Path) -> dict:
-    """A model card (JSON), every field the workbook uses checked by type
-    and range; a WorkbookError names the card and the field."""
-    from .catalogue import valid_name
-    text = _read_text(cpath, "model card", MAX_CARD_BYTES)
-    try:
-        card = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise WorkbookError(f"the model card is not valid: not JSON ({exc.msg})", file=cpath, line=exc.lineno) from None
-    except RecursionError:
-        raise WorkbookError("the model card is not valid: nested too deep", file=cpath) from None
-    if not isinstance(card, dict):
-        raise WorkbookError("the model card is not valid: expected a JSON object with a 'features' section", file=cpath)
-    features = card.get("features")
-    if not isinstance(features, dict) or not isinstance(features.get("key"), str):
-        raise _card_error(cpath, "features", "the model card is not valid: expected a 'features' section with a key")
-    classes = card.get("classes")
-    if (not isinstance(classes, list) or not 2 <= len(classes) <= MAX_CLASSES
-            or not all(valid_name(c) for c in classes) or len(set(classes)) != len(classes)):
-        raise _card_error(cpath, "classes", f"expected a list of 2 to {MAX_CLASSES} different object names, "
-                          f"got {excerpt(classes)}")
-    if not isinstance(card.get("binding"), str):
-        raise _card_error(cpath, "binding", "missing: this card was not written by this workbook's "
-                          "`python -m workbook train`; retrain the model")
-    if "novelty" in card:
-        test = card["novelty"]
-        if not isinstance(test, dict):
-            raise _card_error(cpath, "novelty", f"expected a mapping, got {excerpt(test)}")
-        name = test.get("file")
-        if not (isinstance(name, str) and name == Path(name).name and name not in (".", "..")
-                and name.endswith(".npz") and len(name) <= 200 and "\x00" not in name and "\\" not in name):
-            raise _card_error(cpath, "novelty.file", "expected the name of an .npz file beside the model "
-                              f"(no folders), got {excerpt(name)}")
-        if not (isinstance(test.get("sha256"), str) and len(test["sha256"]) == 16):
-            raise _card_error(cpath, "novelty.sha256", f"expected 16 hex digits, got {excerpt(test.get('sha256'))}")
-        threshold = test.get("threshold")
-        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not (
-                np.isfinite(threshold) and threshold >= 0):
-            raise _card_error(cpath, "novelty.threshold", f"expected a number >= 0, got {excerpt(threshold)}")
-    return card
-
-
-def _read_text(path, what, limit) -> str:
-    from .yamlio import read_text
-    return read_text(path, what, limit)
-
-
-def _check_pipeline(model, path: Path, n_classes: int, n_features: int):
-    """Refuse anything but make_model's pipeline, fitted on `n_features`
-    features and `n_classes` classes 0..n_classes-1, that runs."""
-    from sklearn.pipeline import Pipeline
-    from sklearn.preprocessing import StandardScaler
-    from sklearn.svm import SVC, LinearSVC
-    steps = getattr(model, "steps", None) if type(model) is Pipeline else None
-    if not (isinstance(steps, list) and len(steps) == 2 and all(isinstance(s, tuple) and len(s) == 2 for s in steps)
-            and [s[0] for s in steps] == ["scale", "svm"] and type(steps[0][1]) is StandardScaler
-            and type(steps[1][1]) in (SVC, LinearSVC)):
-        raise WorkbookError(f"expected the workbook's pipeline (StandardScaler, then SVC or LinearSVC), got "
-                            f"{excerpt(type(model).__name__)}", file=path)
-    svm = steps[1][1]
-    classes = getattr(svm, "classes_", None)
-    if not (isinstance(classes, np.ndarray) and classes.shape == (n_classes,)
-            and np.array_equal(classes, np.arange(n_classes))):
-        raise WorkbookError(f"the model is not fitted on the card's {n_classes} classes", file=path)
-    if getattr(model, "n_features_in_", None) != n_features:
-        raise WorkbookError(f"the model takes {excerpt(getattr(model, 'n_features_in_', None))} features, "
-                            f"these features have {n_features}", file=path)
-    try:
-        with np.errstate(all="ignore"):
-            scores = np.asarray(model.decision_function(np.zeros((2, n_features))))
-    except Exception as exc:  # a tampered estimator fails in many ways
-        raise WorkbookError(f"the model does not run ({type(exc).__name__})", file=path) from None
-    if scores.shape not in ((2, n_classes), (2,)) or (scores.ndim == 1 and n_classes != 2):
-        raise WorkbookError(f"the model gives scores of shape {scores.shape} for {n_classes} classes", file=path)
-
-
-def _load_novelty(npath: Path, card: dict, cpath: Path, n_classes: int, config: FeatureConfig) -> dict:
-    """The unknown-object test's reference views, checked: exactly the arrays
-    reference (M, 3 * colour_bins) finite >= 0 and labels (M,) in
-    [0, n_classes), every class with at least one reference view."""
-    import zipfile
-
-    from .yamlio import read_bytes
-    data = read_bytes(npath, "unknown-object reference", MAX_NOVELTY_BYTES)
-    if hashlib.sha256(data).hexdigest()[:16] != card["novelty"]["sha256"]:
-        raise WorkbookError("does not match its model card (hash); retrain with `python -m workbook train`",
-                            file=npath)
-    import io
-    try:
-        with zipfile.ZipFile(io.BytesIO(data)) as archive:
-            members = {m.filename: m for m in archive.infolist()}
-            if set(members) != {"reference.npy", "labels.npy"}:
-                raise WorkbookError(f"expected the arrays reference and labels, got {excerpt(sorted(members))}",
-                                    file=npath)
-            if sum(m.file_size for m in members.values()) > 4 * MAX_NOVELTY_BYTES:
-                raise WorkbookError("its arrays are too large", file=npath)
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            reference, labels = z["reference"], z["labels"]
-    except WorkbookError:
-        raise
-    except Exception as exc:  # numpy and zipfile raise many kinds on a corrupted file
-        raise WorkbookError(f"unreadable unknown-object reference ({type(exc).__name__})", file=npath) from None
-    width = 3 * config.colour_bins
-    if not (reference.ndim == 2 and reference.shape[1] == width and len(reference) > 0
-            and reference.dtype.kind == "f"):
-        raise WorkbookError(f"reference: expected a (M, {width}) float array with M > 0, got {reference.dtype} "
-                            f"{reference.shape}", file=npath)
-    if not (labels.shape == (len(reference),) and labels.dtype.kind in "iu"):
-        raise WorkbookError(f"labels: expected ({len(reference)},) whole numbers, got {labels.dtype} {labels.shape}",
-                            file=npath)
-    if not (np.isfinite(reference).all() and (reference >= 0).all()):
-        raise WorkbookError("reference: expected finite histogram values >= 0", file=npath)
-    if not np.array_equal(np.unique(labels), np.arange(n_classes)):
-        raise WorkbookError(f"labels: expected every class 0..{n_classes - 1} to have reference views", file=npath)
-    return {**card["novelty"], "reference": reference.astype(np.float64), "labels": labels.astype(np.int64)}
-
-
-def load_model(path, config: FeatureConfig | None = None):
-    """(model, card) from a .skops file and its card. Every one of these
-    files may come from someone else, so loading trusts nothing it has not
-    checked:
-
-    * the file: a regular file of at most MAX_MODEL_BYTES; a pickle is
-      refused outright (a pickle runs code when loaded);
-    * the archive: bounded once unpacked; its schema may name only the exact
-      types in MODEL_NODES (make_model's pipeline and the NumPy arrays in
-      it), so no function or foreign class is ever built;
-    * the card: every field by type and range (`read_card`), its `binding`
-      to this model file and its class order, its feature configuration
-      against `config` (default FeatureConfig());
-    * the object skops builds: make_model's pipeline, fitted on the card's
-      classes and these features, and it runs; anything else is refused,
-      never replaced by the default model;
-    * the unknown-object reference: beside the model, matching the card's
-      hash, arrays of the expected shapes.
-    """
-    import skops.io as sio
-
-    from .yamlio import checked_path, read_bytes, regular_file
-    path = checked_path(path, "model file")
+def load_model(path, config: FeatureConfig | None = None) -> Classifier:
+    """The Classifier stored in a .skops file, its card and its unknown-object
+    reference, for features made with `config` (default FeatureConfig()).
+    Every file is untrusted and checked before use (`workbook.card.read_model_files`)."""
     config = (config or FeatureConfig()).validate()
-    if path.suffix.lower() in (".pkl", ".pickle", ".joblib", ".sav"):
-        raise WorkbookError("refusing a pickle file: pickles can run any code when loaded. Models are "
-                            "skops files; retrain with `python -m workbook train`", file=path)
-    if not path.exists() and not path.is_symlink():
-        raise WorkbookError("model file not found", file=path)
-    regular_file(path, "model file", MAX_MODEL_BYTES)   # its size, before a byte is read
-    model_bytes = read_bytes(path, "model file", MAX_MODEL_BYTES)   # read once: checked and loaded from memory
-    head = model_bytes[:4]
-    if head[:1] == b"\x80":
-        raise WorkbookError("refusing a pickle file: pickles can run any code when loaded. Models are "
-                            "skops files; retrain with `python -m workbook train`", file=path)
-    if head != b"PK\x03\x04":
-        raise WorkbookError("not a skops model file (expected a zip archive)", file=path)
-    schema = _archive_schema(model_bytes, path)
-    for module, cls, loader in _schema_types(schema):
-        if (module, cls, loader) not in MODEL_NODES:
-            raise WorkbookError(f"refusing a model that holds the type {excerpt(f'{module}.{cls}', 80)} "
-                                f"({excerpt(loader)}): a workbook model holds only its pipeline's types", file=path)
-    cpath = card_path(path)
-    if not cpath.exists():
-        raise WorkbookError(f"the model card {cpath.name} is missing beside the model", file=path)
-    card = read_card(cpath)
-    if model_binding(model_bytes, card["classes"]) != card["binding"]:
-        raise WorkbookError("the card does not belong to this model file, or its classes are not in the model's "
-                            "order (binding); retrain with `python -m workbook train`", file=cpath, field="binding")
-    if card["features"].get("key") != config.key():
-        raise WorkbookError(
-            f"the model was trained with other features ({_describe(card['features'])}) than these "
-            f"({_describe({**config.as_dict(), 'key': config.key()})}); retrain it with "
-            f"`python -m workbook train --out {path}`", file=path)
-    try:
-        model = sio.loads(model_bytes, trusted=list(TRUSTED_TYPES))
-    except Exception as exc:  # skops raises many kinds on a corrupted archive
-        raise WorkbookError(f"corrupted model file ({type(exc).__name__})", file=path) from None
-    n_classes = len(card["classes"])
-    _check_pipeline(model, path, n_classes, config.size)
-    if "novelty" in card:
-        npath = path.parent / card["novelty"]["file"]
-        if not npath.exists():
-            raise WorkbookError(f"the unknown-object reference {npath.name} is missing beside the model", file=path)
-        card["novelty"] = _load_novelty(npath, card, cpath, n_classes, config)
-    return model, card
-
-
-def _describe(features: dict) -> str:
-    keys = ("colour_space", "colour_bins", "normal_bins", "normal_radius", "extents", "version")
-    return ", ".join(f"{k}={features.get(k)}" for k in keys)
-
-
-def data_hash(X, y) -> str:
-    return hashlib.sha256(np.ascontiguousarray(X).tobytes() + np.ascontiguousarray(y).tobytes()).hexdigest()[:16]
-
-
-def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, kernels=KERNELS, Cs=C_VALUES,
-          k: int = 5, sizes=(5, 50, 500), report=None) -> dict:
-    """The whole study on a capture, then the chosen model saved to `out`
-    with its card. With `report` (a folder), also the raw and normalised
-    confusion matrices and the kernel x C plot as PNG files. Returns the card."""
-    config = (config or FeatureConfig()).validate()
-    X, y, names, capture_hash = dataset_features(capture_dir, config)
-    if len(np.unique(y)) < 2:
-        raise WorkbookError("the capture holds fewer than two objects: nothing to tell apart", file=capture_dir)
-    if np.bincount(y).min() < k:
-        raise WorkbookError(f"every object needs at least {k} views for {k}-fold cross-validation",
-                            file=capture_dir)
-    grid = study(X, y, kernels, Cs, seed, k)
-    best = grid["best"]
-    model = make_model(best["kernel"], best["C"], seed)
-    scores = np.array(best["scores"])  # the grid search's folds for the chosen setting
-    matrices = confusion(model, X, y, names, seed, k)
-    curve = learning_curve(X, y, sizes, best["kernel"], best["C"], seed)
-    model.fit(X, y)
-    from .capture import load_capture
-    manifest = load_capture(capture_dir)["manifest"]
-    card = {
-        "model": {"pipeline": "StandardScaler + SVC", "kernel": best["kernel"], "C": best["C"], "seed": seed},
-        "features": {**config.as_dict(), "key": config.key()},
-        "classes": names,
-        "cv": {"folds": k, "scores": [round(float(s), 6) for s in scores], "mean": round(float(scores.mean()), 6),
-               "std": round(float(scores.std()), 6)},
-        "grid": [{**row, "mean": round(row["mean"], 6), "std": round(row["std"], 6)} for row in grid["table"]],
-        "confusion": matrices["raw"].tolist(),
-        "learning_curve": [{**row, "mean": round(row["mean"], 6), "std": round(row["std"], 6)} for row in curve],
-        "capture": {"seed": manifest["config"]["seed"], "samples_per_object": manifest["config"]["samples_per_object"],
-                    "views": int(len(y)), "data_hash": capture_hash, "feature_hash": data_hash(X, y)},
-        "versions": library_versions(),
-    }
-    save_model(out, model, card, fit_novelty(X, y, config, seed))
-    card = json.loads(card_path(out).read_text())   # as saved: with the unknown-object test's entry
-    if report is not None:
-        import matplotlib.pyplot as plt
-
-        from .plots import plot_confusion, plot_grid, save_figure
-        report = Path(report)
-        for name, fig in (("confusion_raw.png", plot_confusion(matrices["raw"], names)),
-                          ("confusion_normalised.png", plot_confusion(matrices["normalised"], names, normalised=True)),
-                          ("grid.png", plot_grid(grid["table"]))):
-            save_figure(fig, report / name)
-            plt.close(fig)
-    return card
+    pipeline, card, arrays = read_model_files(path, config)
+    novelty = None
+    if arrays is not None:
+        novelty = NoveltyTest(arrays["reference"], arrays["labels"], float(card["novelty"]["threshold"]))
+    return Classifier(pipeline, tuple(card["classes"]), config, novelty, card)

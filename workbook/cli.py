@@ -223,14 +223,16 @@ def cmd_capture(args) -> dict:
 def cmd_train(args) -> dict:
     from .capture import catalogue_hash, load_capture
     from .catalogue import load_catalogue
-    from .classifier import train
+    from .teach import save_training_report
+    from .training import train
     if args.catalogue:
         captured = load_capture(args.data)["manifest"]
         if captured["catalogue_hash"] != catalogue_hash(load_catalogue(args.catalogue)):
             raise WorkbookError(f"the capture in {args.data} was made with another catalogue "
                                 f"({captured['catalogue']}); capture again with this one", file=args.catalogue)
     t0 = time.perf_counter()
-    card = train(args.data, args.out, seed=args.seed, report=args.report)
+    card = train(args.data, args.out, seed=args.seed)
+    save_training_report(card, args.report)
     seconds = time.perf_counter() - t0
     result = {"model": str(args.out), "seconds": round(seconds, 1), **card}
     if not args.json:
@@ -260,13 +262,13 @@ def cmd_recognize(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
     world = load_world(args.world)
     pick_list = world_pick_list(world, catalogue, args.pick_list)
-    model, card = load_model(args.model or DEFAULT_MODEL)
-    card_matches_catalogue(card, catalogue)
+    classifier = load_model(args.model or DEFAULT_MODEL)
+    card_matches_catalogue(classifier.card, catalogue)
     out = Path(args.out) / f"output_{world.test_scene_num}.yaml"
     t0 = time.perf_counter()
     with build_scene(world, catalogue) as scene:
         cloud = frame_to_cloud(scene.camera().render(seed=args.seed))
-    rec = recognize(cloud, model, card)
+    rec = recognize(cloud, classifier)
     requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
     write_requests(requests, out)
     seconds = time.perf_counter() - t0
@@ -307,7 +309,7 @@ def cmd_clutter(args) -> dict:
     from .classifier import DEFAULT_MODEL, load_model
     from .clutter import accuracy_by_visibility, run_clutter
     from .recognition import card_matches_catalogue
-    _, card = load_model(args.model or DEFAULT_MODEL)   # checked here, before any worker loads it
+    card = load_model(args.model or DEFAULT_MODEL).card   # checked here, before any worker loads it
     card_matches_catalogue(card, load_catalogue(args.catalogue))
     t0 = time.perf_counter()
     records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json,
@@ -337,8 +339,8 @@ def cmd_run(args) -> dict:
     from .worlds import load_world, world_pick_list
 
     catalogue = load_catalogue(args.catalogue)
-    model, card = load_model(args.model or DEFAULT_MODEL)
-    card_matches_catalogue(card, catalogue)
+    classifier = load_model(args.model or DEFAULT_MODEL)
+    card_matches_catalogue(classifier.card, catalogue)
     from .pick import run_clutter_picks, run_world   # the robot's modules, once the inputs are known good
     if args.attempts < 1:
         raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
@@ -363,7 +365,7 @@ def cmd_run(args) -> dict:
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
     for w in worlds:   # every world and its pick list checked before the first one runs
         world_pick_list(load_world(w), catalogue)
-    reports = [run_world(w, catalogue=catalogue, model=model, card=card, seed=args.seed, assist=args.assist,
+    reports = [run_world(w, catalogue=catalogue, classifier=classifier, seed=args.seed, assist=args.assist,
                          max_attempts=args.attempts, out_dir=args.out, gui=args.gui, progress=not args.json)
                for w in worlds]
     total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),

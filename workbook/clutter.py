@@ -84,7 +84,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
     from .recognition import recognize
 
     catalogue = load_catalogue(catalogue_path)
-    model, card = load_model(model_path or DEFAULT_MODEL)
+    classifier = load_model(model_path or DEFAULT_MODEL)
     with _chunk_scene(catalogue_path) as scene:
         placed, rng = fill_clutter(scene, catalogue, index, seed)
         camera = scene.camera()
@@ -105,7 +105,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
                 pb.resetBasePositionAndOrientation(body, *poses[other], physicsClientId=scene.client)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        rec = recognize(cloud, model, card)
+        rec = recognize(cloud, classifier)
     matches = match_clusters(rec.perception, cloud)
     label_of = {}
     for m, label in zip(matches, rec.labels):

@@ -550,7 +550,7 @@ class Picker:
             self._move(side, back)
 
 
-def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, assist: bool = False,
+def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: bool = False,
               max_attempts: int = MAX_ATTEMPTS, out_dir=None, progress: bool = False) -> dict:
     """The main job on a built scene: render, recognise, write the requests
     (`out_dir/output_N.yaml` when `out_dir` is given), then execute every
@@ -573,18 +573,14 @@ def run_scene(scene, *, pick_list=None, model=None, card=None, seed: int = 0, as
     views = None
     if len(object_tables(world)) > 1:
         # Objects on several tables: turn to look at each, fuse the views, perceive table by table.
-        from .recognition import Recognition, label_clusters, model_and_card
         from .survey import fuse, look_around, perceive_tables
         views = look_around(scene, seed=seed)
         found = perceive_tables(fuse([v.cloud for v in views]), world, views)
-        model, card = model_and_card(model, card)
-        labels, confidence, novelty = label_clusters(found.clusters, model, card)
-        classes = list(card["classes"])
-        rec = Recognition(labels, confidence, found.centroids, found, classes, novelty)
+        rec = recognize(found, classifier)
         truth = [None if (k := majority_label(c)) is None else c.names[k] for c in found.clusters]
     else:
         cloud = frame_to_cloud(scene.camera(base_yaw=scene.robot.base_yaw()).render(seed=seed))
-        rec = recognize(cloud, model, card)
+        rec = recognize(cloud, classifier)
         truth = [m.object for m in match_clusters(rec.perception, cloud)]
     requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
     out_file = None
@@ -736,7 +732,7 @@ def snapshot(scene, width: int = 800, height: int = 600) -> np.ndarray:
     return camera.render(noise=NO_NOISE, seed=0).rgb
 
 
-def run_world(world, *, catalogue=None, model=None, card=None, seed: int = 0, assist: bool = False,
+def run_world(world, *, catalogue=None, classifier=None, seed: int = 0, assist: bool = False,
               max_attempts: int = MAX_ATTEMPTS, out_dir="out", gui: bool = False, progress: bool = False) -> dict:
     """Build `world` (1, 2, 3, 'challenge', a path or a World), run the main
     job on it (see `run_scene`), write `out_dir/output_N.yaml` and a PNG
@@ -746,7 +742,7 @@ def run_world(world, *, catalogue=None, model=None, card=None, seed: int = 0, as
     from .plots import plot_images, save_figure
     from .scene import build_scene
     with build_scene(world, catalogue, gui=gui) as scene:
-        report = run_scene(scene, model=model, card=card, seed=seed, assist=assist, max_attempts=max_attempts,
+        report = run_scene(scene, classifier=classifier, seed=seed, assist=assist, max_attempts=max_attempts,
                            out_dir=out_dir, progress=progress)
         image = snapshot(scene)
     import matplotlib.pyplot as plt
@@ -788,7 +784,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
     from .worlds import PickItem, PickList, load_world
 
     catalogue = load_catalogue(catalogue_path)
-    model, card = load_model(model_path or DEFAULT_MODEL)
+    classifier = load_model(model_path or DEFAULT_MODEL)
     world = load_world(1)
     world.objects, world.name = [], f"clutter{index}"
     with build_scene(world, catalogue, settle=0.0) as scene:
@@ -798,7 +794,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}   # before the run
         items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
         pick_list = PickList(world.test_scene_num, items, path=None)
-        report = run_scene(scene, pick_list=pick_list, model=model, card=card, seed=seed * 1000 + index,
+        report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed * 1000 + index,
                            assist=assist)
         rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
         records = []

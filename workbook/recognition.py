@@ -13,16 +13,23 @@ item's group, so that successive objects do not land on one another.
 from __future__ import annotations
 
 import functools
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from .classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference
+from .camera import frame_to_cloud
+from .card import card_path
+from .catalogue import NAME_RULE, Catalogue, is_number, load_catalogue, valid_name
+from .classifier import DEFAULT_MODEL, Classifier, load_model
+from .cloud import Cloud
 from .errors import WorkbookError, excerpt
-from .features import FeatureConfig, features_of
-from .perception import PerceptionParams, perceive
+from .features import FeatureConfig
+from .perception import PerceptionParams, PerceptionResult, perceive
+from .scene import build_scene
+from .worlds import load_world, world_pick_list
 from .yamlio import atomic_write_text, load_yaml
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
@@ -32,77 +39,50 @@ SLOT_MARGIN = 0.08  # metres between the outer place slots and a box's walls
 @dataclass
 class Recognition:
     """`labels` (K,) object names (or UNKNOWN), `confidence` (K,),
-    `centroids` (K, 3) metres, one per cluster of `perception` (a
-    PerceptionResult)."""
+    `centroids` (K, 3) metres, world frame, one per cluster of `perception`
+    (what perception found: its `clusters` and `centroids`); `classes` the
+    classifier's objects; `novelty` (K,) the unknown-object test's distance
+    (NaN without the test; see Classifier.label_features)."""
 
     labels: list
     confidence: np.ndarray
     centroids: np.ndarray
-    perception: object
+    perception: PerceptionResult
     classes: list = field(default_factory=list)
-    novelty: np.ndarray | None = None   # (K,) distance of the unknown-object test (see label_clusters)
+    novelty: np.ndarray | None = None
 
 
 @functools.lru_cache(maxsize=4)
-def _default_model(key: str, features: FeatureConfig):
-    """The default model, loaded once per feature configuration (not per frame)."""
+def _load_default(model_hash: str, card_hash: str, features: FeatureConfig) -> Classifier:
+    """The default model for `features`, loaded once per content of its files
+    (the hashes are the cache's key: a retrained model is loaded afresh)."""
     return load_model(DEFAULT_MODEL, features)
 
 
-def model_and_card(model=None, card=None, features: FeatureConfig | None = None) -> tuple:
-    """(model, card): the ones given, or the default model (loaded once) if
-    `model` is None. A model without its card is refused."""
-    features = features or FeatureConfig()
-    if model is None:
-        return _default_model(features.key(), features)
-    if card is None:
-        raise WorkbookError("a model needs its card (load both with classifier.load_model)", field="card")
-    return model, card
+def default_classifier(features: FeatureConfig | None = None) -> Classifier:
+    """The Classifier in models/default.skops, for `features` (default
+    FeatureConfig()): loaded once, and again whenever the model file or its
+    card changes (the cache is keyed by the sha256 of both files' bytes)."""
+    digests = [hashlib.sha256(p.read_bytes()).hexdigest() if p.exists() else ""
+               for p in (DEFAULT_MODEL, card_path(DEFAULT_MODEL))]
+    return _load_default(*digests, features or FeatureConfig())
 
 
-def _softmax(values: np.ndarray) -> np.ndarray:
-    z = values - values.max(axis=1, keepdims=True)
-    e = np.exp(z)
-    return e / e.sum(axis=1, keepdims=True)
-
-
-def label_clusters(clusters, model=None, card=None, features: FeatureConfig | None = None) -> tuple:
-    """(labels (K,), confidence (K,), novelty (K,)) for a list of clusters.
-    The SVM gives the label and, through the softmax of its class scores,
-    the confidence; when the card holds an unknown-object test (see
-    classifier.fit_novelty), a cluster whose colours are farther than its
-    threshold from every reference view of that class is labelled
-    UNKNOWN instead. `novelty` is that distance (NaN without the test)."""
-    features = features or FeatureConfig()
-    model, card = model_and_card(model, card, features)
-    classes = list(card["classes"])
-    if not clusters:
-        return [], np.zeros(0), np.zeros(0)
-    X = features_of(clusters, features)
-    scores = np.atleast_2d(model.decision_function(X))
-    if scores.shape[1] == 1:  # two classes: one decision value
-        scores = np.hstack([-scores, scores])
-    probs = _softmax(scores)
-    best = probs.argmax(axis=1)
-    labels = [classes[i] for i in best]
-    novelty = np.full(len(best), np.nan)
-    test = card.get("novelty")
-    if test is not None and "reference" in test:
-        novelty = nearest_reference(colour_part(X, features), best, test["reference"], test["labels"])
-        labels = [UNKNOWN if d > test["threshold"] else label for label, d in zip(labels, novelty)]
-    return labels, probs[np.arange(len(best)), best], novelty
-
-
-def recognize(cloud, model=None, card=None, params: PerceptionParams | None = None,
-              features: FeatureConfig | None = None) -> Recognition:
-    """Perceive `cloud`, then label each cluster with the model (default:
-    models/default.skops); see `label_clusters`."""
-    features = features or FeatureConfig()
-    model, card = model_and_card(model, card, features)
-    result = perceive(cloud, params, features)
-    labels, confidence, novelty = label_clusters(result.clusters, model, card, features)
-    return Recognition(labels, confidence, result.centroids if result.clusters else np.zeros((0, 3)), result,
-                       list(card["classes"]), novelty)
+def recognize(seen: Cloud | PerceptionResult, classifier: Classifier | None = None,
+              params: PerceptionParams | None = None) -> Recognition:
+    """Label each object found in `seen` with `classifier` (default:
+    `default_classifier()`). `seen` is a world-frame Cloud, perceived here
+    with `params`, or what perception already found in one (a
+    PerceptionResult, e.g. of several tables); see `Classifier.label`."""
+    classifier = classifier or default_classifier()
+    if isinstance(seen, Cloud):
+        seen = perceive(seen, params, classifier.features)
+    elif params is not None:
+        raise WorkbookError("perception parameters apply to a cloud, not to what was already perceived",
+                            field="params")
+    labels, confidence, novelty = classifier.label(seen.clusters)
+    return Recognition(labels, confidence, seen.centroids if seen.clusters else np.zeros((0, 3)), seen,
+                       list(classifier.classes), novelty)
 
 
 def _pose(position, orientation=IDENTITY) -> dict:
@@ -172,7 +152,6 @@ def _request_pose(path, entry, key, where) -> np.ndarray:
     """(3,) the position of entry[key] = {position: {x, y, z}, orientation:
     {x, y, z, w}}, every number checked (finite, within MAX_POSITION m; a
     quaternion's components in [-1, 1], not all zero)."""
-    from .catalogue import is_number
     pose = entry[key]
     line = entry.line(key) if hasattr(entry, "line") else None
     if not isinstance(pose, dict) or set(pose) != {"position", "orientation"}:
@@ -203,7 +182,6 @@ def load_requests(path, catalogue=None, test_scene_num: int | None = None) -> li
     arm_name (left or right), object_name (a name; one in `catalogue` if
     given; each at most once), pick_pose and place_pose (see _request_pose).
     Returns the entries with "pick" and "place" positions (3,) in metres."""
-    from .catalogue import NAME_RULE, valid_name
     data = load_yaml(path)
     if not isinstance(data, dict) or not isinstance(data.get("object_list"), list):
         raise WorkbookError("expected a mapping with an object_list", file=path)
@@ -259,10 +237,6 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
     the one at the pick pose, whether the arm and box match its group, and
     the pick pose's distance (m) from the centre of the object's visible
     points (rendered with `seed`)."""
-    from .camera import frame_to_cloud
-    from .catalogue import Catalogue, load_catalogue
-    from .scene import build_scene
-    from .worlds import load_world, world_pick_list
     catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
     world_spec = load_world(world)
     pick_list = world_pick_list(world_spec, catalogue, pick_list)
@@ -298,7 +272,7 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
 
 
 def card_matches_catalogue(card, catalogue) -> None:
-    """The model must know the catalogue's objects."""
+    """The model must know the catalogue's objects (its card's classes)."""
     missing = [n for n in catalogue.names if n not in card["classes"]]
     if missing:
         raise WorkbookError(f"the model was trained on {card['classes']}, not on {missing}: capture and train "

@@ -20,17 +20,24 @@ be told apart by colour and normals alone.
 * `difference`: how far one choice is ahead of another (checked on other
   seeds' teaching sets in the notebooks);
 * `confused_pairs`, `off_diagonal`, `look_alike_errors`: what a confusion
-  matrix mixes up.
+  matrix mixes up;
+* `save_training_report`: the figures of `python -m workbook train`'s study
+  (confusion matrices, kernel x C), drawn from the model card.
 
 Every score comes from fixed seeds and the same data and folds for every
 choice compared, so a difference between two scores is the choice's.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from .capture import capture, load_capture
 from .classifier import cross_validate, make_model
 from .features import FeatureConfig, features_of
+from .plots import plot_confusion, plot_grid, save_figure
+from .training import confusion, normalised_confusion
 
 TEACHING_CONFIG = FeatureConfig(extents=False)   # the teaching regime's features: no box extents
 LOOK_ALIKES = (("soap", "soap2"), ("biscuits", "snacks"))
@@ -42,7 +49,6 @@ def teaching_set(out, views_per_object: int, seed: int = 17, mode: str = "floati
     'table'), or reuse the capture already there, and load it: a dict with
     `clusters` (list of Clouds, points in metres in the world frame, with
     their normals), `labels` (K,) object indices, `names` (the objects)."""
-    from .capture import capture, load_capture
     manifest = capture(out, samples_per_object=views_per_object, seed=seed, mode=mode, workers=workers,
                        progress=False, overwrite=True)
     data = load_capture(out)
@@ -102,7 +108,6 @@ def score(clusters, labels, config: FeatureConfig = TEACHING_CONFIG, use=("colou
     stratified k-fold cross-validated predictions (folds from `seed`).
     Returns `accuracy` (the fraction of views predicted right) and `raw`,
     the (n, n) confusion matrix of counts (rows true, columns predicted)."""
-    from .classifier import confusion
     labels = np.asarray(labels)
     X = features(clusters, config)[:, columns(config, use)]
     raw = confusion(make_model(kernel, C, seed), X, labels, list(range(int(labels.max()) + 1)), seed, k)["raw"]
@@ -139,3 +144,19 @@ def look_alike_errors(raw, names, pairs=LOOK_ALIKES) -> int:
     object of their look-alike pair (either way round)."""
     raw = np.asarray(raw)
     return int(sum(raw[names.index(a), names.index(b)] + raw[names.index(b), names.index(a)] for a, b in pairs))
+
+
+def save_training_report(card: dict, folder) -> list:
+    """The study of a model `card` (from `training.train`) as PNG files in
+    `folder`: the raw and the row-normalised confusion matrices of its
+    cross-validated predictions, and CV accuracy against C for each kernel.
+    Returns the paths written."""
+    import matplotlib.pyplot as plt  # heavy, display only: loaded when a report is drawn
+    folder, raw, names = Path(folder), np.asarray(card["confusion"]), card["classes"]
+    written = []
+    for name, fig in (("confusion_raw.png", plot_confusion(raw, names)),
+                      ("confusion_normalised.png", plot_confusion(normalised_confusion(raw), names, normalised=True)),
+                      ("grid.png", plot_grid(card["grid"]))):
+        written.append(save_figure(fig, folder / name))
+        plt.close(fig)
+    return written

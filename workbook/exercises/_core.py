@@ -42,7 +42,7 @@ def solutions_for(key: str) -> tuple:
     """The reference solution objects for exercise `key`, or () when the
     solutions module is not there (a copy handed out without it)."""
     try:
-        from .solutions import reference_functions
+        from .solutions import reference_functions  # optional: a copy handed out to learners has no solutions
     except ImportError:
         return ()
     return reference_functions(key)

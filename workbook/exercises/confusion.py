@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+from sklearn.metrics import confusion_matrix
 
 from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
@@ -61,7 +62,6 @@ def grade_confusion_matrix(fn) -> bool:
     (classes 0..K-1, K = n_classes); a class with no views has a row of zeros
     (scikit-learn's confusion_matrix(..., normalize="true"))."""
     refuse_reference(fn, *solutions_for("confusion_matrix"))
-    from sklearn.metrics import confusion_matrix
     for seed, k in ((0, 5), (1, 8)):
         y_true, y_pred = _confusion_case(seed, k)
         expected = confusion_matrix(y_true, y_pred, labels=np.arange(k), normalize="true")

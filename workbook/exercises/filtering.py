@@ -4,6 +4,7 @@ other points lie within `radius` of it."""
 from __future__ import annotations
 
 import numpy as np
+import open3d as o3d
 from scipy.spatial import cKDTree
 
 from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
@@ -26,7 +27,6 @@ def _others_within(points, radius) -> np.ndarray:
 
 def _expected(points, radius, min_points) -> np.ndarray:
     """Open3D's remove_radius_outlier, as a keep mask."""
-    import open3d as o3d
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     _, kept = pcd.remove_radius_outlier(int(min_points), float(radius))
     mask = np.zeros(len(points), bool)

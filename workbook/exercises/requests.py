@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 import yaml
 
+from ..recognition import place_slot
+from ..worlds import load_world
 from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
 
 KEYS = ("test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose")
@@ -21,8 +23,6 @@ def expected_request(test_scene_num, object_name, centroid, box, place) -> dict:
 
 
 def _cases():
-    from ..recognition import place_slot
-    from ..worlds import load_world
     world = load_world(2)
     rng = np.random.default_rng(7)
     return [(world.test_scene_num, name, rng.uniform([0.4, -0.4, 0.65], [0.7, 0.4, 0.8]), box, place_slot(box, k))
