@@ -1,5 +1,6 @@
 """Recognition in the test worlds, the requests files, and their grader."""
 import json
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -8,10 +9,16 @@ import numpy as np
 import pytest
 import yaml
 
+from workbook import recognition
 from workbook.camera import frame_to_cloud
+from workbook.card import card_path, novelty_path
 from workbook.catalogue import load_catalogue
+from workbook.classifier import DEFAULT_MODEL, fit_novelty, load_model, make_model, save_model
 from workbook.errors import WorkbookError
-from workbook.recognition import grade, load_requests, place_slot, plan_requests, recognize, write_requests
+from workbook.features import FeatureConfig
+from workbook.perception import PerceptionParams, perceive
+from workbook.recognition import (default_classifier, grade, load_requests, place_slot, plan_requests, recognize,
+                                  write_requests)
 from workbook.scene import build_scene
 from workbook.worlds import load_boxes, load_pick_list, load_world
 
@@ -150,3 +157,51 @@ def test_recognize_cli_json_and_grade_cli(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "workbook", "grade", str(tmp_path / "nope.yaml"), "--world", "3"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "nope.yaml: file not found" in proc.stderr
+
+
+def test_recognize_labels_what_perception_found_as_it_labels_the_cloud():
+    # pick.py's several-table branch hands recognize() what perception found; the answer must be the cloud's
+    with build_scene(2) as scene:
+        cloud = frame_to_cloud(scene.camera().render(seed=0))
+    from_cloud = recognize(cloud)
+    found = perceive(cloud)
+    from_found = recognize(found)
+    assert from_found.perception is found and from_found.labels == from_cloud.labels and len(found.clusters) == 5
+    np.testing.assert_array_equal(from_found.confidence, from_cloud.confidence)
+    np.testing.assert_array_equal(from_found.novelty, from_cloud.novelty)
+    np.testing.assert_array_equal(from_found.centroids, from_cloud.centroids)
+    with pytest.raises(WorkbookError, match="params"):
+        recognize(found, params=PerceptionParams())
+
+
+def test_the_default_classifier_is_loaded_again_when_its_files_change(tmp_path, monkeypatch):
+    for f in (DEFAULT_MODEL, card_path(DEFAULT_MODEL), novelty_path(DEFAULT_MODEL)):
+        shutil.copy(f, tmp_path / f.name)
+    model = tmp_path / DEFAULT_MODEL.name
+    monkeypatch.setattr(recognition, "DEFAULT_MODEL", model)
+    first = default_classifier()
+    assert default_classifier() is first                       # loaded once while the files stay the same
+    # a notebook retrains it: another pipeline and reference views, written over the same files
+    rng = np.random.default_rng(5)
+    config = FeatureConfig()
+    X, y = rng.random((80, config.size)), np.arange(80) % len(first.classes)
+    pipeline = make_model("linear", 1.0).fit(X, y)
+    card = {k: v for k, v in first.card.items() if k not in ("binding", "novelty")}
+    save_model(model, pipeline, card, fit_novelty(X, y, config))
+    retrained = default_classifier()
+    assert retrained is not first and retrained.novelty.threshold != first.novelty.threshold
+    np.testing.assert_array_equal(retrained.pipeline.decision_function(X), pipeline.decision_function(X))
+    assert not np.array_equal(first.pipeline.decision_function(X), pipeline.decision_function(X))
+    # the card alone changes (a note added by hand; it still belongs to the model): loaded again too
+    card_path(model).write_text(json.dumps({**json.loads(card_path(model).read_text()), "note": "checked"}))
+    assert default_classifier().card["note"] == "checked"
+
+
+def test_a_loaded_classifier_keeps_its_card_as_the_plain_json_on_disk():
+    classifier = load_model(DEFAULT_MODEL)
+    assert classifier.card == json.loads(card_path(DEFAULT_MODEL).read_text())   # no arrays put into it
+    assert classifier.classes == tuple(classifier.card["classes"])
+    assert classifier.novelty.threshold == classifier.card["novelty"]["threshold"]
+    assert classifier.novelty.reference.shape == (100 * len(classifier.classes), 3 * FeatureConfig().colour_bins)
+    moved = classifier.with_threshold(0.0)
+    assert moved.novelty.threshold == 0.0 and classifier.novelty.threshold == classifier.card["novelty"]["threshold"]

@@ -53,10 +53,11 @@ class Recognition:
 
 
 @functools.lru_cache(maxsize=4)
-def _load_default(model_hash: str, card_hash: str, features: FeatureConfig) -> Classifier:
-    """The default model for `features`, loaded once per content of its files
-    (the hashes are the cache's key: a retrained model is loaded afresh)."""
-    return load_model(DEFAULT_MODEL, features)
+def _load_default(path: str, model_hash: str, card_hash: str, features: FeatureConfig) -> Classifier:
+    """The model at `path` for `features`, loaded once per content of its
+    files (their hashes are part of the cache's key: a retrained model is
+    loaded afresh)."""
+    return load_model(path, features)
 
 
 def default_classifier(features: FeatureConfig | None = None) -> Classifier:
@@ -65,7 +66,7 @@ def default_classifier(features: FeatureConfig | None = None) -> Classifier:
     card changes (the cache is keyed by the sha256 of both files' bytes)."""
     digests = [hashlib.sha256(p.read_bytes()).hexdigest() if p.exists() else ""
                for p in (DEFAULT_MODEL, card_path(DEFAULT_MODEL))]
-    return _load_default(*digests, features or FeatureConfig())
+    return _load_default(str(DEFAULT_MODEL), *digests, features or FeatureConfig())
 
 
 def recognize(seen: Cloud | PerceptionResult, classifier: Classifier | None = None,
