@@ -31,8 +31,10 @@ import numpy as np
 import pybullet as pb
 
 from workbook import quick
-from workbook.pick import Picker, run_world
+from workbook.picker import Picker
+from workbook.planning import perception_map
 from workbook.scene import build_scene
+from workbook.sorting import run_world
 
 BUDGET_S = 180.0
 
@@ -81,7 +83,7 @@ def main(argv=None):
         perception, _ = picker.look()
         planner = picker.planner
         planner.sync(picker.robot)
-        planner.set_map(*picker.collision_clouds(perception, planner.voxel))
+        planner.set_map(*perception_map(perception, planner.voxel))
         bodies = per_voxel_bodies(planner)
         rng = np.random.default_rng(0)
         side = "left"

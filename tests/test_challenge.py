@@ -9,7 +9,7 @@ import pytest
 from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, nearest_reference, novelty_path
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig
-from workbook.pick import run_scene
+from workbook.sorting import run_scene
 from workbook.recognition import label_clusters
 from workbook.scene import build_scene
 from workbook.survey import LOOK_YAWS, fuse, look_around, object_tables, perceive_tables, table_params

@@ -16,7 +16,7 @@ from workbook.classifier import fit_novelty, nearest_reference
 from workbook.clustering import euclidean_clusters
 from workbook.exercises import EXERCISES, ExerciseFailed, solutions
 from workbook.features import normal_histogram
-from workbook.pick import object_box
+from workbook.grasps import object_box
 from workbook.segmentation import fit_plane_ransac, plane_from_points, point_plane_distance
 
 # Each exercise: (grader, [(wrong answer, mistake, part of the hint), ...]), filled in below.

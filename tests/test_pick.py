@@ -8,12 +8,16 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from workbook import pick as pick_module
 from workbook import quick
-from workbook.pick import MAX_OPENING, Picker, _inside_box, grasp_candidates, object_box, run_scene, run_world
+from workbook.clutter import run_clutter_picks
+from workbook.errors import WorkbookError
+from workbook.failures import Failure, FailureKind
+from workbook.grasps import GraspParams, grasp_candidates, object_box
+from workbook.picker import Picker, PickParams, PickResult, inside_box
 from workbook.planning import Planner, voxelize
 from workbook.robot import FINGER_FRICTION, HOME
 from workbook.scene import build_scene
+from workbook.sorting import judge_run, knocked_off, on_tables, run_scene, run_world
 from workbook.worlds import load_world
 
 
@@ -54,21 +58,21 @@ def test_grasps_close_across_the_narrow_side_from_above_and_from_the_side():
         assert abs(abs(R[:, 1] @ short) - 1) < 1e-3            # the fingers close across the 5 cm side
         if g.kind == "top":
             np.testing.assert_allclose(R[:, 0], [0, 0, -1], atol=1e-9)     # approach straight down
-            assert g.position[2] == pytest.approx(0.71 - pick_module.GRASP_DEPTH, abs=2e-3)
+            assert g.position[2] == pytest.approx(0.71 - GraspParams().depth, abs=2e-3)
         else:
             assert abs(R[2, 0]) < 1e-9                            # approach horizontal
-        assert g.position[2] >= 0.61 + pick_module.FINGER_CLEARANCE - 1e-9
+        assert g.position[2] >= 0.61 + GraspParams().finger_clearance - 1e-9
 
 
 def test_an_object_wider_than_the_open_gripper_gets_no_grasp():
-    box = object_box(box_points(np.array([0.6, 0.0, 0.66]), np.array([0.2, MAX_OPENING + 0.02, 0.1]), 0.0))
+    box = object_box(box_points(np.array([0.6, 0.0, 0.66]), np.array([0.2, GraspParams().max_opening + 0.02, 0.1]), 0.0))
     assert grasp_candidates(box, table_z=0.61) == []
 
 
 def test_a_low_object_is_grasped_with_the_pads_clear_of_the_table():
     box = object_box(box_points(np.array([0.6, 0.0, 0.63]), np.array([0.12, 0.05, 0.04]), 0.0))
     top = [g for g in grasp_candidates(box, table_z=0.61) if g.kind == "top"][0]
-    assert top.position[2] == pytest.approx(0.61 + pick_module.FINGER_CLEARANCE)
+    assert top.position[2] == pytest.approx(0.61 + GraspParams().finger_clearance)
 
 
 # -- the collision map and the planner ------------------------------------------------------------
@@ -158,9 +162,9 @@ def test_all_16_objects_end_up_in_the_right_box(runs):
 def test_placement_is_read_from_the_physics_not_the_plan():
     world = load_world(1)
     box = {b.group: b for b in world.boxes}["red"]
-    assert _inside_box(np.array(box.position) - [0, 0, 0.1], box)
-    assert not _inside_box(np.array(box.position) + [0, 0, 0.1], box)          # above the rim
-    assert not _inside_box(np.array(box.position) + [box.size[0], 0, -0.1], box)  # beside it
+    assert inside_box(np.array(box.position) - [0, 0, 0.1], box)
+    assert not inside_box(np.array(box.position) + [0, 0, 0.1], box)          # above the rim
+    assert not inside_box(np.array(box.position) + [box.size[0], 0, -0.1], box)  # beside it
 
 
 def test_nothing_is_knocked_off_and_the_robot_never_sinks_into_table_or_box(runs):
@@ -196,28 +200,29 @@ def test_an_unreachable_object_is_retried_then_reported_and_the_run_finishes(mon
     from workbook.robot import Robot
     monkeypatch.setattr(Robot, "ik", lambda self, *a, **k: None)
     with build_scene(1) as scene:
-        report = run_scene(scene, max_attempts=2)
+        report = run_scene(scene, params=PickParams(max_attempts=2))
     assert report["requested"] == 3 and report["placed_correctly"] == 0
     for row in report["rows"]:
         assert row["attempts"] == 2 and not row["placed"]
-        assert "unreachable" in row["failure"] and len(row["history"]) == 2
+        assert row["failure"].kind is FailureKind.NO_GRASP and "unreachable" in row["failure"].detail
+        assert [f.kind for f in row["history"]] == [FailureKind.NO_GRASP] * 2
 
 
 def test_a_grasp_that_slips_is_retried_then_reported(monkeypatch):
     from workbook.robot import Robot
     monkeypatch.setattr(Robot, "holding", lambda self, side, min_opening=0.0: False)   # the hand feels nothing
     with build_scene(1) as scene:
-        report = run_scene(scene, max_attempts=2)
+        report = run_scene(scene, params=PickParams(max_attempts=2))
         positions = scene.object_positions()
     for row in report["rows"]:
         assert not row["placed"] and row["attempts"] == 2
-        assert row["failure"] == "grasp slipped" and row["history"][-1] == "grasp slipped"
+        assert row["failure"] == Failure(FailureKind.SLIPPED) and row["history"][-1].kind is FailureKind.SLIPPED
     # each object was put down again where the robot let go: still on the table
     assert all(p[2] > 0.55 for p in positions.values())
 
 
 def test_an_object_dropped_on_the_way_is_looked_for_again_and_picked(monkeypatch):
-    real_release, real_look = Picker._plan_release, Picker.look
+    real_release, real_look = Picker._release_path, Picker.look
     slippery = {}
 
     def drop_first(self, side, *args, **kwargs):
@@ -237,12 +242,12 @@ def test_an_object_dropped_on_the_way_is_looked_for_again_and_picked(monkeypatch
                               physicsClientId=self.scene.client)
         return real_look(self, near)
 
-    monkeypatch.setattr(Picker, "_plan_release", drop_first)
+    monkeypatch.setattr(Picker, "_release_path", drop_first)
     monkeypatch.setattr(Picker, "look", look)
     with build_scene(1) as scene:
         report = run_scene(scene)
     first = report["rows"][0]
-    assert "dropped on the way" in first["history"] and first["attempts"] >= 2
+    assert FailureKind.DROPPED in [f.kind for f in first["history"]] and first["attempts"] >= 2
     assert report["requested"] == 3 and report["placed_correctly"] >= 2
 
 
@@ -279,8 +284,8 @@ def test_objects_lying_on_their_side_on_the_table_are_on_it_and_one_on_the_floor
     with _scene_with(lying + [("soap", (1.3, 0.0, 0.0, 0.0, 0.0, 0.0))]) as scene:
         lows = {n: pb.getAABB(b, physicsClientId=scene.client)[0][2] for n, b in scene.bodies.items()}
         assert lows["book"] < 0.59 and lows["snacks"] < 0.59      # tilted boxes' AABBs reach below the top
-        assert pick_module._on_tables(scene) == ["book", "glue", "snacks"]
-        assert pick_module._knocked_off(scene) == ["soap"]
+        assert on_tables(scene) == ["book", "glue", "snacks"]
+        assert knocked_off(scene) == ["soap"]
 
 
 def test_a_pile_on_the_table_is_on_it_and_an_object_in_a_box_is_neither():
@@ -289,8 +294,8 @@ def test_a_pile_on_the_table_is_on_it_and_an_object_in_a_box_is_neither():
     objects = [("eraser", (0.6, 0.0, 0.61, 0.0, 0.0, 0.0)), ("sticky_notes", (0.6, 0.0, 0.67, 0.0, 0.0, 0.0)),
                ("soap2", (red.position[0], red.position[1], red.position[2] - red.size[2] + red.wall, 0, 0, 0))]
     with _scene_with(objects) as scene:
-        assert pick_module._on_tables(scene) == ["eraser", "sticky_notes"]    # the notes rest on the eraser
-        assert pick_module._knocked_off(scene) == []
+        assert on_tables(scene) == ["eraser", "sticky_notes"]    # the notes rest on the eraser
+        assert knocked_off(scene) == []
 
 
 def test_the_run_is_judged_after_everything_has_come_to_rest():
@@ -300,11 +305,11 @@ def test_the_run_is_judged_after_everything_has_come_to_rest():
         pb.resetBaseVelocity(body, [0.15, 0.0, 0.0], [0.0, 0.15 / 0.016, 0.0], physicsClientId=scene.client)
         seen = []
         scene.hooks.append(lambda: seen.append(scene.object_pose("glue")[0]))
-        rows, steps = pick_module.judge_run(scene, [])
-        assert seen[pick_module.SETTLE_STEPS - 1][2] > 0.6          # after the first second it was still on the table
-        assert steps > pick_module.SETTLE_STEPS
+        rows, steps = judge_run(scene, [])
+        assert seen[PickParams().settle_steps - 1][2] > 0.6          # after the first second it was still on the table
+        assert steps > PickParams().settle_steps
         assert scene.object_pose("glue")[0][2] < 0.1
-        assert pick_module._knocked_off(scene) == ["glue"] and pick_module._on_tables(scene) == []
+        assert knocked_off(scene) == ["glue"] and on_tables(scene) == []
 
 
 def test_an_object_reported_placed_at_its_attempt_that_ends_on_the_table_is_not_counted():
@@ -315,14 +320,14 @@ def test_an_object_reported_placed_at_its_attempt_that_ends_on_the_table_is_not_
         inside = [green.position[0], green.position[1], green.position[2] - green.size[2] + 0.1]
         pb.resetBasePositionAndOrientation(body, inside, [0, 0, 0, 1], physicsClientId=scene.client)
         scene.step(1.0)
-        in_box = _inside_box(scene.object_pose("biscuits")[0], green)
-        result = pick_module.PickResult("biscuits", "right", placed=in_box)
+        in_box = inside_box(scene.object_pose("biscuits")[0], green)
+        result = PickResult("biscuits", "right", placed=in_box)
         assert result.placed                                          # in the box when its attempt ended
         # then it is back on the table (knocked out of the box, say): the report follows the table
         pb.resetBasePositionAndOrientation(body, [0.6, 0.0, 0.7], [0, 0, 0, 1], physicsClientId=scene.client)
-        rows, _ = pick_module.judge_run(scene, [(result, "biscuits", green)])
-        assert rows[0]["placed"] is False and rows[0]["failure"] == "not in the box"
-        assert pick_module._on_tables(scene) == ["biscuits"]
+        rows, _ = judge_run(scene, [(result, "biscuits", green)])
+        assert rows[0]["placed"] is False and rows[0]["failure"] == Failure(FailureKind.NOT_IN_BOX)
+        assert on_tables(scene) == ["biscuits"]
 
 
 def test_one_physical_object_satisfies_one_request_only():
@@ -331,22 +336,56 @@ def test_one_physical_object_satisfies_one_request_only():
     green = {b.group: b for b in world.boxes}["green"]
     floor = green.position[2] - green.size[2] + green.wall
     with _scene_with([("biscuits", (green.position[0], green.position[1], floor, 0.0, 0.0, 0.0))]) as scene:
-        fragment = pick_module.PickResult("soap", "right")
-        whole = pick_module.PickResult("biscuits", "right")
-        rows, _ = pick_module.judge_run(scene, [(fragment, "biscuits", green), (whole, "biscuits", green)])
+        fragment = PickResult("soap", "right")
+        whole = PickResult("biscuits", "right")
+        rows, _ = judge_run(scene, [(fragment, "biscuits", green), (whole, "biscuits", green)])
     assert [r["object"] for r in rows] == ["soap", "biscuits"]         # rows stay in request order
     assert rows[1]["placed"] and not rows[0]["placed"]                 # the request that named it claims it
-    assert rows[0]["failure"] == "biscuits counted for another request"
+    assert rows[0]["failure"] == Failure(FailureKind.COUNTED_ELSEWHERE, "biscuits")
     assert sum(r["placed"] for r in rows) == 1
     with _scene_with([("biscuits", (green.position[0], green.position[1], floor, 0.0, 0.0, 0.0))]) as scene:
-        rows, _ = pick_module.judge_run(scene, [(pick_module.PickResult("soap", "right"), "biscuits", green),
-                                                (pick_module.PickResult("soap2", "right"), "biscuits", green)])
+        rows, _ = judge_run(scene, [(PickResult("soap", "right"), "biscuits", green),
+                                                (PickResult("soap2", "right"), "biscuits", green)])
     assert [r["placed"] for r in rows] == [True, False]                # no rightful claim: the first request
 
 
 @pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on six clutter scenes takes minutes")
 def test_pick_and_place_on_the_first_six_clutter_scenes_puts_33_of_the_35_pickable_objects_in_the_right_box():
-    summary = pick_module.run_clutter_picks(6, seed=0, workers=2)
+    summary = run_clutter_picks(6, seed=0, workers=2)
     assert (summary["objects"], summary["recognised"], summary["pickable"]) == (40, 37, 35)   # the README's figures
     assert summary["placed"] >= 33
     assert all(r["scene"] in range(6) for r in summary["records"])
+
+
+# -- parameters and failures as data --------------------------------------------------------------
+
+def test_pick_params_are_frozen_and_refuse_bad_values_naming_the_field():
+    params = PickParams()
+    with pytest.raises(AttributeError):
+        params.lift = 0.2
+    for bad, name in ((dict(max_attempts=0), "max_attempts"), (dict(lift=-0.1), "lift"),
+                      (dict(settle_steps=3000), "settle_steps"), (dict(grasp=None), "grasp")):
+        with pytest.raises(WorkbookError) as caught:
+            PickParams(**bad)
+        assert caught.value.field == name
+    with pytest.raises(WorkbookError) as caught:
+        GraspParams(off_centre=1.5)
+    assert caught.value.field == "off_centre"
+    with pytest.raises(WorkbookError):
+        PickParams(plan_iterations=2.5)
+
+
+def test_a_deeper_grasp_depth_lowers_the_top_grasps_by_as_much():
+    box = object_box(box_points(np.array([0.6, 0.0, 0.66]), np.array([0.14, 0.05, 0.1]), 0.0))
+    shallow = [g for g in grasp_candidates(box, 0.61, params=GraspParams(depth=0.01)) if g.kind == "top"]
+    deep = [g for g in grasp_candidates(box, 0.61, params=GraspParams(depth=0.05)) if g.kind == "top"]
+    assert shallow[0].position[2] - deep[0].position[2] == pytest.approx(0.04)
+
+
+def test_failures_render_as_the_reports_text_and_only_an_empty_view_ends_a_request():
+    assert str(Failure(FailureKind.NOT_PERCEIVED, "no plane")) == "could not perceive the table (no plane)"
+    assert str(Failure(FailureKind.NO_GRASP, "top: unreachable")) == "top: unreachable"
+    assert str(Failure(FailureKind.COUNTED_ELSEWHERE, "soap")) == "soap counted for another request"
+    assert str(Failure(FailureKind.SLIPPED)) == "grasp slipped"
+    assert json.dumps({"failure": Failure(FailureKind.DROPPED)}, default=str) == '{"failure": "dropped on the way"}'
+    assert {k for k in FailureKind if k.ends_request} == {FailureKind.NO_CLUSTERS, FailureKind.MOVED}

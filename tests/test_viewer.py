@@ -276,7 +276,7 @@ def test_show_voxels_sends_one_geometry_for_thousands_of_voxels(vis):
 
 
 def test_show_grasp_puts_the_pads_either_side_of_the_grasp_point(vis):
-    from workbook.pick import Grasp, ObjectBox
+    from workbook.grasps import Grasp, ObjectBox
     from workbook.robot_model import FINGER_PAD
     R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])          # approach down, close along y
     grasp = Grasp("top", np.array([0.5, 0.1, 0.7]), R, 0.06)

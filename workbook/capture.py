@@ -155,7 +155,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     from .camera import Lighting, frame_to_cloud
     from .features import cluster_normals
     from .perception import PerceptionParams, perceive
-    from .scene import _object_body, aabb_corners
+    from .scene import aabb_corners, object_body
     from .worlds import Placement
 
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
@@ -170,7 +170,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     else:
         origin, quat = _random_pose(rng, spec, config, scene.world.tables["main"].height)
     rpy = pb.getEulerFromQuaternion(quat)
-    body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
+    body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
     try:
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":

@@ -339,7 +339,9 @@ def cmd_run(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
     model, card = load_model(args.model or DEFAULT_MODEL)
     card_matches_catalogue(card, catalogue)
-    from .pick import run_clutter_picks, run_world   # the robot's modules, once the inputs are known good
+    from .clutter import run_clutter_picks   # the robot's modules, once the inputs are known good
+    from .picker import PickParams
+    from .sorting import run_world
     if args.attempts < 1:
         raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
     if args.seed < 0:
@@ -364,7 +366,7 @@ def cmd_run(args) -> dict:
     for w in worlds:   # every world and its pick list checked before the first one runs
         world_pick_list(load_world(w), catalogue)
     reports = [run_world(w, catalogue=catalogue, model=model, card=card, seed=args.seed, assist=args.assist,
-                         max_attempts=args.attempts, out_dir=args.out, gui=args.gui, progress=not args.json)
+                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui, progress=not args.json)
                for w in worlds]
     total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
              "requested": sum(r["requested"] for r in reports),

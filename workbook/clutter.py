@@ -18,9 +18,22 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pybullet as pb
 
+from .camera import NO_NOISE, Camera, frame_to_cloud
+from .capture import CaptureConfig, _chunk_scene, _random_pose, exit_with_parent
 from .catalogue import Catalogue, load_catalogue
+from .classifier import DEFAULT_MODEL, load_model
 from .errors import WorkbookError
+from .grasps import Grasp, tool_frame
+from .perception import match_clusters
+from .picker import PickParams
+from .recognition import recognize
+from .scaleout import Backend, worker_path
+from .scene import aabb_corners, build_scene, object_body, object_shapes
+from .sorting import run_scene
+from .transforms import rpy_matrix
+from .worlds import PickItem, PickList, Placement, load_world
 
 VISIBILITY_BINS = (0.0, 0.25, 0.5, 0.75, 1.0001)
 CLEARANCE = 0.025  # metres kept free between objects, as in the test worlds, so clusters can separate
@@ -28,11 +41,6 @@ CLEARANCE = 0.025  # metres kept free between objects, as in the test worlds, so
 
 def _place(scene, specs, rng, tries: int = 40):
     """Spawn the objects one by one at random free poses; returns the names placed."""
-    import pybullet as pb
-
-    from .capture import CaptureConfig, _random_pose
-    from .scene import _object_body, object_shapes
-    from .worlds import Placement
     config = CaptureConfig(region_x=(0.42, 0.75), region_y=(-0.38, 0.38))
     table_top = scene.world.tables["main"].height
     placed = {}
@@ -41,7 +49,7 @@ def _place(scene, specs, rng, tries: int = 40):
         for _ in range(tries):
             origin, quat = _random_pose(rng, spec, config, table_top)
             rpy = pb.getEulerFromQuaternion(quat)
-            body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
+            body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
             clash = any(pb.getClosestPoints(body, other, CLEARANCE, physicsClientId=scene.client)
                         for other in placed.values())
             if not clash:
@@ -58,7 +66,6 @@ def fill_clutter(scene, catalogue: Catalogue, index: int, seed: int):
     scene's random generator, for whatever else the scene draws). In a
     joblib worker (clutter and run --clutter), the worker ends if its main
     process is killed (capture.exit_with_parent)."""
-    from .capture import exit_with_parent
     exit_with_parent()
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     count = int(rng.integers(3, min(8, len(catalogue)) + 1))
@@ -74,20 +81,11 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
     Returns one record per placed object: name, visible fraction, label,
     correct. With `details`, returns (records, {"frame", "cloud",
     "recognition", "matches"}) for a closer look."""
-    import pybullet as pb
-
-    from .camera import NO_NOISE, frame_to_cloud
-    from .capture import _chunk_scene
-    from .scene import aabb_corners
-    from .classifier import DEFAULT_MODEL, load_model
-    from .perception import match_clusters
-    from .recognition import recognize
-
     catalogue = load_catalogue(catalogue_path)
     model, card = load_model(model_path or DEFAULT_MODEL)
     with _chunk_scene(catalogue_path) as scene:
         placed, rng = fill_clutter(scene, catalogue, index, seed)
-        camera = scene.camera()
+        camera = Camera.from_scene(scene)
         frame = camera.render(seed=int(rng.integers(2**31)))
         cloud = frame_to_cloud(frame)
         # Visible fraction: pixels in the scene over pixels when alone.
@@ -127,7 +125,6 @@ def run_clutter(scenes: int = 50, seed: int = 0, catalogue=None, model=None, wor
     """All records of `scenes` scenes of the series `seed`, in scene order,
     the scenes run on `backend` (a `scaleout.Backend`; default: `workers`
     joblib processes here)."""
-    from .scaleout import Backend, worker_path
     if not (isinstance(scenes, int) and scenes >= 1):
         raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
     backend = (backend or Backend(workers=workers)).validate()
@@ -152,3 +149,80 @@ def accuracy_by_visibility(records, bins=VISIBILITY_BINS) -> list:
     rows.append({"from": 0.5, "to": 1.0, "objects": int(m.sum()), "correct": int(correct[m].sum()),
                  "accuracy": float(correct[m].mean()) if m.any() else None, "summary": True})
     return rows
+
+
+def _true_grasp_axes(spec, quaternion):
+    """(narrow horizontal width (m), its direction (3,)) of an object in the
+    pose `quaternion`, from its catalogue size: of its three box axes, the
+    one nearest vertical is its height."""
+    # the shape's own frame: the object's, turned by the shape's yaw inside it (see workbook.catalogue)
+    R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3) @ rpy_matrix(0.0, 0.0, spec.yaw)
+    size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
+    up = int(np.argmax(np.abs(R[2])))
+    i = min((i for i in range(3) if i != up), key=lambda i: size[i])
+    axis = R[:, i].copy()
+    axis[2] = 0.0
+    return float(size[i]), axis / max(np.linalg.norm(axis), 1e-9)
+
+
+def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=None, assist: bool = False,
+                       params: PickParams = PickParams()) -> list:
+    """Scene `index` of the clutter series `seed` (the same scenes as
+    `workbook.clutter`), now with the PR2: objects on the robot's left go to
+    the left (red) box, the others to the right (green). Returns one record
+    per placed object: whether it was recognised, whether it can be picked
+    (narrow enough for the open gripper as it lies, and a top grasp at its
+    true place within the named arm's reach) and whether it was placed in
+    the right box, judged from the physics."""
+    catalogue = load_catalogue(catalogue_path)
+    model, card = load_model(model_path or DEFAULT_MODEL)
+    world = load_world(1)
+    world.objects, world.name = [], f"clutter{index}"
+    with build_scene(world, catalogue, settle=0.0) as scene:
+        placed, _ = fill_clutter(scene, catalogue, index, seed)
+        groups = {b.arm: b.group for b in world.boxes}
+        poses = {n: scene.object_pose(n) for n in placed}
+        boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}   # before the run
+        items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
+        pick_list = PickList(world.test_scene_num, items, path=None)
+        report = run_scene(scene, pick_list=pick_list, model=model, card=card, seed=seed * 1000 + index,
+                           assist=assist, params=params)
+        rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
+        records = []
+        for item in items:
+            origin, quat = poses[item.name]
+            side = "left" if item.group == groups["left"] else "right"
+            width, closing = _true_grasp_axes(scene.specs[item.name], quat)
+            lo, hi = boxes[item.name]
+            # within reach: a top grasp at its true place has an IK solution, one way round or the other
+            target = [origin[0], origin[1], max(hi[2] - params.grasp.depth, lo[2] + params.grasp.finger_clearance)]
+            # (bounded by the IK's own counts; each call draws its random starts from a generator seeded 0)
+            reach = any(scene.robot.ik(side, target, Grasp("top", None, tool_frame([0, 0, -1], sign * closing),
+                                                           width).quaternion, rng=np.random.default_rng(0)) is not None
+                        for sign in (1.0, -1.0))
+            row = rows.get(item.name)
+            records.append({"scene": index, "object": item.name, "recognised": row is not None,
+                            "pickable": bool(reach and width <= params.grasp.max_opening), "placed": bool(row and row["placed"]),
+                            "failure": row["failure"] if row else None})
+    return records
+
+
+def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_path=None, assist: bool = False,
+                      workers: int = -1, progress: bool = False, backend=None) -> dict:
+    """Pick-and-place on `scenes` clutter scenes of the series `seed` (run
+    on `backend`, a `scaleout.Backend`; default: `workers` joblib processes);
+    returns the records and the figure: of the objects recognised and
+    pickable, the fraction placed in the right box."""
+    if not (isinstance(scenes, int) and scenes >= 1):
+        raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
+    backend = (backend or Backend(workers=workers)).validate()
+    catalogue_path = worker_path(catalogue.path if isinstance(catalogue, Catalogue) else catalogue)
+    tasks = [(i, seed, catalogue_path, worker_path(model_path), assist) for i in range(scenes)]
+    with backend.session() as run:
+        by_scene = dict(run(clutter_pick_scene, tasks, desc="clutter picks", unit="scene", progress=progress))
+    records = [r for i in range(scenes) for r in by_scene[i]]
+    eligible = [r for r in records if r["recognised"] and r["pickable"]]
+    placed = sum(r["placed"] for r in eligible)
+    return {"scenes": scenes, "seed": seed, "objects": len(records),
+            "recognised": sum(r["recognised"] for r in records), "pickable": len(eligible), "placed": placed,
+            "rate": placed / len(eligible) if eligible else 0.0, "assist": assist, "records": records}

@@ -23,7 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial.transform import Rotation
 
+from .robot import Robot
+from .robot_model import ARMS
+from .scene import drop_box_body, table_body
+from .transforms import make_transform
 
 VOXEL = 0.02            # collision map voxel edge, metres
 COMPOUND_LIMIT = 16     # boxes per PyBullet compound shape (it keeps no more)
@@ -67,6 +72,25 @@ def voxel_runs(centres: np.ndarray, size: float = VOXEL):
     return (lo + hi) / 2, (hi - lo) / 2
 
 
+def perception_map(result, voxel: float = VOXEL):
+    """The collision map's input from a perception.PerceptionResult: ({'table':
+    its RANSAC inliers laid on the fitted plane, 'cluster:k': each cluster's
+    points}, {'table': a grid corner on the plane}) for `Planner.set_map`, so
+    the table's voxels fill the layer just under its surface. Points (N, 3)
+    metres, world frame; `voxel` the map's voxel edge (m)."""
+    clouds, origins = {}, {}
+    if result.table is not None and len(result.table.points):
+        pts = result.table.points.copy()
+        a, b, c, d = result.plane
+        surface = -(a * pts[:, 0] + b * pts[:, 1] + d) / c       # the plane's height under each point
+        pts[:, 2] = surface - voxel / 2
+        clouds["table"] = pts
+        origins["table"] = (0.0, 0.0, float(np.median(surface)) - voxel)
+    for k, cluster in enumerate(result.clusters):
+        clouds[f"cluster:{k}"] = cluster.points
+    return clouds, origins
+
+
 @dataclass
 class Held:
     """An object in the hand, for collision checks: a box of `size` (3,) m at
@@ -81,17 +105,16 @@ class Planner:
 
     def __init__(self, world, *, base_yaw: float = 0.0, voxel: float = VOXEL, margin: float = MARGIN,
                  seed: int = 0):
-        from .robot import Robot
-        from .scene import _drop_box, _table
         self.client = pb.connect(pb.DIRECT)
         self.voxel, self.margin = voxel, margin
         self.rng = np.random.default_rng(seed)
         self.robot = Robot.load(self.client, base_yaw=base_yaw, torso=world.robot.torso_lift)
-        self.furniture = {f"table:{name}": _table(self.client, t) for name, t in world.tables.items()}
-        self.furniture.update({f"box:{b.name}": _drop_box(self.client, b) for b in world.boxes})
+        self.furniture = {f"table:{name}": table_body(self.client, t) for name, t in world.tables.items()}
+        self.furniture.update({f"box:{b.name}": drop_box_body(self.client, b) for b in world.boxes})
         self.map_bodies: dict = {}      # name -> list of body ids
         self.map_voxels: dict = {}      # name -> (M, 3) voxel centres, metres
-        self._aabbs: dict = {}
+        self._aabbs: dict = {}          # static body id -> (lo (3,), hi (3,)), found on first use
+        self._link_cache: dict = {}     # side -> (arm links, self-collision link pairs), found on first use
         self.held: Held | None = None
         self._held_body = None
         self.checks = 0
@@ -146,7 +169,6 @@ class Planner:
 
     def sync(self, robot):
         """Copy the base turn, torso, both arms and the fingers of the simulated `robot`."""
-        from .robot_model import ARMS
         self.robot.reset(base_yaw=robot.base_yaw(), torso=robot.torso(),
                          arms={side: robot.arm_configuration(side) for side in ARMS})
         for side in ARMS:
@@ -154,8 +176,6 @@ class Planner:
 
     # -- checks ---------------------------------------------------------------------------------
     def _links(self, side):
-        if not hasattr(self, "_link_cache"):
-            self._link_cache = {}
         if side not in self._link_cache:
             r = self.robot
             arm = r.arm_links(side)
@@ -180,10 +200,8 @@ class Planner:
         obstacles += [(name, body) for name, bodies in self.map_bodies.items() for body in bodies]
         hits = []
         if self._held_body is not None:
-            from .transforms import make_transform
             p, quat = r.tool_pose(side)
             T = make_transform(np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), p) @ self.held.tool_from_object
-            from scipy.spatial.transform import Rotation
             pb.resetBasePositionAndOrientation(self._held_body, T[:3, 3].tolist(),
                                                Rotation.from_matrix(T[:3, :3]).as_quat().tolist(),
                                                physicsClientId=self.client)

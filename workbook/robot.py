@@ -14,10 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial.transform import Rotation
 
 from .errors import WorkbookError
-from .robot_model import (ARM_JOINTS, ARMS, BASE_JOINT, FINGER_TRAVEL, TORSO_JOINT, TORSO_LIMITS, URDF_PATH,
-                          arm_joints)
+from .robot_model import (ARM_JOINTS, ARMS, BASE_JOINT, FINGER_OFFSET, FINGER_PAD, FINGER_TRAVEL, TORSO_JOINT,
+                          TORSO_LIMITS, URDF_PATH, arm_joints)
+from .scene import TIME_STEP
 
 # Where the arms wait, out of the camera's view: raised to the side and folded.
 HOME = {"left": np.array([1.9, 1.1, 1.55, -2.05, 0.0, -0.6, 0.0]),
@@ -56,6 +58,11 @@ class Robot:
     upper: dict = field(default_factory=dict)
     velocity: dict = field(default_factory=dict)
     effort: dict = field(default_factory=dict)
+    movable_joints: list = field(init=False)   # the joints that are not fixed, found once when it is made
+
+    def __post_init__(self):
+        self.movable_joints = [i for i in range(pb.getNumJoints(self.body, physicsClientId=self.client))
+                               if pb.getJointInfo(self.body, i, physicsClientId=self.client)[2] != pb.JOINT_FIXED]
 
     @classmethod
     def load(cls, client: int, *, base_yaw: float = 0.0, torso: float = TORSO_LIMITS[0]) -> "Robot":
@@ -175,7 +182,6 @@ class Robot:
         call gives the same answer on any machine. The arm is left where
         it was.
         """
-        from scipy.spatial.transform import Rotation
         position = np.asarray(position, float)
         quaternion = np.asarray(quaternion, float)
         target_rot = Rotation.from_quat(quaternion)
@@ -215,10 +221,7 @@ class Robot:
 
     def movable(self) -> list:
         """Indices of the joints that are not fixed (PyBullet's degrees of freedom), in order."""
-        if not hasattr(self, "_movable"):
-            self._movable = [i for i in range(pb.getNumJoints(self.body, physicsClientId=self.client))
-                             if pb.getJointInfo(self.body, i, physicsClientId=self.client)[2] != pb.JOINT_FIXED]
-        return self._movable
+        return self.movable_joints
 
     # -- motion in the simulation ------------------------------------------------------------------
     def trajectory(self, side: str, waypoints, dt: float) -> np.ndarray:
@@ -241,7 +244,6 @@ class Robot:
         """Drive the arm through `waypoints` with position control (positions
         and velocities of the timed trajectory) while the physics steps.
         Returns the largest joint tracking error seen (rad)."""
-        from .scene import TIME_STEP
         arm = self.arm_indices(side)
         forces = list(self.effort[side])
         targets = self.trajectory(side, waypoints, TIME_STEP)
@@ -263,7 +265,6 @@ class Robot:
 
     def gripper_opening(self, side: str) -> float:
         """Distance between the finger pads' inner faces, metres."""
-        from .robot_model import FINGER_OFFSET, FINGER_PAD
         q = [s[0] for s in pb.getJointStates(self.body, self.finger_joints(side), physicsClientId=self.client)]
         return float(2 * (FINGER_OFFSET - FINGER_PAD[1]) - sum(q))
 
@@ -271,7 +272,6 @@ class Robot:
     def finger_position(opening: float | None) -> float:
         """The finger joint position (m, each finger) that leaves the pads
         `opening` metres apart (None: wide open)."""
-        from .robot_model import FINGER_OFFSET, FINGER_PAD
         full = 2 * (FINGER_OFFSET - FINGER_PAD[1])
         return 0.0 if opening is None else float(np.clip((full - opening) / 2, 0.0, FINGER_TRAVEL))
 
@@ -311,3 +311,23 @@ class Robot:
         """Whether the fingers are stopped apart by something: the gripper's
         own sense of holding an object (no ground truth)."""
         return self.gripper_opening(side) > min_opening
+
+
+class PenetrationMonitor:
+    """A scene hook (see `Scene.hooks`) that watches the physics while the
+    robot moves: the deepest penetration of the robot into a table or a box
+    (`penetration`, metres, positive = inside), sampled every `every` steps."""
+
+    def __init__(self, scene, every: int = 8):
+        self.scene, self.every, self.count = scene, every, 0
+        self.penetration = 0.0
+        robot = scene.static["robot"]
+        self.pairs = [(robot, body) for name, body in scene.static.items() if name.startswith(("table:", "box:"))]
+
+    def __call__(self):
+        self.count += 1
+        if self.count % self.every:
+            return
+        for a, b in self.pairs:
+            for c in pb.getContactPoints(a, b, physicsClientId=self.scene.client):
+                self.penetration = max(self.penetration, -c[8])

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial.transform import Rotation
 
 from .catalogue import Catalogue, ObjectSpec, load_catalogue
 from .errors import WorkbookError
@@ -131,7 +132,8 @@ def _static_compound(client, parts, base_position, yaw=0.0, colour=TABLE_COLOUR)
                               physicsClientId=client)
 
 
-def _table(client, table):
+def table_body(client, table) -> int:
+    """A static body for a `worlds.Table` (its top and four legs) in `client`; returns its id."""
     sx, sy = table.size
     h, t = table.height, TABLE_TOP_THICKNESS
     parts = [((sx / 2, sy / 2, t / 2), (0, 0, h - t / 2))]
@@ -154,7 +156,8 @@ def drop_box_panels(box) -> dict:
             "right": ((sx, w, sz), (0, -sy / 2 + w / 2, sz / 2))}
 
 
-def _drop_box(client, box):
+def drop_box_body(client, box) -> int:
+    """A static body for an open `worlds.DropBox` (see `drop_box_panels`) in `client`; returns its id."""
     parts = [(tuple(v / 2 for v in size), centre) for size, centre in drop_box_panels(box).values()]
     x, y, z = box.position
     return _static_compound(client, parts, (x, y, z - box.size[2]), colour=(*box.colour, 1.0))
@@ -172,7 +175,6 @@ def object_shapes(client, spec: ObjectSpec):
     h = spec.height
     shape_quat = _quat(yaw=spec.yaw)
     if spec.shape == "mesh":
-        from scipy.spatial.transform import Rotation
         R_yaw = rpy_matrix(0, 0, spec.yaw)
         # PyBullet applies meshScale, then the frame; fold our rpy and yaw into it.
         frame_quat = Rotation.from_matrix(R_yaw @ rpy_matrix(*spec.rpy)).as_quat()
@@ -203,7 +205,7 @@ def object_shapes(client, spec: ObjectSpec):
     return col, vis, texture
 
 
-def _object_body(client, spec: ObjectSpec, placement, shapes=None):
+def object_body(client, spec: ObjectSpec, placement, shapes=None):
     """A body for `spec` at `placement`'s pose (origin = footprint centre)."""
     x, y, z, yaw, roll, pitch = placement.pose
     col, vis, texture = shapes or object_shapes(client, spec)
@@ -245,9 +247,9 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
                                          visualFramePosition=[0, 0, -0.001], physicsClientId=client)
         static["floor"] = pb.createMultiBody(0, floor_col, floor_vis, physicsClientId=client)
         for name, table in world.tables.items():
-            static[f"table:{name}"] = _table(client, table)
+            static[f"table:{name}"] = table_body(client, table)
         for box in world.boxes:
-            static[f"box:{box.name}"] = _drop_box(client, box)
+            static[f"box:{box.name}"] = drop_box_body(client, box)
         robot_model = None
         if robot:
             from .robot import Robot
@@ -259,7 +261,7 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
                 continue
             spec = (distractors if placement.distractor else catalogue)[placement.name]
             specs[placement.name] = spec
-            bodies[placement.name] = _object_body(client, spec, placement)
+            bodies[placement.name] = object_body(client, spec, placement)
         scene = Scene(client=client, world=world, catalogue=catalogue, specs=specs, bodies=bodies,
                       static=static, labels=list(bodies), robot=robot_model)
         scene.step(settle)

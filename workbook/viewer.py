@@ -622,7 +622,7 @@ def show_voxels(vis, centres, size: float, path: str = "map", colour=(0.55, 0.6,
 
 
 def show_object_box(vis, box, path: str = "box", colour=(1.0, 0.85, 0.1), opacity: float = 0.35):
-    """Draw an upright bounding box (`workbook.pick.ObjectBox`: centre (3,),
+    """Draw an upright bounding box (`workbook.grasps.ObjectBox`: centre (3,),
     axes (2, 2) the long and short horizontal directions, extents (3,) along
     long, short and z; metres) as a translucent box."""
     from .transforms import make_transform
@@ -635,7 +635,7 @@ def show_object_box(vis, box, path: str = "box", colour=(1.0, 0.85, 0.1), opacit
 
 def show_grasp(vis, grasp, path: str = "grasp", colour=(0.1, 0.8, 0.3), opacity: float = 0.9,
                pre_grasp: float = 0.10):
-    """Draw a grasp (`workbook.pick.Grasp`: tool `position` (3,) m and
+    """Draw a grasp (`workbook.grasps.Grasp`: tool `position` (3,) m and
     `rotation` (3, 3) with columns approach x, closing y, z) as an outline of
     the open gripper: two finger pads `grasp.width` apart across y (where
     they close on the object), the palm behind them, a stem back along the

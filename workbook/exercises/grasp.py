@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..pick import object_box
+from ..grasps import object_box
 from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
 
 
@@ -79,7 +79,7 @@ def grade_grasp_width_yaw(fn) -> bool:
     points (metres, world frame): the principal axes of the points' x, y;
     `width` (m) the extent along the short one (max - min of the points'
     projections on it), `yaw` (rad) the short axis's angle about z from world x,
-    any multiple of pi apart (see `workbook.pick.object_box`)."""
+    any multiple of pi apart (see `workbook.grasps.object_box`)."""
     refuse_reference(fn, object_box, *solutions_for("object_box"))
     for case, points in enumerate(_cases()):
         width, yaw = reference(points)
