@@ -26,7 +26,7 @@ import numpy as np
 from matplotlib.colors import rgb_to_hsv
 
 from workbook import quick
-from workbook.camera import frame_to_cloud
+from workbook.camera import Camera, frame_to_cloud
 from workbook.features import FeatureConfig, cluster_features, estimate_normals, view_frame_normals
 from workbook.perception import perceive
 from workbook.scene import build_scene
@@ -67,7 +67,7 @@ def main(argv=None):
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     with build_scene(3) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=0))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     clusters = perceive(cloud).clusters
     config = FeatureConfig(extents=False)  # the baseline has no box either
     normals = [estimate_normals(c.points, config.normal_radius, config.normal_max_nn, c.viewpoint) for c in clusters]

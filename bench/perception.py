@@ -26,7 +26,7 @@ import platform
 import statistics
 
 from workbook import quick
-from workbook.camera import frame_to_cloud
+from workbook.camera import Camera, frame_to_cloud
 from workbook.perception import PerceptionParams, perceive, writeup_params
 from workbook.scene import build_scene
 
@@ -43,7 +43,7 @@ def main(argv=None):
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
-            clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
+            clouds[world] = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     perceive(clouds[1], ours)  # warm up Open3D and SciPy
     results = {}
     for world, cloud in clouds.items():

@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from features import loop_features  # noqa: E402  (the baseline's per-point histograms)
 
 from workbook import quick  # noqa: E402
-from workbook.camera import frame_to_cloud  # noqa: E402
+from workbook.camera import Camera, frame_to_cloud  # noqa: E402
 from workbook.classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model, nearest_reference  # noqa: E402
 from workbook.features import FeatureConfig, estimate_normals, extents, view_frame_normals  # noqa: E402
 from workbook.perception import perceive, writeup_params  # noqa: E402
@@ -66,7 +66,7 @@ def main(argv=None):
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
-            clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
+            clouds[world] = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     recognize(clouds[1], model, card)  # warm up
     results = {}
     for world, cloud in clouds.items():

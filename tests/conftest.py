@@ -9,10 +9,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 @pytest.fixture(scope="session")
 def world3():
     """World 3 built once, its torso-camera frame (noise seed 0) and cloud."""
-    from workbook.camera import frame_to_cloud
+    from workbook.camera import Camera, frame_to_cloud
     from workbook.scene import build_scene
     scene = build_scene(3)
-    frame = scene.camera().render(seed=0)
+    frame = Camera.from_scene(scene).render(seed=0)
     cloud = frame_to_cloud(frame)
     yield scene, frame, cloud
     scene.close()

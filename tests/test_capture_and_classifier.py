@@ -147,7 +147,7 @@ def test_loading_refuses_corrupted_and_foreign_files(tmp_path, small_model):
 
 
 def test_the_default_model_labels_every_object_of_the_test_worlds():
-    from workbook.camera import frame_to_cloud
+    from workbook.camera import Camera, frame_to_cloud
     from workbook.features import features_of
     from workbook.perception import match_clusters, perceive
     from workbook.scene import build_scene
@@ -160,7 +160,7 @@ def test_the_default_model_labels_every_object_of_the_test_worlds():
     assert (card["novelty"]["per_class"], card["novelty"]["quantile"]) == (100, 0.98)
     for world, expected in ((1, 3), (2, 5), (3, 8)):
         with build_scene(world) as scene:
-            cloud = frame_to_cloud(scene.camera().render(seed=0))
+            cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
         result = perceive(cloud)
         truth = [m.object for m in match_clusters(result, cloud)]
         predicted = [card["classes"][i] for i in model.predict(features_of(result.clusters))]

@@ -108,10 +108,10 @@ def test_nearest_reference_is_the_smallest_distance_to_a_reference_of_the_same_l
 
 
 def test_a_known_object_in_strange_colours_is_unknown():
-    from workbook.camera import frame_to_cloud
+    from workbook.camera import Camera, frame_to_cloud
     from workbook.perception import perceive
     with build_scene(1) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=0))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     clusters = perceive(cloud).clusters
     painted = [replace(c, colors=np.tile([1.0, 0.0, 1.0], (len(c), 1))) for c in clusters]
     assert UNKNOWN not in label_clusters(clusters)[0]

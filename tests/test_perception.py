@@ -181,12 +181,12 @@ def test_bad_input_names_the_parameter(call, field):
 
 @pytest.fixture(scope="module")
 def world_clouds():
-    from workbook.camera import frame_to_cloud
+    from workbook.camera import Camera, frame_to_cloud
     from workbook.scene import build_scene
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
-            clouds[world] = frame_to_cloud(scene.camera().render(seed=0))
+            clouds[world] = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     return clouds
 
 
@@ -240,12 +240,12 @@ def test_stages_record_point_counts_and_times(world_clouds, monkeypatch):
 
 
 def test_nothing_on_the_table_is_an_empty_result_with_a_warning(tmp_path):
-    from workbook.camera import frame_to_cloud
+    from workbook.camera import Camera, frame_to_cloud
     from workbook.scene import build_scene
     world = tmp_path / "empty.yaml"
     world.write_text("name: empty\ntest_scene_num: 0\nobjects: []\n")
     with build_scene(world) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=0))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     with pytest.warns(UserWarning, match="nothing found on the table"):
         result = perceive(cloud)
     assert result.clusters == [] and result.centroids.shape == (0, 3)

@@ -364,7 +364,8 @@ def test_pick_params_are_frozen_and_refuse_bad_values_naming_the_field():
     with pytest.raises(AttributeError):
         params.lift = 0.2
     for bad, name in ((dict(max_attempts=0), "max_attempts"), (dict(lift=-0.1), "lift"),
-                      (dict(settle_steps=3000), "settle_steps"), (dict(grasp=None), "grasp")):
+                      (dict(settle_steps=3000), "settle_steps"), (dict(grasp=None), "grasp"),
+                      (dict(transit_z="high"), "transit_z"), (dict(rest_speed=float("nan")), "rest_speed")):
         with pytest.raises(WorkbookError) as caught:
             PickParams(**bad)
         assert caught.value.field == name

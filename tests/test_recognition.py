@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from workbook.camera import frame_to_cloud
+from workbook.camera import Camera, frame_to_cloud
 from workbook.catalogue import load_catalogue
 from workbook.errors import WorkbookError
 from workbook.recognition import grade, load_requests, place_slot, plan_requests, recognize, write_requests
@@ -21,7 +21,7 @@ def recognitions():
     out = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
-            cloud = frame_to_cloud(scene.camera().render(seed=0))
+            cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
         out[world] = recognize(cloud)
     return out
 

@@ -5,7 +5,7 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from workbook.camera import NO_NOISE, frame_to_cloud
+from workbook.camera import NO_NOISE, Camera, frame_to_cloud
 from workbook.scene import build_scene
 from workbook.worlds import load_world
 
@@ -71,7 +71,7 @@ def test_a_mesh_object_behaves_like_a_primitive(tmp_path):
           - {name: crate, pose: [0.6, -0.1, 0.61, 0.5]}
         """))
     with build_scene(world, cat) as scene:
-        cloud = frame_to_cloud(scene.camera().render(noise=NO_NOISE))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(noise=NO_NOISE))
         for name, y in (("duck", 0.1), ("crate", -0.1)):
             spec = scene.specs[name]
             assert np.linalg.norm(scene.object_pose(name)[0] - [0.6, y, 0.61]) < 0.01, name

@@ -152,7 +152,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
 
     import pybullet as pb
 
-    from .camera import Lighting, frame_to_cloud
+    from .camera import Camera, Lighting, frame_to_cloud
     from .features import cluster_normals
     from .perception import PerceptionParams, perceive
     from .scene import aabb_corners, object_body
@@ -175,7 +175,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
             scene.step(config.settle)
-        camera = scene.camera(torso=rng.uniform(*config.torso)) if config.mode == "table" else scene.camera()
+        camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso)) if config.mode == "table" else Camera.from_scene(scene)
         corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=0.4)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)

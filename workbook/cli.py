@@ -152,7 +152,7 @@ def cmd_catalogue(args) -> dict:
 
 
 def cmd_perceive(args) -> dict:
-    from .camera import frame_to_cloud
+    from .camera import Camera, frame_to_cloud
     from .cloud import NOISE
     from .perception import PerceptionParams, match_clusters, perceive
     from .plots import plot_frame_and_cloud, save_figure
@@ -164,7 +164,7 @@ def cmd_perceive(args) -> dict:
     with build_scene(args.world, args.catalogue, gui=args.gui) as scene:
         timings["build_ms"] = 1000 * (time.perf_counter() - t0)
         t0 = time.perf_counter()
-        frame = scene.camera().render(seed=args.seed)
+        frame = Camera.from_scene(scene).render(seed=args.seed)
         timings["render_ms"] = 1000 * (time.perf_counter() - t0)
         t0 = time.perf_counter()
         cloud = frame_to_cloud(frame)
@@ -249,7 +249,7 @@ def cmd_train(args) -> dict:
 
 
 def cmd_recognize(args) -> dict:
-    from .camera import frame_to_cloud
+    from .camera import Camera, frame_to_cloud
     from .catalogue import load_catalogue
     from .classifier import DEFAULT_MODEL, load_model
     from .perception import match_clusters
@@ -265,7 +265,7 @@ def cmd_recognize(args) -> dict:
     out = Path(args.out) / f"output_{world.test_scene_num}.yaml"
     t0 = time.perf_counter()
     with build_scene(world, catalogue) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=args.seed))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=args.seed))
     rec = recognize(cloud, model, card)
     requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
     write_requests(requests, out)

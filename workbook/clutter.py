@@ -1,7 +1,9 @@
-"""Seeded random clutter: how recognition fares as objects hide each other.
+"""Seeded random clutter: how recognition fares as objects hide each other,
+and how the PR2 picks them.
 
     records = run_clutter(scenes=50, seed=0)      # one record per placed object
     table = accuracy_by_visibility(records)
+    summary = run_clutter_picks(scenes=6)         # the same scenes, picked and placed
 
 Each scene holds 3 to 8 catalogue objects at random places and yaws on the
 main table (a quarter of them lying on a side), placed one by one so that no
@@ -12,6 +14,10 @@ is the number of its pixels in the scene's segmentation buffer over the
 number it has when rendered alone from the same camera. Each scene is
 perceived and recognised as a test world is; an object counts as labelled
 correctly when the cluster made mostly of its points gets its name.
+
+The pick experiment (`clutter_pick_scene`) uses the ground truth only to
+judge: which objects the open gripper could take as they lie, and within
+reach, and whether each ended in the right box.
 """
 from __future__ import annotations
 
@@ -168,7 +174,7 @@ def _true_grasp_axes(spec, quaternion):
 def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=None, assist: bool = False,
                        params: PickParams = PickParams()) -> list:
     """Scene `index` of the clutter series `seed` (the same scenes as
-    `workbook.clutter`), now with the PR2: objects on the robot's left go to
+    `clutter_scene`), now with the PR2: objects on the robot's left go to
     the left (red) box, the others to the right (green). Returns one record
     per placed object: whether it was recognised, whether it can be picked
     (narrow enough for the open gripper as it lies, and a top grasp at its

@@ -16,6 +16,13 @@ from .errors import WorkbookError
 from .robot_model import FINGER_PAD
 
 
+def check_at_least(params, name: str, low: float, expected: str):
+    """Refuse `params.name` unless it is a real number (not a bool, not NaN) >= `low`: a WorkbookError naming it."""
+    value = getattr(params, name)
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not value >= low:
+        raise WorkbookError(f"expected {expected}, got {value!r}", field=name)
+
+
 @dataclass(frozen=True)
 class GraspParams:
     """The grasps' geometry, validated when made.
@@ -41,9 +48,9 @@ class GraspParams:
 
     def __post_init__(self):
         for name in ("depth", "finger_clearance", "max_opening", "preshape", "pad_half_length", "top_slice"):
-            if not getattr(self, name) >= 0:
-                raise WorkbookError(f"expected a length >= 0 m, got {getattr(self, name)!r}", field=name)
-        if not 0 <= self.off_centre <= 1:
+            check_at_least(self, name, 0.0, "a length >= 0 m")
+        check_at_least(self, "off_centre", 0.0, "a share from 0 to 1")
+        if self.off_centre > 1:
             raise WorkbookError(f"expected a share from 0 to 1, got {self.off_centre!r}", field="off_centre")
 
     def opening(self, width: float) -> float:

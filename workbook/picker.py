@@ -21,7 +21,7 @@ import pybullet as pb
 from .camera import Camera, frame_to_cloud
 from .errors import WorkbookError
 from .failures import Failure, FailureKind
-from .grasps import Grasp, GraspParams, ObjectBox, grasp_candidates, object_box
+from .grasps import Grasp, GraspParams, ObjectBox, check_at_least, grasp_candidates, object_box
 from .motions import ArmMotions
 from .perception import perceive
 from .planning import Held, Planner, perception_map
@@ -41,17 +41,19 @@ class PickParams:
     close_margin: metres of clearance demanded near the grasp (approach and lift).
     place_clearance: metres between the held object's bottom and the box's rim when released.
     max_attempts: tries per request, each from a fresh view, before it is reported (count).
-    transit_z: metres: the tool travels between table and boxes at least this high,
-    transit_above_table: and at least this far (m) above the table it picks from.
+    transit_z, transit_above_table: the tool travels between table and boxes at
+        least transit_z metres high and transit_above_table metres above the
+        table it picks from.
     plan_iterations: RRT-Connect samples of one search (count; see `Planner.plan`;
         the worlds' picks need at most about 250).
     ik_tries: IK solutions tried for each grasp's pre-grasp (count).
     release_searches: carry paths planned in the search for a way into the box,
         over all places and turns (count; the worlds' picks need one).
-    settle_steps, settle_max_steps: simulated steps everything settles before a
-        run is judged, at least (240: 1 s) and at most (2400: 10 s) while any object
-    rest_speed: moves faster than this (m/s)
-    rest_spin: or turns faster than this (rad/s).
+    settle_steps, settle_max_steps: simulated steps (of scene.TIME_STEP) the
+        physics runs before a run is judged: at least settle_steps (240: 1 s),
+        then while any object still moves, up to settle_max_steps (2400: 10 s).
+    rest_speed, rest_spin: an object moves while faster than rest_speed (m/s)
+        or turning faster than rest_spin (rad/s).
     contact_distance: metres: bodies this close or closer touch, for the judge.
     """
 
@@ -77,8 +79,7 @@ class PickParams:
             raise WorkbookError(f"expected a GraspParams, got {type(self.grasp).__name__}", field="grasp")
         for name in ("pre_grasp", "lift", "close_margin", "place_clearance", "transit_z", "transit_above_table",
                      "rest_speed", "rest_spin", "contact_distance"):
-            if not getattr(self, name) >= 0:
-                raise WorkbookError(f"expected a number >= 0, got {getattr(self, name)!r}", field=name)
+            check_at_least(self, name, 0.0, "a number >= 0")
         for name in ("max_attempts", "plan_iterations", "ik_tries", "release_searches", "settle_steps",
                      "settle_max_steps"):
             value = getattr(self, name)

@@ -259,7 +259,7 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
     the one at the pick pose, whether the arm and box match its group, and
     the pick pose's distance (m) from the centre of the object's visible
     points (rendered with `seed`)."""
-    from .camera import frame_to_cloud
+    from .camera import Camera, frame_to_cloud
     from .catalogue import Catalogue, load_catalogue
     from .scene import build_scene
     from .worlds import load_world, world_pick_list
@@ -269,7 +269,7 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
     requests = load_requests(path, catalogue, world_spec.test_scene_num)
     boxes = {b.group: b for b in world_spec.boxes}
     with build_scene(world_spec, catalogue) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=seed))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=seed))
     centres = {n: cloud.centre_of(n) for n, k in cloud.label_counts().items() if k}
     rows = []
     by_name = {r["object_name"]: r for r in requests}

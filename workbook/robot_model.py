@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .catalogue import DATA_DIR
+from .yamlio import atomic_write_text
 
 URDF_PATH = DATA_DIR / "pr2.urdf"
 ARMS = ("left", "right")
@@ -208,7 +209,6 @@ def _arm(side: str) -> list:
 
 def write_urdf(path: Path = URDF_PATH) -> Path:
     """Write the URDF (atomically) to `path`, by default `data/pr2.urdf`."""
-    from .yamlio import atomic_write_text
     atomic_write_text(Path(path), make_urdf())
     return Path(path)
 

@@ -2,7 +2,7 @@
 `workbook.robot`) and the catalogue objects at their poses, settled by physics.
 
     with build_scene(3) as scene:          # DIRECT (no window) by default
-        frame = scene.camera().render()    # see workbook.camera
+        frame = Camera.from_scene(scene).render()   # workbook.camera
 
 Object origins are the centre of each object's footprint (see
 `workbook.catalogue`); `Scene.object_pose(name)` gives that origin, not the
@@ -99,11 +99,6 @@ class Scene:
             pb.stepSimulation(physicsClientId=self.client)
             for hook in self.hooks:
                 hook()
-
-    def camera(self, **kwargs):
-        """The RGB-D camera on the robot's torso (see workbook.camera.Camera)."""
-        from .camera import Camera
-        return Camera.from_scene(self, **kwargs)
 
 
 def _quat(roll=0.0, pitch=0.0, yaw=0.0):

@@ -81,13 +81,13 @@ def turn_base(scene, yaw: float, *, tolerance: float = 0.002, max_seconds: float
 def look_around(scene, yaws=LOOK_YAWS, seed: int = 0) -> list:
     """Turn the base to each of `yaws` in turn and take a frame there; returns
     one View per yaw (noise seeds seed, seed + 1, ...)."""
-    from .camera import frame_to_cloud
+    from .camera import Camera, frame_to_cloud
     if scene.robot is None:
         raise WorkbookError("looking around needs the robot: build the scene with robot=True")
     views = []
     for i, yaw in enumerate(yaws):
         reached = turn_base(scene, yaw)
-        frame = scene.camera(base_yaw=reached).render(seed=seed + i)
+        frame = Camera.from_scene(scene, base_yaw=reached).render(seed=seed + i)
         views.append(View(reached, frame, frame_to_cloud(frame)))
     return views
 
