@@ -58,7 +58,7 @@ def baseline_check(planner, side, q, bodies) -> bool:
     for body in list(planner.furniture.values()) + bodies:
         if any(c[3] in arm for c in pb.getClosestPoints(robot.body, body, planner.margin, physicsClientId=planner.client)):
             return False
-    _, self_pairs = planner._links(side)     # the same self-collision pairs as ours
+    _, self_pairs = planner.arm_pairs[side]     # the same self-collision pairs as ours
     return not any(pb.getClosestPoints(robot.body, robot.body, 0.0, linkIndexA=a, linkIndexB=b,
                                        physicsClientId=planner.client) for a, b in self_pairs)
 

@@ -114,7 +114,7 @@ class Planner:
         self.map_bodies: dict = {}      # name -> list of body ids
         self.map_voxels: dict = {}      # name -> (M, 3) voxel centres, metres
         self._aabbs: dict = {}          # static body id -> (lo (3,), hi (3,)), found on first use
-        self._link_cache: dict = {}     # side -> (arm links, self-collision link pairs), found on first use
+        self.arm_pairs = {side: self._arm_links(side) for side in ARMS}   # side -> (arm links, self-collision pairs)
         self.held: Held | None = None
         self._held_body = None
         self.checks = 0
@@ -175,16 +175,15 @@ class Planner:
             self.robot.set_fingers(side, robot.gripper_opening(side))
 
     # -- checks ---------------------------------------------------------------------------------
-    def _links(self, side):
-        if side not in self._link_cache:
-            r = self.robot
-            arm = r.arm_links(side)
-            free = [r.links[f"{side}_{name}_link"] for name in _SHOULDER_LINKS]
-            other = "right" if side == "left" else "left"
-            # the moving arm against the robot's body and against the whole other arm (which waits where it is)
-            body = [r.links[name] for name in _BODY_LINKS] + r.arm_links(other)
-            self._link_cache[side] = (arm, [(a, b) for a in arm if a not in free for b in body])
-        return self._link_cache[side]
+    def _arm_links(self, side):
+        """(the links of arm `side`, the (arm link, body link) pairs checked for self-collision)."""
+        r = self.robot
+        arm = r.arm_links(side)
+        free = [r.links[f"{side}_{name}_link"] for name in _SHOULDER_LINKS]
+        other = "right" if side == "left" else "left"
+        # the moving arm against the robot's body and against the whole other arm (which waits where it is)
+        body = [r.links[name] for name in _BODY_LINKS] + r.arm_links(other)
+        return arm, [(a, b) for a in arm if a not in free for b in body]
 
     def collisions(self, side: str, q, ignore=(), margin: float | None = None) -> list:
         """Names of what the robot (and the held object) would touch, within
@@ -195,7 +194,7 @@ class Planner:
         r = self.robot
         r.set_arm(side, q)
         self.checks += 1
-        arm, self_pairs = self._links(side)
+        arm, self_pairs = self.arm_pairs[side]
         obstacles = [(name, body) for name, body in self.furniture.items()]
         obstacles += [(name, body) for name, bodies in self.map_bodies.items() for body in bodies]
         hits = []
