@@ -390,3 +390,19 @@ def test_failures_render_as_the_reports_text_and_only_an_empty_view_ends_a_reque
     assert str(Failure(FailureKind.SLIPPED)) == "grasp slipped"
     assert json.dumps({"failure": Failure(FailureKind.DROPPED)}, default=str) == '{"failure": "dropped on the way"}'
     assert {k for k in FailureKind if k.ends_request} == {FailureKind.NO_CLUSTERS, FailureKind.MOVED}
+
+
+def test_the_plan_carries_its_transit_height_and_the_picker_keeps_no_plan_state():
+    params = PickParams()
+    with build_scene(1) as scene:
+        picker = Picker(scene, params=params)
+        try:
+            before = set(vars(picker))
+            planned = picker.plan_pick("right", scene.object_pose("biscuits")[0] + [0, 0, 0.05])
+            assert set(vars(picker)) == before                       # nothing new set on the picker by planning
+        finally:
+            picker.close()
+    assert planned.failure is None and planned.grasp is not None and planned.path
+    table_z = float(np.median(planned.perception.table.points[:, 2]))
+    assert planned.transit == pytest.approx(max(params.transit_z, table_z + params.transit_above_table))
+    assert planned.transit > 0.95                                    # the table (0.61 m) sets it, 0.35 m above it
