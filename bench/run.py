@@ -31,8 +31,10 @@ import numpy as np
 import pybullet as pb
 
 from workbook import quick
-from workbook.pick import Picker, run_world
+from workbook.picker import Picker
+from workbook.planning import perception_map
 from workbook.scene import build_scene
+from workbook.sorting import run_world
 
 BUDGET_S = 180.0
 
@@ -56,7 +58,7 @@ def baseline_check(planner, side, q, bodies) -> bool:
     for body in list(planner.furniture.values()) + bodies:
         if any(c[3] in arm for c in pb.getClosestPoints(robot.body, body, planner.margin, physicsClientId=planner.client)):
             return False
-    _, self_pairs = planner._links(side)     # the same self-collision pairs as ours
+    _, self_pairs = planner.arm_pairs[side]     # the same self-collision pairs as ours
     return not any(pb.getClosestPoints(robot.body, robot.body, 0.0, linkIndexA=a, linkIndexB=b,
                                        physicsClientId=planner.client) for a, b in self_pairs)
 
@@ -81,7 +83,7 @@ def main(argv=None):
         perception, _ = picker.look()
         planner = picker.planner
         planner.sync(picker.robot)
-        planner.set_map(*picker.collision_clouds(perception, planner.voxel))
+        planner.set_map(*perception_map(perception, planner.voxel))
         bodies = per_voxel_bodies(planner)
         rng = np.random.default_rng(0)
         side = "left"

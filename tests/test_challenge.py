@@ -10,7 +10,7 @@ from workbook.card import novelty_path
 from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, nearest_reference
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig
-from workbook.pick import run_scene
+from workbook.sorting import run_scene
 from workbook.recognition import default_classifier
 from workbook.scene import build_scene
 from workbook.survey import LOOK_YAWS, fuse, look_around, object_tables, perceive_tables, table_params
@@ -109,11 +109,11 @@ def test_nearest_reference_is_the_smallest_distance_to_a_reference_of_the_same_l
 
 
 def test_a_known_object_in_strange_colours_is_unknown():
-    from workbook.camera import frame_to_cloud
+    from workbook.camera import Camera, frame_to_cloud
     from workbook.features import GridNormals
     from workbook.perception import perceive
     with build_scene(1) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=0))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     clusters = perceive(cloud, normals=GridNormals()).clusters
     painted = [replace(c, colors=np.tile([1.0, 0.0, 1.0], (len(c), 1))) for c in clusters]
     assert UNKNOWN not in default_classifier().label(clusters)[0]

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from workbook import recognition
-from workbook.camera import frame_to_cloud
+from workbook.camera import Camera, frame_to_cloud
 from workbook.card import card_path, novelty_path
 from workbook.catalogue import load_catalogue
 from workbook.classifier import DEFAULT_MODEL, fit_novelty, load_model, make_model, save_model
@@ -28,7 +28,7 @@ def recognitions():
     out = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
-            cloud = frame_to_cloud(scene.camera().render(seed=0))
+            cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
         out[world] = recognize(cloud)
     return out
 
@@ -162,7 +162,7 @@ def test_recognize_cli_json_and_grade_cli(tmp_path):
 def test_recognize_labels_what_perception_found_as_it_labels_the_cloud():
     # pick.py's several-table branch hands recognize() what perception found; the answer must be the cloud's
     with build_scene(2) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=0))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     from_cloud = recognize(cloud)
     found = perceive(cloud)
     from_found = recognize(found)

@@ -152,9 +152,9 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
 
     import pybullet as pb
 
-    from .camera import Lighting, frame_to_cloud
+    from .camera import Camera, Lighting, frame_to_cloud
     from .features import GridNormals, cluster_normals
-    from .scene import _object_body, aabb_corners
+    from .scene import aabb_corners, object_body
     from .worlds import Placement
     from .writeup_order import STAGES, perceive_in_order
 
@@ -171,12 +171,12 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     else:
         origin, quat = _random_pose(rng, spec, config, scene.world.tables["main"].height)
     rpy = pb.getEulerFromQuaternion(quat)
-    body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
+    body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
     try:
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
             scene.step(config.settle)
-        camera = scene.camera(torso=rng.uniform(*config.torso)) if config.mode == "table" else scene.camera()
+        camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso)) if config.mode == "table" else Camera.from_scene(scene)
         corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=0.4)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)

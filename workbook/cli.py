@@ -152,7 +152,7 @@ def cmd_catalogue(args) -> dict:
 
 
 def cmd_perceive(args) -> dict:
-    from .camera import frame_to_cloud
+    from .camera import Camera, frame_to_cloud
     from .cloud import NOISE
     from .features import GridNormals
     from .perception import PerceptionParams, match_clusters, perceive
@@ -165,7 +165,7 @@ def cmd_perceive(args) -> dict:
     with build_scene(args.world, args.catalogue, gui=args.gui) as scene:
         timings["build_ms"] = 1000 * (time.perf_counter() - t0)
         t0 = time.perf_counter()
-        frame = scene.camera().render(seed=args.seed)
+        frame = Camera.from_scene(scene).render(seed=args.seed)
         timings["render_ms"] = 1000 * (time.perf_counter() - t0)
         t0 = time.perf_counter()
         cloud = frame_to_cloud(frame)
@@ -252,7 +252,7 @@ def cmd_train(args) -> dict:
 
 
 def cmd_recognize(args) -> dict:
-    from .camera import frame_to_cloud
+    from .camera import Camera, frame_to_cloud
     from .catalogue import load_catalogue
     from .classifier import DEFAULT_MODEL, load_model
     from .perception import match_clusters
@@ -268,7 +268,7 @@ def cmd_recognize(args) -> dict:
     out = Path(args.out) / f"output_{world.test_scene_num}.yaml"
     t0 = time.perf_counter()
     with build_scene(world, catalogue) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=args.seed))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=args.seed))
     rec = recognize(cloud, classifier)
     requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
     write_requests(requests, out)
@@ -342,7 +342,9 @@ def cmd_run(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
     classifier = load_model(args.model or DEFAULT_MODEL)
     card_matches_catalogue(classifier.card, catalogue)
-    from .pick import run_clutter_picks, run_world   # the robot's modules, once the inputs are known good
+    from .clutter import run_clutter_picks   # the robot's modules, once the inputs are known good
+    from .picker import PickParams
+    from .sorting import run_world
     if args.attempts < 1:
         raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
     if args.seed < 0:
@@ -367,7 +369,7 @@ def cmd_run(args) -> dict:
     for w in worlds:   # every world and its pick list checked before the first one runs
         world_pick_list(load_world(w), catalogue)
     reports = [run_world(w, catalogue=catalogue, classifier=classifier, seed=args.seed, assist=args.assist,
-                         max_attempts=args.attempts, out_dir=args.out, gui=args.gui, progress=not args.json)
+                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui, progress=not args.json)
                for w in worlds]
     total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
              "requested": sum(r["requested"] for r in reports),

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .camera import frame_to_cloud
+from .camera import Camera, frame_to_cloud
 from .card import card_path
 from .catalogue import NAME_RULE, Catalogue, is_number, load_catalogue, valid_name
 from .classifier import DEFAULT_MODEL, Classifier, load_model
@@ -244,7 +244,7 @@ def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
     requests = load_requests(path, catalogue, world_spec.test_scene_num)
     boxes = {b.group: b for b in world_spec.boxes}
     with build_scene(world_spec, catalogue) as scene:
-        cloud = frame_to_cloud(scene.camera().render(seed=seed))
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=seed))
     centres = {n: cloud.centre_of(n) for n, k in cloud.label_counts().items() if k}
     rows = []
     by_name = {r["object_name"]: r for r in requests}

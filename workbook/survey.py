@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pybullet as pb
 
-from .camera import frame_to_cloud
+from .camera import Camera, frame_to_cloud
 from .cloud import Cloud
 from .errors import WorkbookError
 from .features import FeatureConfig
@@ -78,7 +78,7 @@ def look_around(scene, yaws=LOOK_YAWS, seed: int = 0) -> list:
     views = []
     for i, yaw in enumerate(yaws):
         reached = turn_base(scene, yaw)
-        frame = scene.camera(base_yaw=reached).render(seed=seed + i)
+        frame = Camera.from_scene(scene, base_yaw=reached).render(seed=seed + i)
         views.append(View(reached, frame, frame_to_cloud(frame)))
     return views
 
