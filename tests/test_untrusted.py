@@ -709,6 +709,23 @@ def test_corrupt_capture_folders_are_refused_by_train(tmp_path, capfd, tiny_capt
     assert_refused(rc, stdout, err, [chunk.name, "unreadable capture chunk"], out_dir=tmp_path / "g")
 
 
+def test_a_temporary_file_a_killed_chunk_write_left_is_not_read(tmp_path, tiny_capture):
+    from workbook.capture import chunk_files, load_capture
+    before = load_capture(tiny_capture)
+    d = tmp_path / "cap"
+    shutil.copytree(tiny_capture, d)
+    chunk = sorted((d / "chunks").glob("*.npz"))[0]
+    # The names atomic_write's mkstemp gives a chunk being written: hidden, beside it, ending in .npz.
+    (d / "chunks" / f".{chunk.stem}.k3j2x9.npz").write_bytes(chunk.read_bytes()[:100])   # cut by a SIGKILL
+    (d / "chunks" / f".{chunk.stem}.a1b2c3.npz").write_bytes(chunk.read_bytes())         # whole, not renamed yet
+    assert len(list((d / "chunks").glob("*.npz"))) == len(list((tiny_capture / "chunks").glob("*.npz"))) + 2
+    assert [p.name for p in chunk_files(d, before["names"])] == \
+        [p.name for p in chunk_files(tiny_capture, before["names"])]
+    after = load_capture(d)
+    assert after["hash"] == before["hash"] and len(after["clusters"]) == len(before["clusters"])
+    np.testing.assert_array_equal(after["labels"], before["labels"])
+
+
 def test_capture_checks_its_arguments_before_writing(tmp_path, capfd):
     out = tmp_path / "cap"
     for argv in (["--workers", "0"], ["--seed", "-1"], ["--samples-per-object", "0"],
@@ -720,11 +737,11 @@ def test_capture_checks_its_arguments_before_writing(tmp_path, capfd):
 # --- one place for errors --------------------------------------------------------------------
 
 def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
-    import workbook.cli as cli
+    import workbook.cli_perception as commands
 
     def broken(args):
         raise RuntimeError("something\nbroke")
-    monkeypatch.setattr(cli, "cmd_catalogue", broken)
+    monkeypatch.setattr(commands, "cmd_catalogue", broken)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
     captured = capfd.readouterr()
@@ -736,13 +753,13 @@ def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
 
 
 def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, capfd):
-    import workbook.cli as cli
+    import workbook.cli_perception as commands
 
     def noisy(args):
         os.write(1, b"WARNING from C\n")
         print("a Python print")
         return {"ok": 1}
-    monkeypatch.setattr(cli, "cmd_catalogue", noisy)
+    monkeypatch.setattr(commands, "cmd_catalogue", noisy)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 0
     captured = capfd.readouterr()
@@ -751,8 +768,8 @@ def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, cap
 
 
 def test_a_value_that_is_not_json_is_never_printed_as_json(monkeypatch, capfd):
-    import workbook.cli as cli
-    monkeypatch.setattr(cli, "cmd_catalogue", lambda args: {"x": float("nan")})
+    import workbook.cli_perception as commands
+    monkeypatch.setattr(commands, "cmd_catalogue", lambda args: {"x": float("nan")})
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
     assert capfd.readouterr().out == ""

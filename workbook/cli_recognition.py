@@ -1,0 +1,109 @@
+"""The CLI's recognition commands: recognize, grade, clutter."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+
+from .camera import Camera, frame_to_cloud
+from .catalogue import load_catalogue
+from .classifier import DEFAULT_MODEL, load_model
+from .cli_common import backend, cluster_options, table
+from .clutter import accuracy_by_visibility, run_clutter
+from .perception import match_clusters
+from .plots import save_figure
+from .plots_recognition import plot_visibility
+from .recognition import ORIGINAL_TOLERANCE, card_matches_catalogue, grade, plan_requests, recognize, write_requests
+from .scene import build_scene
+from .worlds import load_world, world_pick_list
+
+
+def add_parsers(sub, common) -> None:
+    """The recognize, grade and clutter commands, on `sub` (argparse subparsers)."""
+    p = sub.add_parser("recognize", parents=[common], help="recognise a world's objects and write output_N.yaml")
+    p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
+    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
+    p.add_argument("--out", default="out", help="folder for output_N.yaml (default out/)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.set_defaults(func=cmd_recognize)
+    p = sub.add_parser("grade", parents=[common], help="grade a requests file against a world's ground truth")
+    p.add_argument("file", help="an output_N.yaml")
+    p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
+    p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the render the visible points come from")
+    p.set_defaults(func=cmd_grade)
+    p = sub.add_parser("clutter", parents=[common], help="recognition accuracy against occlusion on random scenes")
+    p.add_argument("--scenes", type=int, default=50, help="how many scenes (default 50)")
+    p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
+    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
+    cluster_options(p)
+    p.set_defaults(func=cmd_clutter)
+
+
+def cmd_recognize(args) -> dict:
+    catalogue = load_catalogue(args.catalogue)
+    world = load_world(args.world)
+    pick_list = world_pick_list(world, catalogue, args.pick_list)
+    model, card = load_model(args.model or DEFAULT_MODEL)
+    card_matches_catalogue(card, catalogue)
+    out = Path(args.out) / f"output_{world.test_scene_num}.yaml"
+    t0 = time.perf_counter()
+    with build_scene(world, catalogue) as scene:
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=args.seed))
+    rec = recognize(cloud, model, card)
+    requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
+    write_requests(requests, out)
+    seconds = time.perf_counter() - t0
+    truth = [m.object for m in match_clusters(rec.perception, cloud)]
+    clusters = [{"label": label, "confidence": round(float(c), 4), "centroid": [round(float(v), 4) for v in xyz],
+                 "ground_truth": t} for label, c, xyz, t in zip(rec.labels, rec.confidence, rec.centroids, truth)]
+    result = {"world": world.name, "file": str(out), "clusters": clusters,
+              "requests": [{"object": r["object_name"], "arm": r["arm_name"]} for r in requests["object_list"]],
+              "not_found": requests["not_found"], "seconds": round(seconds, 2)}
+    if not args.json:
+        print(table([[i, c["label"], f"{c['confidence']:.2f}", c["ground_truth"] or "-",
+                       "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")"] for i, c in enumerate(clusters)],
+                     ["cluster", "label", "confidence", "ground truth", "centroid (m)"]))
+        print(f"{len(requests['object_list'])} requests written to {out}"
+              + (f"; not found: {', '.join(requests['not_found'])}" if requests["not_found"] else ""))
+    return result
+
+
+def cmd_grade(args) -> dict:
+    report = grade(args.file, args.world, seed=args.seed, catalogue=args.catalogue, pick_list=args.pick_list)
+    if not args.json:
+        yes = {True: "yes", False: "NO", None: "-"}
+        print(table([[r["object"], yes[r.get("label_correct")] if r["requested"] else "not requested",
+                       yes[r.get("arm_correct")], yes[r.get("box_correct")],
+                       "-" if r.get("pick_error_cm") is None else f"{r['pick_error_cm']:.1f}"] for r in report["rows"]],
+                     ["object", "label", "arm", "box", "pick error (cm)"]))
+        s = report["summary"]
+        bar = f" (the original's pass bar here: {s['original_bar']:.0%})" if s["original_bar"] else ""
+        print(f"original grading (label right, pick within {100 * ORIGINAL_TOLERANCE:.0f} cm): "
+              f"{s['original_score']:.0%}{bar}")
+        print(f"strict grading (label, arm and box right, pick within 2 cm): {s['strict_score']:.0%}")
+    return report
+
+
+def cmd_clutter(args) -> dict:
+    _, card = load_model(args.model or DEFAULT_MODEL)   # checked here, before any worker loads it
+    card_matches_catalogue(card, load_catalogue(args.catalogue))
+    t0 = time.perf_counter()
+    records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json,
+                          backend=backend(args))
+    rows = accuracy_by_visibility(records)
+    seconds = time.perf_counter() - t0
+    if args.png:
+        fig = plot_visibility(records, rows)
+        save_figure(fig, args.png)
+        plt.close(fig)
+    if not args.json:
+        print(table([[f"{100 * r['from']:.0f}-{100 * r['to']:.0f}%" + (" (all at least 50%)" if r.get("summary") else ""),
+                       r["objects"], r["correct"], "-" if r["accuracy"] is None else f"{r['accuracy']:.1%}"]
+                      for r in rows], ["visible", "objects", "labelled correctly", "accuracy"]))
+        print(f"{args.scenes} scenes of series {args.seed}, {len(records)} objects, in {seconds:.0f} s"
+              + (f"; plot in {args.png}" if args.png else ""))
+    return {"scenes": args.scenes, "seed": args.seed, "rows": rows, "records": records, "seconds": round(seconds, 1)}

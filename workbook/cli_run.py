@@ -1,0 +1,130 @@
+"""The CLI's main job and its teaching tool: run (the PR2 sorts the worlds) and
+grade-notebooks (a class's submitted notebooks, issue 18)."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from .catalogue import load_catalogue
+from .classifier import DEFAULT_MODEL, load_model
+from .cli_common import backend, cluster_options, jsonable, table
+from .errors import WorkbookError
+from .grading import grade_notebooks, rows_to_csv
+from .pick import run_clutter_picks, run_world
+from .recognition import card_matches_catalogue
+from .worlds import load_world, world_pick_list
+from .yamlio import atomic_write_text
+
+
+def add_parsers(sub, common) -> None:
+    """The run and grade-notebooks commands, on `sub` (argparse subparsers)."""
+    p = sub.add_parser("run", parents=[common],
+                       help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
+    p.add_argument("--world", default="all", help="1, 2, 3, all, challenge or a world YAML file (default all)")
+    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--out", default="out", help="folder for output_N.yaml, snapshots and run_report.json")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the planner (default 0)")
+    p.add_argument("--attempts", type=int, default=3, help="tries per object before it is reported (default 3)")
+    p.add_argument("--assist", action="store_true",
+                   help="grasp assist: fix an object to the hand once both fingers touch it (off by default)")
+    p.add_argument("--clutter", type=int, default=0, metavar="N",
+                   help="instead: pick-and-place on N random clutter scenes and print the success rate")
+    p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
+    p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    cluster_options(p)
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("grade-notebooks", parents=[common],
+                       help="run and grade every exercise of a folder of submitted notebooks, one kernel each")
+    p.add_argument("folder", metavar="DIR", help="folder of submitted notebooks (*.ipynb)")
+    p.add_argument("--csv", metavar="FILE", default=None, help="write the scores here (one row per notebook and exercise)")
+    p.add_argument("--cell-timeout", type=float, default=60.0, help="seconds each cell may run (default 60)")
+    p.add_argument("--notebook-timeout", type=float, default=600.0,
+                   help="seconds a whole notebook may take before it is stopped (default 600)")
+    p.add_argument("--cells", choices=("exercises", "all"), default="exercises",
+                   help="run the setup cell's imports and the exercise cells only (default), or every cell")
+    p.add_argument("--full", action="store_true", help="run the kernels in full mode (default: WORKBOOK_QUICK=1)")
+    p.add_argument("--jobs", type=int, default=1, help="notebooks graded at once (default 1)")
+    p.set_defaults(func=cmd_grade_notebooks)
+
+
+def cmd_run(args) -> dict:
+    catalogue = load_catalogue(args.catalogue)
+    model, card = load_model(args.model or DEFAULT_MODEL)
+    card_matches_catalogue(card, catalogue)
+    if args.attempts < 1:
+        raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
+    if args.seed < 0:
+        raise WorkbookError(f"expected a seed >= 0, got {args.seed}", field="--seed")
+    if args.workers == 0:
+        raise WorkbookError("expected a number of processes, or -1 for one per core, not 0", field="--workers")
+    if not args.clutter and (args.scheduler or args.local_cluster is not None):
+        raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
+                            else "--local-cluster")
+    t0 = time.perf_counter()
+    if args.clutter:
+        summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
+                                    assist=args.assist, progress=not args.json, workers=args.workers,
+                                    backend=backend(args))
+        if not args.json:
+            print(f"{args.clutter} clutter scenes of series {args.seed}: {summary['placed']} of "
+                  f"{summary['pickable']} recognised objects within reach placed in the right box "
+                  f"({summary['rate']:.1%}); {summary['recognised']} of {summary['objects']} recognised; "
+                  f"{time.perf_counter() - t0:.0f} s")
+        return summary
+    worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
+    for w in worlds:   # every world and its pick list checked before the first one runs
+        world_pick_list(load_world(w), catalogue)
+    reports = [run_world(w, catalogue=catalogue, model=model, card=card, seed=args.seed, assist=args.assist,
+                         max_attempts=args.attempts, out_dir=args.out, gui=args.gui, progress=not args.json)
+               for w in worlds]
+    total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
+             "requested": sum(r["requested"] for r in reports),
+             "knocked_off": sum(len(r["knocked_off"]) for r in reports),
+             "max_penetration_m": max(r["max_penetration_m"] for r in reports),
+             "seconds": round(time.perf_counter() - t0, 1)}
+    result = {"worlds": reports, "total": total, "assist": args.assist}
+    report_file = Path(args.out) / "run_report.json"
+    atomic_write_text(report_file, json.dumps(result, indent=2, default=jsonable) + "\n")
+    result["report"] = str(report_file)
+    if not args.json:
+        yes = {True: "yes", False: "NO", None: "-"}
+        for r in reports:
+            print(f"\n{r['world']}: {r['placed_correctly']} of {r['requested']} placed in the right box"
+                  f" ({r['seconds']:.0f} s); requests in {r['requests_file']}; snapshot {r['snapshot']}")
+            print(table([[row["object"], yes[row["label_correct"]], row["arm"], yes[row["placed"]],
+                           f"{row['seconds']:.1f}", row["attempts"], row["failure"] or ""] for row in r["rows"]],
+                         ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
+            if r["not_found"]:
+                print("not found: " + ", ".join(r["not_found"]))
+            unknown = [c["object"] or "?" for c in r["clusters"] if c["label"] == "unknown"]
+            if unknown:
+                print(f"{len(unknown)} clusters left alone as unknown (in truth: {', '.join(unknown)})")
+            if r["distractors_labelled"]:
+                print("distractors taken for catalogue objects: " + ", ".join(r["distractors_labelled"]))
+            if r["knocked_off"]:
+                print("knocked off the table: " + ", ".join(r["knocked_off"]))
+        print(f"\nall: {total['placed_correctly']} of {total['requested']} placed, {total['knocked_off']} knocked off, "
+              f"deepest penetration {100 * total['max_penetration_m']:.1f} cm, {total['seconds']:.0f} s"
+              + (" (grasp assist ON)" if args.assist else "") + f"; report in {report_file}")
+    return result
+
+
+def cmd_grade_notebooks(args) -> dict:
+    t0 = time.perf_counter()
+    done = (lambda name, rows: print(f"{name}: {sum(r['score'] for r in rows)} of {sum(r['points'] for r in rows)} "
+                                     f"points ({rows[0]['status']})", file=sys.stderr)) if not args.json else None
+    rows = grade_notebooks(args.folder, cell_timeout=args.cell_timeout, notebook_timeout=args.notebook_timeout,
+                           quick=not args.full, cells=args.cells, jobs=args.jobs, progress=done)
+    if args.csv:
+        atomic_write_text(Path(args.csv), rows_to_csv(rows))
+    result = {"folder": str(args.folder), "rows": rows, "csv": args.csv,
+              "notebooks": len({r["notebook"] for r in rows}), "seconds": round(time.perf_counter() - t0, 1)}
+    if not args.json:
+        print(table([[r["notebook"], r["exercise"] or "-", "yes" if r["passed"] else "NO", f"{r['score']}/{r['points']}",
+                       f"{r['seconds']:.1f}", r["status"], r["hint"]] for r in rows],
+                     ["notebook", "exercise", "passed", "points", "seconds", "status", "hint"]))
+        print(f"{result['notebooks']} notebooks graded in {result['seconds']:.0f} s"
+              + (f"; scores in {args.csv}" if args.csv else ""))
+    return result
