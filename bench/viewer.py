@@ -3,7 +3,7 @@
 Side by side in one process, alternating, on the same map (4 000 voxels of
 2 cm: a table top and a cluster), to a fresh meshcat server:
 
-* ours: `workbook.viewer.show_voxels`, every cube in one merged triangle
+* ours: `workbook.viewer_robot.show_voxels`, every cube in one merged triangle
   mesh, one message to the server;
 * baseline: one meshcat box per voxel (a set_object and a set_transform
   each), the plain way to draw them.
@@ -26,7 +26,8 @@ import time
 import numpy as np
 
 from workbook import quick
-from workbook.viewer import show_voxels, start_viewer
+from workbook.viewer import start_viewer
+from workbook.viewer_robot import show_voxels
 
 
 def the_map(voxels: int, size: float = 0.02) -> dict:
@@ -65,7 +66,7 @@ def main(argv=None):
     voxels, size = the_map(args.voxels), 0.02
     m = sum(len(v) for v in voxels.values())
     with contextlib.redirect_stdout(sys.stderr):   # meshcat prints its URL; --json keeps stdout for JSON
-        vis = start_viewer(new=True)
+        vis = start_viewer()
     ours_t, base_t = [], []
     for _ in range(args.repeats):
         t = time.perf_counter()

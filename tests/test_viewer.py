@@ -10,16 +10,19 @@ import pybullet as pb
 import pytest
 from conftest import headless_chromium
 
-from workbook.viewer import (Recorder, robot_link_transforms, robot_visuals, scene_paths, show_cloud,
-                             show_clusters, show_grasp, show_labels, show_object_box, show_points, show_robot,
-                             show_scene, show_voxels, start_viewer, update_robot, voxel_mesh)
+from workbook.errors import WorkbookError
+from workbook.palette import cluster_colour
+from workbook.viewer import (CAMERA_FOV_DEG, framing, scene_paths, show_cloud, show_clusters, show_labels, show_points,
+                             show_scene, start_viewer)
+from workbook.viewer_robot import (Recorder, robot_link_transforms, robot_visuals, show_grasp, show_object_box,
+                                   show_robot, show_voxels, update_robot, voxel_mesh)
 
 MAGENTA, CYAN = (1.0, 0.0, 1.0), (0.0, 1.0, 1.0)
 
 
 @pytest.fixture(scope="module")
 def vis():
-    return start_viewer(new=True)
+    return start_viewer()
 
 
 def test_helpers_put_their_objects_in_the_scene_tree(vis, world3):
@@ -271,7 +274,6 @@ def test_show_voxels_sends_one_geometry_for_thousands_of_voxels(vis):
     assert len(attributes["position"]["array"].data) == 24 * m * 3 * 4      # float32 x, y, z per vertex
     assert len(geometry["data"]["index"]["array"].data) == 12 * m * 3 * 4   # uint32 corners per triangle
     colours = np.frombuffer(attributes["color"]["array"].data, dtype=np.float32).reshape(-1, 3)
-    from workbook.viewer import cluster_colour
     np.testing.assert_allclose(colours[-1], cluster_colour(0), atol=1e-6)
 
 
@@ -296,7 +298,6 @@ def test_show_grasp_puts_the_pads_either_side_of_the_grasp_point(vis):
 
 def _in_view(points, target, eye, aspect):
     """Which (N, 3) points a camera at `eye` looking at `target` sees, with meshcat's field of view."""
-    from workbook.viewer import CAMERA_FOV_DEG
     forward = (target - eye) / np.linalg.norm(target - eye)
     right = np.cross(forward, [0, 0, 1.0])
     right /= np.linalg.norm(right)
@@ -311,7 +312,6 @@ def _in_view(points, target, eye, aspect):
 def test_framing_keeps_the_points_in_view_and_comes_as_near_as_it_can(direction):
     """frame_view's camera sees (nearly) all the points, looks along -direction,
     and is near: from 15% nearer, more of them fall outside the view."""
-    from workbook.viewer import framing
     rng = np.random.default_rng(3)
     points = rng.uniform([0.3, -0.45, 0.62], [0.9, 0.45, 0.85], (4000, 3))
     points = np.vstack([points, [[5.0, 5.0, 5.0]]])           # a far speck must not pull the camera back
@@ -322,3 +322,20 @@ def test_framing_keeps_the_points_in_view_and_comes_as_near_as_it_can(direction)
     nearer = target + 0.85 * (eye - target)
     assert np.mean(_in_view(points, target, nearer, 2.0)) < 0.97
     assert np.linalg.norm(eye - target) < 1.5               # the speck at 5 m is ignored
+
+
+def test_each_start_viewer_is_a_new_viewer_with_its_own_server(vis):
+    other = start_viewer()
+    try:
+        assert other is not vis and other.window.server_proc.pid != vis.window.server_proc.pid
+        show_points(other, np.zeros((3, 3)), path="only/here")
+        assert "/meshcat/only/here" in scene_paths(other) and "/meshcat/only/here" not in scene_paths(vis)
+    finally:
+        other.window.server_proc.kill()
+
+
+def test_bad_arguments_to_the_viewer_are_a_workbook_error():
+    with pytest.raises(WorkbookError, match="points: framing needs at least one finite point"):
+        framing(np.full((4, 3), np.nan))
+    with pytest.raises(WorkbookError, match="every: expected at least 1 physics step"):
+        Recorder().attach(None, every=0)

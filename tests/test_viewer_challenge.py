@@ -14,7 +14,7 @@ from workbook.worlds import load_world
 
 @pytest.fixture(scope="module")
 def vis():
-    return start_viewer(new=True)
+    return start_viewer()
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_plot_novelty_draws_each_distance_against_the_threshold():
     import matplotlib.pyplot as plt
     from matplotlib.colors import to_rgba
 
-    from workbook.plots import plot_novelty
+    from workbook.plots_recognition import plot_novelty
     names = ["soap", "duck", "mug"]
     distance, confidence = [0.8, 4.4, 2.7], [0.67, 0.86, 0.64]
     fig = plot_novelty(names, distance, 1.93, confidence=confidence, known=[True, False, False])
@@ -124,7 +124,7 @@ def test_plot_normal_histograms_puts_each_component_on_its_value_axis():
     import matplotlib.pyplot as plt
 
     from workbook.features import normal_histogram
-    from workbook.plots import plot_normal_histograms
+    from workbook.plots_recognition import plot_normal_histograms
     facing = np.tile([-1.0, 0.0, 0.0], (50, 1))                      # a face turned to a camera on -x
     histograms = {"front": normal_histogram(facing, 8), "side": normal_histogram(facing[:, [1, 0, 2]], 8),
                   "third": normal_histogram(facing, 8)}
