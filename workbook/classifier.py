@@ -576,7 +576,8 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
     if report is not None:
         import matplotlib.pyplot as plt
 
-        from .plots import plot_confusion, plot_grid, save_figure
+        from .plots import save_figure
+        from .plots_recognition import plot_confusion, plot_grid
         report = Path(report)
         for name, fig in (("confusion_raw.png", plot_confusion(matrices["raw"], names)),
                           ("confusion_normalised.png", plot_confusion(matrices["normalised"], names, normalised=True)),

@@ -1,19 +1,24 @@
-"""matplotlib figures, so that a notebook cell reads `plot_frame(frame)`."""
+"""matplotlib figures, so that a notebook cell reads `plot_frame(frame)`:
+frames, clouds and clusters, the pipeline's stages, sweeps and scores, and
+the widgets that redraw them (the recognition lessons' figures are in
+`workbook.plots_recognition`)."""
 from __future__ import annotations
 
+import io
+
+import ipywidgets as widgets
+# matplotlib picks a non-interactive backend by itself when there is no display.
+import matplotlib.pyplot as plt
 import numpy as np
 
-
-def _plt():
-    # matplotlib picks a non-interactive backend by itself when there is no display.
-    import matplotlib.pyplot as plt
-    return plt
+from .cloud import Cloud
+from .palette import cluster_colour
+from .yamlio import atomic_write
 
 
 def plot_frame(frame, axes=None, depth_max: float | None = 2.0):
     """The colour image, the depth image (metres; colours saturate at
     `depth_max`) and the ground-truth labels, with the objects' names."""
-    plt = _plt()
     if axes is None:
         fig, axes = plt.subplots(1, 3, figsize=(16, 4))
     else:
@@ -41,7 +46,6 @@ def plot_cloud(cloud, ax=None, max_points: int = 30_000, seed: int = 0, box=None
                title="point cloud (world frame)"):
     """A 3D scatter of a Cloud in its own colours, subsampled (seeded).
     `box` ((xmin, xmax), (ymin, ymax), (zmin, zmax)) crops the view."""
-    plt = _plt()
     points, colors = cloud.points, cloud.colors
     if box is not None:
         (x0, x1), (y0, y1), (z0, z1) = box
@@ -76,7 +80,6 @@ def plot_frame_and_cloud(frame, cloud, box=TABLE_BOX, clusters=None):
     """The rendered colour frame beside its point cloud (cropped to the
     table), and, given a list of cluster Clouds, the clusters each in its own
     colour (the cluster mask)."""
-    plt = _plt()
     panels = 3 if clusters is not None else 2
     fig = plt.figure(figsize=(6.5 * panels, 5))
     ax0 = fig.add_subplot(1, panels, 1)
@@ -95,9 +98,6 @@ def plot_frame_and_cloud(frame, cloud, box=TABLE_BOX, clusters=None):
 def plot_clusters(clusters, ax=None, labels=None, title=None):
     """Each cluster (a Cloud or (N, 3) array) in its own colour, with an
     optional text label at its centroid."""
-    from .cloud import Cloud
-    from .viewer import cluster_colour
-    plt = _plt()
     if ax is None:
         fig = plt.figure(figsize=(7, 6))
         ax = fig.add_subplot(projection="3d")
@@ -117,7 +117,6 @@ def plot_clusters(clusters, ax=None, labels=None, title=None):
 def plot_noise_model(noise, z=None, ax=None, mark: float | None = None):
     """The depth noise's standard deviation against distance; `mark` draws a
     line at one distance (e.g. the table's)."""
-    plt = _plt()
     z = np.linspace(0.5, 4.5, 100) if z is None else z
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
@@ -134,13 +133,11 @@ def plot_noise_model(noise, z=None, ax=None, mark: float | None = None):
 
 def save_figure(fig, path):
     """Save a figure as PNG atomically."""
-    from .yamlio import atomic_write
     return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight", format="png"))
 
 
 def plot_images(images, titles=None, ncols=None, size=4.0):
     """Several images side by side (e.g. one scene under different lights)."""
-    plt = _plt()
     n = len(images)
     ncols = ncols or n
     nrows = int(np.ceil(n / ncols))
@@ -158,7 +155,6 @@ def plot_images(images, titles=None, ncols=None, size=4.0):
 def plot_stages(results: dict, ax=None):
     """Points left and milliseconds spent after each stage, for several runs
     of the pipeline side by side: `results` maps a name to a PerceptionResult."""
-    plt = _plt()
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(13, 4))
     width = 0.8 / len(results)
     for i, (name, r) in enumerate(results.items()):
@@ -183,7 +179,6 @@ def plot_stages(results: dict, ax=None):
 def plot_sweep(values, xs, ys, xlabel, ylabel, title="", fmt="{:.0f}", cmap="viridis", good=None, vmax=None):
     """A heat-map of `values` (len(ys), len(xs)) with each cell written in;
     cells equal to `good` get a white frame; colours saturate at `vmax`."""
-    plt = _plt()
     values = np.asarray(values, dtype=float)
     fig, ax = plt.subplots(figsize=(1.1 * len(xs) + 2, 0.6 * len(ys) + 1.5))
     im = ax.imshow(values, cmap=cmap, aspect="auto", origin="lower", vmax=vmax)
@@ -205,7 +200,6 @@ def plot_sweep(values, xs, ys, xlabel, ylabel, title="", fmt="{:.0f}", cmap="vir
 def plot_ransac_iterations(fractions=(0.3, 0.5, 0.7, 0.9), n=3, max_iterations=200, ax=None):
     """Chance that RANSAC has drawn at least one all-inlier sample of `n`
     points after k iterations, 1 - (1 - w^n)^k, for inlier fractions w."""
-    plt = _plt()
     k = np.arange(1, max_iterations + 1)
     if ax is None:
         _, ax = plt.subplots(figsize=(6, 3.5))
@@ -219,135 +213,11 @@ def plot_ransac_iterations(fractions=(0.3, 0.5, 0.7, 0.9), n=3, max_iterations=2
     return ax.figure
 
 
-def plot_histograms(features, names, config, title=None):
-    """One row per object: its colour histograms (three channels) and its
-    normal histograms (x, y, z), from (K, D) `features` (one row per object,
-    e.g. a mean over its views), as `workbook.features` lays them out."""
-    plt = _plt()
-    features = np.asarray(features)
-    cb, nb = config.colour_bins, config.normal_bins
-    channel_names = ("hue", "saturation", "value") if config.colour_space == "hsv" else ("red", "green", "blue")
-    fig, axes = plt.subplots(len(names), 2, figsize=(12, 1.3 * len(names) + 0.8), squeeze=False, sharex="col")
-    for i, name in enumerate(names):
-        colour = features[i, :3 * cb].reshape(3, cb)
-        normal = features[i, 3 * cb:3 * cb + 3 * nb].reshape(3, nb)
-        for k in range(3):
-            axes[i, 0].bar(np.arange(cb) + k * (cb + 2), colour[k], width=1.0, color=f"C{k}",
-                           label=channel_names[k] if i == 0 else None)
-            axes[i, 1].bar(np.arange(nb) + k * (nb + 1), normal[k], width=1.0, color=f"C{k + 3}",
-                           label="n" + "xyz"[k] if i == 0 else None)
-        axes[i, 0].set_ylabel(name, rotation=0, ha="right", va="center")
-        for ax in axes[i]:
-            ax.set_yticks([])
-    axes[0, 0].set_title(f"colour ({config.colour_space.upper()}, {cb} bins per channel)")
-    axes[0, 1].set_title(f"surface normals ({nb} bins per component, -1 to 1)")
-    axes[0, 0].legend(ncol=3, fontsize=7, loc="upper right")
-    axes[0, 1].legend(ncol=3, fontsize=7, loc="upper right")
-    for ax in axes[-1]:
-        ax.set_xticks([])
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    return fig
-
-
-def plot_grid(table, ax=None):
-    """CV accuracy against C for each kernel, from `classifier.study(...)['table']`."""
-    plt = _plt()
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6.5, 4))
-    for kernel in dict.fromkeys(r["kernel"] for r in table):
-        rows = sorted((r for r in table if r["kernel"] == kernel), key=lambda r: r["C"])
-        C = [r["C"] for r in rows]
-        mean = np.array([r["mean"] for r in rows])
-        std = np.array([r["std"] for r in rows])
-        ax.errorbar(C, mean, yerr=std, marker="o", capsize=3, label=kernel)
-    ax.set_xscale("log")
-    ax.set_xlabel("C")
-    ax.set_ylabel("cross-validated accuracy")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    return ax.figure
-
-
-def plot_confusion(matrix, names, normalised: bool = False, ax=None, title=None):
-    """A confusion matrix (rows: true object, columns: predicted)."""
-    from sklearn.metrics import ConfusionMatrixDisplay
-    plt = _plt()
-    if ax is None:
-        _, ax = plt.subplots(figsize=(6.5, 5.5))
-    display = ConfusionMatrixDisplay(np.asarray(matrix), display_labels=names)
-    display.plot(ax=ax, cmap="Blues", colorbar=False, values_format=".2f" if normalised else "d",
-                 xticks_rotation=45)
-    ax.set_title(title or ("normalised confusion matrix" if normalised else "confusion matrix"))
-    ax.figure.tight_layout()
-    return ax.figure
-
-
-def plot_visibility(records, rows, ax=None):
-    """Each object's visible fraction, correct (green) or not (red), and the
-    accuracy per visibility bin (`clutter.accuracy_by_visibility`)."""
-    plt = _plt()
-    if ax is None:
-        _, ax = plt.subplots(figsize=(7, 3.8))
-    rng = np.random.default_rng(0)
-    visible = np.array([r["visible"] for r in records])
-    correct = np.array([r["correct"] for r in records])
-    jitter = rng.uniform(-0.03, 0.03, len(records))
-    ax.scatter(visible[correct], 1.08 + jitter[correct], s=8, c="tab:green", label="labelled correctly")
-    ax.scatter(visible[~correct], -0.08 + jitter[~correct], s=12, c="tab:red", label="wrong or missed")
-    for r in rows:
-        if r.get("summary") or r["accuracy"] is None:
-            continue
-        ax.plot([r["from"], r["to"]], [r["accuracy"]] * 2, c="k", lw=2)
-        ax.text((r["from"] + r["to"]) / 2, r["accuracy"] - 0.07, f"{r['accuracy']:.0%} of {r['objects']}",
-                ha="center", fontsize=8)
-    ax.set_xlabel("visible fraction of the object")
-    ax.set_ylabel("accuracy in the bin")
-    ax.set_xlim(0, 1.02)
-    ax.set_ylim(-0.2, 1.2)
-    ax.legend(loc="center left", fontsize=8)
-    ax.grid(alpha=0.3)
-    return ax.figure
-
-
-def plot_failure(frame, pixels, title, features=None, reference=None, config=None, names=None):
-    """A failure, side by side: the part of the colour image around `pixels`
-    (flat indices into the full image), and, given `features` (D,) and the
-    mean `reference` (2, D) of the true and the predicted class, their colour
-    and normal histograms."""
-    plt = _plt()
-    H, W = frame.intrinsics.height, frame.intrinsics.width
-    v, u = np.divmod(np.asarray(pixels), W)
-    pad = 12
-    v0, v1 = max(v.min() - pad, 0), min(v.max() + pad, H)
-    u0, u1 = max(u.min() - pad, 0), min(u.max() + pad, W)
-    crop = frame.rgb[v0 - frame.window[1]:v1 - frame.window[1], u0 - frame.window[0]:u1 - frame.window[0]]
-    panels = 1 if features is None else 3
-    fig, axes = plt.subplots(1, panels, figsize=(4 + 4.5 * (panels - 1), 3.2), squeeze=False)
-    axes[0, 0].imshow(crop)
-    axes[0, 0].set_title(title, fontsize=9)
-    axes[0, 0].axis("off")
-    if features is not None:
-        cb, nb = config.colour_bins, config.normal_bins
-        for ax, part, label in ((axes[0, 1], slice(0, 3 * cb), "colour histograms"),
-                                (axes[0, 2], slice(3 * cb, 3 * cb + 3 * nb), "normal histograms")):
-            ax.step(np.arange(part.stop - part.start), features[part], where="mid", label="this cluster", c="k")
-            for row, name, c in zip(reference, names, ("tab:green", "tab:red")):
-                ax.step(np.arange(part.stop - part.start), row[part], where="mid", label=f"mean {name}", c=c, alpha=0.7)
-            ax.set_title(label, fontsize=9)
-            ax.set_yticks([])
-            ax.legend(fontsize=7)
-    fig.tight_layout()
-    return fig
-
-
 def plot_ik_errors(runs: dict, position_tol: float | None = None, angle_tol: float | None = None, axes=None):
     """How an IK iteration closes in on its target: `runs` maps a label to
     (position errors (K,) metres, angle errors (K,) radians), one value per
     iteration. Drawn in millimetres and degrees on log axes, with the
     tolerances (metres, radians) as dashed lines."""
-    plt = _plt()
     if axes is None:
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.4))
     else:
@@ -368,89 +238,9 @@ def plot_ik_errors(runs: dict, position_tol: float | None = None, angle_tol: flo
     return fig
 
 
-def plot_novelty(names, distance, threshold: float, confidence=None, known=None, axes=None):
-    """The unknown-object test, one horizontal bar per cluster: its
-    `distance` (K,) to the nearest reference view of the class it was given,
-    against the `threshold` (a dashed line; farther is "unknown"), and, given
-    `confidence` (K,), its softmax confidence beside it. `known` (K,) bool
-    colours the bars: True for objects in the catalogue (blue), False for
-    the others (orange). `names` (K,) labels the bars."""
-    plt = _plt()
-    names = [str(n) for n in names]
-    distance = np.asarray(distance, dtype=float)
-    panels = 1 if confidence is None else 2
-    if axes is None:
-        fig, axes = plt.subplots(1, panels, figsize=(5.5 * panels, 0.35 * len(names) + 1.6), squeeze=False,
-                                 sharey=True)
-        axes = axes[0]
-    else:
-        axes = np.atleast_1d(axes)
-        fig = axes[0].figure
-    known = np.ones(len(names), bool) if known is None else np.asarray(known, bool)
-    colours = np.where(known, "tab:blue", "tab:orange")
-    y = np.arange(len(names))
-    values = [distance] if confidence is None else [np.asarray(confidence, dtype=float), distance]
-    titles = ["distance to the nearest reference view"] if confidence is None else \
-        ["softmax confidence of the SVM's label", "distance to the nearest reference view"]
-    for ax, v, title in zip(axes, values, titles):
-        ax.barh(y, v, color=colours)
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3, axis="x")
-    axes[0].set_yticks(y, names)
-    axes[0].invert_yaxis()
-    axes[-1].axvline(threshold, ls="--", c="k", lw=1)
-    axes[-1].text(threshold, len(names) - 0.4, f" threshold {threshold:.2f}", va="top", fontsize=8)
-    axes[-1].set_xlabel("L1 distance between colour histograms (0 to 6)")
-    if confidence is not None:
-        axes[0].set_xlim(0, 1)
-        axes[0].set_xlabel("confidence")
-    from matplotlib.patches import Patch
-    axes[0].legend(handles=[Patch(color="tab:blue", label="in the catalogue"),
-                            Patch(color="tab:orange", label="not in the catalogue")], fontsize=8, loc="lower right")
-    fig.tight_layout()
-    return fig
-
-
-def plot_normal_histograms(histograms: dict, value_range=(-1.0, 1.0), ncols: int = 2, axes=None):
-    """Normal histograms side by side, one panel per entry of `histograms`
-    (title -> (3 * bins,) the x, y and z components' histograms, as
-    `features.normal_histogram` makes them), each component a step line over
-    the component's value."""
-    plt = _plt()
-    n = len(histograms)
-    ncols = min(ncols, n)
-    nrows = int(np.ceil(n / ncols))
-    if axes is None:
-        fig, axes = plt.subplots(nrows, ncols, figsize=(4.8 * ncols, 2.8 * nrows), squeeze=False,
-                                 sharex=True, sharey=True)
-    else:
-        axes = np.atleast_2d(axes)
-        fig = axes.flat[0].figure
-    low, high = value_range
-    for ax, (title, h) in zip(axes.flat, histograms.items()):
-        h = np.asarray(h, dtype=float).reshape(3, -1)
-        bins = h.shape[1]
-        centres = low + (np.arange(bins) + 0.5) * (high - low) / bins
-        for k in range(3):
-            ax.step(centres, h[k], where="mid", color=f"C{k + 3}", label="n" + "xyz"[k])
-        ax.set_title(title, fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    for ax in list(axes.flat)[n:]:
-        ax.axis("off")
-    for ax in axes[-1]:
-        ax.set_xlabel("component of the unit normal")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("fraction of points")
-    fig.tight_layout()
-    return fig
-
-
 def figure_png(fig, dpi: int = 90) -> bytes:
     """A figure as PNG bytes (for an ipywidgets.Image), and the figure
     closed, so that the inline backend does not show it a second time."""
-    import io
-    plt = _plt()
     buffer = io.BytesIO()
     fig.savefig(buffer, dpi=dpi, bbox_inches="tight", format="png")
     plt.close(fig)
@@ -472,7 +262,6 @@ def live(function, *shown, **controls):
     there until their per-cell timeout (jupyter/nbclient#312): a large
     figure made a 1 s cell take the whole timeout. Widgets whose value is set
     from the kernel go only from the kernel to the front end."""
-    import ipywidgets as widgets
 
     def update(_change=None):
         function(**{name: control.value for name, control in controls.items()})
@@ -486,7 +275,6 @@ def live(function, *shown, **controls):
 def plot_scores(scores: dict, ax=None, title=None, xlabel="cross-validated accuracy"):
     """A horizontal bar per choice, {name: accuracy (a fraction)}, with its
     value written beside it, in the order given."""
-    plt = _plt()
     names, values = list(scores), [float(v) for v in scores.values()]
     if ax is None:
         _, ax = plt.subplots(figsize=(6.5, 0.45 * len(names) + 1.0))
