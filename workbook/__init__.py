@@ -24,6 +24,11 @@ def quick() -> bool:
     return os.environ.get("WORKBOOK_QUICK", "").strip().lower() in ("1", "true", "yes", "on")
 
 
-from .errors import WorkbookError  # noqa: E402
+from .errors import WorkbookError, quiet_import  # noqa: E402
+
+# PyBullet prints a build-time banner on stderr when first imported. Import it
+# here, quietly, before any module of the package imports it (in a command and
+# in its worker processes alike), so that an error stays the only line on stderr.
+quiet_import("pybullet")
 
 __all__ = ["quick", "WorkbookError", "__version__"]

@@ -31,14 +31,25 @@ import hashlib
 import json
 import re
 import time
+import warnings
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+import pybullet as pb
+from scipy.spatial.transform import Rotation
 
-from .catalogue import Catalogue, load_catalogue
-from .errors import WorkbookError, excerpt, quiet_import
-from .yamlio import atomic_write, atomic_write_text
+from .camera import Camera, Lighting, frame_to_cloud
+from .catalogue import MAX_OBJECTS, Catalogue, catalogue_hash, load_catalogue, valid_name
+from .cloud import Cloud
+from .errors import WorkbookError, excerpt
+from .features import FeatureConfig, cluster_normals
+from .perception import PerceptionParams, perceive
+from .scaleout import Backend, exit_with_parent, worker_path
+from .scene import _object_body, aabb_corners, build_scene, object_shapes
+from .worlds import Placement, load_world
+from .yamlio import atomic_write, atomic_write_text, check_out_dir, checked_path, read_json, regular_file
 
 CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
 MAX_MANIFEST_BYTES = 1_000_000
@@ -77,7 +88,6 @@ class CaptureConfig:
 
     def features(self):
         """The FeatureConfig whose normals the capture stores."""
-        from .features import FeatureConfig
         return FeatureConfig(normal_method=self.normal_method, normal_step=self.normal_step,
                              normal_radius=self.normal_radius, normal_max_nn=self.normal_max_nn).validate()
 
@@ -103,21 +113,12 @@ class CaptureConfig:
         return d
 
 
-def catalogue_hash(catalogue: Catalogue) -> str:
-    """A hash of what the catalogue says about every object."""
-    text = repr(sorted((o.name, o.shape, o.size, o.mass, o.yaw, o.texture, str(o.mesh), o.scale, o.rpy)
-                       for o in catalogue))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
 # --- one chunk's scene ---------------------------------------------------------------------
 
-def _chunk_scene(catalogue_path, mode: str = "table"):
+def chunk_scene(catalogue_path, mode: str = "table"):
     """An empty tabletop (or, floating, an empty room) in a new PyBullet
     client. Each chunk gets its own, so that its physics does not depend on
     what the worker simulated before."""
-    from .scene import build_scene
-    from .worlds import load_world
     world = load_world(1)
     world.objects = []
     world.name = "capture"
@@ -127,9 +128,11 @@ def _chunk_scene(catalogue_path, mode: str = "table"):
     return build_scene(world, catalogue_path, settle=0.0, robot=False)
 
 
-def _random_pose(rng, spec, config, table_top):
-    """(position of the origin, quaternion) of a random resting pose."""
-    import pybullet as pb
+def random_pose(rng, spec, config, table_top):
+    """(position of the origin (3,) metres, world frame; quaternion (4,) x, y,
+    z, w) of a random resting pose of object `spec` on a table whose top is
+    at `table_top` metres: a random yaw, lying on a side with
+    `config.lying_fraction`, within `config.region_x` and `region_y`."""
     yaw = rng.uniform(-np.pi, np.pi)
     if rng.random() < config.lying_fraction:
         roll, pitch = [(np.pi / 2, 0.0), (-np.pi / 2, 0.0), (0.0, np.pi / 2), (0.0, -np.pi / 2)][rng.integers(4)]
@@ -148,34 +151,24 @@ def _random_pose(rng, spec, config, table_top):
 def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     """One view: place the object, settle, render around it, segment.
     Returns a dict of arrays (the largest cluster) or None if nothing was found."""
-    import warnings
-
-    import pybullet as pb
-
-    from .camera import Lighting, frame_to_cloud
-    from .features import cluster_normals
-    from .perception import PerceptionParams, perceive
-    from .scene import _object_body, aabb_corners
-    from .worlds import Placement
-
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
     features = config.features()
     if config.mode == "floating":
-        from scipy.spatial.transform import Rotation
         quat = Rotation.random(random_state=rng).as_quat()
         centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), 0.8])
         R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
         origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
         params = (params or PerceptionParams()).with_(order=("pass_through", "voxel", "outlier"))
     else:
-        origin, quat = _random_pose(rng, spec, config, scene.world.tables["main"].height)
+        origin, quat = random_pose(rng, spec, config, scene.world.tables["main"].height)
     rpy = pb.getEulerFromQuaternion(quat)
     body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
     try:
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
             scene.step(config.settle)
-        camera = scene.camera(torso=rng.uniform(*config.torso)) if config.mode == "table" else scene.camera()
+        camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso)) if config.mode == "table" else \
+            Camera.from_scene(scene)
         corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=0.4)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
@@ -202,29 +195,6 @@ def _chunk_path(out: Path, name: str, index: int) -> Path:
     return out / "chunks" / f"{name}_{index:04d}.npz"
 
 
-_WATCHING = {"pid": None}
-
-
-def exit_with_parent(poll_seconds: float = 1.0) -> None:
-    """In a worker process (joblib's loky), start a daemon thread that ends
-    the process as soon as its parent is gone (the worker is re-parented),
-    so that workers do not outlive a killed capture. Does nothing in the
-    main process. The poll only decides when to exit, never a result."""
-    import multiprocessing
-    import os
-    import threading
-    if multiprocessing.current_process().name == "MainProcess" or _WATCHING["pid"] == os.getpid():
-        return
-    _WATCHING["pid"] = os.getpid()
-    parent = os.getppid()
-
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(poll_seconds)
-        os._exit(1)
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
-
-
 def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig, out: str) -> str:
     """Capture views [index*chunk, (index+1)*chunk) of object `name` into one file."""
     path = _chunk_path(Path(out), name, index)
@@ -239,12 +209,10 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) 
     (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
     the task a worker runs. `catalogue_path` None is the built-in catalogue."""
     exit_with_parent()
-    quiet_import("pybullet")
-    from .scene import object_shapes
     spec = load_catalogue(catalogue_path)[name]
     first = index * config.chunk
     views = range(first, min(first + config.chunk, config.samples_per_object))
-    with _chunk_scene(catalogue_path, config.mode) as scene:
+    with chunk_scene(catalogue_path, config.mode) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]
@@ -270,9 +238,6 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     `scaleout.Backend`; default: `workers` joblib processes here) and are
     written here as each comes back. Returns the manifest.
     """
-    from .scaleout import Backend, worker_path
-
-    from .yamlio import check_out_dir
     config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed, mode=mode)).validate()
     if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
         raise WorkbookError(f"expected a whole number >= 0, got {excerpt(config.seed)}", field="seed")
@@ -328,9 +293,9 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
 
 def load_capture(out) -> dict:
     """Every stored cluster of a capture folder: `clusters` (list of Clouds),
-    `labels` (K,) object indices, `names`, `missed` views, and `hash`."""
-    from .cloud import Cloud
-    from .yamlio import checked_path
+    `labels` (K,) object indices, `names`, `missed` views, and `hash`.
+    Only files named as chunks are read: a hidden temporary file that a
+    write killed half-way left in chunks/ (`.name_0000.xyz.npz`) is not."""
     out = checked_path(out, "capture folder")
     manifest_path = out / "capture.json"
     if not (manifest_path.exists() or manifest_path.is_symlink()):
@@ -340,10 +305,8 @@ def load_capture(out) -> dict:
     names = manifest["objects"]
     clusters, labels, missed = [], [], 0
     digest = hashlib.sha256()
-    for path in sorted((out / "chunks").glob("*.npz")):
+    for path in chunk_files(out, names):
         name = path.stem.rsplit("_", 1)[0]
-        if name not in names or not _CHUNK_NAME.fullmatch(path.name):
-            continue
         arrays = read_chunk(path)
         digest.update(path.name.encode())
         for key in ("views", "points", "colors", "normals", "weights"):   # all that training reads
@@ -359,20 +322,19 @@ def load_capture(out) -> dict:
             "hash": digest.hexdigest()[:16], "manifest": manifest}
 
 
+def chunk_files(out: Path, names) -> list:
+    """The chunk files of capture folder `out` for objects `names`, sorted:
+    `chunks/<name>_<index>.npz` only (a temporary file, hidden, is left out)."""
+    files = (p for p in sorted((out / "chunks").glob("*.npz")) if _CHUNK_NAME.fullmatch(p.name))
+    return [p for p in files if p.stem.rsplit("_", 1)[0] in names]
+
+
 def read_manifest(path) -> dict:
     """A capture's capture.json, checked: a JSON object with `objects` (a
     list of different object names), `config` (with whole numbers `seed`
     and `samples_per_object`), `catalogue` and `catalogue_hash` (strings)."""
-    from .catalogue import MAX_OBJECTS, valid_name
-    from .yamlio import read_text
     path = Path(path)
-    text = read_text(path, "capture manifest", MAX_MANIFEST_BYTES)
-    try:
-        manifest = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise WorkbookError(f"not JSON ({exc.msg})", file=path, line=exc.lineno) from None
-    except RecursionError:
-        raise WorkbookError("not JSON (nested too deep)", file=path) from None
+    manifest = read_json(path, "capture manifest", MAX_MANIFEST_BYTES)
     if not isinstance(manifest, dict):
         raise WorkbookError(f"expected a JSON object, got {excerpt(manifest)}", file=path)
     objects = manifest.get("objects")
@@ -397,9 +359,6 @@ def read_chunk(path) -> dict:
     """The arrays of one capture chunk, checked: exactly CHUNK_ARRAYS (no
     pickles), bounded once decompressed, of consistent lengths (`sizes`
     adding up to the points), finite, and of the expected widths."""
-    import zipfile
-
-    from .yamlio import regular_file
     path, _ = regular_file(path, "capture chunk", MAX_CHUNK_BYTES)
     hint = "; delete it and capture again"
     try:

@@ -18,19 +18,24 @@ the centre of its footprint, on the surface it stands on.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import open3d as o3d
+import pybullet_data
+from PIL import Image
 
 from .errors import WorkbookError, excerpt
+from .resources import DEFAULT_CATALOGUE, resource_dir
+from .transforms import rpy_matrix
 from .yamlio import LineDict, checked_path, load_yaml, regular_file
 
-from .resources import resource_dir
 DATA_DIR = resource_dir("data")
-DEFAULT_CATALOGUE = DATA_DIR / "catalogue.yaml"
 
 SHAPES = ("box", "cylinder", "mesh")
 PATTERNS = ("stripes", "bands", "dots", "checks", "label", "waves")
@@ -99,7 +104,7 @@ class Catalogue:
         return list(self.objects)
 
 
-class _Ctx:
+class FileContext:
     """Where we are in the file, for error messages."""
 
     def __init__(self, path: Path):
@@ -125,6 +130,13 @@ MESH_SUFFIXES = (".obj",)
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 NAME = re.compile(r"[A-Za-z0-9_]{1,64}")
 NAME_RULE = "names are 1 to 64 letters, digits and _"
+
+
+def catalogue_hash(catalogue: Catalogue) -> str:
+    """A hash of what the catalogue says about every object."""
+    text = repr(sorted((o.name, o.shape, o.size, o.mass, o.yaw, o.texture, str(o.mesh), o.scale, o.rpy)
+                       for o in catalogue))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def is_number(value) -> bool:
@@ -155,7 +167,8 @@ def _in_range(ctx, d, key, field_name, value, low, high, positive, nonneg, unit=
         ctx.fail(d, key, field_name, f"expected at most {high:g}{unit}, got {excerpt(value)}")
 
 
-def _number(ctx, d, key, where, *, default=None, positive=False, nonneg=False, low=None, high=None):
+def parse_number(ctx, d, key, where, *, default=None, positive=False, nonneg=False, low=None, high=None):
+    """`d[key]` as a checked float (`default` if absent; none: an error naming `where`.key and its line)."""
     if key not in d:
         if default is None:
             ctx.fail(d, None, f"{where}.{key}", "missing; expected a number")
@@ -167,7 +180,8 @@ def _number(ctx, d, key, where, *, default=None, positive=False, nonneg=False, l
     return float(value)
 
 
-def _vector(ctx, d, key, where, n=3, *, positive=False, default=None, low=None, high=None):
+def parse_vector(ctx, d, key, where, n=3, *, positive=False, default=None, low=None, high=None):
+    """`d[key]` as a tuple of `n` checked floats (a single number counts thrice for a `scale`)."""
     if key not in d:
         if default is None:
             ctx.fail(d, None, f"{where}.{key}", f"missing; expected a list of {n} numbers")
@@ -185,10 +199,36 @@ def _vector(ctx, d, key, where, n=3, *, positive=False, default=None, low=None, 
     return tuple(float(v) for v in value)
 
 
-def _colour(ctx, container, key, where, value):
+def parse_colour(ctx, container, key, where, value):
+    """A colour '#rrggbb' as an (r, g, b) tuple in [0, 1]; anything else fails at `container[key]`."""
     if not (isinstance(value, str) and _HEX.fullmatch(value)):
         ctx.fail(container, key, where, f"expected a colour like '#a1b2c3', got {excerpt(value)}")
     return tuple(int(value[i:i + 2], 16) / 255.0 for i in (1, 3, 5))
+
+
+def parse_mapping(ctx, data, what):
+    """`data` itself, if it is a mapping (a file's top level); `what` says what it should hold."""
+    if not isinstance(data, dict):
+        raise WorkbookError(f"expected a mapping with {what}", file=ctx.path)
+    return data
+
+
+def parse_section(ctx, data, key, what):
+    """The mapping `data[key]` (an empty one if missing or null)."""
+    value = data.get(key, {})
+    if value is None:
+        return {}
+    if not isinstance(value, dict):
+        ctx.fail(data, key, key, f"expected a mapping of {what}, got {excerpt(value)}")
+    return value
+
+
+def parse_whole(ctx, d, key, where, default, low, high) -> int:
+    """`d[key]` (or `default`) as an int in [low, high], checked like `parse_number`."""
+    value = d.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        ctx.fail(d, key, f"{where}.{key}", f"expected a whole number in [{low}, {high}], got {excerpt(value)}")
+    return int(value)
 
 
 def _resolve(ctx, d, key, where, base: Path, suffixes=None, limit=None) -> Path:
@@ -200,7 +240,6 @@ def _resolve(ctx, d, key, where, base: Path, suffixes=None, limit=None) -> Path:
     except WorkbookError as exc:
         ctx.fail(d, key, f"{where}.{key}", str(exc))
     if value.startswith("pybullet_data/"):
-        import pybullet_data
         path = Path(pybullet_data.getDataPath()) / value[len("pybullet_data/"):]
     else:
         path = (base / value).resolve()
@@ -225,7 +264,7 @@ def _parse_texture(ctx, obj, where, palettes, base):
                      f"unknown palette {excerpt(palette)}; known: {', '.join(sorted(palettes))}")
         colours, name = palettes[palette], palette
     elif isinstance(palette, list) and 0 < len(palette) <= MAX_COLOURS:
-        colours = tuple(_colour(ctx, tex, "palette", f"{where}.texture.palette", c) for c in palette)
+        colours = tuple(parse_colour(ctx, tex, "palette", f"{where}.texture.palette", c) for c in palette)
         name = None
     else:
         ctx.fail(tex, "palette" if "palette" in tex else None, f"{where}.texture.palette",
@@ -244,9 +283,6 @@ def _mesh_bounds(path: Path, scale, rpy):
     """Extents and the offset that puts the footprint centre at the origin,
     or None if no vertex could be read, or a str saying what is wrong with
     the vertices (not finite, or too large once scaled)."""
-    import open3d as o3d
-    from .transforms import rpy_matrix
-
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
         mesh = o3d.io.read_triangle_mesh(str(path))
     vertices = np.asarray(mesh.vertices)
@@ -272,9 +308,6 @@ def _mesh_bounds(path: Path, scale, rpy):
 def check_image(path: Path) -> str | None:
     """None if `path` is an image PyBullet can use as a texture (PNG or JPEG,
     RGB or RGBA, 1 to MAX_IMAGE_SIDE pixels a side), else what is wrong."""
-    import warnings
-
-    from PIL import Image
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
@@ -298,11 +331,11 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     if not isinstance(shape, str) or shape not in SHAPES:
         ctx.fail(obj, "shape" if "shape" in obj else None, f"{where}.shape",
                  f"expected one of {', '.join(SHAPES)}, got {excerpt(shape)}")
-    mass = _number(ctx, obj, "mass", where, positive=True, high=MAX_MASS)
-    friction = _number(ctx, obj, "friction", where, default=0.8, positive=True, high=MAX_FRICTION)
-    yaw = _number(ctx, obj, "yaw", where, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE)
+    mass = parse_number(ctx, obj, "mass", where, positive=True, high=MAX_MASS)
+    friction = parse_number(ctx, obj, "friction", where, default=0.8, positive=True, high=MAX_FRICTION)
+    yaw = parse_number(ctx, obj, "yaw", where, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE)
     if shape in ("box", "cylinder"):
-        size = _vector(ctx, obj, "size", where, positive=True, high=MAX_EXTENT)
+        size = parse_vector(ctx, obj, "size", where, positive=True, high=MAX_EXTENT)
         if shape == "cylinder" and abs(size[0] - size[1]) > 1e-9:
             ctx.fail(obj, "size", f"{where}.size",
                      f"a cylinder's x and y extents are its diameter and must be equal, got {list(size)}")
@@ -316,8 +349,8 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
         problem = check_image(texture_image)
         if problem:
             ctx.fail(obj, "texture_image", f"{where}.texture_image", f"{problem}: {texture_image}")
-    scale = _vector(ctx, obj, "scale", where, positive=True, default=(1.0, 1.0, 1.0), high=MAX_SCALE)
-    rpy = _vector(ctx, obj, "rpy", where, default=(0.0, 0.0, 0.0), low=-MAX_ANGLE, high=MAX_ANGLE)
+    scale = parse_vector(ctx, obj, "scale", where, positive=True, default=(1.0, 1.0, 1.0), high=MAX_SCALE)
+    rpy = parse_vector(ctx, obj, "rpy", where, default=(0.0, 0.0, 0.0), low=-MAX_ANGLE, high=MAX_ANGLE)
     bounds = _mesh_bounds(mesh, scale, rpy)
     if bounds is None:
         ctx.fail(obj, "mesh", f"{where}.mesh", f"no vertices could be read from {mesh}")
@@ -339,7 +372,7 @@ def load_catalogue(path=None) -> Catalogue:
     """
     path = checked_path(path, "catalogue") if path is not None else DEFAULT_CATALOGUE
     data = load_yaml(path)
-    ctx = _Ctx(path)
+    ctx = FileContext(path)
     if not isinstance(data, dict):
         raise WorkbookError("expected a mapping with an 'objects' section", file=path)
     palettes = {}
@@ -351,7 +384,7 @@ def load_catalogue(path=None) -> Catalogue:
             ctx.fail(raw_palettes, pname, f"palettes.{excerpt(pname)}", f"palette {NAME_RULE}")
         if not isinstance(colours, list) or not 0 < len(colours) <= MAX_COLOURS:
             ctx.fail(raw_palettes, pname, f"palettes.{pname}", f"expected a list of 1 to {MAX_COLOURS} colours")
-        palettes[pname] = tuple(_colour(ctx, raw_palettes, pname, f"palettes.{pname}", c) for c in colours)
+        palettes[pname] = tuple(parse_colour(ctx, raw_palettes, pname, f"palettes.{pname}", c) for c in colours)
     objects = data.get("objects")
     if not isinstance(objects, dict) or not objects:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",

@@ -15,15 +15,10 @@ import sys
 import traceback
 import warnings
 
-from .errors import WorkbookError, excerpt, one_line, quiet_import
-
-# PyBullet prints a banner when first imported: load it quietly before the command
-# modules import it, so that an error stays the only line on stderr.
-quiet_import("pybullet")
-
-from . import cli_perception, cli_recognition, cli_run  # noqa: E402 (after the quiet PyBullet import)
-from .cli_common import jsonable, quiet_stdout  # noqa: E402
-from .yamlio import check_out_dir, check_out_file  # noqa: E402
+from . import cli_perception, cli_recognition, cli_run
+from .cli_common import jsonable, quiet_stdout
+from .errors import WorkbookError, excerpt, one_line
+from .yamlio import check_out_dir, check_out_file
 
 
 def _common() -> argparse.ArgumentParser:

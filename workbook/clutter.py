@@ -30,7 +30,7 @@ def _place(scene, specs, rng, tries: int = 40):
     """Spawn the objects one by one at random free poses; returns the names placed."""
     import pybullet as pb
 
-    from .capture import CaptureConfig, _random_pose
+    from .capture import CaptureConfig, random_pose
     from .scene import _object_body, object_shapes
     from .worlds import Placement
     config = CaptureConfig(region_x=(0.42, 0.75), region_y=(-0.38, 0.38))
@@ -39,7 +39,7 @@ def _place(scene, specs, rng, tries: int = 40):
     for spec in specs:
         shapes = object_shapes(scene.client, spec)
         for _ in range(tries):
-            origin, quat = _random_pose(rng, spec, config, table_top)
+            origin, quat = random_pose(rng, spec, config, table_top)
             rpy = pb.getEulerFromQuaternion(quat)
             body = _object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
             clash = any(pb.getClosestPoints(body, other, CLEARANCE, physicsClientId=scene.client)
@@ -77,7 +77,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
     import pybullet as pb
 
     from .camera import NO_NOISE, frame_to_cloud
-    from .capture import _chunk_scene
+    from .capture import chunk_scene
     from .scene import aabb_corners
     from .classifier import DEFAULT_MODEL, load_model
     from .perception import match_clusters
@@ -85,7 +85,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
 
     catalogue = load_catalogue(catalogue_path)
     model, card = load_model(model_path or DEFAULT_MODEL)
-    with _chunk_scene(catalogue_path) as scene:
+    with chunk_scene(catalogue_path) as scene:
         placed, rng = fill_clutter(scene, catalogue, index, seed)
         camera = scene.camera()
         frame = camera.render(seed=int(rng.integers(2**31)))

@@ -7,7 +7,12 @@ only as a short excerpt (`excerpt`), whatever its size.
 """
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import importlib
+import os
 import re
+import sys
 
 EXCERPT = 60          # characters of a bad value quoted in a message
 MESSAGE_LIMIT = 600   # characters of a whole message, as a last guard
@@ -62,11 +67,6 @@ def quiet_import(module: str):
     """Import `module` with what it prints at the file-descriptor level while
     loading dropped (PyBullet prints a build-time banner on stderr), so that
     an error stays the only line on stderr. Returns the module."""
-    import contextlib
-    import ctypes
-    import importlib
-    import os
-    import sys
     if module in sys.modules:
         return sys.modules[module]
     with contextlib.suppress(Exception):

@@ -46,6 +46,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from .errors import WorkbookError
+from .exercises import EXERCISES
+from .exercises.solutions import solution_source
 
 COLUMNS = ("notebook", "exercise", "grade_id", "points", "passed", "score", "hint", "seconds", "status")
 TIMEOUT_NAME = "CellTimeoutError"
@@ -73,14 +75,12 @@ def _solution_cells(nb, exercise) -> list:
 def exercises_of(nb, name: str = "") -> list:
     """The registered exercises a notebook holds (its solution cells), or
     whose notebook's name is in the file name `name`."""
-    from .exercises import EXERCISES
     return [e for e in EXERCISES if _solution_cells(nb, e) or e.notebook in name]
 
 
 def solve_notebook(nb):
     """`nb` (an nbformat notebook) with each exercise's solution cell replaced
     by the reference solution's source. Returns the same object."""
-    from .exercises.solutions import solution_source
     for e in exercises_of(nb):
         for i in _solution_cells(nb, e):
             nb.cells[i].source = solution_source(e.function).rstrip("\n")
@@ -124,9 +124,9 @@ def _hint(exercise, error, solution_error, cell_timeout: float) -> str:
 def _child(path: Path, cell_timeout: float, cells: str) -> dict:
     """Run in the scratch folder: execute the notebook and grade it. Returns
     {"status": ..., "rows": [...]} (rows without the notebook's name)."""
-    import nbformat
-    from nbclient import NotebookClient
-    from nbclient.exceptions import DeadKernelError
+    import nbformat  # optional (the dev extra, with Jupyter): only to grade notebooks
+    from nbclient import NotebookClient  # as above
+    from nbclient.exceptions import DeadKernelError  # as above
 
     try:
         nb = nbformat.read(path, as_version=4)
@@ -136,7 +136,6 @@ def _child(path: Path, cell_timeout: float, cells: str) -> dict:
     exercises = exercises_of(nb, path.name)
     if not exercises:
         return {"status": "no exercise found", "rows": []}
-    from .exercises import EXERCISES
     solution_at = {e.grade_id: _solution_cells(nb, e) for e in exercises}
     graders = {i for i, c in enumerate(nb.cells) if _nbgrader(c).get("grade")}
     code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
@@ -198,7 +197,7 @@ def _child(path: Path, cell_timeout: float, cells: str) -> dict:
 
 def _kill_tree(pid: int) -> None:
     """Kill a process and everything under it (the kernel runs in its own session)."""
-    import psutil
+    import psutil  # optional (comes with Jupyter): only to stop a kernel's processes
     try:
         parent = psutil.Process(pid)
         procs = parent.children(recursive=True) + [parent]
@@ -216,7 +215,7 @@ def _expected_rows(path: Path) -> list:
     """The exercises a notebook should have, from its file (for a notebook
     the child could not report on)."""
     try:
-        import nbformat
+        import nbformat  # optional (the dev extra): only to grade notebooks
         nb = nbformat.read(path, as_version=4)
     except Exception:
         nb = {"cells": []}
@@ -316,7 +315,7 @@ def rows_to_csv(rows) -> str:
 def solve_folder(out_dir, notebooks=None) -> list:
     """Write solved copies of `notebooks` (default: the committed ones) into
     `out_dir`; returns the paths written."""
-    import nbformat
+    import nbformat  # optional (the dev extra): only to grade notebooks
     notebooks = notebooks or sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

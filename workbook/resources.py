@@ -17,6 +17,8 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
+from .errors import WorkbookError
+
 KINDS = ("data", "models")
 
 
@@ -26,7 +28,7 @@ def resource_dir(kind: str) -> Path:
     `workbook/<kind>` if there is one, else the checkout's `<kind>/` beside
     the package. Raises LookupError if neither exists."""
     if kind not in KINDS:
-        raise ValueError(f"expected one of {KINDS}, got {kind!r}")
+        raise WorkbookError(f"expected one of {KINDS}, got {kind!r}", field="kind")
     installed = files(__package__).joinpath(kind)
     if isinstance(installed, Path) and installed.is_dir():
         return installed.resolve()
@@ -35,3 +37,9 @@ def resource_dir(kind: str) -> Path:
         return checkout
     raise LookupError(f"the workbook's {kind}/ folder is neither in the installed package ({installed}) "
                       f"nor beside it ({checkout}); reinstall the package")
+
+
+# The built-in catalogue and model: what a command uses when no --catalogue or
+# --model is given (a worker on another machine finds them in its own install).
+DEFAULT_CATALOGUE = resource_dir("data") / "catalogue.yaml"
+DEFAULT_MODEL = resource_dir("models") / "default.skops"

@@ -31,11 +31,21 @@ to `distributed.scheduler.allowed-failures` times (3 by default) per task.
 """
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
+import tempfile
+import threading
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
+
+from joblib import Parallel, delayed
+from tqdm.auto import tqdm
 
 from .errors import WorkbookError
+from .resources import DEFAULT_CATALOGUE, DEFAULT_MODEL
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT = 10  # seconds to wait for a scheduler to answer before refusing its address
@@ -97,9 +107,9 @@ class Backend:
 
     @contextmanager
     def _client(self):
-        from distributed import Client
-        from distributed.comm import get_address_host_port, parse_address
-        from distributed.comm.registry import get_backend
+        from distributed import Client  # optional, heavy (about 1 s to import): only for a Dask scheduler
+        from distributed.comm import get_address_host_port, parse_address  # as above
+        from distributed.comm.registry import get_backend  # as above
 
         def refuse(exc):
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -131,11 +141,8 @@ class Backend:
             with self._client() as client:
                 yield lambda *a, **k: _run_dask(client, *a, **k)
         else:
-            import logging
-            import tempfile
-
-            import dask
-            from distributed import Client, LocalCluster
+            import dask  # optional, heavy: only for --local-cluster
+            from distributed import Client, LocalCluster  # as above
             # The scheduler's and the workers' scratch space in a folder of our own, removed after.
             with tempfile.TemporaryDirectory(prefix="workbook-dask-") as scratch, \
                     dask.config.set({"temporary-directory": scratch}), \
@@ -145,8 +152,6 @@ class Backend:
                 yield lambda *a, **k: _run_dask(client, *a, **k)
 
     def _run_joblib(self, fn, tasks, desc: str = "", unit: str = "task", progress: bool = False):
-        from joblib import Parallel, delayed
-        from tqdm.auto import tqdm
         tasks = list(tasks)
         jobs = (delayed(_indexed)(fn, i, args) for i, args in enumerate(tasks))
         results = Parallel(n_jobs=self.workers, return_as="generator_unordered")(jobs)
@@ -159,10 +164,6 @@ def worker_path(path) -> str | None:
     else the absolute path (the worker needs the file there: a shared folder)."""
     if path is None:
         return None
-    from pathlib import Path
-
-    from .catalogue import DEFAULT_CATALOGUE
-    from .classifier import DEFAULT_MODEL
     path = Path(path).resolve()
     return None if path in (DEFAULT_CATALOGUE.resolve(), DEFAULT_MODEL.resolve()) else str(path)
 
@@ -175,8 +176,7 @@ def _run_dask(client, fn, tasks, desc: str = "", unit: str = "task", progress: b
     """Submit every task, then yield (index, result) as each finishes; each
     result is released on the cluster once it is here, and what is still
     pending is cancelled if the caller stops (an error, Ctrl-C)."""
-    from distributed import KilledWorker, as_completed
-    from tqdm.auto import tqdm
+    from distributed import KilledWorker, as_completed  # optional, heavy: only on a Dask cluster
     tasks = list(tasks)
     pending = {}
     for i, args in enumerate(tasks):
@@ -194,3 +194,23 @@ def _run_dask(client, fn, tasks, desc: str = "", unit: str = "task", progress: b
     finally:
         if pending:
             client.cancel([f for _, f in pending.values()])
+
+
+_WATCHING = {"pid": None}
+
+
+def exit_with_parent(poll_seconds: float = 1.0) -> None:
+    """In a worker process (joblib's loky), start a daemon thread that ends
+    the process as soon as its parent is gone (the worker is re-parented),
+    so that workers do not outlive a killed capture. Does nothing in the
+    main process. The poll only decides when to exit, never a result."""
+    if multiprocessing.current_process().name == "MainProcess" or _WATCHING["pid"] == os.getpid():
+        return
+    _WATCHING["pid"] = os.getpid()
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll_seconds)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()

@@ -16,6 +16,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from .catalogue import ObjectSpec, TextureSpec
 from .errors import WorkbookError
@@ -184,8 +185,6 @@ def primitive_assets(spec: ObjectSpec) -> tuple[Path, Path]:
     """Write (once, into the cache) the textured mesh and texture image of a
     primitive object; return their paths. The mesh is centred at the shape's
     centre, before the object's yaw."""
-    from PIL import Image
-
     key = hashlib.sha256(repr((_VERSION, spec.shape, spec.size, spec.texture)).encode()).hexdigest()[:16]
     folder = cache_dir()
     mesh_path = folder / f"{spec.name}-{key}.obj"

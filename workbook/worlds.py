@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .catalogue import (DATA_DIR, MAX_ANGLE, NAME_RULE, Catalogue, _colour, _Ctx, _number, _vector, is_number,
-                        valid_name)
+from .catalogue import (DATA_DIR, MAX_ANGLE, NAME_RULE, Catalogue, FileContext, is_number, parse_colour, parse_mapping,
+                        parse_number, parse_section, parse_vector, parse_whole, valid_name)
 from .errors import WorkbookError, excerpt
 from .yamlio import checked_path, load_yaml, regular_file
 
@@ -162,22 +162,6 @@ class PickList:
                     file=self.path, line=item.line, field="object_list")
 
 
-def _mapping(ctx, data, what):
-    if not isinstance(data, dict):
-        raise WorkbookError(f"expected a mapping with {what}", file=ctx.path)
-    return data
-
-
-def _section(ctx, data, key, what):
-    """The mapping `data[key]` (an empty one if missing or null)."""
-    value = data.get(key, {})
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        ctx.fail(data, key, key, f"expected a mapping of {what}, got {excerpt(value)}")
-    return value
-
-
 def _parse_tables(ctx, tables, where="tables") -> dict:
     if not isinstance(tables, dict) or not tables or len(tables) > MAX_TABLES:
         raise WorkbookError(f"expected a mapping of 1 to {MAX_TABLES} table name: {{centre, size, height}}",
@@ -189,10 +173,10 @@ def _parse_tables(ctx, tables, where="tables") -> dict:
         w = f"{where}.{name}"
         if not isinstance(t, dict):
             ctx.fail(tables, name, w, "expected a mapping with centre, size and height")
-        out[name] = Table(name=name, centre=_vector(ctx, t, "centre", w, n=2, low=-MAX_REACH, high=MAX_REACH),
-                          size=_vector(ctx, t, "size", w, n=2, positive=True, high=MAX_FURNITURE),
-                          height=_number(ctx, t, "height", w, positive=True, high=MAX_HEIGHT),
-                          yaw=_number(ctx, t, "yaw", w, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE))
+        out[name] = Table(name=name, centre=parse_vector(ctx, t, "centre", w, n=2, low=-MAX_REACH, high=MAX_REACH),
+                          size=parse_vector(ctx, t, "size", w, n=2, positive=True, high=MAX_FURNITURE),
+                          height=parse_number(ctx, t, "height", w, positive=True, high=MAX_HEIGHT),
+                          yaw=parse_number(ctx, t, "yaw", w, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE))
     return out
 
 
@@ -210,16 +194,16 @@ def _parse_boxes(ctx, boxes, where="boxes") -> list:
                          f"expected a name ({NAME_RULE}), got {excerpt(b.get(key))}")
         if b["arm"] not in ("left", "right"):
             ctx.fail(b, "arm", f"{w}.arm", f"expected left or right, got {excerpt(b['arm'])}")
-        position = _vector(ctx, b, "position", w, low=-MAX_REACH, high=MAX_REACH)
+        position = parse_vector(ctx, b, "position", w, low=-MAX_REACH, high=MAX_REACH)
         if not 0 <= position[2] <= MAX_HEIGHT:
             ctx.fail(b, "position", f"{w}.position", f"expected a height (z) in [0, {MAX_HEIGHT}] m, got {position[2]}")
-        size = _vector(ctx, b, "size", w, positive=True, high=MAX_FURNITURE)
-        wall = _number(ctx, b, "wall", w, default=0.01, positive=True)
+        size = parse_vector(ctx, b, "size", w, positive=True, high=MAX_FURNITURE)
+        wall = parse_number(ctx, b, "wall", w, default=0.01, positive=True)
         if wall >= min(size[:2]) / 2:
             ctx.fail(b, "wall", f"{w}.wall", f"expected a wall thinner than half the box ({min(size[:2]) / 2:g} m), "
                      f"got {wall:g}")
         out.append(DropBox(name=b["name"], arm=b["arm"], group=b["group"],
-                           colour=_colour(ctx, b, "colour", f"{w}.colour", b.get("colour")),
+                           colour=parse_colour(ctx, b, "colour", f"{w}.colour", b.get("colour")),
                            position=position, size=size, wall=wall))
     groups = [b.group for b in out]
     if len(set(groups)) != len(groups):
@@ -230,43 +214,36 @@ def _parse_boxes(ctx, boxes, where="boxes") -> list:
 def load_boxes(path=None) -> list:
     """The drop boxes (default: `data/dropbox.yaml`)."""
     path = checked_path(path, "box file") if path is not None else BOXES_FILE
-    ctx = _Ctx(path)
-    data = _mapping(ctx, load_yaml(path), "a 'boxes' list")
+    ctx = FileContext(path)
+    data = parse_mapping(ctx, load_yaml(path), "a 'boxes' list")
     return _parse_boxes(ctx, data.get("boxes"))
 
 
 def load_layout(path=None):
     """Tables, robot mount and camera (default: `data/layout.yaml`)."""
     path = checked_path(path, "layout file") if path is not None else LAYOUT_FILE
-    ctx = _Ctx(path)
-    data = _mapping(ctx, load_yaml(path), "tables, robot and camera")
+    ctx = FileContext(path)
+    data = parse_mapping(ctx, load_yaml(path), "tables, robot and camera")
     tables = _parse_tables(ctx, data.get("tables"))
-    r = _section(ctx, data, "robot", "robot figures")
+    r = parse_section(ctx, data, "robot", "robot figures")
     d = RobotMount()
-    robot = RobotMount(base_size=_vector(ctx, r, "base_size", "robot", positive=True, default=d.base_size,
+    robot = RobotMount(base_size=parse_vector(ctx, r, "base_size", "robot", positive=True, default=d.base_size,
                                          high=MAX_FURNITURE),
-                       base_link_z=_number(ctx, r, "base_link_z", "robot", default=d.base_link_z, low=0, high=1),
-                       torso_origin=_vector(ctx, r, "torso_origin", "robot", default=d.torso_origin, low=-2, high=2),
-                       torso_lift=_number(ctx, r, "torso_lift", "robot", default=d.torso_lift, low=0.0, high=0.33))
-    c = _section(ctx, data, "camera", "camera figures")
+                       base_link_z=parse_number(ctx, r, "base_link_z", "robot", default=d.base_link_z, low=0, high=1),
+                       torso_origin=parse_vector(ctx, r, "torso_origin", "robot", default=d.torso_origin, low=-2, high=2),
+                       torso_lift=parse_number(ctx, r, "torso_lift", "robot", default=d.torso_lift, low=0.0, high=0.33))
+    c = parse_section(ctx, data, "camera", "camera figures")
     dc = CameraSpec()
-    camera = CameraSpec(mount=_vector(ctx, c, "mount", "camera", default=dc.mount, low=-2, high=2),
-                        pitch=_number(ctx, c, "pitch", "camera", default=dc.pitch, low=-MAX_ANGLE, high=MAX_ANGLE),
-                        width=_whole(ctx, c, "width", "camera", dc.width, 16, 4096),
-                        height=_whole(ctx, c, "height", "camera", dc.height, 16, 4096),
-                        hfov=_number(ctx, c, "hfov", "camera", default=dc.hfov, positive=True, high=3.1),
-                        near=_number(ctx, c, "near", "camera", default=dc.near, positive=True, high=100),
-                        far=_number(ctx, c, "far", "camera", default=dc.far, positive=True, high=100))
+    camera = CameraSpec(mount=parse_vector(ctx, c, "mount", "camera", default=dc.mount, low=-2, high=2),
+                        pitch=parse_number(ctx, c, "pitch", "camera", default=dc.pitch, low=-MAX_ANGLE, high=MAX_ANGLE),
+                        width=parse_whole(ctx, c, "width", "camera", dc.width, 16, 4096),
+                        height=parse_whole(ctx, c, "height", "camera", dc.height, 16, 4096),
+                        hfov=parse_number(ctx, c, "hfov", "camera", default=dc.hfov, positive=True, high=3.1),
+                        near=parse_number(ctx, c, "near", "camera", default=dc.near, positive=True, high=100),
+                        far=parse_number(ctx, c, "far", "camera", default=dc.far, positive=True, high=100))
     if camera.far <= camera.near:
         ctx.fail(c, "far", "camera.far", f"expected more than camera.near ({camera.near}), got {camera.far}")
     return tables, robot, camera
-
-
-def _whole(ctx, d, key, where, default, low, high) -> int:
-    value = d.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        ctx.fail(d, key, f"{where}.{key}", f"expected a whole number in [{low}, {high}], got {excerpt(value)}")
-    return int(value)
 
 
 def world_path(world) -> Path:
@@ -301,8 +278,8 @@ def load_world(world, layout=None, boxes=None) -> World:
     `name` (default: the file's stem) must be a plain name, since output
     files are named after it."""
     path = world_path(world)
-    ctx = _Ctx(path)
-    data = _mapping(ctx, load_yaml(path), "name, test_scene_num and objects")
+    ctx = FileContext(path)
+    data = parse_mapping(ctx, load_yaml(path), "name, test_scene_num and objects")
     tables, robot, camera = load_layout(layout)
     if "tables" in data:
         tables = _parse_tables(ctx, data["tables"])
@@ -382,8 +359,8 @@ def load_pick_list(world, catalogue: Catalogue | None = None, groups=None) -> Pi
     """A world's pick list (1, 2, 3, 'challenge' or a path). With a catalogue,
     unknown names are an error; with `groups`, so is an unknown group."""
     path = pick_list_path(world)
-    ctx = _Ctx(path)
-    data = _mapping(ctx, load_yaml(path), "test_scene_num and object_list")
+    ctx = FileContext(path)
+    data = parse_mapping(ctx, load_yaml(path), "test_scene_num and object_list")
     items = data.get("object_list")
     if not isinstance(items, list) or len(items) > MAX_PLACED:
         ctx.fail(data, "object_list" if "object_list" in data else None, "object_list",

@@ -16,6 +16,7 @@ is read as a number (YAML 1.2's rule, not PyYAML's 1.1 one that needs a dot).
 from __future__ import annotations
 
 import errno
+import json
 import os
 import re
 import stat
@@ -119,6 +120,20 @@ def read_text(path, what: str = "file", limit: int = MAX_YAML_BYTES) -> str:
         raise WorkbookError(f"holds the control character U+{ord(bad.group()):04X}, which text files may not",
                             file=path, line=line)
     return text.removeprefix("\ufeff")
+
+
+def read_json(path, what: str = "JSON file", limit: int = MAX_YAML_BYTES, problem: str = "") -> Any:
+    """The JSON value of a UTF-8 file (read as `read_text` reads it); text
+    that is not JSON is a WorkbookError naming the file and line, its
+    message starting with `problem` (e.g. "the model card is not valid: ")."""
+    path = Path(path)
+    text = read_text(path, what, limit)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise WorkbookError(f"{problem}not JSON ({exc.msg})", file=path, line=exc.lineno) from None
+    except RecursionError:
+        raise WorkbookError(f"{problem}not JSON (nested too deep)", file=path) from None
 
 
 # --- YAML ---------------------------------------------------------------------------------
