@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from workbook import quick
-from workbook.camera import Intrinsics, frame_to_cloud
+from workbook.camera import Camera, Intrinsics, frame_to_cloud
 from workbook.scene import build_scene
 
 
@@ -57,7 +57,7 @@ def main(argv=None):
     rows = {}
     with build_scene(3) as scene:
         for w, h in ((640, 480), (320, 240)):
-            camera = scene.camera(intrinsics=Intrinsics(w, h, 1.5))
+            camera = Camera.from_scene(scene, intrinsics=Intrinsics(w, h, 1.5))
             seeds = iter(range(10_000))
             render_ms, frame = median_ms(lambda: camera.render(seed=next(seeds)), args.repeats)
             cloud_ms, cloud = median_ms(lambda: frame_to_cloud(frame), args.repeats)

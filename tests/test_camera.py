@@ -95,7 +95,7 @@ def test_world3_noise_gives_the_outlier_filter_real_work(world3):
 
 def test_same_seed_same_frame_other_seed_other_noise(world3):
     scene, frame, cloud = world3
-    cam = scene.camera()
+    cam = Camera.from_scene(scene)
     again = cam.render(seed=0)
     np.testing.assert_array_equal(np.nan_to_num(again.depth, nan=-1), np.nan_to_num(frame.depth, nan=-1))
     np.testing.assert_array_equal(again.rgb, frame.rgb)
@@ -105,7 +105,7 @@ def test_same_seed_same_frame_other_seed_other_noise(world3):
 
 def test_lighting_changes_colours_not_geometry(world3):
     scene, _, _ = world3
-    cam = scene.camera()
+    cam = Camera.from_scene(scene)
     a = cam.render(noise=NO_NOISE)
     b = cam.render(noise=NO_NOISE, lighting=Lighting.random(3))
     np.testing.assert_array_equal(np.nan_to_num(a.depth), np.nan_to_num(b.depth))
@@ -115,7 +115,7 @@ def test_lighting_changes_colours_not_geometry(world3):
 
 def test_intrinsics_are_configurable(world3):
     scene, _, _ = world3
-    frame = scene.camera(intrinsics=Intrinsics(320, 240, 1.0)).render()
+    frame = Camera.from_scene(scene, intrinsics=Intrinsics(320, 240, 1.0)).render()
     assert frame.rgb.shape == (240, 320, 3) and frame.depth.shape == (240, 320)
     assert frame.intrinsics.fx == pytest.approx(160 / np.tan(0.5))
     with pytest.raises(WorkbookError, match="hfov"):
@@ -169,7 +169,7 @@ def test_the_camera_pose_is_the_camera_link_of_the_robot_in_the_scene(world3):
 
 def test_turning_the_base_turns_the_camera_about_z(world3):
     scene, frame, _ = world3
-    left = scene.camera(base_yaw=np.pi / 2).world_from_camera
+    left = Camera.from_scene(scene, base_yaw=np.pi / 2).world_from_camera
     assert left[:3, 2][1] > 0.7  # now looking to the robot's left
     assert left[2, 3] == pytest.approx(frame.world_from_camera[2, 3])
 
@@ -183,7 +183,7 @@ def test_cloud_to_open3d_keeps_points_and_colours(world3):
 
 def test_a_window_renders_exactly_the_pixels_of_the_full_image(world3):
     scene, _, _ = world3
-    cam = scene.camera()
+    cam = Camera.from_scene(scene)
     full = cam.render(noise=NO_NOISE)
     u0, v0, w, h = cam.window_around(scene.object_positions()["soap"] + [[0, 0, 0], [0, 0, 0.1]], margin=0.5)
     part = cam.render(noise=NO_NOISE, window=(u0, v0, w, h))
@@ -200,4 +200,4 @@ def test_a_window_renders_exactly_the_pixels_of_the_full_image(world3):
 def test_a_window_outside_the_image_is_refused(world3):
     scene, _, _ = world3
     with pytest.raises(WorkbookError, match="window"):
-        scene.camera().render(window=(600, 0, 100, 100))
+        Camera.from_scene(scene).render(window=(600, 0, 100, 100))

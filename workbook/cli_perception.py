@@ -7,8 +7,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 from .camera import Camera, frame_to_cloud
-from .capture import capture, catalogue_hash, load_capture
-from .catalogue import load_catalogue
+from .capture import capture, load_capture
+from .catalogue import catalogue_hash, load_catalogue
 from .classifier import train
 from .cli_common import backend, cluster_options, table
 from .cloud import NOISE
@@ -58,8 +58,8 @@ def cmd_catalogue(args) -> dict:
     if not args.json:
         print(f"{cat.path}: {len(objects)} objects")
         print(table([[o["name"], o["shape"], " x ".join(f"{s:.3f}" for s in o["size"]), o["mass"],
-                       o["palette"] or "-"] for o in objects],
-                     ["object", "shape", "size (m)", "mass (kg)", "palette"]))
+                      o["palette"] or "-"] for o in objects],
+                    ["object", "shape", "size (m)", "mass (kg)", "palette"]))
     return result
 
 
@@ -97,10 +97,10 @@ def cmd_perceive(args) -> dict:
         print(f"{world_name}: {len(cloud)} points from a {frame.intrinsics.width}x{frame.intrinsics.height} frame "
               f"({out['noise_points']} speckle), {len(clusters)} clusters found ({args.method})")
         print(table([[c["cluster"], c["points"], "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")",
-                       c["object"] or "-", f"{100 * c['purity']:.1f}%",
-                       "-" if c["centroid_error_m"] is None else f"{100 * c['centroid_error_m']:.1f}"]
-                      for c in clusters],
-                     ["cluster", "points", "centroid (m)", "ground truth", "purity", "centroid error (cm)"]))
+                      c["object"] or "-", f"{100 * c['purity']:.1f}%",
+                      "-" if c["centroid_error_m"] is None else f"{100 * c['centroid_error_m']:.1f}"]
+                     for c in clusters],
+                    ["cluster", "points", "centroid (m)", "ground truth", "purity", "centroid error (cm)"]))
         missed = [n for n, k in counts.items() if k and n not in {c["object"] for c in clusters}]
         if missed:
             print("not found: " + ", ".join(missed))

@@ -65,8 +65,8 @@ def cmd_recognize(args) -> dict:
               "not_found": requests["not_found"], "seconds": round(seconds, 2)}
     if not args.json:
         print(table([[i, c["label"], f"{c['confidence']:.2f}", c["ground_truth"] or "-",
-                       "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")"] for i, c in enumerate(clusters)],
-                     ["cluster", "label", "confidence", "ground truth", "centroid (m)"]))
+                      "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")"] for i, c in enumerate(clusters)],
+                    ["cluster", "label", "confidence", "ground truth", "centroid (m)"]))
         print(f"{len(requests['object_list'])} requests written to {out}"
               + (f"; not found: {', '.join(requests['not_found'])}" if requests["not_found"] else ""))
     return result
@@ -77,9 +77,9 @@ def cmd_grade(args) -> dict:
     if not args.json:
         yes = {True: "yes", False: "NO", None: "-"}
         print(table([[r["object"], yes[r.get("label_correct")] if r["requested"] else "not requested",
-                       yes[r.get("arm_correct")], yes[r.get("box_correct")],
-                       "-" if r.get("pick_error_cm") is None else f"{r['pick_error_cm']:.1f}"] for r in report["rows"]],
-                     ["object", "label", "arm", "box", "pick error (cm)"]))
+                      yes[r.get("arm_correct")], yes[r.get("box_correct")],
+                      "-" if r.get("pick_error_cm") is None else f"{r['pick_error_cm']:.1f}"] for r in report["rows"]],
+                    ["object", "label", "arm", "box", "pick error (cm)"]))
         s = report["summary"]
         bar = f" (the original's pass bar here: {s['original_bar']:.0%})" if s["original_bar"] else ""
         print(f"original grading (label right, pick within {100 * ORIGINAL_TOLERANCE:.0f} cm): "
@@ -102,8 +102,8 @@ def cmd_clutter(args) -> dict:
         plt.close(fig)
     if not args.json:
         print(table([[f"{100 * r['from']:.0f}-{100 * r['to']:.0f}%" + (" (all at least 50%)" if r.get("summary") else ""),
-                       r["objects"], r["correct"], "-" if r["accuracy"] is None else f"{r['accuracy']:.1%}"]
-                      for r in rows], ["visible", "objects", "labelled correctly", "accuracy"]))
+                      r["objects"], r["correct"], "-" if r["accuracy"] is None else f"{r['accuracy']:.1%}"]
+                     for r in rows], ["visible", "objects", "labelled correctly", "accuracy"]))
         print(f"{args.scenes} scenes of series {args.seed}, {len(records)} objects, in {seconds:.0f} s"
               + (f"; plot in {args.png}" if args.png else ""))
     return {"scenes": args.scenes, "seed": args.seed, "rows": rows, "records": records, "seconds": round(seconds, 1)}
