@@ -26,16 +26,16 @@ LAYER_PLAN = [
     ("description", ["catalogue", "worlds", "textures", "robot_model"]),
     ("cloud", ["cloud"]),
     ("simulation", ["scene", "camera"]),
-    ("stages", ["organised", "filters", "segmentation", "clustering"]),
-    ("pipeline", ["perception"]),
+    ("stages", ["organised", "filters", "segmentation", "clustering", "neighbourhood", "stages"]),
+    ("pipeline", ["perception", "writeup_order"]),
     ("features", ["features"]),
-    ("learning", ["capture", "classifier"]),
+    ("learning", ["capture", "card", "classifier", "training"]),
     ("recognition", ["recognition", "survey"]),
     ("robot", ["robot", "planning"]),
-    ("picking", ["grasps", "picker", "pick"]),
-    ("display", ["palette", "plots", "plot_lessons", "viewer", "viewer_robot", "viewer_shapes"]),
+    ("picking", ["grasps", "motions", "picker", "pick"]),   # pick: until it is split
+    ("display", ["palette", "plots", "plots_recognition", "viewer", "viewer_robot"]),
     ("jobs", ["sorting", "clutter", "teach", "grading", "exercises", "exercises.*", "importer",
-              "cli", "cli_output", "cli_perception", "cli_recognition", "cli_run", "__main__"]),
+              "cli", "cli_common", "cli_perception", "cli_recognition", "cli_run", "__main__"]),
 ]
 LAYERS = {name: k for k, (_, names) in enumerate(LAYER_PLAN) for name in names}
 
