@@ -94,8 +94,8 @@ def cmd_run(args) -> dict:
             print(f"\n{r['world']}: {r['placed_correctly']} of {r['requested']} placed in the right box"
                   f" ({r['seconds']:.0f} s); requests in {r['requests_file']}; snapshot {r['snapshot']}")
             print(table([[row["object"], yes[row["label_correct"]], row["arm"], yes[row["placed"]],
-                           f"{row['seconds']:.1f}", row["attempts"], row["failure"] or ""] for row in r["rows"]],
-                         ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
+                          f"{row['seconds']:.1f}", row["attempts"], row["failure"] or ""] for row in r["rows"]],
+                        ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
             if r["not_found"]:
                 print("not found: " + ", ".join(r["not_found"]))
             unknown = [c["object"] or "?" for c in r["clusters"] if c["label"] == "unknown"]
@@ -123,8 +123,8 @@ def cmd_grade_notebooks(args) -> dict:
               "notebooks": len({r["notebook"] for r in rows}), "seconds": round(time.perf_counter() - t0, 1)}
     if not args.json:
         print(table([[r["notebook"], r["exercise"] or "-", "yes" if r["passed"] else "NO", f"{r['score']}/{r['points']}",
-                       f"{r['seconds']:.1f}", r["status"], r["hint"]] for r in rows],
-                     ["notebook", "exercise", "passed", "points", "seconds", "status", "hint"]))
+                      f"{r['seconds']:.1f}", r["status"], r["hint"]] for r in rows],
+                    ["notebook", "exercise", "passed", "points", "seconds", "status", "hint"]))
         print(f"{result['notebooks']} notebooks graded in {result['seconds']:.0f} s"
               + (f"; scores in {args.csv}" if args.csv else ""))
     return result

@@ -57,8 +57,8 @@ def fill_clutter(scene, catalogue: Catalogue, index: int, seed: int):
     scene's objects and settled for a second. Returns (name -> body id, the
     scene's random generator, for whatever else the scene draws). In a
     joblib worker (clutter and run --clutter), the worker ends if its main
-    process is killed (capture.exit_with_parent)."""
-    from .capture import exit_with_parent
+    process is killed (scaleout.exit_with_parent)."""
+    from .scaleout import exit_with_parent
     exit_with_parent()
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     count = int(rng.integers(3, min(8, len(catalogue)) + 1))
