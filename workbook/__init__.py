@@ -5,6 +5,9 @@ Data flows one way, one module per stage:
     worlds / catalogue -> scene -> camera -> cloud -> (filters -> clusters ->
     features -> classifier -> requests -> robot, in later lessons)
 
+and a module imports only from its own layer or a lower one (the README's
+Layout section draws the layers; tests/test_layers.py enforces them).
+
 `quick()` tells whether the quick mode for tests is on (WORKBOOK_QUICK=1).
 """
 from __future__ import annotations

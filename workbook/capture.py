@@ -167,8 +167,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
             scene.step(config.settle)
-        camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso)) if config.mode == "table" else \
-            Camera.from_scene(scene)
+        camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso) if config.mode == "table" else None)
         corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=0.4)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
