@@ -5,6 +5,9 @@ Data flows one way, one module per stage:
     worlds / catalogue -> scene -> camera -> cloud -> (filters -> clusters ->
     features -> classifier -> requests -> robot, in later lessons)
 
+and a module imports only from its own layer or a lower one (the README's
+Layout section draws the layers; tests/test_layers.py enforces them).
+
 `quick()` tells whether the quick mode for tests is on (WORKBOOK_QUICK=1).
 """
 from __future__ import annotations
@@ -24,6 +27,11 @@ def quick() -> bool:
     return os.environ.get("WORKBOOK_QUICK", "").strip().lower() in ("1", "true", "yes", "on")
 
 
-from .errors import WorkbookError  # noqa: E402
+from .errors import WorkbookError, quiet_import  # noqa: E402
+
+# PyBullet prints a build-time banner on stderr when first imported. Import it
+# here, quietly, before any module of the package imports it (in a command and
+# in its worker processes alike), so that an error stays the only line on stderr.
+quiet_import("pybullet")
 
 __all__ = ["quick", "WorkbookError", "__version__"]

@@ -27,7 +27,7 @@ import numpy as np
 import pybullet as pb
 
 from .camera import NO_NOISE, Camera, frame_to_cloud
-from .capture import CaptureConfig, _chunk_scene, _random_pose, exit_with_parent
+from .capture import CaptureConfig, chunk_scene, random_pose
 from .catalogue import Catalogue, load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
 from .errors import WorkbookError
@@ -35,7 +35,7 @@ from .grasps import Grasp, tool_frame
 from .perception import match_clusters
 from .picker import PickParams
 from .recognition import recognize
-from .scaleout import Backend, worker_path
+from .scaleout import Backend, exit_with_parent, worker_path
 from .scene import aabb_corners, build_scene, object_body, object_shapes
 from .sorting import run_scene
 from .transforms import rpy_matrix
@@ -53,7 +53,7 @@ def _place(scene, specs, rng, tries: int = 40):
     for spec in specs:
         shapes = object_shapes(scene.client, spec)
         for _ in range(tries):
-            origin, quat = _random_pose(rng, spec, config, table_top)
+            origin, quat = random_pose(rng, spec, config, table_top)
             rpy = pb.getEulerFromQuaternion(quat)
             body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
             clash = any(pb.getClosestPoints(body, other, CLEARANCE, physicsClientId=scene.client)
@@ -71,7 +71,7 @@ def fill_clutter(scene, catalogue: Catalogue, index: int, seed: int):
     scene's objects and settled for a second. Returns (name -> body id, the
     scene's random generator, for whatever else the scene draws). In a
     joblib worker (clutter and run --clutter), the worker ends if its main
-    process is killed (capture.exit_with_parent)."""
+    process is killed (scaleout.exit_with_parent)."""
     exit_with_parent()
     rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
     count = int(rng.integers(3, min(8, len(catalogue)) + 1))
@@ -89,7 +89,7 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
     "recognition", "matches"}) for a closer look."""
     catalogue = load_catalogue(catalogue_path)
     classifier = load_model(model_path or DEFAULT_MODEL)
-    with _chunk_scene(catalogue_path) as scene:
+    with chunk_scene(catalogue_path) as scene:
         placed, rng = fill_clutter(scene, catalogue, index, seed)
         camera = Camera.from_scene(scene)
         frame = camera.render(seed=int(rng.integers(2**31)))

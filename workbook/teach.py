@@ -36,7 +36,8 @@ import numpy as np
 from .capture import capture, load_capture
 from .classifier import cross_validate, make_model
 from .features import FeatureConfig, features_of
-from .plots import plot_confusion, plot_grid, save_figure
+from .plots import save_figure
+from .plots_recognition import plot_confusion, plot_grid
 from .training import confusion, normalised_confusion
 
 TEACHING_CONFIG = FeatureConfig(extents=False)   # the teaching regime's features: no box extents
