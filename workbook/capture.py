@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .catalogue import Catalogue, load_catalogue
+from .fingerprint import catalogue_hash
 from .errors import WorkbookError, excerpt, quiet_import
 from .yamlio import atomic_write, atomic_write_text
 
@@ -101,13 +102,6 @@ class CaptureConfig:
         d = asdict(self)
         d["version"] = CAPTURE_VERSION
         return d
-
-
-def catalogue_hash(catalogue: Catalogue) -> str:
-    """A hash of what the catalogue says about every object."""
-    text = repr(sorted((o.name, o.shape, o.size, o.mass, o.yaw, o.texture, str(o.mesh), o.scale, o.rpy)
-                       for o in catalogue))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 # --- one chunk's scene ---------------------------------------------------------------------

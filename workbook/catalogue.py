@@ -9,7 +9,7 @@ A catalogue is a YAML file (the built-in one is `data/catalogue.yaml`) with a
   (kg), ``friction`` and a ``texture`` recipe (palette, pattern, seed) that
   `workbook.textures` turns into an image, deterministically; or
 * a mesh: ``shape: mesh`` with ``mesh`` (an OBJ file), optional
-  ``texture_image``, ``scale``, ``rpy`` (radians) and ``mass``.
+  ``texture_image``, ``scale``, ``rpy`` (radians), ``mass``, ``collision`` (`CollisionSpec`).
 
 Paths are relative to the catalogue file; ``pybullet_data/…`` means the
 meshes that ship with PyBullet. ``yaw`` (rad) turns the shape inside the
@@ -48,6 +48,19 @@ class TextureSpec:
     palette: str | None = None
 
 
+COLLISIONS = ("hull", "box", "cylinder")   # not "mesh": PyBullet collides a concave mesh only when static
+
+
+@dataclass(frozen=True)
+class CollisionSpec:
+    """A mesh object's collision: `kind` 'hull' (the mesh's convex hull), 'box' or 'cylinder' of (3,) `size`
+    metres (a cylinder's x, y: diameter) at `pose` (x, y, z metres, roll, pitch, yaw rad: its centre) in the
+    object's frame (footprint centre, z up, before `yaw`; default: standing on the origin)."""
+    kind: str = "hull"
+    size: tuple | None = None
+    pose: tuple = (0.0,) * 6
+
+
 @dataclass(frozen=True)
 class ObjectSpec:
     """One catalogue object. `size` is the (3,) extents in metres of the
@@ -65,6 +78,7 @@ class ObjectSpec:
     scale: tuple = (1.0, 1.0, 1.0)
     rpy: tuple = (0.0, 0.0, 0.0)
     mesh_offset: tuple = (0.0, 0.0, 0.0)  # added to the mesh's vertices (scaled, rotated)
+    collision: CollisionSpec = CollisionSpec()
 
     @property
     def height(self) -> float:
@@ -290,6 +304,26 @@ def check_image(path: Path) -> str | None:
     return None
 
 
+def _parse_collision(ctx, obj, where) -> CollisionSpec:
+    w, value = f"{where}.collision", obj.get("collision", "hull")
+    if value == "hull":
+        return CollisionSpec()
+    if value == "mesh" or (isinstance(value, dict) and "mesh" in value):
+        ctx.fail(obj, "collision", w, "a concave mesh collides only when static; use hull, box or cylinder")
+    if not (isinstance(value, dict) and len(value) == 1 and next(iter(value)) in COLLISIONS[1:]):
+        ctx.fail(obj, "collision", w, f"expected hull, {{box: {{size: [x, y, z], pose: [...]}}}} or {{cylinder: ...}}")
+    kind, d = next(iter(value.items()))
+    if not isinstance(d, dict) or set(d) - {"size", "pose"}:
+        ctx.fail(value, kind, f"{w}.{kind}", f"expected a mapping with size and an optional pose, got {excerpt(d)}")
+    size = _vector(ctx, d, "size", f"{w}.{kind}", positive=True, high=MAX_EXTENT)
+    pose = _vector(ctx, d, "pose", f"{w}.{kind}", n=6, default=(0, 0, size[2] / 2, 0, 0, 0), low=-MAX_ANGLE,
+                   high=MAX_ANGLE)
+    if (kind == "cylinder" and abs(size[0] - size[1]) > 1e-9) or max(map(abs, pose[:3])) > MAX_EXTENT:
+        ctx.fail(d, "size", f"{w}.{kind}", f"expected a cylinder's x and y (its diameter) equal and a position "
+                                          f"within {MAX_EXTENT} m, got size {list(size)}, pose {list(pose)}")
+    return CollisionSpec(kind=kind, size=size, pose=pose)
+
+
 def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     where = f"objects.{name}"
     if not isinstance(obj, dict):
@@ -327,7 +361,7 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     texture = _parse_texture(ctx, obj, where, palettes, base) if "texture" in obj else None
     return ObjectSpec(name=name, shape="mesh", size=size, mass=mass, friction=friction, yaw=yaw,
                       texture=texture, mesh=mesh, texture_image=texture_image, scale=scale,
-                      rpy=rpy, mesh_offset=offset)
+                      rpy=rpy, mesh_offset=offset, collision=_parse_collision(ctx, obj, where))
 
 
 def load_catalogue(path=None) -> Catalogue:

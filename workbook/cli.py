@@ -139,15 +139,18 @@ def _table(rows, headers) -> str:
 
 def cmd_catalogue(args) -> dict:
     from .catalogue import load_catalogue
+    from .stability import check_stands
     cat = load_catalogue(args.catalogue)
+    settled = check_stands(cat)
     objects = [{"name": o.name, "shape": o.shape, "size": [round(s, 4) for s in o.size], "mass": o.mass,
-                "palette": o.texture.palette if o.texture else None} for o in cat]
+                "palette": o.texture.palette if o.texture else None, "collision": o.collision.kind,
+                "settled": settled[o.name].as_dict()} for o in cat]
     result = {"catalogue": str(cat.path), "objects": objects}
     if not args.json:
         print(f"{cat.path}: {len(objects)} objects")
         print(_table([[o["name"], o["shape"], " x ".join(f"{s:.3f}" for s in o["size"]), o["mass"],
-                       o["palette"] or "-"] for o in objects],
-                     ["object", "shape", "size (m)", "mass (kg)", "palette"]))
+                       o["palette"] or "-", o["collision"], f"{o['settled']['tilt_degrees']:.1f}"] for o in objects],
+                     ["object", "shape", "size (m)", "mass (kg)", "palette", "collision", "tilt settled (deg)"]))
     return result
 
 
@@ -221,8 +224,9 @@ def cmd_capture(args) -> dict:
 
 
 def cmd_train(args) -> dict:
-    from .capture import catalogue_hash, load_capture
+    from .capture import load_capture
     from .catalogue import load_catalogue
+    from .fingerprint import catalogue_hash
     from .classifier import train
     if args.catalogue:
         captured = load_capture(args.data)["manifest"]
@@ -530,6 +534,10 @@ def main(argv=None) -> int:
                 warnings.simplefilter("ignore")
             check_args(args)
             quiet_import("pybullet")
+            if getattr(args, "catalogue", None):   # a user's objects must stand (cached by the catalogue's hash)
+                from .catalogue import load_catalogue
+                from .stability import check_stands
+                check_stands(load_catalogue(args.catalogue))
             with quiet_stdout(as_json):
                 result = args.func(args)
             text = json.dumps(result, indent=2, default=_jsonable, allow_nan=False) if as_json else None

@@ -16,6 +16,7 @@ import numpy as np
 import pybullet as pb
 
 from .catalogue import Catalogue, ObjectSpec, load_catalogue
+from .collision import mesh_collision
 from .errors import WorkbookError
 from .textures import primitive_assets
 from .transforms import rpy_matrix
@@ -177,9 +178,7 @@ def object_shapes(client, spec: ObjectSpec):
         # PyBullet applies meshScale, then the frame; fold our rpy and yaw into it.
         frame_quat = Rotation.from_matrix(R_yaw @ rpy_matrix(*spec.rpy)).as_quat()
         frame_pos = R_yaw @ np.array(spec.mesh_offset)
-        col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(spec.mesh), meshScale=list(spec.scale),
-                                      collisionFramePosition=frame_pos, collisionFrameOrientation=frame_quat,
-                                      physicsClientId=client)
+        col = mesh_collision(client, spec, frame_pos, frame_quat)   # hull, box or cylinder
         vis = pb.createVisualShape(pb.GEOM_MESH, fileName=str(spec.mesh), meshScale=list(spec.scale),
                                    visualFramePosition=frame_pos, visualFrameOrientation=frame_quat,
                                    physicsClientId=client)

@@ -1,0 +1,110 @@
+"""Issue 19: mesh objects choose their collision shape, objects that will not
+stand are refused, and the catalogue hash covers every field and file."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from model_folders import SIZE, catalogue_text, write_obj
+from workbook.catalogue import load_catalogue
+from workbook.errors import WorkbookError
+from workbook.fingerprint import catalogue_hash
+from workbook.stability import MAX_TILT_DEGREES, check_stands, settle_alone
+
+BOX = "{box: {size: [%g, %g, %g]}}" % SIZE
+
+
+def cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "workbook", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=600)
+
+
+@pytest.fixture
+def scan(tmp_path):
+    """A folder with the uneven-bottomed scan (OBJ + MTL + PNG) and two
+    catalogues of it: hull.yaml (the default collision) and box.yaml."""
+    write_obj(tmp_path)
+    (tmp_path / "hull.yaml").write_text(catalogue_text("scan.obj", "material_0.png"))
+    (tmp_path / "box.yaml").write_text(catalogue_text("scan.obj", "material_0.png", BOX))
+    return tmp_path
+
+
+def test_a_hull_that_tips_is_refused_with_its_tilt_and_the_fix(scan):
+    catalogue = load_catalogue(scan / "hull.yaml")
+    tilt = settle_alone(catalogue, "scan").tilt
+    assert tilt > 45
+    with pytest.raises(WorkbookError) as info:
+        check_stands(catalogue)
+    message = str(info.value)
+    assert "scan does not stand" in message and f"{tilt:.1f} degrees" in message
+    assert "collision: {box: {size: [" in message and "objects.scan.collision" in message
+
+
+def test_the_same_mesh_with_a_box_collision_stands_within_1_degree(scan):
+    catalogue = load_catalogue(scan / "box.yaml")
+    assert catalogue["scan"].collision.kind == "box"
+    settled = check_stands(catalogue)["scan"]
+    assert settled.tilt < 1.0 and settled.stands and MAX_TILT_DEGREES > 1.0
+
+
+def test_a_cylinder_collision_stands_and_a_mesh_collision_is_refused(scan):
+    (scan / "cyl.yaml").write_text(catalogue_text("scan.obj", None, "{cylinder: {size: [0.05, 0.05, 0.12]}}"))
+    assert check_stands(load_catalogue(scan / "cyl.yaml"))["scan"].tilt < 1.0
+    (scan / "mesh.yaml").write_text(catalogue_text("scan.obj", None, "mesh"))
+    with pytest.raises(WorkbookError, match="objects.scan.collision.*concave mesh collides only when static"):
+        load_catalogue(scan / "mesh.yaml")
+    (scan / "bad.yaml").write_text(catalogue_text("scan.obj", None, "{cylinder: {size: [0.05, 0.04, 0.12]}}"))
+    with pytest.raises(WorkbookError, match="objects.scan.collision.cylinder"):
+        load_catalogue(scan / "bad.yaml")
+
+
+def test_the_catalogue_command_refuses_a_tipping_mesh_in_one_line_and_says_how_each_settled(scan):
+    refused = cli("catalogue", "--catalogue", scan / "hull.yaml", "--json")
+    assert refused.returncode == 2 and refused.stdout == ""
+    assert len(refused.stderr.strip().splitlines()) == 1 and "scan does not stand" in refused.stderr
+    other = cli("capture", "--catalogue", scan / "hull.yaml", "--out", scan / "cap", "--samples-per-object", "1")
+    assert other.returncode == 2 and "does not stand" in other.stderr and not (scan / "cap").exists()
+    accepted = cli("catalogue", "--catalogue", scan / "box.yaml", "--json")
+    assert accepted.returncode == 0, accepted.stderr
+    entry = json.loads(accepted.stdout)["objects"][0]
+    assert entry["collision"] == "box" and entry["settled"]["stands"] and entry["settled"]["tilt_degrees"] < 1.0
+
+
+def change_one_pixel(path: Path):
+    with Image.open(path) as image:
+        image = image.convert("RGB")
+    r, g, b = image.getpixel((0, 0))
+    image.putpixel((0, 0), ((r + 1) % 256, g, b))
+    image.save(path)
+
+
+def test_the_hash_covers_texture_bytes_mesh_bytes_friction_and_the_texture_file(scan):
+    base = catalogue_hash(load_catalogue(scan / "box.yaml"))
+    assert catalogue_hash(load_catalogue(scan / "box.yaml")) == base
+    change_one_pixel(scan / "material_0.png")
+    texture_changed = catalogue_hash(load_catalogue(scan / "box.yaml"))
+    assert texture_changed != base
+    (scan / "scan.obj").write_text((scan / "scan.obj").read_text() + "\n# one more line\n")
+    mesh_changed = catalogue_hash(load_catalogue(scan / "box.yaml"))
+    assert mesh_changed != texture_changed
+    (scan / "f.yaml").write_text(catalogue_text("scan.obj", "material_0.png", BOX) + "    friction: 0.5\n")
+    assert catalogue_hash(load_catalogue(scan / "f.yaml")) != mesh_changed
+    Image.new("RGB", (8, 8), (200, 10, 10)).save(scan / "other.png")
+    (scan / "t.yaml").write_text(catalogue_text("scan.obj", "other.png", BOX))
+    assert catalogue_hash(load_catalogue(scan / "t.yaml")) != mesh_changed
+    (scan / "c.yaml").write_text(catalogue_text("scan.obj", "material_0.png", "{box: {size: [0.07, 0.05, 0.1]}}"))
+    assert catalogue_hash(load_catalogue(scan / "c.yaml")) != mesh_changed
+
+
+def test_train_refuses_a_capture_after_a_texture_file_changes(scan):
+    out = scan / "cap"
+    made = cli("capture", "--catalogue", scan / "box.yaml", "--out", out, "--samples-per-object", "1",
+               "--workers", "1", "--json")
+    assert made.returncode == 0, made.stderr
+    change_one_pixel(scan / "material_0.png")
+    refused = cli("train", "--catalogue", scan / "box.yaml", "--data", out, "--out", scan / "m.skops", "--json")
+    assert refused.returncode == 2 and "made with another catalogue" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1 and not (scan / "m.skops").exists()
