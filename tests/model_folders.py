@@ -74,7 +74,7 @@ def gazebo_folder(root: Path, name="tin", mesh_format="dae", box=True, pose="0 0
     mesh = scan_mesh()
     if mesh_format == "dae":
         mesh_file = "meshes/tin.dae"
-        (folder / mesh_file).write_bytes(trimesh.exchange.dae.export_collada(mesh))
+        textured_dae(mesh, folder / mesh_file, "tin_diffuse.png")
         if texture != "dae":
             raise ValueError(texture)
     else:
@@ -82,9 +82,16 @@ def gazebo_folder(root: Path, name="tin", mesh_format="dae", box=True, pose="0 0
         if texture == "mtl":
             mesh.export(folder / mesh_file, mtl_name="tin.mtl")
         else:
-            mesh.export(folder / mesh_file, include_texture=False)
+            text = trimesh.exchange.obj.export_obj(mesh, write_texture=False)   # keeps vt, names an MTL
+            (folder / mesh_file).write_text("\n".join(line for line in text.splitlines()
+                                                      if not line.startswith(("mtllib", "usemtl"))))
             (folder / "materials" / "textures").mkdir(parents=True)
             texture_image(0).save(folder / "materials" / "textures" / "tin.png")
+            if texture == "ogre":
+                (folder / "materials" / "scripts").mkdir(parents=True)
+                (folder / "materials" / "scripts" / "tin.material").write_text(
+                    "material Tin/Diffuse\n{\n  technique\n  {\n    pass\n    {\n      texture_unit\n      {\n"
+                    "        texture tin_diffuse.png\n      }\n    }\n  }\n}\n")
     collision = (f"<collision name='c'><pose>{pose}</pose><geometry><box><size>{SIZE[0]} {SIZE[1]} {SIZE[2]}"
                  "</size></box></geometry></collision>") if box else (
         f"<collision name='c'><geometry><mesh><uri>model://{name}/{mesh_file}</uri></mesh></geometry></collision>")
@@ -96,3 +103,24 @@ def gazebo_folder(root: Path, name="tin", mesh_format="dae", box=True, pose="0 0
         f"<visual name='v'><geometry><mesh><uri>model://{name}/{mesh_file}</uri></mesh></geometry></visual>"
         f"{collision}</link></model></sdf>\n")
     return folder
+
+
+def textured_dae(mesh, path: Path, image_name: str, image=True):
+    """Write `mesh` as a DAE whose diffuse colour is the image `image_name`
+    (beside it; written unless `image` is False): trimesh writes the UVs,
+    pycollada adds the image reference, as a scan's DAE has it."""
+    import io
+
+    import collada
+    document = collada.Collada(io.BytesIO(trimesh.exchange.dae.export_collada(mesh)))
+    picture = collada.material.CImage("diffuse-image", image_name)
+    surface = collada.material.Surface("diffuse-surface", picture)
+    sampler = collada.material.Sampler2D("diffuse-sampler", surface)
+    document.images.append(picture)
+    effect = document.effects[0]
+    effect.params.extend([surface, sampler])
+    effect.diffuse = collada.material.Map(sampler, "UVSET0")
+    effect.save()
+    document.write(str(path))
+    if image:
+        texture_image(0).save(path.parent / image_name)

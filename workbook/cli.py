@@ -154,6 +154,11 @@ def cmd_catalogue(args) -> dict:
     return result
 
 
+def cmd_import_models(args) -> dict:
+    from .importer import cmd_import_models as run
+    return run(args)
+
+
 def cmd_perceive(args) -> dict:
     from .camera import frame_to_cloud
     from .cloud import NOISE
@@ -514,6 +519,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     _cluster_options(p)
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("import-models", parents=[common], help="Gazebo model folders or mesh files into a catalogue")
+    p.add_argument("sources", nargs="+", help="Gazebo model folders (model.config, model.sdf) or OBJ/GLB/STL/DAE files")
+    p.add_argument("--out", default="out/catalogue.yaml", help="catalogue to write; meshes go beside it")
+    p.add_argument("--size", type=float, default=None, help="largest extent (m) of a plain mesh file")
+    p.set_defaults(func=cmd_import_models)
     _add_grade_notebooks(sub, common)
     return parser
 

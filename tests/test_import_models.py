@@ -1,0 +1,85 @@
+"""Issue 19: `import-models` reads Gazebo model folders and plain meshes the
+tests make (tests/model_folders.py) into a catalogue that loads and stands."""
+import json
+import subprocess
+import sys
+
+import pytest
+import trimesh
+
+from model_folders import SIZE, gazebo_folder, scan_mesh, textured_dae
+from workbook.catalogue import load_catalogue
+from workbook.errors import WorkbookError
+from workbook.importer import import_models
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "workbook", *map(str, args)], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_a_dae_with_its_texture_and_an_sdf_box_with_a_pose_becomes_a_box_collision_that_stands(tmp_path):
+    gazebo_folder(tmp_path, "tin", "dae", pose="0.01 0 0.06 0 0 0.3")
+    result = import_models([tmp_path / "tin"], tmp_path / "out" / "cat.yaml")
+    report = result["objects"][0]
+    assert report["texture"] == [128, 128] and report["faces"] == len(scan_mesh().faces)
+    assert report["mass"] == 0.25 and report["collision"] == "box from the SDF"
+    assert report["stability"]["stands"] and report["stability"]["tilt_degrees"] < 1.0
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin"]
+    assert spec.texture_image.name == "tin.png" and spec.mass == 0.25
+    assert spec.collision.kind == "box" and spec.collision.size == pytest.approx(SIZE)
+    # the SDF pose is in the link frame; the entry's is in the object's (footprint centre, lowest point)
+    offset = -spec.mesh_offset[0], -spec.mesh_offset[1], -spec.mesh_offset[2]
+    assert spec.collision.pose[:3] == pytest.approx((0.01 - offset[0], -offset[1], 0.06 - offset[2]), abs=1e-5)
+    assert spec.collision.pose[3:] == pytest.approx((0, 0, 0.3), abs=1e-6)
+    assert spec.size == pytest.approx(report["extents"], abs=1e-3)   # scale and orientation kept
+
+
+def test_an_obj_with_its_mtl_and_an_ogre_script_texture_are_found(tmp_path):
+    gazebo_folder(tmp_path, "tin_mtl", "obj", texture="mtl", box=False)
+    gazebo_folder(tmp_path, "tin_ogre", "obj", texture="ogre")
+    (tmp_path / "tin_ogre" / "materials" / "textures" / "tin.png").rename(
+        tmp_path / "tin_ogre" / "materials" / "textures" / "tin_diffuse.png")
+    result = import_models([tmp_path / "tin_mtl", tmp_path / "tin_ogre"], tmp_path / "out" / "cat.yaml")
+    mtl, ogre = result["objects"]
+    assert mtl["texture"] == [128, 128] and ogre["texture"] == [128, 128]
+    assert mtl["collision"].startswith("hull") and not mtl["stability"]["stands"]   # the uneven underside tips
+    assert ogre["collision"] == "box from the SDF" and ogre["stability"]["stands"]
+
+
+@pytest.mark.parametrize("break_it, says", [
+    (lambda f: (f / "model.sdf").unlink(), "no model.sdf"),
+    (lambda f: (f / "meshes" / "tin_diffuse.png").unlink(), "names the texture 'tin_diffuse.png', which is not there"),
+    (lambda f: (f / "meshes" / "tin.dae").write_text("<COLLADA>not a mesh"), "cannot read this mesh"),
+    (lambda f: (f / "model.sdf").write_text("<sdf><model name='tin'><link><inertial><mass>heavy</mass>"),
+     "not a readable SDF"),
+])
+def test_a_broken_folder_is_refused_in_one_line_naming_the_file_and_nothing_is_written(tmp_path, break_it, says):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    break_it(folder)
+    out = tmp_path / "out"
+    run = cli("import-models", folder, "--out", out / "cat.yaml", "--json")
+    assert run.returncode == 2 and run.stdout == "", run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and says in run.stderr and str(folder) in run.stderr
+    assert not out.exists()
+
+
+def test_plain_obj_and_glb_files_import_with_a_size_and_are_refused_without(tmp_path):
+    mesh = scan_mesh()
+    mesh.export(tmp_path / "cup.glb")
+    trimesh.creation.cylinder(radius=0.03, height=0.1).export(tmp_path / "can.obj")
+    refused = cli("import-models", tmp_path / "cup.glb", "--out", tmp_path / "out" / "cat.yaml")
+    assert refused.returncode == 2 and "--size" in refused.stderr
+    run = cli("import-models", tmp_path / "cup.glb", tmp_path / "can.obj", "--size", "0.15",
+              "--out", tmp_path / "out" / "cat.yaml", "--json")
+    assert run.returncode == 0, run.stderr
+    cup, can = json.loads(run.stdout)["objects"]
+    assert max(cup["extents"]) == pytest.approx(0.15, abs=1e-4) and cup["texture"] == [128, 128]
+    assert max(can["extents"]) == pytest.approx(0.15, abs=1e-4) and can["stability"]["stands"]
+    assert load_catalogue(tmp_path / "out" / "cat.yaml").names == ["cup", "can"]
+
+
+def test_a_dae_naming_a_missing_image_is_refused(tmp_path):
+    textured_dae(scan_mesh(), tmp_path / "m.dae", "gone.png", image=False)
+    with pytest.raises(WorkbookError, match="gone.png"):
+        import_models([tmp_path / "m.dae"], tmp_path / "out.yaml", size=0.1)

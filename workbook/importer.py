@@ -1,0 +1,322 @@
+"""`import-models`: Gazebo model folders and plain mesh files into a catalogue.
+
+    python -m workbook import-models models/tin models/mug --out my/catalogue.yaml
+    python -m workbook import-models scans/bottle.glb --size 0.2 --out my/catalogue.yaml
+
+A Gazebo folder holds `model.config` (naming the SDF) and `model.sdf`; the
+importer reads the first link's `<inertial><mass>`, its visual `<mesh>`
+(`<uri>`, `model://NAME/...` meaning the folder NAME beside this one, and
+`<scale>`; the visual's `<pose>` is applied) and its `<collision>` geometry
+(box, cylinder or mesh, at its `<pose>`). Meshes are DAE (read by trimesh
+through pycollada), OBJ (with its MTL) or STL; the texture is the one the
+mesh names (DAE image, MTL map_Kd), else the OGRE material script's
+`texture` under materials/scripts, else the single image in
+materials/textures. A plain OBJ/GLB/STL/DAE file (a GLB turned from y-up to z-up) needs `--size` (its largest
+extent in metres); it collides as its hull and weighs DEFAULT_MASS kg.
+
+Every mesh keeps its scale and orientation (z up) and is written as OBJ +
+PNG (the texture scaled down to at most MAX_TEXTURE pixels a side: the
+camera sees an object over a few hundred pixels) in a folder per object
+beside the output catalogue. The SDF's collision box or cylinder becomes the
+entry's `collision`, moved into the object's frame (footprint centre); a
+mesh collision becomes `hull`. Nothing is written until every input is read.
+"""
+from __future__ import annotations
+
+import io
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+import yaml
+from defusedxml import ElementTree
+from PIL import Image
+from scipy.spatial.transform import Rotation
+
+from .catalogue import MAX_MESH_BYTES, NAME, check_image, load_catalogue
+from .errors import WorkbookError
+from .stability import settle_catalogue
+from .transforms import make_transform, rpy_matrix
+from .yamlio import atomic_write, atomic_write_text, check_out_file, regular_file
+
+MESH_SUFFIXES = (".dae", ".obj", ".stl", ".glb")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+MAX_TEXTURE = 512       # pixels a side of a converted texture
+DEFAULT_MASS = 0.2      # kg, for a plain mesh file
+MAX_XML_BYTES = 5_000_000
+_MAP_KD = re.compile(r"^\s*map_Kd\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", re.M)
+_OGRE_TEXTURE = re.compile(r"^\s*texture\s+(\S+)", re.M)
+
+
+@dataclass
+class Imported:
+    """One object read and converted in memory: its catalogue `entry`, the
+    OBJ text, the PNG bytes (or None) and what was found (`report`)."""
+
+    name: str
+    entry: dict
+    obj_text: str
+    png: bytes | None
+    report: dict
+
+
+def _floats(text, n, where, path):
+    try:
+        values = [float(v) for v in (text or "").split()]
+    except ValueError:
+        values = []
+    if len(values) != n or not np.isfinite(values).all():
+        raise WorkbookError(f"expected {n} numbers, got {text!r}", file=path, field=where)
+    return values
+
+
+def _pose(element, path, where) -> np.ndarray:
+    """(4, 4) transform of an SDF element's <pose> (x y z roll pitch yaw), identity if none."""
+    pose = element.find("pose") if element is not None else None
+    if pose is None:
+        return np.eye(4)
+    x, y, z, r, p, yw = _floats(pose.text, 6, f"{where}.pose", path)
+    return make_transform(rpy_matrix(r, p, yw), [x, y, z])
+
+
+def _resolve_uri(uri: str, folder: Path, sdf: Path) -> Path:
+    """A mesh URI: model://NAME/rest is the folder NAME beside `folder`; a plain path is relative to `folder`."""
+    uri = (uri or "").strip()
+    if uri.startswith("model://"):
+        name, _, rest = uri[len("model://"):].partition("/")
+        path = (folder.parent / name / rest) if name != folder.name else folder / rest
+    elif uri.startswith("file://"):
+        path = Path(uri[len("file://"):])
+    else:
+        path = folder / uri
+    if not path.is_file():
+        raise WorkbookError(f"the mesh {uri!r} is not there ({path})", file=sdf, field="visual.geometry.mesh.uri")
+    return path
+
+
+def _referenced_images(mesh_path: Path) -> list:
+    """The image files a mesh names: a DAE's <image> paths, an OBJ's MTL map_Kd (relative to the mesh)."""
+    suffix = mesh_path.suffix.lower()
+    names = []
+    if suffix == ".dae":
+        root = ElementTree.fromstring(mesh_path.read_bytes())
+        names = [e.text.strip() for e in root.iter() if e.tag.endswith("init_from") and e.text
+                 and e.text.strip().lower().endswith(IMAGE_SUFFIXES)]
+    elif suffix == ".obj":
+        for line in mesh_path.read_text(errors="replace").splitlines():
+            if line.strip().startswith("mtllib"):
+                mtl = mesh_path.parent / line.strip()[len("mtllib"):].strip()
+                if mtl.is_file():
+                    names += _MAP_KD.findall(mtl.read_text(errors="replace"))
+    return [mesh_path.parent / n.replace("file://", "") for n in names]
+
+
+def _folder_texture(folder: Path) -> Path | None:
+    """The texture a Gazebo folder names in an OGRE material script, else its single image in materials/textures."""
+    textures = folder / "materials" / "textures"
+    for script in sorted((folder / "materials" / "scripts").glob("*.material")):
+        for name in _OGRE_TEXTURE.findall(script.read_text(errors="replace")):
+            if not (textures / name).is_file():
+                raise WorkbookError(f"the material script names the texture {name!r}, which is not in {textures}",
+                                    file=script, field="texture")
+            return textures / name
+    images = sorted(p for p in textures.glob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+    return images[0] if len(images) == 1 else None
+
+
+def _read_mesh(path: Path, folder: Path | None) -> tuple:
+    """(trimesh.Trimesh, PIL image or None) of a mesh file, its texture
+    found as the module docstring says; refuses a mesh it cannot read and
+    a texture it names that is not there."""
+    regular_file(path, "mesh", MAX_MESH_BYTES)
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise WorkbookError(f"expected a mesh ending in {', '.join(MESH_SUFFIXES)}", file=path)
+    try:
+        referenced = _referenced_images(path)
+        missing = [p for p in referenced if not p.is_file()]
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh and pycollada raise many kinds on a bad file
+        raise WorkbookError(f"cannot read this mesh ({type(exc).__name__})", file=path) from None
+    if missing:
+        raise WorkbookError(f"the mesh names the texture {missing[0].name!r}, which is not there", file=path)
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or not np.isfinite(mesh.vertices).all():
+        raise WorkbookError("cannot read this mesh (no faces, or vertices that are not finite)", file=path)
+    image = None
+    if path.suffix.lower() == ".glb":   # glTF is y-up; the workbook is z-up
+        mesh.apply_transform(np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]]))
+    if (referenced or path.suffix.lower() == ".glb") and mesh.visual.kind == "texture":   # a GLB holds its images
+        material = mesh.visual.material
+        image = getattr(material, "image", None) or getattr(material, "baseColorTexture", None)
+    if image is None and folder is not None and (texture := _folder_texture(folder)) is not None:
+        problem = check_image(texture)
+        if problem:
+            raise WorkbookError(problem, file=texture)
+        image = Image.open(texture)
+    if image is not None and getattr(mesh.visual, "uv", None) is None:
+        raise WorkbookError("the mesh has a texture but no texture coordinates", file=path)
+    return mesh, image
+
+
+def _sdf_link(folder: Path):
+    """(model.sdf path, its first <link> element) of a Gazebo model folder."""
+    config = folder / "model.config"
+    sdf = folder / "model.sdf"
+    if config.is_file():
+        root = ElementTree.fromstring(config.read_bytes())
+        named = root.find("sdf")
+        if named is not None and named.text:
+            sdf = folder / named.text.strip()
+    if not sdf.is_file():
+        raise WorkbookError("not a Gazebo model folder: no model.sdf (or the SDF model.config names)", file=folder)
+    regular_file(sdf, "SDF", MAX_XML_BYTES)
+    try:
+        root = ElementTree.fromstring(sdf.read_bytes())
+    except Exception as exc:  # ParseError, or defusedxml refusing entities
+        raise WorkbookError(f"not a readable SDF ({type(exc).__name__})", file=sdf) from None
+    link = root.find(".//link")
+    if link is None:
+        raise WorkbookError("expected a <model> with a <link>", file=sdf, field="model.link")
+    return sdf, link
+
+
+def _collision(link, sdf: Path, offset: np.ndarray) -> tuple:
+    """(catalogue `collision` value, what the report says) from the link's
+    first <collision>: a box or cylinder moved into the object's frame
+    (`offset`: the object's origin in the link frame), else 'hull'."""
+    element = link.find("collision")
+    geometry = element.find("geometry") if element is not None else None
+    if geometry is None:
+        return "hull", "hull (the SDF gives no collision)"
+    T = _pose(element, sdf, "collision")
+    box, cylinder = geometry.find("box"), geometry.find("cylinder")
+    if box is not None:
+        kind, size = "box", _floats(getattr(box.find("size"), "text", ""), 3, "collision.box.size", sdf)
+    elif cylinder is not None:
+        radius = _floats(getattr(cylinder.find("radius"), "text", ""), 1, "collision.cylinder.radius", sdf)[0]
+        length = _floats(getattr(cylinder.find("length"), "text", ""), 1, "collision.cylinder.length", sdf)[0]
+        kind, size = "cylinder", [2 * radius, 2 * radius, length]
+    else:
+        return "hull", f"hull (the SDF's collision is a {geometry[0].tag if len(geometry) else 'nothing'})"
+    position = T[:3, 3] - offset
+    rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz")
+    pose = [round(float(v), 6) for v in (*position, *rpy)]
+    return {kind: {"size": [round(float(v), 6) for v in size], "pose": pose}}, f"{kind} from the SDF"
+
+
+def _converted(name: str, mesh, image, mass: float, collision, found: dict, source: Path) -> Imported:
+    """The OBJ text, PNG bytes and catalogue entry of a mesh already in the
+    object's orientation (z up), with its report."""
+    text, _ = trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=image is not None,
+                                              return_texture=True, write_texture=False, mtl_name=f"{name}.mtl")
+    text = "\n".join(line for line in text.splitlines() if not line.startswith(("mtllib", "usemtl"))) + "\n"
+    entry = {"shape": "mesh", "mesh": f"{name}/{name}.obj", "mass": mass, "collision": collision}
+    png = None
+    if image is not None:
+        image = image.convert("RGB")
+        image.thumbnail((MAX_TEXTURE, MAX_TEXTURE))
+        buffer = io.BytesIO()
+        image.save(buffer, format="PNG")
+        png = buffer.getvalue()
+        entry["texture_image"] = f"{name}/{name}.png"
+    extents = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
+    report = {"name": name, "source": str(source), "faces": int(len(mesh.faces)),
+              "extents": [round(float(v), 4) for v in extents],
+              "texture": list(image.size) if image is not None else None, "mass": mass, **found}
+    return Imported(name, entry, text, png, report)
+
+
+def _object_offset(vertices: np.ndarray) -> np.ndarray:
+    """(3,) the object's origin in the mesh's frame: the centre of its footprint at its lowest point."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    return np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+
+
+def _plain_name(text: str) -> str:
+    name = re.sub(r"[^A-Za-z0-9_]", "_", text.strip())[:64] or "object"
+    return name if NAME.fullmatch(name) else "object"
+
+
+def read_gazebo_folder(folder: Path) -> Imported:
+    """One Gazebo model folder, read and converted in memory (see the module docstring)."""
+    sdf, link = _sdf_link(folder)
+    mass_element = link.find("inertial/mass")
+    mass = _floats(mass_element.text, 1, "link.inertial.mass", sdf)[0] if mass_element is not None else DEFAULT_MASS
+    if not 0 < mass <= 100:
+        raise WorkbookError(f"expected a mass in (0, 100] kg, got {mass}", file=sdf, field="link.inertial.mass")
+    visual = next((v for v in link.findall("visual") if v.find("geometry/mesh/uri") is not None), None)
+    if visual is None:
+        raise WorkbookError("expected a <visual> with a <mesh><uri>", file=sdf, field="link.visual")
+    mesh_path = _resolve_uri(visual.find("geometry/mesh/uri").text, folder, sdf)
+    mesh, image = _read_mesh(mesh_path, folder)
+    scale_element = visual.find("geometry/mesh/scale")
+    scale = _floats(scale_element.text, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
+    mesh.apply_transform(_pose(visual, sdf, "visual") @ np.diag([*scale, 1.0]))
+    offset = _object_offset(mesh.vertices)
+    collision, said = _collision(link, sdf, offset)
+    model = ElementTree.fromstring(sdf.read_bytes()).find(".//model")
+    name = _plain_name(model.get("name", folder.name) if model is not None else folder.name)
+    return _converted(name, mesh, image, mass, collision, {"collision": said}, folder)
+
+
+def read_plain_mesh(path: Path, size: float | None) -> Imported:
+    """A mesh file (OBJ, GLB, STL, DAE) scaled so that its largest extent is `size` metres; hull collision."""
+    if size is None or not 0 < size <= 2:
+        raise WorkbookError("a plain mesh file needs --size (its largest extent, 0 to 2 metres)", file=path)
+    mesh, image = _read_mesh(path, None)
+    extents = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
+    if extents.max() <= 0:
+        raise WorkbookError("the mesh is a point: its vertices span nothing", file=path)
+    mesh.apply_scale(size / float(extents.max()))
+    return _converted(_plain_name(path.stem), mesh, image, DEFAULT_MASS, "hull",
+                      {"collision": f"hull (a plain mesh; scaled to {size:g} m)"}, path)
+
+
+def import_models(sources, out, size: float | None = None) -> dict:
+    """Read every source (a Gazebo model folder or a mesh file), refuse the
+    first problem (WorkbookError naming the file), then write the converted
+    files in a folder per object beside `out` and the catalogue `out`.
+    Returns {"catalogue": path, "objects": [report per object]}, each report
+    with how the object settled alone on the table (`stability`)."""
+    out = check_out_file(out, "out", (".yaml", ".yml"))
+    if not sources:
+        raise WorkbookError("expected one or more model folders or mesh files", field="sources")
+    imported = []
+    for source in map(Path, sources):
+        if source.is_dir():
+            imported.append(read_gazebo_folder(source))
+        elif source.is_file():
+            imported.append(read_plain_mesh(source, size))
+        else:
+            raise WorkbookError("no such model folder or mesh file", file=source)
+    names = [item.name for item in imported]
+    if len(set(names)) != len(names):
+        twice = next(n for n in names if names.count(n) > 1)
+        raise WorkbookError(f"two models are named {twice!r}; import them into different catalogues", field="sources")
+    for item in imported:
+        folder = out.parent / item.name
+        atomic_write_text(folder / f"{item.name}.obj", item.obj_text)
+        if item.png is not None:
+            atomic_write(folder / f"{item.name}.png", lambda tmp, data=item.png: Path(tmp).write_bytes(data))
+    header = "# Written by `python -m workbook import-models`; paths are relative to this file.\n"
+    atomic_write_text(out, header + yaml.safe_dump({"objects": {i.name: i.entry for i in imported}},
+                                                   sort_keys=False, default_flow_style=None))
+    catalogue = load_catalogue(out)
+    settled = settle_catalogue(catalogue)
+    for item in imported:
+        item.report["stability"] = settled[item.name].as_dict()
+    return {"catalogue": str(out), "objects": [item.report for item in imported]}
+
+
+def cmd_import_models(args) -> dict:
+    """The `import-models` command: import, then print what was found per object."""
+    result = import_models(args.sources, args.out, args.size)
+    if not args.json:
+        for r in result["objects"]:
+            texture = "x".join(map(str, r["texture"])) + " px" if r["texture"] else "no texture"
+            print(f"{r['name']}: {r['faces']} faces, {' x '.join(f'{e:.3f}' for e in r['extents'])} m, {texture}, "
+                  f"collision {r['collision']}, {r['mass']:g} kg; settled alone: tilt "
+                  f"{r['stability']['tilt_degrees']:.1f} deg ({'stands' if r['stability']['stands'] else 'TIPS'})")
+        print(f"wrote {result['catalogue']}")
+    return result
