@@ -83,3 +83,18 @@ def test_a_dae_naming_a_missing_image_is_refused(tmp_path):
     textured_dae(scan_mesh(), tmp_path / "m.dae", "gone.png", image=False)
     with pytest.raises(WorkbookError, match="gone.png"):
         import_models([tmp_path / "m.dae"], tmp_path / "out.yaml", size=0.1)
+
+
+def test_the_shipped_tea_tin_stands_with_its_sdf_box_and_tips_as_its_hull(tmp_path):
+    from workbook.catalogue import DATA_DIR
+    from workbook.stability import check_stands
+    result = import_models([DATA_DIR / "models" / "tea_tin"], tmp_path / "cat.yaml")
+    report = result["objects"][0]
+    assert report["name"] == "tea_tin" and report["texture"] == [128, 128] and report["collision"] == "box from the SDF"
+    assert report["stability"]["stands"] and report["stability"]["tilt_degrees"] < 1.0
+    text = (tmp_path / "cat.yaml").read_text()
+    start = text.index("    collision:")
+    end = text.index("    texture_image:")
+    (tmp_path / "hull.yaml").write_text(text[:start] + "    collision: hull\n" + text[end:])
+    with pytest.raises(WorkbookError, match="tea_tin does not stand: alone on the table it tips"):
+        check_stands(load_catalogue(tmp_path / "hull.yaml"))

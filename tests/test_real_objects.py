@@ -108,3 +108,11 @@ def test_train_refuses_a_capture_after_a_texture_file_changes(scan):
     refused = cli("train", "--catalogue", scan / "box.yaml", "--data", out, "--out", scan / "m.skops", "--json")
     assert refused.returncode == 2 and "made with another catalogue" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1 and not (scan / "m.skops").exists()
+
+
+def test_grade_says_not_found_for_a_pick_list_item_the_requests_file_lacks(tmp_path):
+    (tmp_path / "output_1.yaml").write_text("object_list: []\n")
+    run = cli("grade", tmp_path / "output_1.yaml", "--world", "1")
+    assert run.returncode == 0, run.stderr
+    rows = [line for line in run.stdout.splitlines() if line.split()[:1] in (["biscuits"], ["soap"], ["soap2"])]
+    assert len(rows) == 3 and all("not found" in row for row in rows) and "not requested" not in run.stdout

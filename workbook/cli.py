@@ -299,7 +299,7 @@ def cmd_grade(args) -> dict:
     report = grade(args.file, args.world, seed=args.seed, catalogue=args.catalogue, pick_list=args.pick_list)
     if not args.json:
         yes = {True: "yes", False: "NO", None: "-"}
-        print(_table([[r["object"], yes[r.get("label_correct")] if r["requested"] else "not requested",
+        print(_table([[r["object"], yes[r.get("label_correct")] if r["requested"] else "not found",
                        yes[r.get("arm_correct")], yes[r.get("box_correct")],
                        "-" if r.get("pick_error_cm") is None else f"{r['pick_error_cm']:.1f}"] for r in report["rows"]],
                      ["object", "label", "arm", "box", "pick error (cm)"]))
