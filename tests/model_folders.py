@@ -11,6 +11,7 @@ import trimesh
 from PIL import Image
 
 SIZE = (0.07, 0.05, 0.12)   # x, y, z extents in metres
+BOX_TEXT = "{box: {size: [%g, %g, %g]}}" % SIZE   # a catalogue `collision` of that size
 
 
 def scan_mesh(size=SIZE, dip=0.012, seed=0) -> trimesh.Trimesh:

@@ -7,7 +7,10 @@ of the object's own size, as Gazebo models give in their SDF, stands.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
+import open3d as o3d
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
@@ -38,3 +41,27 @@ def mesh_collision(client: int, spec: ObjectSpec, frame_pos, frame_quat) -> int:
     return pb.createCollisionShape(pb.GEOM_CYLINDER, radius=float(size[0] / 2), height=float(size[2]),
                                    collisionFramePosition=list(position), collisionFrameOrientation=list(quat),
                                    physicsClientId=client)
+
+
+@lru_cache(maxsize=256)
+def shape_vertices(spec: ObjectSpec) -> np.ndarray:
+    """(N, 3) points of `spec`'s shape in the object's frame (metres; origin
+    the footprint centre on the surface, z up, the shape's `yaw` applied), for
+    `workbook.footprint.footprint`: a mesh's own vertices (scaled, turned by
+    `rpy`, offset as the catalogue places it), a box's 8 corners, 64 points
+    around each rim of a cylinder. Read once per spec; read-only."""
+    R_yaw = rpy_matrix(0.0, 0.0, spec.yaw)
+    if spec.shape == "mesh":
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+            mesh = o3d.io.read_triangle_mesh(str(spec.mesh))
+        local = (np.asarray(mesh.vertices) * np.asarray(spec.scale)) @ rpy_matrix(*spec.rpy).T + spec.mesh_offset
+    elif spec.shape == "box":
+        corners = np.array(np.meshgrid([-0.5, 0.5], [-0.5, 0.5], [0.0, 1.0], indexing="ij")).reshape(3, -1).T
+        local = corners * np.asarray(spec.size)
+    else:
+        angles = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
+        rim = np.column_stack([np.cos(angles), np.sin(angles)]) * spec.size[0] / 2
+        local = np.vstack([np.column_stack([rim, np.zeros(64)]), np.column_stack([rim, np.full(64, spec.height)])])
+    points = local @ R_yaw.T
+    points.setflags(write=False)
+    return points
