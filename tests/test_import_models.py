@@ -111,3 +111,12 @@ def test_the_mesh_capture_benchmark_runs_on_the_imported_tin_with_its_texture_sh
     out = json.loads(capsys.readouterr().out)
     assert out["mesh"]["texture"] == [512, 512] and out["mesh"]["collision"] == "box from the SDF"
     assert {"mesh_seconds_per_view", "primitive_seconds_per_view", "ratio", "full_texture_ratio"} <= set(out)
+
+
+def test_a_model_in_millimetres_is_refused_before_anything_is_written(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    sdf.write_text(sdf.read_text().replace("</uri></mesh>", "</uri><scale>1000 1000 1000</scale></mesh>", 1))
+    with pytest.raises(WorkbookError, match="in millimetres"):
+        import_models([folder], tmp_path / "out" / "cat.yaml")
+    assert not (tmp_path / "out").exists()

@@ -35,7 +35,7 @@ from defusedxml import ElementTree
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from .catalogue import MAX_MESH_BYTES, NAME, check_image, load_catalogue
+from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, NAME, check_image, load_catalogue
 from .errors import WorkbookError
 from .stability import settle_catalogue
 from .transforms import make_transform, rpy_matrix
@@ -164,7 +164,11 @@ def _sdf_link(folder: Path):
     config = folder / "model.config"
     sdf = folder / "model.sdf"
     if config.is_file():
-        root = ElementTree.fromstring(config.read_bytes())
+        regular_file(config, "model.config", MAX_XML_BYTES)
+        try:
+            root = ElementTree.fromstring(config.read_bytes())
+        except Exception as exc:  # ParseError, or defusedxml refusing entities
+            raise WorkbookError(f"not a readable model.config ({type(exc).__name__})", file=config) from None
         named = root.find("sdf")
         if named is not None and named.text:
             sdf = folder / named.text.strip()
@@ -221,6 +225,10 @@ def _converted(name: str, mesh, image, mass: float, collision, found: dict, sour
         png = buffer.getvalue()
         entry["texture_image"] = f"{name}/{name}.png"
     extents = mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)
+    if not (extents.max() <= MAX_EXTENT and extents.min() > 0):
+        raise WorkbookError(f"the mesh is {extents.max():.3g} m across and {extents.min():.3g} m thin once scaled; "
+                            f"expected a solid at most {MAX_EXTENT:g} m across (in millimetres? scale it by 0.001)",
+                            file=source)
     report = {"name": name, "source": str(source), "faces": int(len(mesh.faces)),
               "extents": [round(float(v), 4) for v in extents],
               "texture": list(image.size) if image is not None else None, "mass": mass, **found}
