@@ -51,3 +51,21 @@ def test_a_yawed_mesh_entry_measures_its_own_width_not_its_axis_aligned_box(tmp_
         fp = footprint(vertices, R)
         assert fp.width == pytest.approx(0.0507, abs=1e-3) and fp.length == pytest.approx(0.0712, abs=1e-3)
     assert np.ptp((vertices @ rpy_matrix(0, 0, 0.8).T)[:, 0]) > 1.4 * fp.width
+
+
+def test_the_pick_experiment_measures_a_yawed_mesh_by_its_own_width(tmp_path):
+    """run --clutter's "pickable" asks `_true_grasp_axes` how wide an object
+    lies; for a mesh turned by any yaw that is its own narrow side (0.05 m),
+    not the x-extent of its box in the mesh's frame (0.07 m, the old rule)."""
+    import pybullet as pb
+
+    from model_folders import BOX_TEXT, catalogue_text, write_obj
+    from workbook.catalogue import load_catalogue
+    from workbook.pick import _true_grasp_axes
+    write_obj(tmp_path)
+    (tmp_path / "c.yaml").write_text(catalogue_text("scan.obj", "material_0.png", BOX_TEXT))
+    spec = load_catalogue(tmp_path / "c.yaml")["scan"]
+    for yaw in (0.0, 0.8, 2.4):
+        width, axis = _true_grasp_axes(spec, pb.getQuaternionFromEuler([0.0, 0.0, yaw]))
+        assert width == pytest.approx(0.0507, abs=1e-3) and width < spec.size[0] - 0.015
+        assert abs(axis @ rpy_matrix(0.0, 0.0, yaw)[:, 1]) == pytest.approx(1.0, abs=1e-3)   # across its y side

@@ -21,6 +21,8 @@ import pybullet as pb
 
 from .errors import WorkbookError
 from .classifier import UNKNOWN
+from .collision import shape_vertices
+from .footprint import footprint
 from .planning import VOXEL, Held, Planner
 from .robot_model import FINGER_PAD
 from .transforms import make_transform, rpy_matrix
@@ -761,8 +763,12 @@ def run_world(world, *, catalogue=None, model=None, card=None, seed: int = 0, as
 
 def _true_grasp_axes(spec, quaternion):
     """(narrow horizontal width (m), its direction (3,)) of an object in the
-    pose `quaternion`, from its catalogue size: of its three box axes, the
-    one nearest vertical is its height."""
+    pose `quaternion`: a mesh's from its own vertices (`footprint`, whatever
+    its yaw); a primitive's from its catalogue size: of its three box axes,
+    the one nearest vertical is its height."""
+    if spec.shape == "mesh":
+        shape = footprint(shape_vertices(spec), np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3))
+        return shape.width, shape.width_axis
     # the shape's own frame: the object's, turned by the shape's yaw inside it (see workbook.catalogue)
     R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3) @ rpy_matrix(0.0, 0.0, spec.yaw)
     size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
