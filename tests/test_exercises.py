@@ -13,6 +13,7 @@ from scipy.spatial.distance import cdist
 from workbook import exercises
 from workbook.camera import depth_to_points
 from workbook.classifier import fit_novelty, nearest_reference
+from workbook.stability import tilt_degrees
 from workbook.clustering import euclidean_clusters
 from workbook.exercises import EXERCISES, ExerciseFailed, solutions
 from workbook.features import normal_histogram
@@ -703,6 +704,48 @@ def distances_not_threshold(held, hl, ref, rl, q):
     return np.nanmin(own_class(held, hl, ref, rl), axis=1)
 
 
+def _rotation(quaternion):
+    from scipy.spatial.transform import Rotation
+    return Rotation.from_quat(quaternion)
+
+
+@wrong("my_tilt_degrees", "radians", "not radians")
+def tilt_in_radians(q):
+    return np.arccos(np.clip(_rotation(q).as_matrix()[2, 2], -1, 1))
+
+
+@wrong("my_tilt_degrees", "rotation_angle", "turn about the vertical")
+def whole_rotation_angle(q):
+    return np.degrees(2 * np.arccos(min(abs(q[3]), 1.0)))
+
+
+@wrong("my_tilt_degrees", "scalar_first", "the scalar part comes last")
+def scalar_first(q):
+    w, x, y, z = q
+    return np.degrees(np.arccos(np.clip(1 - 2 * (x * x + y * y), -1, 1)))
+
+
+@wrong("my_tilt_degrees", "roll_only", "not one Euler angle")
+def roll_only(q):
+    return np.degrees(abs(_rotation(q).as_euler("xyz")[0]))
+
+
+@wrong("my_tilt_degrees", "cosine", "cosine of the tilt")
+def cosine_of_tilt(q):
+    return _rotation(q).as_matrix()[2, 2]
+
+
+@wrong("my_tilt_degrees", "absolute_cosine", "upside down is 180 degrees")
+def absolute_cosine(q):
+    return np.degrees(np.arccos(min(abs(_rotation(q).as_matrix()[2, 2]), 1.0)))
+
+
+@wrong("my_tilt_degrees", "not_one_number", "return one number")
+def tilt_twice(q):
+    t = np.degrees(np.arccos(np.clip(_rotation(q).as_matrix()[2, 2], -1, 1)))
+    return np.array([t, t])
+
+
 # --- the tests -------------------------------------------------------------------------------------------
 
 CASES = [(ex, fn, mistake, hint) for ex in WRONG for fn, mistake, hint in WRONG[ex]]
@@ -720,7 +763,7 @@ def failure(exercise, fn) -> ExerciseFailed:
 
 def test_every_exercise_has_six_wrong_answers_with_their_own_hints():
     assert {e.function for e in EXERCISES} == set(WRONG)
-    assert len(EXERCISES) >= 9 and {e.notebook[:2] for e in EXERCISES} == {f"0{i}" for i in range(1, 10)}
+    assert len(EXERCISES) >= 9 and {e.notebook[:2] for e in EXERCISES} == {f"{i:02d}" for i in range(1, 11)}
     for ex, cases in WRONG.items():
         named = {m for _, m, _ in cases if m not in ("other", "returned_none", "wrong_shape")}
         assert len(named) >= 6, (ex, named)
@@ -774,6 +817,7 @@ def test_other_right_answers_pass():
     ("my_normal_histogram", [normal_histogram]),
     ("my_grasp_width_yaw", [object_box]),
     ("my_novelty_threshold", [fit_novelty, nearest_reference]),
+    ("my_tilt_degrees", [tilt_degrees]),
 ] + [(e.function, [getattr(solutions, e.function)]) for e in EXERCISES])
 def test_grader_refuses_the_package_function(exercise, references):
     import functools

@@ -64,19 +64,21 @@ def test_a_broken_folder_is_refused_in_one_line_naming_the_file_and_nothing_is_w
     assert not out.exists()
 
 
-def test_plain_obj_and_glb_files_import_with_a_size_and_are_refused_without(tmp_path):
+def test_plain_obj_glb_and_stl_files_import_with_a_size_and_are_refused_without(tmp_path):
     mesh = scan_mesh()
     mesh.export(tmp_path / "cup.glb")
     trimesh.creation.cylinder(radius=0.03, height=0.1).export(tmp_path / "can.obj")
+    trimesh.creation.box(extents=(0.04, 0.1, 0.05)).export(tmp_path / "block.stl")
     refused = cli("import-models", tmp_path / "cup.glb", "--out", tmp_path / "out" / "cat.yaml")
     assert refused.returncode == 2 and "--size" in refused.stderr
-    run = cli("import-models", tmp_path / "cup.glb", tmp_path / "can.obj", "--size", "0.15",
+    run = cli("import-models", tmp_path / "cup.glb", tmp_path / "can.obj", tmp_path / "block.stl", "--size", "0.15",
               "--out", tmp_path / "out" / "cat.yaml", "--json")
     assert run.returncode == 0, run.stderr
-    cup, can = json.loads(run.stdout)["objects"]
+    cup, can, block = json.loads(run.stdout)["objects"]
     assert max(cup["extents"]) == pytest.approx(0.15, abs=1e-4) and cup["texture"] == [128, 128]
     assert max(can["extents"]) == pytest.approx(0.15, abs=1e-4) and can["stability"]["stands"]
-    assert load_catalogue(tmp_path / "out" / "cat.yaml").names == ["cup", "can"]
+    assert block["extents"] == pytest.approx([0.06, 0.15, 0.075], abs=1e-4) and block["texture"] is None
+    assert load_catalogue(tmp_path / "out" / "cat.yaml").names == ["cup", "can", "block"]
 
 
 def test_a_dae_naming_a_missing_image_is_refused(tmp_path):

@@ -44,6 +44,13 @@ class Settled:
         return {"tilt_degrees": round(self.tilt, 2), "drift_m": round(self.drift, 4), "stands": self.stands}
 
 
+def tilt_degrees(quaternion) -> float:
+    """Degrees between the z axis of a body turned by `quaternion` (x, y, z,
+    w; PyBullet's order) and the world's z axis: 0 upright, whatever the yaw."""
+    R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3)
+    return float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
+
+
 def settle_alone(catalogue: Catalogue, name: str, steps: int = SETTLE_STEPS) -> Settled:
     """Drop object `name` upright onto world 1's main table, with nothing
     else there (no robot), and step the physics `steps` times."""
@@ -54,8 +61,7 @@ def settle_alone(catalogue: Catalogue, name: str, steps: int = SETTLE_STEPS) -> 
     with build_scene(world, catalogue, settle=0.0, robot=False) as scene:
         scene.step_n(steps)
         origin, quat = scene.object_pose(name)
-    R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
-    tilt = float(np.degrees(np.arccos(np.clip(R[2, 2], -1.0, 1.0))))
+    tilt = tilt_degrees(quat)
     drift = float(np.hypot(origin[0] - SPOT[0], origin[1] - SPOT[1]))
     return Settled(name, tilt, drift, tilt <= MAX_TILT_DEGREES)
 

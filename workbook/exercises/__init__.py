@@ -25,6 +25,7 @@ from .histogram import grade_normal_histogram
 from .novelty import grade_novelty_threshold
 from .plane import grade_plane_fit
 from .requests import grade_pick_request
+from .tilt import grade_tilt_degrees
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,10 @@ EXERCISES = (
              "grasp width and yaw"),
     Exercise("09_challenge", "my_novelty_threshold", "grade_novelty_threshold", "ex09_novelty_threshold", 2,
              "unknown-object threshold"),
+    Exercise("10_your_own_objects", "my_tilt_degrees", "grade_tilt_degrees", "ex10_tilt_degrees", 2,
+             "tilt from upright"),
 )
 
 __all__ = ["EXERCISES", "Exercise", "ExerciseFailed", "refuse_reference", "grade_cluster_labels",
            "grade_confusion_matrix", "grade_depth_to_points", "grade_grasp_width_yaw", "grade_normal_histogram",
-           "grade_novelty_threshold", "grade_pick_request", "grade_plane_fit", "grade_radius_outlier"]
+           "grade_novelty_threshold", "grade_pick_request", "grade_plane_fit", "grade_radius_outlier", "grade_tilt_degrees"]

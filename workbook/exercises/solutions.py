@@ -101,6 +101,13 @@ def my_novelty_threshold(held, held_labels, reference, ref_labels, quantile):
     return np.quantile(distances.min(axis=1), quantile)
 
 
+def my_tilt_degrees(quaternion):
+    import numpy as np
+    x, y, z, w = quaternion
+    cos_tilt = 1.0 - 2.0 * (x * x + y * y)     # R[2, 2] of the rotation: the object's z axis against the world's
+    return float(np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0))))
+
+
 SOLUTIONS = {
     "depth_to_points": my_depth_to_points,
     "radius_outlier": my_radius_outlier,
@@ -111,6 +118,7 @@ SOLUTIONS = {
     "pick_request": my_pick_request,
     "object_box": my_grasp_width_yaw,
     "novelty_threshold": my_novelty_threshold,
+    "tilt": my_tilt_degrees,
 }
 
 
