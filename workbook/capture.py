@@ -41,10 +41,11 @@ import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from .camera import Camera, Lighting, frame_to_cloud
-from .catalogue import MAX_OBJECTS, Catalogue, catalogue_hash, load_catalogue, valid_name
+from .catalogue import MAX_OBJECTS, Catalogue, load_catalogue, valid_name
 from .cloud import Cloud
 from .errors import WorkbookError, excerpt
 from .features import FeatureConfig, GridNormals, cluster_normals
+from .fingerprint import catalogue_hash
 from .scaleout import Backend, exit_with_parent, worker_path
 from .scene import aabb_corners, build_scene, object_body, object_shapes
 from .worlds import Placement, load_world

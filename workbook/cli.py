@@ -16,8 +16,10 @@ import traceback
 import warnings
 
 from . import cli_perception, cli_recognition, cli_run
+from .catalogue import load_catalogue
 from .cli_common import jsonable, quiet_stdout
 from .errors import WorkbookError, excerpt, one_line
+from .stability import check_stands
 from .yamlio import check_out_dir, check_out_file
 
 
@@ -103,6 +105,8 @@ def main(argv=None) -> int:
             if not debug:
                 warnings.simplefilter("ignore")
             check_args(args)
+            if getattr(args, "catalogue", None):   # a user's objects must stand (cached by the catalogue's hash)
+                check_stands(load_catalogue(args.catalogue))
             with quiet_stdout(as_json):
                 result = args.func(args)
             text = json.dumps(result, indent=2, default=jsonable, allow_nan=False) if as_json else None

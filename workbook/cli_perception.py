@@ -8,14 +8,16 @@ import matplotlib.pyplot as plt
 
 from .camera import Camera, frame_to_cloud
 from .capture import capture, load_capture
-from .catalogue import catalogue_hash, load_catalogue
+from .catalogue import load_catalogue
 from .cli_common import backend, cluster_options, table
 from .cloud import NOISE
 from .errors import WorkbookError
 from .features import GridNormals
+from .fingerprint import catalogue_hash
 from .perception import PerceptionParams, match_clusters, perceive
 from .plots import plot_frame_and_cloud, save_figure
 from .scene import build_scene
+from .stability import check_stands
 from .teach import save_training_report
 from .training import train
 
@@ -54,14 +56,16 @@ def add_parsers(sub, common) -> None:
 
 def cmd_catalogue(args) -> dict:
     cat = load_catalogue(args.catalogue)
+    settled = check_stands(cat)
     objects = [{"name": o.name, "shape": o.shape, "size": [round(s, 4) for s in o.size], "mass": o.mass,
-                "palette": o.texture.palette if o.texture else None} for o in cat]
+                "palette": o.texture.palette if o.texture else None, "collision": o.collision.kind,
+                "settled": settled[o.name].as_dict()} for o in cat]
     result = {"catalogue": str(cat.path), "objects": objects}
     if not args.json:
         print(f"{cat.path}: {len(objects)} objects")
         print(table([[o["name"], o["shape"], " x ".join(f"{s:.3f}" for s in o["size"]), o["mass"],
-                      o["palette"] or "-"] for o in objects],
-                    ["object", "shape", "size (m)", "mass (kg)", "palette"]))
+                      o["palette"] or "-", o["collision"], f"{o['settled']['tilt_degrees']:.1f}"] for o in objects],
+                    ["object", "shape", "size (m)", "mass (kg)", "palette", "collision", "tilt settled (deg)"]))
     return result
 
 

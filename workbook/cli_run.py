@@ -13,6 +13,7 @@ from .clutter import run_clutter_picks
 from .cli_common import backend, cluster_options, jsonable, table
 from .errors import WorkbookError
 from .grading import grade_notebooks, rows_to_csv
+from .importer import cmd_import_models
 from .picker import PickParams
 from .recognition import card_matches_catalogue
 from .sorting import run_world
@@ -37,6 +38,11 @@ def add_parsers(sub, common) -> None:
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     cluster_options(p)
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("import-models", parents=[common], help="Gazebo model folders or mesh files into a catalogue")
+    p.add_argument("sources", nargs="+", help="Gazebo model folders (model.config, model.sdf) or OBJ/GLB/STL/DAE files")
+    p.add_argument("--out", default="out/catalogue.yaml", help="catalogue to write; meshes go beside it")
+    p.add_argument("--size", type=float, default=None, help="largest extent (m) of a plain mesh file")
+    p.set_defaults(func=cmd_import_models)
     p = sub.add_parser("grade-notebooks", parents=[common],
                        help="run and grade every exercise of a folder of submitted notebooks, one kernel each")
     p.add_argument("folder", metavar="DIR", help="folder of submitted notebooks (*.ipynb)")

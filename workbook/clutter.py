@@ -30,7 +30,9 @@ from .camera import NO_NOISE, Camera, frame_to_cloud
 from .capture import CaptureConfig, chunk_scene, random_pose
 from .catalogue import Catalogue, load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
+from .collision import shape_vertices
 from .errors import WorkbookError
+from .footprint import footprint
 from .grasps import Grasp, tool_frame
 from .perception import match_clusters
 from .picker import PickParams
@@ -157,10 +159,14 @@ def accuracy_by_visibility(records, bins=VISIBILITY_BINS) -> list:
     return rows
 
 
-def _true_grasp_axes(spec, quaternion):
+def true_grasp_axes(spec, quaternion):
     """(narrow horizontal width (m), its direction (3,)) of an object in the
-    pose `quaternion`, from its catalogue size: of its three box axes, the
-    one nearest vertical is its height."""
+    pose `quaternion`: a mesh's from its own vertices (`footprint`, whatever
+    its yaw); a primitive's from its catalogue size: of its three box axes,
+    the one nearest vertical is its height."""
+    if spec.shape == "mesh":
+        shape = footprint(shape_vertices(spec), np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3))
+        return shape.width, shape.width_axis
     # the shape's own frame: the object's, turned by the shape's yaw inside it (see workbook.catalogue)
     R = np.array(pb.getMatrixFromQuaternion(quaternion)).reshape(3, 3) @ rpy_matrix(0.0, 0.0, spec.yaw)
     size = np.asarray(spec.size if spec.shape == "box" else (spec.size[0], spec.size[0], spec.height), float)
@@ -198,7 +204,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         for item in items:
             origin, quat = poses[item.name]
             side = "left" if item.group == groups["left"] else "right"
-            width, closing = _true_grasp_axes(scene.specs[item.name], quat)
+            width, closing = true_grasp_axes(scene.specs[item.name], quat)
             lo, hi = boxes[item.name]
             # within reach: a top grasp at its true place has an IK solution, one way round or the other
             target = [origin[0], origin[1], max(hi[2] - params.grasp.depth, lo[2] + params.grasp.finger_clearance)]

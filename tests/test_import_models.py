@@ -1,0 +1,124 @@
+"""Issue 19: `import-models` reads Gazebo model folders and plain meshes the
+tests make (tests/model_folders.py) into a catalogue that loads and stands."""
+import json
+import subprocess
+import sys
+
+import pytest
+import trimesh
+
+from model_folders import SIZE, gazebo_folder, scan_mesh, textured_dae
+from workbook.catalogue import load_catalogue
+from workbook.errors import WorkbookError
+from workbook.importer import import_models
+
+
+def cli(*args):
+    return subprocess.run([sys.executable, "-m", "workbook", *map(str, args)], capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_a_dae_with_its_texture_and_an_sdf_box_with_a_pose_becomes_a_box_collision_that_stands(tmp_path):
+    gazebo_folder(tmp_path, "tin", "dae", pose="0.01 0 0.06 0 0 0.3")
+    result = import_models([tmp_path / "tin"], tmp_path / "out" / "cat.yaml")
+    report = result["objects"][0]
+    assert report["texture"] == [128, 128] and report["faces"] == len(scan_mesh().faces)
+    assert report["mass"] == 0.25 and report["collision"] == "box from the SDF"
+    assert report["stability"]["stands"] and report["stability"]["tilt_degrees"] < 1.0
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin"]
+    assert spec.texture_image.name == "tin.png" and spec.mass == 0.25
+    assert spec.collision.kind == "box" and spec.collision.size == pytest.approx(SIZE)
+    # the SDF pose is in the link frame; the entry's is in the object's (footprint centre, lowest point)
+    offset = -spec.mesh_offset[0], -spec.mesh_offset[1], -spec.mesh_offset[2]
+    assert spec.collision.pose[:3] == pytest.approx((0.01 - offset[0], -offset[1], 0.06 - offset[2]), abs=1e-5)
+    assert spec.collision.pose[3:] == pytest.approx((0, 0, 0.3), abs=1e-6)
+    assert spec.size == pytest.approx(report["extents"], abs=1e-3)   # scale and orientation kept
+
+
+def test_an_obj_with_its_mtl_and_an_ogre_script_texture_are_found(tmp_path):
+    gazebo_folder(tmp_path, "tin_mtl", "obj", texture="mtl", box=False)
+    gazebo_folder(tmp_path, "tin_ogre", "obj", texture="ogre")
+    (tmp_path / "tin_ogre" / "materials" / "textures" / "tin.png").rename(
+        tmp_path / "tin_ogre" / "materials" / "textures" / "tin_diffuse.png")
+    result = import_models([tmp_path / "tin_mtl", tmp_path / "tin_ogre"], tmp_path / "out" / "cat.yaml")
+    mtl, ogre = result["objects"]
+    assert mtl["texture"] == [128, 128] and ogre["texture"] == [128, 128]
+    assert mtl["collision"].startswith("hull") and not mtl["stability"]["stands"]   # the uneven underside tips
+    assert ogre["collision"] == "box from the SDF" and ogre["stability"]["stands"]
+
+
+@pytest.mark.parametrize("break_it, says", [
+    (lambda f: (f / "model.sdf").unlink(), "no model.sdf"),
+    (lambda f: (f / "meshes" / "tin_diffuse.png").unlink(), "names the texture 'tin_diffuse.png', which is not there"),
+    (lambda f: (f / "meshes" / "tin.dae").write_text("<COLLADA>not a mesh"), "cannot read this mesh"),
+    (lambda f: (f / "model.sdf").write_text("<sdf><model name='tin'><link><inertial><mass>heavy</mass>"),
+     "not a readable SDF"),
+])
+def test_a_broken_folder_is_refused_in_one_line_naming_the_file_and_nothing_is_written(tmp_path, break_it, says):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    break_it(folder)
+    out = tmp_path / "out"
+    run = cli("import-models", folder, "--out", out / "cat.yaml", "--json")
+    assert run.returncode == 2 and run.stdout == "", run.stderr
+    assert len(run.stderr.strip().splitlines()) == 1 and says in run.stderr and str(folder) in run.stderr
+    assert not out.exists()
+
+
+def test_plain_obj_glb_and_stl_files_import_with_a_size_and_are_refused_without(tmp_path):
+    mesh = scan_mesh()
+    mesh.export(tmp_path / "cup.glb")
+    trimesh.creation.cylinder(radius=0.03, height=0.1).export(tmp_path / "can.obj")
+    trimesh.creation.box(extents=(0.04, 0.1, 0.05)).export(tmp_path / "block.stl")
+    refused = cli("import-models", tmp_path / "cup.glb", "--out", tmp_path / "out" / "cat.yaml")
+    assert refused.returncode == 2 and "--size" in refused.stderr
+    run = cli("import-models", tmp_path / "cup.glb", tmp_path / "can.obj", tmp_path / "block.stl", "--size", "0.15",
+              "--out", tmp_path / "out" / "cat.yaml", "--json")
+    assert run.returncode == 0, run.stderr
+    cup, can, block = json.loads(run.stdout)["objects"]
+    assert max(cup["extents"]) == pytest.approx(0.15, abs=1e-4) and cup["texture"] == [128, 128]
+    assert max(can["extents"]) == pytest.approx(0.15, abs=1e-4) and can["stability"]["stands"]
+    assert block["extents"] == pytest.approx([0.06, 0.15, 0.075], abs=1e-4) and block["texture"] is None
+    assert load_catalogue(tmp_path / "out" / "cat.yaml").names == ["cup", "can", "block"]
+
+
+def test_a_dae_naming_a_missing_image_is_refused(tmp_path):
+    textured_dae(scan_mesh(), tmp_path / "m.dae", "gone.png", image=False)
+    with pytest.raises(WorkbookError, match="gone.png"):
+        import_models([tmp_path / "m.dae"], tmp_path / "out.yaml", size=0.1)
+
+
+def test_the_shipped_tea_tin_stands_with_its_sdf_box_and_tips_as_its_hull(tmp_path):
+    from workbook.catalogue import DATA_DIR
+    from workbook.stability import check_stands
+    result = import_models([DATA_DIR / "models" / "tea_tin"], tmp_path / "cat.yaml")
+    report = result["objects"][0]
+    assert report["name"] == "tea_tin" and report["texture"] == [128, 128] and report["collision"] == "box from the SDF"
+    assert report["stability"]["stands"] and report["stability"]["tilt_degrees"] < 1.0
+    text = (tmp_path / "cat.yaml").read_text()
+    start = text.index("    collision:")
+    end = text.index("    texture_image:")
+    (tmp_path / "hull.yaml").write_text(text[:start] + "    collision: hull\n" + text[end:])
+    with pytest.raises(WorkbookError, match="tea_tin does not stand: alone on the table it tips"):
+        check_stands(load_catalogue(tmp_path / "hull.yaml"))
+
+
+def test_the_mesh_capture_benchmark_runs_on_the_imported_tin_with_its_texture_shrunk(capsys):
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "bench" / "mesh_capture.py"
+    spec = importlib.util.spec_from_file_location("bench_mesh_capture", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--samples-per-object", "2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["mesh"]["texture"] == [512, 512] and out["mesh"]["collision"] == "box from the SDF"
+    assert {"mesh_seconds_per_view", "primitive_seconds_per_view", "ratio", "full_texture_ratio"} <= set(out)
+
+
+def test_a_model_in_millimetres_is_refused_before_anything_is_written(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    sdf.write_text(sdf.read_text().replace("</uri></mesh>", "</uri><scale>1000 1000 1000</scale></mesh>", 1))
+    with pytest.raises(WorkbookError, match="in millimetres"):
+        import_models([folder], tmp_path / "out" / "cat.yaml")
+    assert not (tmp_path / "out").exists()
