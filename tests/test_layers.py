@@ -22,17 +22,18 @@ PACKAGE = Path(__file__).resolve().parents[1] / "workbook"
 # the camera makes Clouds (camera.frame_to_cloud) and cloud imports nothing above
 # the foundation.
 LAYER_PLAN = [
-    ("foundation", ["__init__", "errors", "resources", "transforms", "yamlio", "failures", "scaleout"]),
-    ("description", ["catalogue", "worlds", "textures", "robot_model"]),
+    ("foundation", ["__init__", "errors", "resources", "transforms", "yamlio", "fields", "failures", "scaleout",
+                    "footprint"]),
+    ("description", ["catalogue", "fingerprint", "worlds", "textures", "robot_model"]),
     ("cloud", ["cloud"]),
-    ("simulation", ["scene", "camera"]),
+    ("simulation", ["robot", "scene", "collision", "camera", "stability"]),
     ("stages", ["organised", "filters", "segmentation", "clustering", "neighbourhood", "stages"]),
     ("pipeline", ["perception", "writeup_order"]),
     ("features", ["features"]),
     ("learning", ["capture", "card", "classifier", "training"]),
     ("recognition", ["recognition", "survey"]),
-    ("robot", ["robot", "planning"]),
-    ("picking", ["grasps", "motions", "picker", "pick"]),   # pick: until it is split
+    ("planning", ["planning"]),
+    ("picking", ["grasps", "motions", "picker"]),
     ("display", ["palette", "plots", "plots_recognition", "viewer", "viewer_robot"]),
     ("jobs", ["sorting", "clutter", "teach", "grading", "exercises", "exercises.*", "importer",
               "cli", "cli_common", "cli_perception", "cli_recognition", "cli_run", "__main__"]),
@@ -43,6 +44,13 @@ MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 80
 # Third-party packages that always go at the top of a module (never lazy).
 TOP_ONLY = {"numpy", "scipy", "sklearn", "pybullet", "open3d"}
+# The two exceptions to "imports at the top", each with its reason.
+SELF_CONTAINED = {  # modules whose functions import what they use in their own body
+    "exercises.solutions": "each function's source becomes a notebook's solution cell, imports and all",
+}
+OPTIONAL_IMPORTS = {  # (module, workbook module it imports inside a function, guarded by ImportError)
+    ("exercises._core", "exercises.solutions"): "a copy of the workbook handed out to learners has no solutions",
+}
 
 
 def module_name(path: Path) -> str:
@@ -154,7 +162,8 @@ def analyse() -> dict:
                 [(a.name[len("workbook."):] or "__init__", None) for a in node.names
                  if a.name == "workbook" or a.name.startswith("workbook.")]
             if not targets:
-                if nested and not (isinstance(node, ast.ImportFrom) and node.module == "__future__"):
+                if nested and name not in SELF_CONTAINED and not (
+                        isinstance(node, ast.ImportFrom) and node.module == "__future__"):
                     tops = _top_package(node)
                     stdlib = all(t in sys.stdlib_module_names for t in tops)
                     line = lines[node.lineno - 1]
@@ -171,7 +180,7 @@ def analyse() -> dict:
                 if (node.lineno, target) in seen and not (imported or "").startswith("_"):
                     continue
                 seen.add((node.lineno, target))
-                if nested:
+                if nested and (name, target) not in OPTIONAL_IMPORTS:
                     report["workbook import in a function"].append(
                         f"{at}: imports workbook.{target} inside a function; import it at the top")
                 if target != name:

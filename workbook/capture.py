@@ -41,7 +41,8 @@ import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from .camera import Camera, Lighting, frame_to_cloud
-from .catalogue import MAX_OBJECTS, Catalogue, load_catalogue, valid_name
+from .catalogue import MAX_OBJECTS, Catalogue, load_catalogue
+from .fields import valid_name
 from .cloud import Cloud
 from .errors import WorkbookError, excerpt
 from .features import FeatureConfig, GridNormals, cluster_normals

@@ -24,7 +24,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC, LinearSVC
 
-from .catalogue import valid_name
+from .fields import valid_name
 from .errors import WorkbookError, excerpt
 from .features import FeatureConfig
 from .yamlio import atomic_write, atomic_write_text, checked_path, read_bytes, read_text, regular_file

@@ -30,6 +30,8 @@ import pybullet_data
 from PIL import Image
 
 from .errors import WorkbookError, excerpt
+from .fields import (NAME_RULE, FileContext, parse_colour, parse_mapping, parse_number, parse_section, parse_vector,
+                     parse_whole, valid_name)
 from .resources import DEFAULT_CATALOGUE, resource_dir
 from .transforms import rpy_matrix
 from .yamlio import LineDict, checked_path, load_yaml, regular_file
@@ -38,7 +40,6 @@ DATA_DIR = resource_dir("data")
 
 SHAPES = ("box", "cylinder", "mesh")
 PATTERNS = ("stripes", "bands", "dots", "checks", "label", "waves")
-_HEX = re.compile(r"#[0-9a-fA-F]{6}")
 
 
 @dataclass(frozen=True)
@@ -117,17 +118,6 @@ class Catalogue:
         return list(self.objects)
 
 
-class FileContext:
-    """Where we are in the file, for error messages."""
-
-    def __init__(self, path: Path):
-        self.path = path
-
-    def fail(self, mapping, key, field_name: str, message: str):
-        line = mapping.line(key) if isinstance(mapping, LineDict) else None
-        raise WorkbookError(message, file=self.path, field=field_name, line=line)
-
-
 MAX_EXTENT = 2.0          # metres: the largest object extent (a tabletop object; the sizes of the built-in ones are under 0.3)
 MAX_MASS = 100.0         # kg
 MAX_FRICTION = 10.0
@@ -141,100 +131,6 @@ MAX_IMAGE_BYTES = 20_000_000
 MAX_IMAGE_SIDE = 8192    # pixels
 MESH_SUFFIXES = (".obj",)
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-NAME = re.compile(r"[A-Za-z0-9_]{1,64}")
-NAME_RULE = "names are 1 to 64 letters, digits and _"
-
-
-def is_number(value) -> bool:
-    """True for a finite int or float that is not a bool (an int too large
-    for a float is not a number here)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return False
-    try:
-        return math.isfinite(float(value))
-    except OverflowError:
-        return False
-
-
-def valid_name(value) -> bool:
-    """True for a str of 1 to 64 letters, digits and _ (the whole string: no
-    trailing newline slips through)."""
-    return isinstance(value, str) and NAME.fullmatch(value) is not None
-
-
-def _in_range(ctx, d, key, field_name, value, low, high, positive, nonneg, unit=""):
-    if positive and value <= 0:
-        ctx.fail(d, key, field_name, f"expected a positive number{unit}, got {excerpt(value)}")
-    if nonneg and value < 0:
-        ctx.fail(d, key, field_name, f"expected a number >= 0{unit}, got {excerpt(value)}")
-    if low is not None and value < low:
-        ctx.fail(d, key, field_name, f"expected at least {low:g}{unit}, got {excerpt(value)}")
-    if high is not None and value > high:
-        ctx.fail(d, key, field_name, f"expected at most {high:g}{unit}, got {excerpt(value)}")
-
-
-def parse_number(ctx, d, key, where, *, default=None, positive=False, nonneg=False, low=None, high=None):
-    """`d[key]` as a checked float (`default` if absent; none: an error naming `where`.key and its line)."""
-    if key not in d:
-        if default is None:
-            ctx.fail(d, None, f"{where}.{key}", "missing; expected a number")
-        return float(default)
-    value = d[key]
-    if not is_number(value):
-        ctx.fail(d, key, f"{where}.{key}", f"expected a number, got {excerpt(value)}")
-    _in_range(ctx, d, key, f"{where}.{key}", value, low, high, positive, nonneg)
-    return float(value)
-
-
-def parse_vector(ctx, d, key, where, n=3, *, positive=False, default=None, low=None, high=None):
-    """`d[key]` as a tuple of `n` checked floats (a single number counts thrice for a `scale`)."""
-    if key not in d:
-        if default is None:
-            ctx.fail(d, None, f"{where}.{key}", f"missing; expected a list of {n} numbers")
-        return tuple(float(v) for v in default)
-    value = d[key]
-    if is_number(value) and n == 3 and key == "scale":
-        value = [value] * 3
-    ok = isinstance(value, list) and len(value) == n and all(is_number(v) for v in value)
-    if not ok:
-        ctx.fail(d, key, f"{where}.{key}", f"expected a list of {n} numbers, got {excerpt(value)}")
-    if positive and any(v <= 0 for v in value):
-        ctx.fail(d, key, f"{where}.{key}", f"expected positive sizes in metres, got {excerpt(value)}")
-    for v in value:
-        _in_range(ctx, d, key, f"{where}.{key}", v, low, high, False, False)
-    return tuple(float(v) for v in value)
-
-
-def parse_colour(ctx, container, key, where, value):
-    """A colour '#rrggbb' as an (r, g, b) tuple in [0, 1]; anything else fails at `container[key]`."""
-    if not (isinstance(value, str) and _HEX.fullmatch(value)):
-        ctx.fail(container, key, where, f"expected a colour like '#a1b2c3', got {excerpt(value)}")
-    return tuple(int(value[i:i + 2], 16) / 255.0 for i in (1, 3, 5))
-
-
-def parse_mapping(ctx, data, what):
-    """`data` itself, if it is a mapping (a file's top level); `what` says what it should hold."""
-    if not isinstance(data, dict):
-        raise WorkbookError(f"expected a mapping with {what}", file=ctx.path)
-    return data
-
-
-def parse_section(ctx, data, key, what):
-    """The mapping `data[key]` (an empty one if missing or null)."""
-    value = data.get(key, {})
-    if value is None:
-        return {}
-    if not isinstance(value, dict):
-        ctx.fail(data, key, key, f"expected a mapping of {what}, got {excerpt(value)}")
-    return value
-
-
-def parse_whole(ctx, d, key, where, default, low, high) -> int:
-    """`d[key]` (or `default`) as an int in [low, high], checked like `parse_number`."""
-    value = d.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
-        ctx.fail(d, key, f"{where}.{key}", f"expected a whole number in [{low}, {high}], got {excerpt(value)}")
-    return int(value)
 
 
 def _resolve(ctx, d, key, where, base: Path, suffixes=None, limit=None) -> Path:
@@ -340,8 +236,8 @@ def _parse_collision(ctx, obj, where) -> CollisionSpec:
     kind, d = next(iter(value.items()))
     if not isinstance(d, dict) or set(d) - {"size", "pose"}:
         ctx.fail(value, kind, f"{w}.{kind}", f"expected a mapping with size and an optional pose, got {excerpt(d)}")
-    size = _vector(ctx, d, "size", f"{w}.{kind}", positive=True, high=MAX_EXTENT)
-    pose = _vector(ctx, d, "pose", f"{w}.{kind}", n=6, default=(0, 0, size[2] / 2, 0, 0, 0), low=-MAX_ANGLE,
+    size = parse_vector(ctx, d, "size", f"{w}.{kind}", positive=True, high=MAX_EXTENT)
+    pose = parse_vector(ctx, d, "pose", f"{w}.{kind}", n=6, default=(0, 0, size[2] / 2, 0, 0, 0), low=-MAX_ANGLE,
                    high=MAX_ANGLE)
     if (kind == "cylinder" and abs(size[0] - size[1]) > 1e-9) or max(map(abs, pose[:3])) > MAX_EXTENT:
         ctx.fail(d, "size", f"{w}.{kind}", f"expected a cylinder's x and y (its diameter) equal and a position "

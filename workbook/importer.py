@@ -35,7 +35,8 @@ from defusedxml import ElementTree
 from PIL import Image
 from scipy.spatial.transform import Rotation
 
-from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, NAME, check_image, load_catalogue
+from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, check_image, load_catalogue
+from .fields import NAME
 from .errors import WorkbookError
 from .stability import settle_catalogue
 from .transforms import make_transform, rpy_matrix

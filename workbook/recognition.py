@@ -22,7 +22,8 @@ import yaml
 
 from .camera import Camera, frame_to_cloud
 from .card import card_path
-from .catalogue import NAME_RULE, Catalogue, is_number, load_catalogue, valid_name
+from .catalogue import Catalogue, load_catalogue
+from .fields import NAME_RULE, is_number, valid_name
 from .classifier import DEFAULT_MODEL, Classifier, load_model
 from .cloud import Cloud
 from .errors import WorkbookError, excerpt

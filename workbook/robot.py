@@ -19,7 +19,6 @@ from scipy.spatial.transform import Rotation
 from .errors import WorkbookError
 from .robot_model import (ARM_JOINTS, ARMS, BASE_JOINT, FINGER_OFFSET, FINGER_PAD, FINGER_TRAVEL, TORSO_JOINT,
                           TORSO_LIMITS, URDF_PATH, arm_joints)
-from .scene import TIME_STEP
 
 # Where the arms wait, out of the camera's view: raised to the side and folded.
 HOME = {"left": np.array([1.9, 1.1, 1.55, -2.05, 0.0, -0.6, 0.0]),
@@ -94,6 +93,10 @@ class Robot:
                                   frictionAnchor=1, physicsClientId=client)
         robot.reset(base_yaw=base_yaw, torso=torso)
         return robot
+
+    def time_step(self) -> float:
+        """The simulation's time step (s), as the robot's PyBullet client runs it (scene.TIME_STEP)."""
+        return float(pb.getPhysicsEngineParameters(physicsClientId=self.client)["fixedTimeStep"])
 
     # -- joints --------------------------------------------------------------------------------
     def arm_indices(self, side: str) -> list:
@@ -246,8 +249,9 @@ class Robot:
         Returns the largest joint tracking error seen (rad)."""
         arm = self.arm_indices(side)
         forces = list(self.effort[side])
-        targets = self.trajectory(side, waypoints, TIME_STEP)
-        velocities = np.gradient(targets, TIME_STEP, axis=0) if len(targets) > 1 else np.zeros_like(targets)
+        dt = self.time_step()
+        targets = self.trajectory(side, waypoints, dt)
+        velocities = np.gradient(targets, dt, axis=0) if len(targets) > 1 else np.zeros_like(targets)
         zero = [0.0] * 7
         worst = 0.0
         for k in range(len(targets) + settle_steps):

@@ -19,6 +19,7 @@ from scipy.spatial.transform import Rotation
 from .catalogue import Catalogue, ObjectSpec, load_catalogue
 from .collision import mesh_collision
 from .errors import WorkbookError
+from .robot import Robot
 from .textures import primitive_assets
 from .transforms import rpy_matrix
 from .worlds import World, load_world
@@ -48,7 +49,7 @@ class Scene:
     bodies: dict
     static: dict
     labels: list = field(default_factory=list)
-    robot: object = None     # the PR2 (workbook.robot.Robot), or None if built without it
+    robot: Robot | None = None   # the PR2, or None if built without it
     hooks: list = field(default_factory=list)   # called after every physics step (e.g. a recorder)
 
     def __enter__(self):
@@ -246,7 +247,6 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
             static[f"box:{box.name}"] = drop_box_body(client, box)
         robot_model = None
         if robot:
-            from .robot import Robot
             robot_model = Robot.load(client, torso=world.robot.torso_lift)
             static["robot"] = robot_model.body
         specs, bodies = {}, {}

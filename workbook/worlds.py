@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .catalogue import (DATA_DIR, MAX_ANGLE, NAME_RULE, Catalogue, FileContext, is_number, parse_colour, parse_mapping,
-                        parse_number, parse_section, parse_vector, parse_whole, valid_name)
+from .catalogue import DATA_DIR, MAX_ANGLE, Catalogue
+from .fields import (NAME_RULE, FileContext, is_number, parse_colour, parse_mapping, parse_number, parse_section,
+                     parse_vector, parse_whole, valid_name)
 from .errors import WorkbookError, excerpt
 from .yamlio import checked_path, load_yaml, regular_file
 
