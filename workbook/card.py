@@ -27,7 +27,7 @@ from sklearn.svm import SVC, LinearSVC
 from .fields import valid_name
 from .errors import WorkbookError, excerpt
 from .features import FeatureConfig
-from .yamlio import atomic_write, atomic_write_text, checked_path, read_bytes, read_text, regular_file
+from .yamlio import atomic_write, atomic_write_text, checked_path, read_bytes, read_json, regular_file
 
 CARD_SUFFIX = ".card.json"
 
@@ -172,13 +172,7 @@ def _card_error(cpath, field, problem):
 def read_card(cpath: Path) -> dict:
     """A model card (JSON), every field the workbook uses checked by type
     and range; a WorkbookError names the card and the field."""
-    text = read_text(cpath, "model card", MAX_CARD_BYTES)
-    try:
-        card = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise WorkbookError(f"the model card is not valid: not JSON ({exc.msg})", file=cpath, line=exc.lineno) from None
-    except RecursionError:
-        raise WorkbookError("the model card is not valid: nested too deep", file=cpath) from None
+    card = read_json(cpath, "model card", MAX_CARD_BYTES, problem="the model card is not valid: ")
     if not isinstance(card, dict):
         raise WorkbookError("the model card is not valid: expected a JSON object with a 'features' section", file=cpath)
     features = card.get("features")

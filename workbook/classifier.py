@@ -27,9 +27,8 @@ from sklearn.svm import SVC, LinearSVC
 from .card import read_model_files, write_model_files
 from .errors import WorkbookError
 from .features import FeatureConfig, features_of
-from .resources import resource_dir
+from .resources import DEFAULT_MODEL
 
-DEFAULT_MODEL = resource_dir("models") / "default.skops"
 KERNELS = ("linear", "rbf", "poly", "sigmoid")
 C_VALUES = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
 DEFAULT_KERNEL, DEFAULT_C = "rbf", 10.0

@@ -58,7 +58,7 @@ def cmd_catalogue(args) -> dict:
     cat = load_catalogue(args.catalogue)
     settled = check_stands(cat)
     objects = [{"name": o.name, "shape": o.shape, "size": [round(s, 4) for s in o.size], "mass": o.mass,
-                "palette": o.texture.palette if o.texture else None, "collision": o.collision.kind,
+                "palette": o.texture.palette if o.texture else None, "collision": o.collision.kind if o.shape == "mesh" else o.shape,
                 "settled": settled[o.name].as_dict()} for o in cat]
     result = {"catalogue": str(cat.path), "objects": objects}
     if not args.json:
