@@ -7,7 +7,7 @@ import sys
 import pytest
 import trimesh
 
-from model_folders import SIZE, gazebo_folder, scan_mesh, textured_dae
+from model_folders import SIZE, gazebo_folder, scan_mesh, texture_image, textured_dae
 from workbook.catalogue import load_catalogue
 from workbook.errors import WorkbookError
 from workbook.importer import import_models
@@ -122,3 +122,54 @@ def test_a_model_in_millimetres_is_refused_before_anything_is_written(tmp_path):
     with pytest.raises(WorkbookError, match="in millimetres"):
         import_models([folder], tmp_path / "out" / "cat.yaml")
     assert not (tmp_path / "out").exists()
+
+
+def _can_folder(root, unit='<unit meter="0.001" name="mm"/>', meter=0.001):
+    """A Gazebo folder shaped like osrf/gazebo_models' coke_can: a 0.066 x
+    0.066 x 0.124 m can whose DAE is in units of `meter` metres (`unit`), says Y_UP while its data is z up, and names its
+    texture as ../materials/textures/can.png, beside a second image; the
+    model.config names an older SDF first (present, with another mass) and one
+    that is not there, as real configs do."""
+    folder = root / "can"
+    (folder / "meshes").mkdir(parents=True)
+    (folder / "materials" / "textures").mkdir(parents=True)
+    can = trimesh.creation.cylinder(radius=0.033 / meter, height=0.124 / meter, sections=24)   # z up
+    can.apply_translation((0, 0, 0.245 / meter))                                             # off the origin
+    can.visual = trimesh.visual.TextureVisuals(uv=(can.vertices[:, :2] - can.vertices[:, :2].min()) * meter / 0.066)
+    textured_dae(can, folder / "meshes" / "can.dae", "../materials/textures/can.png")
+    dae = folder / "meshes" / "can.dae"
+    text = dae.read_text()
+    assert "<up_axis>Y_UP</up_axis>" in text
+    dae.write_text(text.replace("<up_axis>Y_UP</up_axis>", f"{unit}<up_axis>Y_UP</up_axis>", 1))
+    texture_image(1).save(folder / "materials" / "textures" / "label_back.png")
+    sdf = ("<?xml version='1.0'?><sdf version='{v}'><model name='can'><link name='link'>"
+           "<inertial><mass>{m}</mass></inertial><visual name='v'><pose>0 0 -0.46 0 0 0</pose><geometry><mesh>"
+           "<uri>model://can/meshes/can.dae</uri></mesh></geometry></visual></link></model></sdf>\n")
+    (folder / "model-1_2.sdf").write_text(sdf.format(v="1.2", m=0.1))
+    (folder / "model.sdf").write_text(sdf.format(v="1.4", m=0.39))
+    (folder / "model.config").write_text(
+        "<?xml version='1.0'?><model><name>Can</name><sdf version='1.2'>model-1_2.sdf</sdf>"
+        "<sdf version='1.3'>model-1_3.sdf</sdf><sdf version='1.4'>model.sdf</sdf></model>\n")
+    return folder
+
+
+def test_a_dae_in_millimetres_is_scaled_by_its_unit_keeps_z_up_and_finds_its_relative_texture(tmp_path):
+    # osrf/gazebo_models coke_can/meshes/coke_can.dae: <unit meter="0.001">, <up_axis>Y_UP</up_axis> with z-up
+    # data, <init_from>../materials/textures/coke_can.png</init_from>; its model.config names model-1_2.sdf first
+    result = import_models([_can_folder(tmp_path)], tmp_path / "out" / "cat.yaml")
+    report = result["objects"][0]
+    assert report["extents"] == pytest.approx([0.066, 0.066, 0.124], abs=1e-3)   # metres, upright as Gazebo shows it
+    assert report["texture"] == [128, 128] and report["mass"] == 0.39             # the DAE's image; the newest SDF
+    assert report["stability"]["stands"]
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["can"]
+    assert spec.size == pytest.approx([0.066, 0.066, 0.124], abs=1e-3)
+
+
+def test_a_dae_in_inches_is_scaled_and_a_config_naming_no_present_sdf_falls_back_to_model_sdf(tmp_path):
+    # osrf/gazebo_models hammer/meshes/hammer.dae: <unit name="inch" meter="0.0254"/>; cordless_drill's
+    # model.config names model-1_2.sdf and model-1_4.sdf, which the folder does not hold
+    folder = _can_folder(tmp_path, unit='<unit name="inch" meter="0.0254"/>', meter=0.0254)
+    (folder / "model-1_2.sdf").unlink()
+    (folder / "model.config").write_text("<?xml version='1.0'?><model><sdf version='1.2'>model-1_2.sdf</sdf></model>")
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    assert report["extents"] == pytest.approx([0.066, 0.066, 0.124], abs=1e-3) and report["mass"] == 0.39

@@ -3,12 +3,14 @@
     python -m workbook import-models models/tin models/mug --out my/catalogue.yaml
     python -m workbook import-models scans/bottle.glb --size 0.2 --out my/catalogue.yaml
 
-A Gazebo folder holds `model.config` (naming the SDF) and `model.sdf`; the
-importer reads the first link's `<inertial><mass>`, its visual `<mesh>`
+A Gazebo folder holds `model.config` (naming an SDF per format version:
+the importer reads the newest that is in the folder, as Gazebo does, else
+`model.sdf`) and `model.sdf`; the importer reads the first link's `<inertial><mass>`, its visual `<mesh>`
 (`<uri>`, `model://NAME/...` meaning the folder NAME beside this one, and
 `<scale>`; the visual's `<pose>` is applied) and its `<collision>` geometry
 (box, cylinder or mesh, at its `<pose>`). Meshes are DAE (read by trimesh
-through pycollada), OBJ (with its MTL) or STL; the texture is the one the
+through pycollada; its `<unit meter=...>` applied, its `<up_axis>` not: the
+data are taken as z up, as Gazebo shows them), OBJ (with its MTL) or STL; the texture is the one the
 mesh names (DAE image, MTL map_Kd), else the OGRE material script's
 `texture` under materials/scripts, else the single image in
 materials/textures. A plain OBJ/GLB/STL/DAE file (a GLB turned from y-up to z-up) needs `--size` (its largest
@@ -138,6 +140,8 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
         referenced = _referenced_images(path)
         missing = [p for p in referenced if not p.is_file()]
         mesh = trimesh.load(path, force="mesh", process=False)
+        if path.suffix.lower() == ".dae" and mesh.units not in (None, "meters"):
+            mesh.convert_units("meters")   # the DAE's <unit meter=...>: trimesh records it, Gazebo applies it
     except Exception as exc:  # trimesh and pycollada raise many kinds on a bad file
         raise WorkbookError(f"cannot read this mesh ({type(exc).__name__})", file=path) from None
     if missing:
@@ -150,6 +154,11 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
     if (referenced or path.suffix.lower() == ".glb") and mesh.visual.kind == "texture":   # a GLB holds its images
         material = mesh.visual.material
         image = getattr(material, "image", None) or getattr(material, "baseColorTexture", None)
+    if image is None and referenced:   # named and there, but trimesh did not load it (e.g. a ../ path)
+        problem = check_image(referenced[0])
+        if problem:
+            raise WorkbookError(problem, file=referenced[0])
+        image = Image.open(referenced[0])
     if image is None and folder is not None and (texture := _folder_texture(folder)) is not None:
         problem = check_image(texture)
         if problem:
@@ -158,6 +167,24 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
     if image is not None and getattr(mesh.visual, "uv", None) is None:
         raise WorkbookError("the mesh has a texture but no texture coordinates", file=path)
     return mesh, image
+
+
+def _newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
+    """The SDF a model.config names with the highest `version` among those
+    present in the folder, as Gazebo picks it (a config may name one SDF
+    per format version, oldest first, and name files that are not there);
+    None if it names none that is there."""
+    named = []
+    for element in config_root.findall("sdf"):
+        version = (element.get("version") or "0").strip()
+        if element.text and element.text.strip() and (folder / element.text.strip()).is_file():
+            try:
+                key = tuple(int(v) for v in version.split("."))
+            except ValueError:
+                raise WorkbookError(f"expected a version like 1.5, got {version!r}", file=config,
+                                    field="sdf.version") from None
+            named.append((key, element.text.strip()))
+    return folder / max(named)[1] if named else None
 
 
 def _sdf_link(folder: Path):
@@ -170,9 +197,7 @@ def _sdf_link(folder: Path):
             root = ElementTree.fromstring(config.read_bytes())
         except Exception as exc:  # ParseError, or defusedxml refusing entities
             raise WorkbookError(f"not a readable model.config ({type(exc).__name__})", file=config) from None
-        named = root.find("sdf")
-        if named is not None and named.text:
-            sdf = folder / named.text.strip()
+        sdf = _newest_sdf(root, folder, config) or sdf
     if not sdf.is_file():
         raise WorkbookError("not a Gazebo model folder: no model.sdf (or the SDF model.config names)", file=folder)
     regular_file(sdf, "SDF", MAX_XML_BYTES)
