@@ -205,3 +205,19 @@ def test_a_loaded_classifier_keeps_its_card_as_the_plain_json_on_disk():
     assert classifier.novelty.reference.shape == (100 * len(classifier.classes), 3 * FeatureConfig().colour_bins)
     moved = classifier.with_threshold(0.0)
     assert moved.novelty.threshold == 0.0 and classifier.novelty.threshold == classifier.card["novelty"]["threshold"]
+
+
+def test_a_two_class_classifier_labels_every_cluster():
+    """With two classes the SVM gives one decision value per row, shape (K,):
+    each of K clusters must still get its own label (a catalogue of two
+    imported objects met this: three clusters came back as one)."""
+    from workbook.classifier import Classifier
+    rng = np.random.default_rng(0)
+    X = np.vstack([rng.normal(0.0, 0.1, (20, 4)), rng.normal(1.0, 0.1, (20, 4))])
+    y = np.repeat([0, 1], 20)
+    pipeline = make_model("linear", 1.0).fit(X, y)
+    classifier = Classifier(pipeline, ("hammer", "coke_can"))
+    rows = np.array([[0.0] * 4, [1.0] * 4, [0.05] * 4])
+    labels, confidence, novelty = classifier.label_features(rows)
+    assert labels == ["hammer", "coke_can", "hammer"]
+    assert confidence.shape == (3,) and np.all(confidence > 0.5) and np.all(np.isnan(novelty))

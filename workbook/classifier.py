@@ -155,9 +155,9 @@ class Classifier:
         UNKNOWN instead. `novelty` is that distance (NaN without the test)."""
         if len(X) == 0:
             return [], np.zeros(0), np.zeros(0)
-        scores = np.atleast_2d(self.pipeline.decision_function(X))
-        if scores.shape[1] == 1:  # two classes: one decision value
-            scores = np.hstack([-scores, scores])
+        scores = np.asarray(self.pipeline.decision_function(X))
+        if scores.ndim == 1:  # two classes: one decision value per cluster, > 0 for the second class
+            scores = np.column_stack([-scores, scores])
         probs = _softmax(scores)
         best = probs.argmax(axis=1)
         labels = [self.classes[i] for i in best]
