@@ -65,6 +65,16 @@ class Imported:
     report: dict
 
 
+def read_xml(path: Path, what: str):
+    """The root element of an untrusted XML file (an SDF, a model.config), parsed
+    by defusedxml within MAX_XML_BYTES; anything else is a one-line WorkbookError."""
+    regular_file(path, what, MAX_XML_BYTES)
+    try:
+        return ElementTree.fromstring(path.read_bytes())
+    except Exception as exc:  # ParseError, or defusedxml refusing entities
+        raise WorkbookError(f"not a readable {what} ({type(exc).__name__})", file=path) from None
+
+
 def _floats(text, n, where, path):
     try:
         values = [float(v) for v in (text or "").split()]
@@ -192,19 +202,10 @@ def _sdf_link(folder: Path):
     config = folder / "model.config"
     sdf = folder / "model.sdf"
     if config.is_file():
-        regular_file(config, "model.config", MAX_XML_BYTES)
-        try:
-            root = ElementTree.fromstring(config.read_bytes())
-        except Exception as exc:  # ParseError, or defusedxml refusing entities
-            raise WorkbookError(f"not a readable model.config ({type(exc).__name__})", file=config) from None
-        sdf = _newest_sdf(root, folder, config) or sdf
+        sdf = _newest_sdf(read_xml(config, "model.config"), folder, config) or sdf
     if not sdf.is_file():
         raise WorkbookError("not a Gazebo model folder: no model.sdf (or the SDF model.config names)", file=folder)
-    regular_file(sdf, "SDF", MAX_XML_BYTES)
-    try:
-        root = ElementTree.fromstring(sdf.read_bytes())
-    except Exception as exc:  # ParseError, or defusedxml refusing entities
-        raise WorkbookError(f"not a readable SDF ({type(exc).__name__})", file=sdf) from None
+    root = read_xml(sdf, "SDF")
     link = root.find(".//link")
     if link is None:
         raise WorkbookError("expected a <model> with a <link>", file=sdf, field="model.link")
@@ -289,7 +290,7 @@ def read_gazebo_folder(folder: Path) -> Imported:
     mesh.apply_transform(_pose(visual, sdf, "visual") @ np.diag([*scale, 1.0]))
     offset = _object_offset(mesh.vertices)
     collision, said = _collision(link, sdf, offset)
-    model = ElementTree.fromstring(sdf.read_bytes()).find(".//model")
+    model = read_xml(sdf, "SDF").find(".//model")
     name = _plain_name(model.get("name", folder.name) if model is not None else folder.name)
     return _converted(name, mesh, image, mass, collision, {"collision": said}, folder)
 
