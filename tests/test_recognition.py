@@ -160,7 +160,7 @@ def test_recognize_cli_json_and_grade_cli(tmp_path):
 
 
 def test_recognize_labels_what_perception_found_as_it_labels_the_cloud():
-    # pick.py's several-table branch hands recognize() what perception found; the answer must be the cloud's
+    # sorting.recognise_tables (several tables) hands recognize() what perception found; the answer must be the cloud's
     with build_scene(2) as scene:
         cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     from_cloud = recognize(cloud)
