@@ -15,7 +15,7 @@ from workbook.card import card_path, novelty_path
 from workbook.catalogue import load_catalogue
 from workbook.classifier import DEFAULT_MODEL, fit_novelty, load_model, make_model, save_model
 from workbook.errors import WorkbookError
-from workbook.features import FeatureConfig
+from workbook.features import FeatureConfig, GridNormals
 from workbook.perception import PerceptionParams, perceive
 from workbook.recognition import (default_classifier, grade, load_requests, place_slot, plan_requests, recognize,
                                   write_requests)
@@ -164,7 +164,7 @@ def test_recognize_labels_what_perception_found_as_it_labels_the_cloud():
     with build_scene(2) as scene:
         cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     from_cloud = recognize(cloud)
-    found = perceive(cloud)
+    found = perceive(cloud, normals=GridNormals())   # as recognize(cloud) perceives: with the features' normals
     from_found = recognize(found)
     assert from_found.perception is found and from_found.labels == from_cloud.labels and len(found.clusters) == 5
     np.testing.assert_array_equal(from_found.confidence, from_cloud.confidence)
