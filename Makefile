@@ -38,6 +38,7 @@ bench: setup
 	$(PY) bench/features.py
 	$(PY) bench/recognition.py
 	$(PY) bench/viewer.py
+	$(PY) bench/startup.py
 	$(PY) bench/capture.py
 	$(PY) bench/train.py
 	$(PY) bench/run.py

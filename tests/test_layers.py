@@ -36,7 +36,7 @@ LAYER_PLAN = [
     ("picking", ["grasps", "motions", "picker"]),
     ("display", ["palette", "plots", "plots_recognition", "viewer", "viewer_robot"]),
     ("jobs", ["sorting", "clutter", "teach", "grading", "exercises", "exercises.*", "importer",
-              "cli", "cli_common", "cli_perception", "cli_recognition", "cli_run", "__main__"]),
+              "cli", "cli_args", "cli_commands", "cli_common", "cli_perception", "cli_recognition", "cli_run", "__main__"]),
 ]
 LAYERS = {name: k for k, (_, names) in enumerate(LAYER_PLAN) for name in names}
 
@@ -44,12 +44,15 @@ MAX_MODULE_LINES = 400
 MAX_FUNCTION_LINES = 80
 # Third-party packages that always go at the top of a module (never lazy).
 TOP_ONLY = {"numpy", "scipy", "sklearn", "pybullet", "open3d"}
-# The two exceptions to "imports at the top", each with its reason.
+# The three exceptions to "imports at the top", each with its reason.
 SELF_CONTAINED = {  # modules whose functions import what they use in their own body
     "exercises.solutions": "each function's source becomes a notebook's solution cell, imports and all",
 }
 OPTIONAL_IMPORTS = {  # (module, workbook module it imports inside a function, guarded by ImportError)
     ("exercises._core", "exercises.solutions"): "a copy of the workbook handed out to learners has no solutions",
+}
+LATE_IMPORTS = {  # (module, workbook module it imports inside a function, at the point it is needed)
+    ("cli", "cli_commands"): "--help and usage errors answer before Open3D, scikit-learn and Matplotlib load",
 }
 
 
@@ -180,7 +183,7 @@ def analyse() -> dict:
                 if (node.lineno, target) in seen and not (imported or "").startswith("_"):
                     continue
                 seen.add((node.lineno, target))
-                if nested and (name, target) not in OPTIONAL_IMPORTS:
+                if nested and (name, target) not in OPTIONAL_IMPORTS.keys() | LATE_IMPORTS.keys():
                     report["workbook import in a function"].append(
                         f"{at}: imports workbook.{target} inside a function; import it at the top")
                 if target != name:

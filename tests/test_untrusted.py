@@ -738,11 +738,11 @@ def test_capture_checks_its_arguments_before_writing(tmp_path, capfd):
 # --- one place for errors --------------------------------------------------------------------
 
 def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
-    import workbook.cli_perception as commands
+    import workbook.cli_commands as commands
 
     def broken(args):
         raise RuntimeError("something\nbroke")
-    monkeypatch.setattr(commands, "cmd_catalogue", broken)
+    monkeypatch.setitem(commands.COMMANDS, "catalogue", broken)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
     captured = capfd.readouterr()
@@ -754,13 +754,13 @@ def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
 
 
 def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, capfd):
-    import workbook.cli_perception as commands
+    import workbook.cli_commands as commands
 
     def noisy(args):
         os.write(1, b"WARNING from C\n")
         print("a Python print")
         return {"ok": 1}
-    monkeypatch.setattr(commands, "cmd_catalogue", noisy)
+    monkeypatch.setitem(commands.COMMANDS, "catalogue", noisy)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 0
     captured = capfd.readouterr()
@@ -769,8 +769,8 @@ def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, cap
 
 
 def test_a_value_that_is_not_json_is_never_printed_as_json(monkeypatch, capfd):
-    import workbook.cli_perception as commands
-    monkeypatch.setattr(commands, "cmd_catalogue", lambda args: {"x": float("nan")})
+    import workbook.cli_commands as commands
+    monkeypatch.setitem(commands.COMMANDS, "catalogue", lambda args: {"x": float("nan")})
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
     assert capfd.readouterr().out == ""

@@ -44,15 +44,6 @@ def quiet_stdout(enabled: bool = True):
         os.close(devnull)
 
 
-def cluster_options(p) -> None:
-    """--scheduler and --local-cluster: run the tasks on Dask instead of local processes."""
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="run the tasks on a running Dask scheduler, e.g. tcp://10.0.0.5:8786 "
-                        "(default: $DASK_SCHEDULER_ADDRESS if set, else local processes)")
-    p.add_argument("--local-cluster", metavar="N", type=int, default=None,
-                   help="run the tasks on a Dask LocalCluster of N worker processes, started here and closed after")
-
-
 def backend(args):
     """The scaleout.Backend that --workers, --scheduler and --local-cluster (or the environment) ask for."""
     return Backend.from_options(getattr(args, "workers", -1), args.scheduler, args.local_cluster)

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 from .camera import Camera, frame_to_cloud
 from .capture import capture, load_capture
 from .catalogue import load_catalogue
-from .cli_common import backend, cluster_options, table
+from .cli_common import backend, table
 from .cloud import NOISE
 from .errors import WorkbookError
 from .features import GridNormals
@@ -20,38 +20,6 @@ from .scene import build_scene
 from .stability import check_stands
 from .teach import save_training_report
 from .training import train
-
-
-def add_parsers(sub, common) -> None:
-    """The catalogue, perceive, capture and train commands, on `sub` (argparse subparsers)."""
-    p = sub.add_parser("catalogue", parents=[common], help="list (and check) the object catalogue")
-    p.set_defaults(func=cmd_catalogue)
-    p = sub.add_parser("perceive", parents=[common],
-                       help="build a world, render the torso camera, find one cluster per object, write a PNG")
-    p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
-    p.add_argument("--out", default="out", help="folder for the PNG (default out/)")
-    p.add_argument("--cloud", metavar="FILE", default=None, help="also save the cloud (.pcd or .ply)")
-    p.add_argument("--method", choices=("euclidean", "dbscan"), default="euclidean",
-                   help="clustering method (default euclidean)")
-    p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
-    p.set_defaults(func=cmd_perceive)
-    p = sub.add_parser("capture", parents=[common], help="capture views of every catalogue object for training")
-    p.add_argument("--samples-per-object", type=int, default=500, help="views per object (default 500)")
-    p.add_argument("--out", default="out/capture", help="capture folder (default out/capture; not committed)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the whole capture (default 0)")
-    p.add_argument("--workers", type=int, default=-1, help="processes (default: one per core)")
-    p.add_argument("--mode", choices=("table", "floating"), default="table",
-                   help="objects resting on the table (default) or floating alone, as the original captured them")
-    p.add_argument("--overwrite", action="store_true", help="replace a capture made with other settings in --out")
-    cluster_options(p)
-    p.set_defaults(func=cmd_capture)
-    p = sub.add_parser("train", parents=[common], help="the SVM study on a capture; save the chosen model")
-    p.add_argument("--data", default="out/capture", help="capture folder (default out/capture)")
-    p.add_argument("--out", default="models/default.skops", help="model file (default models/default.skops)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the CV folds and the SVC (default 0)")
-    p.add_argument("--report", default="out/train", help="folder for the confusion-matrix and grid PNGs")
-    p.set_defaults(func=cmd_train)
 
 
 def cmd_catalogue(args) -> dict:

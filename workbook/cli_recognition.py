@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 from .camera import Camera, frame_to_cloud
 from .catalogue import load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
-from .cli_common import backend, cluster_options, table
+from .cli_common import backend, table
 from .clutter import accuracy_by_visibility, run_clutter
 from .perception import match_clusters
 from .plots import save_figure
@@ -17,30 +17,6 @@ from .plots_recognition import plot_visibility
 from .recognition import ORIGINAL_TOLERANCE, card_matches_catalogue, grade, plan_requests, recognize, write_requests
 from .scene import build_scene
 from .worlds import load_world, world_pick_list
-
-
-def add_parsers(sub, common) -> None:
-    """The recognize, grade and clutter commands, on `sub` (argparse subparsers)."""
-    p = sub.add_parser("recognize", parents=[common], help="recognise a world's objects and write output_N.yaml")
-    p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
-    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
-    p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
-    p.add_argument("--out", default="out", help="folder for output_N.yaml (default out/)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
-    p.set_defaults(func=cmd_recognize)
-    p = sub.add_parser("grade", parents=[common], help="grade a requests file against a world's ground truth")
-    p.add_argument("file", help="an output_N.yaml")
-    p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
-    p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the render the visible points come from")
-    p.set_defaults(func=cmd_grade)
-    p = sub.add_parser("clutter", parents=[common], help="recognition accuracy against occlusion on random scenes")
-    p.add_argument("--scenes", type=int, default=50, help="how many scenes (default 50)")
-    p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
-    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
-    p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
-    cluster_options(p)
-    p.set_defaults(func=cmd_clutter)
 
 
 def cmd_recognize(args) -> dict:

@@ -10,7 +10,7 @@ from pathlib import Path
 from .catalogue import load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
 from .clutter import run_clutter_picks
-from .cli_common import backend, cluster_options, jsonable, table
+from .cli_common import backend, jsonable, table
 from .errors import WorkbookError
 from .grading import grade_notebooks, rows_to_csv
 from .importer import cmd_import_models
@@ -19,42 +19,6 @@ from .recognition import card_matches_catalogue
 from .sorting import run_world
 from .worlds import load_world, world_pick_list
 from .yamlio import atomic_write_text
-
-
-def add_parsers(sub, common) -> None:
-    """The run and grade-notebooks commands, on `sub` (argparse subparsers)."""
-    p = sub.add_parser("run", parents=[common],
-                       help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
-    p.add_argument("--world", default="all", help="1, 2, 3, all, challenge or a world YAML file (default all)")
-    p.add_argument("--model", default=None, help="model file (default models/default.skops)")
-    p.add_argument("--out", default="out", help="folder for output_N.yaml, snapshots and run_report.json")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the planner (default 0)")
-    p.add_argument("--attempts", type=int, default=3, help="tries per object before it is reported (default 3)")
-    p.add_argument("--assist", action="store_true",
-                   help="grasp assist: fix an object to the hand once both fingers touch it (off by default)")
-    p.add_argument("--clutter", type=int, default=0, metavar="N",
-                   help="instead: pick-and-place on N random clutter scenes and print the success rate")
-    p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
-    p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
-    cluster_options(p)
-    p.set_defaults(func=cmd_run)
-    p = sub.add_parser("import-models", parents=[common], help="Gazebo model folders or mesh files into a catalogue")
-    p.add_argument("sources", nargs="+", help="Gazebo model folders (model.config, model.sdf) or OBJ/GLB/STL/DAE files")
-    p.add_argument("--out", default="out/catalogue.yaml", help="catalogue to write; meshes go beside it")
-    p.add_argument("--size", type=float, default=None, help="largest extent (m) of a plain mesh file")
-    p.set_defaults(func=cmd_import_models)
-    p = sub.add_parser("grade-notebooks", parents=[common],
-                       help="run and grade every exercise of a folder of submitted notebooks, one kernel each")
-    p.add_argument("folder", metavar="DIR", help="folder of submitted notebooks (*.ipynb)")
-    p.add_argument("--csv", metavar="FILE", default=None, help="write the scores here (one row per notebook and exercise)")
-    p.add_argument("--cell-timeout", type=float, default=60.0, help="seconds each cell may run (default 60)")
-    p.add_argument("--notebook-timeout", type=float, default=600.0,
-                   help="seconds a whole notebook may take before it is stopped (default 600)")
-    p.add_argument("--cells", choices=("exercises", "all"), default="exercises",
-                   help="run the setup cell's imports and the exercise cells only (default), or every cell")
-    p.add_argument("--full", action="store_true", help="run the kernels in full mode (default: WORKBOOK_QUICK=1)")
-    p.add_argument("--jobs", type=int, default=1, help="notebooks graded at once (default 1)")
-    p.set_defaults(func=cmd_grade_notebooks)
 
 
 def cmd_run(args) -> dict:

@@ -1,0 +1,67 @@
+"""The command line answers `--help` and usage errors from its argument table
+alone (workbook.cli_args), before the modules that run the commands load
+Open3D, scikit-learn and Matplotlib; and that table and the commands agree.
+(The time it saves is measured by bench/startup.py, not here.)"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from workbook.cli_args import build_parser
+from workbook.cli_commands import COMMANDS
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ("open3d", "sklearn", "matplotlib")
+
+PROBE = """
+import json, sys
+from workbook.cli import main
+try:
+    rc = main(sys.argv[1:])
+except SystemExit as exc:
+    rc = exc.code
+print(json.dumps({"rc": rc, "loaded": sorted(m for m in %r if m in sys.modules)}), file=sys.__stderr__)
+""" % (HEAVY,)
+
+
+def probe(*argv, cwd=ROOT) -> dict:
+    """Run main(argv) in a fresh interpreter; its exit status and which heavy libraries it loaded."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", PROBE, *argv], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=300)
+    return json.loads(done.stderr.strip().splitlines()[-1])
+
+
+def subcommands() -> dict:
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices
+
+
+def test_every_parsed_command_has_a_function_and_every_function_a_parser():
+    assert set(subcommands()) == set(COMMANDS)
+
+
+@pytest.mark.parametrize("argv", [
+    ["--help"],
+    ["run", "--help"],
+    ["capture", "--help"],
+    ["run", "--seed", "x"],                       # not a number: argparse's usage error
+    ["clutter", "--scenes", "0"],                 # out of range: check_args
+    ["nonsense"],                                 # no such command
+], ids=" ".join)
+def test_help_and_usage_errors_answer_without_the_heavy_libraries(argv):
+    got = probe(*argv)
+    assert got["rc"] in (0, 2), got
+    assert got["loaded"] == [], f"{' '.join(argv)} loaded {got['loaded']}"
+
+
+def test_a_command_that_runs_does_load_them(tmp_path):
+    got = probe("catalogue", "--json")   # the probe itself sees them once a command runs
+    assert got["rc"] == 0
+    assert got["loaded"] == sorted(HEAVY)
