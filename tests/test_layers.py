@@ -27,7 +27,7 @@ LAYER_PLAN = [
     ("description", ["catalogue", "fingerprint", "worlds", "textures", "robot_model"]),
     ("cloud", ["cloud"]),
     ("simulation", ["robot", "scene", "collision", "camera", "stability"]),
-    ("stages", ["organised", "filters", "segmentation", "clustering", "neighbourhood", "stages"]),
+    ("stages", ["organised", "filters", "segmentation", "clustering", "comparator", "neighbourhood", "stages"]),
     ("pipeline", ["perception", "writeup_order"]),
     ("features", ["features"]),
     ("learning", ["capture", "card", "classifier", "training"]),

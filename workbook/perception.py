@@ -29,12 +29,13 @@ import numpy as np
 
 from .cloud import BACKGROUND, Cloud
 from .clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes
+from .comparator import Comparator, kdtree_segments
 from .errors import WorkbookError
 from .neighbourhood import Neighbourhood, NormalsStage
 from .segmentation import PlaneResult
 from .stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
 
-CLUSTER_METHODS = ("grid", "euclidean", "dbscan")
+CLUSTER_METHODS = ("segment", "grid", "euclidean", "dbscan")
 
 
 @dataclass(frozen=True)
@@ -55,7 +56,10 @@ class PerceptionParams:
         distance a point may be before it is dropped (unitless).
     ransac_distance: metres a point may be from the table plane and still be
         table. ransac_iterations: RANSAC samples (count).
-    cluster_method: 'grid' (Euclidean clustering with neighbours from the
+    cluster_method: 'segment' (the default: the edge-aware comparator of
+        comparator.py, two neighbours joined only if distance, surface and
+        colour agree; on the image grid before the voxel grid, on any other
+        cloud with a k-d tree after it), 'grid' (Euclidean clustering with neighbours from the
         image grid, on the raw points just before the voxel grid, which then
         keeps the clusters apart; on a cloud that is not organised there, it
         is 'euclidean'), 'euclidean' (neighbours from a k-d tree, after the
@@ -65,6 +69,13 @@ class PerceptionParams:
     cluster_min_size, cluster_max_size: points a cluster may hold after the
         voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
+    segment_gap: metres two neighbouring pixels may be apart in one segment
+        (or 1.5 times the pairs beside them on their image line).
+    segment_step: metres one point may stand in front of its neighbour's
+        tangent plane (cuts occlusion steps and creases, not convex edges).
+    segment_colour: CIE Lab Delta E (unitless; about 2.3 is just noticeable)
+        above which a change of colour cuts where the geometry hints at an edge.
+    segment_min_points: raw points (count); a smaller segment joins the one it touches.
     seed: RANSAC's random seed.
     """
 
@@ -77,12 +88,16 @@ class PerceptionParams:
     outlier_std: float = 1.0
     ransac_distance: float = 0.01
     ransac_iterations: int = 50
-    cluster_method: str = "grid"
+    cluster_method: str = "segment"
     cluster_tolerance: float = 0.0125
     cluster_min_size: int = 15
     cluster_max_size: int = 5000
     dbscan_eps: float = 0.0125
     dbscan_min_points: int = 5
+    segment_gap: float = 0.009
+    segment_step: float = 0.0025
+    segment_colour: float = 20.0
+    segment_min_points: int = 40
     seed: int = 0
 
     def validate(self) -> "PerceptionParams":
@@ -91,10 +106,12 @@ class PerceptionParams:
             low, high = getattr(self, name)
             if not low <= high:
                 raise WorkbookError(f"expected (low, high) with low <= high, got {getattr(self, name)}", field=name)
-        for name in ("leaf", "outlier_std", "ransac_distance", "cluster_tolerance", "dbscan_eps"):
+        for name in ("leaf", "outlier_std", "ransac_distance", "cluster_tolerance", "dbscan_eps", "segment_gap",
+                     "segment_step", "segment_colour"):
             if not getattr(self, name) > 0:
                 raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=name)
-        for name in ("outlier_k", "ransac_iterations", "cluster_min_size", "cluster_max_size", "dbscan_min_points"):
+        for name in ("outlier_k", "ransac_iterations", "cluster_min_size", "cluster_max_size", "dbscan_min_points",
+                     "segment_min_points"):
             value = getattr(self, name)
             if not (isinstance(value, (int, np.integer)) and value >= 1):
                 raise WorkbookError(f"expected a whole number >= 1, got {value}", field=name)
@@ -111,6 +128,12 @@ class PerceptionParams:
     def with_(self, **changes) -> "PerceptionParams":
         """A validated copy with `changes` (field name -> value)."""
         return replace(self, **changes).validate()
+
+    @property
+    def comparator(self) -> Comparator:
+        """The segmentation's comparator.Comparator with these thresholds."""
+        return Comparator(self.cluster_tolerance, self.segment_gap, self.segment_step, self.segment_colour,
+                          self.segment_min_points)
 
     @property
     def box(self) -> tuple:
@@ -206,10 +229,24 @@ class StageLog:
 
 def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
     """(N,) cluster of each of (N, 3) points with the k-d tree method and
-    sizes of `p` ('grid', which needs the image, is 'euclidean' here)."""
-    if p.cluster_method in ("grid", "euclidean"):
+    sizes of `p` ('grid', which needs the image, is 'euclidean' here;
+    'segment' is the comparator's k-d tree version, which needs the Cloud:
+    see cloud_labels)."""
+    if p.cluster_method in ("grid", "euclidean", "segment"):
         return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
     return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
+
+
+def cloud_labels(cloud: Cloud, p: PerceptionParams) -> np.ndarray:
+    """(N,) cluster of each point of a `cloud` off the image grid with the
+    k-d tree method and sizes of `p`: 'segment' is the comparator on every
+    pair within the tolerance (comparator.kdtree_segments; a segment of
+    fewer than `cluster_min_size` points joins the one it touches), the
+    others as cluster_labels."""
+    if p.cluster_method != "segment":
+        return cluster_labels(cloud.points, p)
+    comparator = replace(p.comparator, min_points=p.cluster_min_size)
+    return filter_sizes(kdtree_segments(cloud, comparator), p.cluster_min_size, p.cluster_max_size)
 
 
 def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
@@ -235,7 +272,7 @@ def clusters_of(work: Neighbourhood, p: PerceptionParams, log: StageLog) -> Perc
     if work.components is not None:
         labels = filter_sizes(work.components, p.cluster_min_size, p.cluster_max_size)
     else:
-        labels = cluster_labels(objects.points, p)
+        labels = cloud_labels(objects, p)
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
     clusters = split_clusters(objects, labels, k)
     cents = centroids(objects.points, labels, objects.weights)
@@ -265,7 +302,7 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     work = log("pass_through", crop_box(work, p.box))
     work = log("ransac", remove_table(work, p.ransac_distance, p.ransac_iterations, p.seed))
     work = log("outlier", drop_outliers(work, p.outlier_method, p.outlier_k, p.outlier_std))
-    work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance))
+    work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
     work = log("voxel", downsample(work, p.leaf))
     if normals is not None and normals.applies(work):
         work = log("normals", normals(work))

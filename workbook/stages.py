@@ -10,8 +10,9 @@ function the notebook that teaches it teaches:
 * `drop_outliers`: the statistical outlier filter (notebook 02), with each
   point's neighbours from the image grid (organised.outlier_mask) or its
   nearest points (filters.statistical_outlier);
-* `join_neighbours`: grid clustering's components of the raw points
-  (notebook 04; clustering.grid_clusters), found before the voxel grid;
+* `join_neighbours`: the segments of the raw points (notebook 04;
+  comparator.organised_segments, or clustering.grid_clusters), found before
+  the voxel grid;
 * `downsample`: the voxel grid (notebook 02; filters.voxel_grid), which keeps
   the components apart.
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from .cloud import Cloud
 from .clustering import grid_clusters
+from .comparator import Comparator, organised_segments
 from .errors import WorkbookError
 from .filters import check_cloud, crop_index, statistical_outlier, voxel_grid
 from .neighbourhood import GRID_PAD, Neighbourhood
@@ -80,15 +82,23 @@ def drop_outliers(work: Neighbourhood, method: str, k: int, std_ratio: float) ->
     return work.with_cloud(statistical_outlier(work.cloud, k, std_ratio))
 
 
-def join_neighbours(work: Neighbourhood, method: str, tolerance: float) -> Neighbourhood:
-    """Grid clustering's first half, with `method` 'grid' on an organised
-    cloud: each point's component, joining the points at neighbouring pixels
-    within `tolerance` metres (the neighbours found already, or found here).
-    Otherwise nothing: the k-d tree methods cluster after the voxel grid."""
-    if method != "grid" or not work.on_grid():
+def join_neighbours(work: Neighbourhood, method: str, tolerance: float,
+                    comparator: Comparator | None = None) -> Neighbourhood:
+    """Grid clustering's first half on an organised cloud: each point's
+    component, with `method` 'segment' the comparator's segments
+    (comparator.organised_segments: neighbouring pixels joined only if
+    distance, surface and colour agree; a cloud without its viewpoint, whose
+    normals cannot face the camera, gets 'grid'), with 'grid' joining the
+    points at neighbouring pixels within `tolerance` metres (the neighbours
+    found already, or found here). Otherwise nothing: the k-d tree methods
+    cluster after the voxel grid."""
+    if method not in ("grid", "segment") or not work.on_grid():
         return work
     neighbours = work.image_neighbours()
-    components = grid_clusters(neighbours.cloud, tolerance, neighbours)
+    if method == "segment" and neighbours.cloud.viewpoint is not None:
+        components = organised_segments(neighbours.cloud, comparator or Comparator(tolerance), neighbours)
+    else:
+        components = grid_clusters(neighbours.cloud, tolerance, neighbours)
     if neighbours.kept is not None:   # numbered as the cloud the neighbours were found on
         components = components[neighbours.kept]
     return work.but(neighbours=neighbours, components=components)

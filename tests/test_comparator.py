@@ -1,0 +1,119 @@
+"""The edge-aware comparator (workbook/comparator.py) on scenes that show what
+it is for: two boxes 5 mm apart, which Euclidean clustering merges, and
+single objects with printed texture and box edges, which it must not cut."""
+
+import numpy as np
+import pybullet as pb
+import pytest
+import yaml
+
+from workbook.camera import Camera, frame_to_cloud
+from workbook.comparator import Comparator, lab_colours, organised_segments
+from workbook.errors import WorkbookError
+from workbook.perception import PerceptionParams, match_clusters, perceive
+from workbook.scene import build_scene
+
+
+def pair_scene(tmp_path, a, b, gap, along=(0.0, 1.0), centre=(0.6, 0.0), yaws=(0.0, 0.0)):
+    """Objects `a` and `b` on the main table, `b` moved along `along` until
+    PyBullet measures `gap` metres between them; returns (scene, the gap)."""
+    offset = 0.15 * np.array(along)
+    world = {"name": "pair", "test_scene_num": 1, "objects": [
+        {"name": a, "pose": [float(centre[0] - offset[0]), float(centre[1] - offset[1]), 0.61, yaws[0]]},
+        {"name": b, "pose": [float(centre[0] + offset[0]), float(centre[1] + offset[1]), 0.61, yaws[1]]}]}
+    path = tmp_path / "pair.yaml"
+    path.write_text(yaml.safe_dump(world))
+    scene = build_scene(path)
+    body_a, body_b = scene.bodies[a], scene.bodies[b]
+    direction = np.array([along[0], along[1], 0.0])
+
+    def measured():
+        return min(c[8] for c in pb.getClosestPoints(body_a, body_b, 0.5, physicsClientId=scene.client))
+    for _ in range(6):   # a fixed number of corrections (the gap is linear in the shift for facing boxes)
+        position, quaternion = pb.getBasePositionAndOrientation(body_b, physicsClientId=scene.client)
+        pb.resetBasePositionAndOrientation(body_b, np.array(position) + direction * (gap - measured()),
+                                           quaternion, physicsClientId=scene.client)
+    return scene, measured()
+
+
+def camera_cloud(scene):
+    return frame_to_cloud(Camera.from_scene(scene).render(seed=0))
+
+
+@pytest.fixture(scope="module")
+def boxes_5mm_apart(tmp_path_factory):
+    """soap and soap2 (one palette: colour alone cannot tell them apart) side
+    by side, 5 mm apart, seen by the robot's camera."""
+    scene, gap = pair_scene(tmp_path_factory.mktemp("pair"), "soap", "soap2", 0.005)
+    with scene:
+        return camera_cloud(scene), gap
+
+
+def test_two_boxes_5_mm_apart_are_one_euclidean_cluster_and_two_segments(boxes_5mm_apart):
+    cloud, gap = boxes_5mm_apart
+    assert gap == pytest.approx(0.005, abs=0.0002)
+    for method in ("grid", "euclidean"):
+        merged = match_clusters(perceive(cloud, PerceptionParams(cluster_method=method)), cloud)
+        assert len(merged) == 1 and merged[0].purity < 0.8, method      # both boxes in one cluster
+    result = perceive(cloud)                                             # the default: the comparator
+    assert result.params.cluster_method == "segment"
+    found = match_clusters(result, cloud)
+    assert sorted(m.object for m in found) == ["soap", "soap2"]
+    assert min(m.purity for m in found) > 0.99
+    assert max(m.centroid_error for m in found) <= 0.006
+
+
+@pytest.mark.parametrize("name, yaw", [("biscuits", 0.3), ("sticky_notes", 0.8), ("snacks", 2.4), ("book", 0.2),
+                                       ("glue", 0.0), ("eraser", 0.8)])
+def test_an_object_with_printed_texture_and_box_edges_is_one_segment(tmp_path, name, yaw):
+    """Each object turned so that the camera sees its top and two sides (box
+    faces meeting at 90 degrees, the catalogue's stripes, checks and labels
+    on them): one segment holds nearly all its points, and the pipeline
+    finds one cluster."""
+    world = {"name": "one", "test_scene_num": 1, "objects": [{"name": name, "pose": [0.6, 0.0, 0.61, yaw]}]}
+    (tmp_path / "one.yaml").write_text(yaml.safe_dump(world))
+    with build_scene(tmp_path / "one.yaml") as scene:
+        cloud = camera_cloud(scene)
+    kept = {}
+    for method in ("segment", "grid"):
+        result = perceive(cloud, PerceptionParams(cluster_method=method))
+        assert [m.object for m in match_clusters(result, cloud)] == [name], method
+        on_object = result.objects.labels == cloud.names.index(name)
+        kept[method] = np.mean(result.labels[on_object] == 0)
+    print(name, {k: round(float(v), 4) for k, v in kept.items()})
+    assert kept["segment"] >= 0.98                      # nearly every point of the object in its one cluster,
+    assert kept["segment"] >= kept["grid"] - 0.005      # and as many as Euclidean clustering keeps
+
+
+def test_the_worlds_keep_their_clusters_with_the_comparator(world3):
+    """World 3's eight objects, each one pure cluster (tests/test_perception.py
+    checks worlds 1-3 with every method); here: no fragment of 15 points or more."""
+    _, _, cloud = world3
+    matches = match_clusters(perceive(cloud), cloud)
+    assert len(matches) == 8 and len({m.object for m in matches}) == 8
+
+
+def test_lab_colours_of_known_colours():
+    lab = lab_colours(np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    np.testing.assert_allclose(lab[0], [100.0, 0.0, 0.0], atol=0.05)
+    np.testing.assert_allclose(lab[1], [0.0, 0.0, 0.0], atol=0.05)
+    np.testing.assert_allclose(lab[2], [53.24, 80.09, 67.20], atol=0.1)   # sRGB red, D65
+
+
+@pytest.mark.parametrize("change, field", [({"gap": 0.0}, "segment_gap"), ({"step": -1.0}, "segment_step"),
+                                           ({"colour": 0.0}, "segment_colour"),
+                                           ({"min_points": 0}, "segment_min_points"),
+                                           ({"tolerance": 0.0}, "segment_tolerance")])
+def test_bad_thresholds_name_their_field(change, field):
+    with pytest.raises(WorkbookError) as err:
+        Comparator(**change).validate()
+    assert err.value.field == field
+    if field != "segment_tolerance":
+        with pytest.raises(WorkbookError) as err:
+            PerceptionParams(**{field: change.popitem()[1]}).validate()
+        assert err.value.field == field
+
+
+def test_the_comparator_on_a_cloud_of_no_points_is_empty(boxes_5mm_apart):
+    cloud, _ = boxes_5mm_apart
+    assert organised_segments(cloud.select(np.zeros(0, dtype=int))).shape == (0,)

@@ -1,0 +1,223 @@
+"""Segmentation that separates objects which almost touch: an edge-aware comparator.
+
+Euclidean clustering joins two points closer than its tolerance (1.25 cm),
+so two boxes 5 mm apart become one cluster. Lowering the tolerance does not
+help: neighbouring pixels on one tilted, noisy surface are often farther
+apart than that. PCL's organised segmentation (OrganizedConnectedComponent-
+Segmentation with its edge-aware comparators) asks more of a pair: two
+neighbouring points belong to one object only if depth, surface and colour
+all agree. `Comparator.agree` is that question, asked of every pair at once:
+
+* **gap**: the two points are at most `gap` metres apart (on one surface,
+  neighbouring pixels of the camera, about 3 mm apart at 1 m, almost always are);
+* **step**: neither point stands more than `step` metres *in front of* the
+  other's tangent plane, on the side its normal faces. Across a box's own
+  edge (a convex edge, faces at 90 degrees) each point lies behind the other's
+  plane, so the edge never cuts; where a front object's edge meets the face
+  of one behind it, or where two objects meet in a crease (concave), one
+  point stands in front: a cut. The normals' directions alone would cut at
+  every box edge; this tests the change across the pair, like the convexity
+  test of PCL's LCCP;
+* **colour**: two points whose colours differ by more than `colour` (CIE
+  Lab distance, Delta E, a perceptual scale: about 2.3 is just noticeable)
+  are cut only where the geometry hints at an edge too (more than half the
+  gap apart, or half the step in front). A printed stripe on one flat face
+  never cuts the face; a change of colour at a slit between two objects does.
+
+The joined pairs make a graph; its connected components (SciPy's csgraph)
+are the segments. The tests cut some pairs inside an object too (sensor
+noise), which leaves small islands of points: each component of fewer than
+`min_points` raw points joins the larger component it touches (its nearest
+pair within `tolerance`), a few rounds, as region growing would.
+
+Two ways to find the pairs:
+
+* `organised_segments`: an organised cloud (straight from the camera), the
+  4 pixels beside each point (organised.ImageNeighbours) and normals from
+  the image grid (organised.grid_normals);
+* `kdtree_segments`: any cloud (a voxel grid's, a fused map), every pair
+  within `tolerance` from a k-d tree (SciPy's cKDTree) and Open3D's normals.
+  The gap test is meaningless there (every pair up to the tolerance is
+  found): the step and colour tests decide.
+
+Points are metres in the world frame; colours RGB in [0, 1].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .cloud import Cloud
+from .errors import WorkbookError
+from .organised import RING, ImageNeighbours, grid_normals
+
+SPACING_RATIO = 1.5        # a pair this many times as far apart as the pairs beside it on its image line is a slit
+GROW_ROUNDS = 8            # rounds of small components joining their neighbour (a count, never a time)
+NORMAL_STEP = 1            # pixels: grid normals from the adjacent pixels, so they look across no slit
+KDTREE_NORMAL_NEIGHBOURS = 16   # Open3D's normals of a cloud off the grid: its nearest points within the tolerance
+
+# sRGB (D65) to CIE XYZ, and the D65 white point (IEC 61966-2-1; CIE 15).
+_SRGB_TO_XYZ = np.array([[0.4124564, 0.3575761, 0.1804375],
+                         [0.2126729, 0.7151522, 0.0721750],
+                         [0.0193339, 0.1191920, 0.9503041]])
+_WHITE = np.array([0.95047, 1.0, 1.08883])
+
+
+def lab_colours(rgb: np.ndarray) -> np.ndarray:
+    """(N, 3) CIE L*a*b* (L in 0..100) of (N, 3) sRGB colours in [0, 1].
+    Equal distances in Lab look about equally different to a person; in RGB
+    they do not (dark colours are crowded)."""
+    c = np.clip(np.asarray(rgb, dtype=float), 0.0, 1.0)
+    linear = np.where(c > 0.04045, ((c + 0.055) / 1.055) ** 2.4, c / 12.92)
+    xyz = linear @ _SRGB_TO_XYZ.T / _WHITE
+    f = np.where(xyz > 216 / 24389, np.cbrt(xyz), (24389 / 27 * xyz + 16) / 116)
+    return np.stack([116 * f[:, 1] - 16, 500 * (f[:, 0] - f[:, 1]), 200 * (f[:, 1] - f[:, 2])], axis=1)
+
+
+@dataclass(frozen=True)
+class Comparator:
+    """When two neighbouring points belong to one object (see the module doc).
+
+    tolerance: metres, the farthest two points of one segment may be apart
+        (Euclidean clustering's tolerance; small components join across it).
+    gap: metres, the farthest two neighbouring pixels may be apart.
+    step: metres one point may stand in front of the other's tangent plane.
+    colour: CIE Lab Delta E above which a colour change counts as an edge
+        where the geometry hints at one.
+    min_points: raw points; a smaller component joins the one it touches.
+    """
+
+    tolerance: float = 0.0125
+    gap: float = 0.009
+    step: float = 0.0025
+    colour: float = 20.0
+    min_points: int = 40
+
+    def validate(self) -> "Comparator":
+        for name in ("tolerance", "gap", "step", "colour"):
+            if not getattr(self, name) > 0:
+                raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=f"segment_{name}")
+        if not (isinstance(self.min_points, (int, np.integer)) and self.min_points >= 1):
+            raise WorkbookError(f"expected a whole number >= 1, got {self.min_points}", field="segment_min_points")
+        return self
+
+    def agree(self, points, normals, lab, i, j, d, use_gap: bool = True, spacing=None) -> np.ndarray:
+        """(M,) True where the pair (i[m], j[m]) belongs together.
+
+        points (N, 3) metres; normals (N, 3) unit; lab (N, 3) CIE Lab; i, j
+        (M,) indices of the pairs; d (M,) their distances in metres.
+        `use_gap` False: no gap test (pairs from a radius search).
+        `spacing` (M,) metres: the pairs beside each one on its image line
+        (line_spacing); a pair up to SPACING_RATIO times as far apart passes
+        the gap test too (a surface seen at a grazing angle)."""
+        v = points[j] - points[i]
+        ahead = np.maximum(np.einsum("ij,ij->i", v, normals[i]), -np.einsum("ij,ij->i", v, normals[j]))
+        colour = np.einsum("ij,ij->i", lab[i] - lab[j], lab[i] - lab[j]) > self.colour ** 2
+        hint = ahead > self.step / 2
+        ok = (d <= self.tolerance) & (ahead <= self.step)
+        if use_gap:
+            beside = np.zeros(len(d)) if spacing is None else SPACING_RATIO * spacing
+            ok &= (d <= self.gap) | (d <= beside)
+            hint |= d > np.where(beside > 0, beside, self.gap / 2)
+        return ok & ~(colour & hint)
+
+    def segments(self, n: int, i, j, d, joined) -> np.ndarray:
+        """(n,) component of each of n points: the joined pairs' components,
+        small ones grown into the larger one they touch (see the module doc)."""
+        comp = _components(n, i[joined], j[joined])
+        near = (d <= self.tolerance) & ~joined
+        i, j, d = i[near], j[near], d[near]
+        for _ in range(GROW_ROUNDS):
+            sizes = np.bincount(comp)
+            small = sizes < self.min_points
+            a, b = comp[i], comp[j]
+            a, b, dist = np.r_[a, b], np.r_[b, a], np.r_[d, d]     # each pair both ways: a may join b
+            leaving = small[a] & (a != b)
+            if not leaving.any():
+                break
+            a, b, dist = a[leaving], b[leaving], dist[leaving]
+            # Each small component picks one neighbour: the nearest large one, else the nearest small one.
+            order = np.lexsort((dist, small[b], a))
+            a, b = a[order], b[order]
+            first = np.r_[True, a[1:] != a[:-1]]
+            # Every small component has one way out and a large one none, so no two large ones meet.
+            comp = _components(len(sizes), a[first], b[first])[comp]
+        return comp
+
+
+def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(n,) the connected component of each of n points joined by the pairs (i, j) (SciPy's csgraph)."""
+    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
+                       neighbours: ImageNeighbours | None = None) -> np.ndarray:
+    """(N,) the segment of each point of an organised `cloud` (its viewpoint
+    set, to face the normals), numbered from 0, unfiltered; `neighbours`
+    made from `cloud` (organised.ImageNeighbours) are used if given, points
+    they dropped being segments of their own."""
+    t = (comparator or Comparator()).validate()
+    n = len(cloud)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    neighbours = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud, NORMAL_STEP))
+    i, j, d = neighbours.pairs
+    normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
+    joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d, spacing=line_spacing(neighbours))
+    return t.segments(n, i, j, d, joined)
+
+
+def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:
+    """(M,) for each image pair (i, j) of `neighbours.pairs`, the smaller of
+    the distances (metres) of the pairs just before and just after it along
+    the same image line (0 where neither exists): how far apart neighbouring
+    pixels are on the surfaces on either side. On a surface seen at a
+    grazing angle every pair is far apart, at a slit only the pair across it."""
+    grid, (i, j, d) = neighbours.grid, neighbours.pairs
+    out = np.zeros(len(i))
+    for drow, dcol in RING:
+        offset = grid.offset(drow, dcol)
+        line = grid.index[grid.at[i] + offset] == j        # the pairs along this image direction
+        ahead = np.full(len(neighbours) + 1, np.inf)       # each point's distance to the next one (inf: none)
+        ahead[i[line]] = d[line]
+        before = ahead[grid.index[grid.at[i[line]] - offset]]   # index -1 (no point) reads the last: inf
+        spacing = np.minimum(before, ahead[j[line]])
+        out[line] = np.where(np.isfinite(spacing), spacing, 0.0)
+    return out
+
+
+def kdtree_segments(cloud: Cloud, comparator: Comparator | None = None) -> np.ndarray:
+    """(N,) the segment of each point of any `cloud` (a voxel grid's, a
+    fused map), numbered from 0, unfiltered: every pair within the
+    tolerance (SciPy's cKDTree), the cloud's normals (or Open3D's, faced to
+    its viewpoint, else upwards), the step and colour tests."""
+    t = (comparator or Comparator()).validate()
+    n = len(cloud)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    pairs = cKDTree(cloud.points).query_pairs(t.tolerance, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.linalg.norm(cloud.points[j] - cloud.points[i], axis=1)
+    normals = cloud.normals if cloud.normals is not None else kdtree_normals(cloud, t.tolerance)
+    joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d, use_gap=False)
+    return t.segments(n, i, j, d, joined)
+
+
+def kdtree_normals(cloud: Cloud, radius: float) -> np.ndarray:
+    """(N, 3) unit normals of any cloud (Open3D: the plane of each point's
+    nearest points within `radius` metres), facing `cloud.viewpoint` (or up,
+    +z, without one)."""
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.points))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=float(radius),
+                                                              max_nn=KDTREE_NORMAL_NEIGHBOURS))
+    if cloud.viewpoint is not None:
+        pcd.orient_normals_towards_camera_location(np.asarray(cloud.viewpoint, dtype=float))
+    else:
+        pcd.orient_normals_to_align_with_direction(np.array([0.0, 0.0, 1.0]))
+    return np.asarray(pcd.normals)
