@@ -8,7 +8,9 @@ import pytest
 import yaml
 
 from workbook.camera import Camera, frame_to_cloud
-from workbook.comparator import Comparator, lab_colours, organised_segments
+from workbook.cloud import Cloud
+from workbook.clustering import euclidean_clusters, filter_sizes
+from workbook.comparator import Comparator, kdtree_segments, lab_colours, organised_segments
 from workbook.errors import WorkbookError
 from workbook.perception import PerceptionParams, match_clusters, perceive
 from workbook.scene import build_scene
@@ -63,6 +65,56 @@ def test_two_boxes_5_mm_apart_are_one_euclidean_cluster_and_two_segments(boxes_5
     assert max(m.centroid_error for m in found) <= 0.006
 
 
+def off_the_grid(cloud):
+    """The same points with no pixels (as read from a file, or fused): not organised."""
+    return Cloud(cloud.points, cloud.colors, cloud.labels, names=list(cloud.names), viewpoint=cloud.viewpoint)
+
+
+def big_segments(labels, cloud, size):
+    """name -> purity of each segment of at least `size` points (its majority object's share)."""
+    out = []
+    for k in np.flatnonzero(np.bincount(labels[labels >= 0]) >= size):
+        truth = cloud.labels[labels == k]
+        best = np.bincount(truth[truth >= 0]).argmax()
+        out.append((cloud.names[best], float(np.mean(truth == best))))
+    return sorted(out)
+
+
+def test_the_k_d_tree_version_separates_boxes_5_mm_apart_in_a_cloud_off_the_grid(boxes_5mm_apart):
+    """The two soaps' raw points with no image grid (a fused map's): Euclidean
+    clustering (k-d tree, 1.25 cm) finds one cluster, the comparator with
+    each point's nearest points as its neighbours two, each over 99% pure."""
+    cloud, _ = boxes_5mm_apart
+    objects = off_the_grid(cloud.select(cloud.labels >= 0))   # the objects' points (the table is not the question)
+    euclid = big_segments(euclidean_clusters(objects.points, 0.0125, 40), objects, 40)
+    assert len(euclid) == 1 and euclid[0][1] < 0.8
+    segments = big_segments(filter_sizes(kdtree_segments(objects), 40, len(objects)), objects, 40)
+    assert [name for name, _ in segments] == ["soap", "soap2"]
+    assert min(purity for _, purity in segments) > 0.99
+
+
+@pytest.fixture(scope="module")
+def biscuits_and_snacks_5mm_apart(tmp_path_factory):
+    scene, gap = pair_scene(tmp_path_factory.mktemp("pair"), "biscuits", "snacks", 0.005)
+    with scene:
+        return camera_cloud(scene), gap
+
+
+def test_the_pipeline_on_a_cloud_off_the_grid_separates_boxes_5_mm_apart_after_the_voxel_grid(
+        biscuits_and_snacks_5mm_apart):
+    """A cloud with no image grid is clustered after the voxel grid (7.5 mm
+    cubes): Euclidean clustering merges biscuits and snacks 5 mm apart, the
+    comparator's k-d tree version (the default method there) splits them."""
+    cloud, gap = biscuits_and_snacks_5mm_apart
+    assert gap == pytest.approx(0.005, abs=0.0005)
+    flat = off_the_grid(cloud)
+    merged = match_clusters(perceive(flat, PerceptionParams(cluster_method="euclidean")), flat)
+    assert len(merged) == 1 and merged[0].purity < 0.8
+    found = match_clusters(perceive(flat), flat)
+    assert sorted(m.object for m in found) == ["biscuits", "snacks"]
+    assert min(m.purity for m in found) > 0.99 and max(m.centroid_error for m in found) <= 0.006
+
+
 @pytest.mark.parametrize("name, yaw", [("biscuits", 0.3), ("sticky_notes", 0.8), ("snacks", 2.4), ("book", 0.2),
                                        ("glue", 0.0), ("eraser", 0.8)])
 def test_an_object_with_printed_texture_and_box_edges_is_one_segment(tmp_path, name, yaw):
@@ -85,12 +137,15 @@ def test_an_object_with_printed_texture_and_box_edges_is_one_segment(tmp_path, n
     assert kept["segment"] >= kept["grid"] - 0.005      # and as many as Euclidean clustering keeps
 
 
-def test_the_worlds_keep_their_clusters_with_the_comparator(world3):
-    """World 3's eight objects, each one pure cluster (tests/test_perception.py
-    checks worlds 1-3 with every method); here: no fragment of 15 points or more."""
+def test_world_3_off_the_grid_keeps_its_eight_pure_clusters_with_the_k_d_tree_version(world3):
+    """tests/test_perception.py checks worlds 1-3 on the camera's cloud with
+    every method; here world 3's cloud without its image grid (the k-d tree
+    outlier filter, the voxel grid, then the comparator's k-d tree version)."""
     _, _, cloud = world3
-    matches = match_clusters(perceive(cloud), cloud)
+    flat = off_the_grid(cloud)
+    matches = match_clusters(perceive(flat), flat)
     assert len(matches) == 8 and len({m.object for m in matches}) == 8
+    assert min(m.purity for m in matches) > 0.99 and max(m.centroid_error for m in matches) <= 0.006
 
 
 def test_lab_colours_of_known_colours():

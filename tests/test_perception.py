@@ -192,7 +192,7 @@ def world_clouds():
     return clouds
 
 
-@pytest.mark.parametrize("method", ["grid", "euclidean", "dbscan"])
+@pytest.mark.parametrize("method", ["segment", "grid", "euclidean", "dbscan"])
 @pytest.mark.parametrize("world, expected", [(1, 3), (2, 5), (3, 8)])
 def test_each_world_gives_one_clean_cluster_per_object(world_clouds, world, expected, method):
     cloud = world_clouds[world]

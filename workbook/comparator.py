@@ -35,10 +35,9 @@ Two ways to find the pairs:
 * `organised_segments`: an organised cloud (straight from the camera), the
   4 pixels beside each point (organised.ImageNeighbours) and normals from
   the image grid (organised.grid_normals);
-* `kdtree_segments`: any cloud (a voxel grid's, a fused map), every pair
-  within `tolerance` from a k-d tree (SciPy's cKDTree) and Open3D's normals.
-  The gap test is meaningless there (every pair up to the tolerance is
-  found): the step and colour tests decide.
+* `kdtree_segments`: any cloud (a voxel grid's, a fused map), each point's
+  8 nearest points within `tolerance` from a k-d tree (SciPy's cKDTree) in
+  place of the pixels beside it, and Open3D's normals.
 
 Points are metres in the world frame; colours RGB in [0, 1].
 """
@@ -59,6 +58,7 @@ from .organised import RING, ImageNeighbours, grid_normals
 SPACING_RATIO = 1.5        # a pair this many times as far apart as the pairs beside it on its image line is a slit
 GROW_ROUNDS = 8            # rounds of small components joining their neighbour (a count, never a time)
 NORMAL_STEP = 1            # pixels: grid normals from the adjacent pixels, so they look across no slit
+KDTREE_NEIGHBOURS = 8      # a point's neighbours off the image grid: its nearest points within the tolerance
 KDTREE_NORMAL_NEIGHBOURS = 16   # Open3D's normals of a cloud off the grid: its nearest points within the tolerance
 
 # sRGB (D65) to CIE XYZ, and the D65 white point (IEC 61966-2-1; CIE 15).
@@ -106,34 +106,34 @@ class Comparator:
             raise WorkbookError(f"expected a whole number >= 1, got {self.min_points}", field="segment_min_points")
         return self
 
-    def agree(self, points, normals, lab, i, j, d, use_gap: bool = True, spacing=None) -> np.ndarray:
+    def agree(self, points, normals, lab, i, j, d, spacing=None) -> np.ndarray:
         """(M,) True where the pair (i[m], j[m]) belongs together.
 
         points (N, 3) metres; normals (N, 3) unit; lab (N, 3) CIE Lab; i, j
         (M,) indices of the pairs; d (M,) their distances in metres.
-        `use_gap` False: no gap test (pairs from a radius search).
-        `spacing` (M,) metres: the pairs beside each one on its image line
-        (line_spacing); a pair up to SPACING_RATIO times as far apart passes
-        the gap test too (a surface seen at a grazing angle)."""
+        `spacing` (M,) metres: how far apart neighbours are around each pair
+        (line_spacing, or the nearest neighbours off the grid); a pair up to
+        SPACING_RATIO times that passes the gap test too (a surface seen at a
+        grazing angle, a coarse voxel grid)."""
         v = points[j] - points[i]
         ahead = np.maximum(np.einsum("ij,ij->i", v, normals[i]), -np.einsum("ij,ij->i", v, normals[j]))
         colour = np.einsum("ij,ij->i", lab[i] - lab[j], lab[i] - lab[j]) > self.colour ** 2
         hint = ahead > self.step / 2
-        ok = (d <= self.tolerance) & (ahead <= self.step)
-        if use_gap:
-            beside = np.zeros(len(d)) if spacing is None else SPACING_RATIO * spacing
-            ok &= (d <= self.gap) | (d <= beside)
-            hint |= d > np.where(beside > 0, beside, self.gap / 2)
+        beside = np.zeros(len(d)) if spacing is None else SPACING_RATIO * np.asarray(spacing)
+        ok = (d <= self.tolerance) & (ahead <= self.step) & ((d <= self.gap) | (d <= beside))
+        hint |= d > np.where(beside > 0, beside, self.gap / 2)
         return ok & ~(colour & hint)
 
-    def segments(self, n: int, i, j, d, joined) -> np.ndarray:
+    def segments(self, n: int, i, j, d, joined, weights=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
-        small ones grown into the larger one they touch (see the module doc)."""
+        small ones grown into the larger one they touch (see the module doc).
+        `weights` (n,): the raw points each point stands for (Cloud.weights;
+        None: one each), so that `min_points` counts raw points."""
         comp = _components(n, i[joined], j[joined])
         near = (d <= self.tolerance) & ~joined
         i, j, d = i[near], j[near], d[near]
         for _ in range(GROW_ROUNDS):
-            sizes = np.bincount(comp)
+            sizes = np.bincount(comp, weights)
             small = sizes < self.min_points
             a, b = comp[i], comp[j]
             a, b, dist = np.r_[a, b], np.r_[b, a], np.r_[d, d]     # each pair both ways: a may join b
@@ -194,25 +194,35 @@ def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:
 
 def kdtree_segments(cloud: Cloud, comparator: Comparator | None = None) -> np.ndarray:
     """(N,) the segment of each point of any `cloud` (a voxel grid's, a
-    fused map), numbered from 0, unfiltered: every pair within the
-    tolerance (SciPy's cKDTree), the cloud's normals (or Open3D's, faced to
-    its viewpoint, else upwards), the step and colour tests."""
+    fused map), numbered from 0, unfiltered. A point's neighbours are its
+    KDTREE_NEIGHBOURS nearest points within the tolerance (SciPy's cKDTree),
+    the k-d tree's stand-in for the pixels beside it; the gap test lets a
+    pair be SPACING_RATIO times as far apart as the nearer neighbours of its
+    two points are (the cloud's own spacing there). Normals: the cloud's,
+    else Open3D's (kdtree_normals)."""
     t = (comparator or Comparator()).validate()
     n = len(cloud)
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    pairs = cKDTree(cloud.points).query_pairs(t.tolerance, output_type="ndarray")
-    i, j = pairs[:, 0], pairs[:, 1]
-    d = np.linalg.norm(cloud.points[j] - cloud.points[i], axis=1)
+    k = min(KDTREE_NEIGHBOURS, n - 1)
+    if k < 1:
+        return np.zeros(n, dtype=np.int64)
+    dist, index = cKDTree(cloud.points).query(cloud.points, k + 1, distance_upper_bound=t.tolerance)
+    dist, index = dist[:, 1:].reshape(n, k), index[:, 1:].reshape(n, k)   # the first is the point itself
+    found = np.isfinite(dist)
+    i, j, d = np.repeat(np.arange(n), k)[found.ravel()], index[found], dist[found]
+    nearest = np.where(found[:, 0], dist[:, 0], 0.0)
     normals = cloud.normals if cloud.normals is not None else kdtree_normals(cloud, t.tolerance)
-    joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d, use_gap=False)
-    return t.segments(n, i, j, d, joined)
+    joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d,
+                     spacing=np.maximum(nearest[i], nearest[j]))
+    return t.segments(n, i, j, d, joined, cloud.weights)
 
 
 def kdtree_normals(cloud: Cloud, radius: float) -> np.ndarray:
     """(N, 3) unit normals of any cloud (Open3D: the plane of each point's
     nearest points within `radius` metres), facing `cloud.viewpoint` (or up,
-    +z, without one)."""
+    +z, without one: right for tops, not for sides, so the pipeline does not
+    segment such a cloud with the comparator)."""
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cloud.points))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=float(radius),
                                                               max_nn=KDTREE_NORMAL_NEIGHBOURS))

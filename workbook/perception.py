@@ -239,14 +239,14 @@ def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
 
 def cloud_labels(cloud: Cloud, p: PerceptionParams) -> np.ndarray:
     """(N,) cluster of each point of a `cloud` off the image grid with the
-    k-d tree method and sizes of `p`: 'segment' is the comparator on every
-    pair within the tolerance (comparator.kdtree_segments; a segment of
-    fewer than `cluster_min_size` points joins the one it touches), the
-    others as cluster_labels."""
-    if p.cluster_method != "segment":
-        return cluster_labels(cloud.points, p)
-    comparator = replace(p.comparator, min_points=p.cluster_min_size)
-    return filter_sizes(kdtree_segments(cloud, comparator), p.cluster_min_size, p.cluster_max_size)
+    k-d tree method and sizes of `p`: 'segment' is the comparator with
+    each point's nearest points as its neighbours
+    (comparator.kdtree_segments), the others as cluster_labels. A cloud
+    with neither normals nor a viewpoint (a fused map) gets 'euclidean':
+    its normals could not be made to face outwards, which the step test needs."""
+    if p.cluster_method != "segment" or (cloud.normals is None and cloud.viewpoint is None):
+        return cluster_labels(cloud.points, p)   # normals that cannot face outwards would cut anywhere
+    return filter_sizes(kdtree_segments(cloud, p.comparator), p.cluster_min_size, p.cluster_max_size)
 
 
 def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
