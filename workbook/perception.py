@@ -242,10 +242,12 @@ def cloud_labels(cloud: Cloud, p: PerceptionParams) -> np.ndarray:
     k-d tree method and sizes of `p`: 'segment' is the comparator with
     each point's nearest points as its neighbours
     (comparator.kdtree_segments), the others as cluster_labels. A cloud
-    with neither normals nor a viewpoint (a fused map) gets 'euclidean':
-    its normals could not be made to face outwards, which the step test needs."""
-    if p.cluster_method != "segment" or (cloud.normals is None and cloud.viewpoint is None):
-        return cluster_labels(cloud.points, p)   # normals that cannot face outwards would cut anywhere
+    with no viewpoint (survey's fused map of several views) gets
+    'euclidean': on the challenge world's map the comparator cut the duck
+    (a distractor) at its beak, where colour and a concave crease meet, and
+    survey's tables keep their objects well apart."""
+    if p.cluster_method != "segment" or cloud.viewpoint is None:
+        return cluster_labels(cloud.points, p)
     return filter_sizes(kdtree_segments(cloud, p.comparator), p.cluster_min_size, p.cluster_max_size)
 
 
