@@ -3,8 +3,9 @@
 On one frame of each of worlds 1, 2 and 3, in one process, alternating:
 
 * ours: `perceive` with the `PerceptionParams()` defaults: pass-through,
-  RANSAC, then on the object points only the outlier filter and Euclidean
-  clustering with their neighbours from the image grid, and the voxel grid;
+  RANSAC, then on the object points only the outlier filter and the
+  edge-aware comparator's segmentation (comparator.py) with their
+  neighbours from the image grid, and the voxel grid;
   without the features' normals (no `GridNormals` stage), which the
   baseline does not make either (bench/recognition.py times them);
 * baseline: the same stages and parameters the write-ups' way

@@ -2,11 +2,14 @@
 it is for: two boxes 5 mm apart, which Euclidean clustering merges, and
 single objects with printed texture and box edges, which it must not cut."""
 
+import warnings
+
 import numpy as np
 import pybullet as pb
 import pytest
 import yaml
 
+from workbook import quick
 from workbook.camera import Camera, frame_to_cloud
 from workbook.cloud import Cloud
 from workbook.clustering import euclidean_clusters, filter_sizes
@@ -172,3 +175,44 @@ def test_bad_thresholds_name_their_field(change, field):
 def test_the_comparator_on_a_cloud_of_no_points_is_empty(boxes_5mm_apart):
     cloud, _ = boxes_5mm_apart
     assert organised_segments(cloud.select(np.zeros(0, dtype=int))).shape == (0,)
+
+
+def merges_and_fragments(cloud, result, min_points=200):
+    """On one perceived scene: (clusters holding two objects, each at least 10%;
+    objects of at least `min_points` visible points split over two clusters
+    or more, each of which it makes at least 10% of and is the majority of).
+    Grading only: the ground-truth labels."""
+    merged, owners = 0, {}
+    for cluster in result.clusters:
+        truth = cluster.labels[cluster.labels >= 0]
+        if not len(truth):
+            continue
+        share = np.bincount(truth, minlength=len(cloud.names)) / len(cluster)
+        merged += int((share >= 0.1).sum() > 1)
+        owners.setdefault(int(share.argmax()), []).append(len(cluster))
+    visible = np.bincount(cloud.labels[cloud.labels >= 0], minlength=len(cloud.names))
+    fragmented = sum(1 for k, sizes in owners.items() if len(sizes) > 1 and visible[k] >= min_points)
+    return merged, fragmented
+
+
+def test_on_seeded_clutter_the_comparator_merges_and_fragments_no_more_than_euclidean_clustering():
+    """Scenes of the project's clutter series 0 (workbook.clutter: 3 to 8
+    objects 2.5 cm apart, a quarter lying on a side, nearer ones hiding
+    farther ones): over them, the comparator merges no more objects than grid
+    clustering and fragments no more of them."""
+    from workbook.capture import chunk_scene
+    from workbook.catalogue import load_catalogue
+    from workbook.clutter import fill_clutter
+    catalogue = load_catalogue(None)
+    totals = {"segment": np.zeros(2, dtype=int), "grid": np.zeros(2, dtype=int)}
+    for index in range(4 if quick() else 12):
+        with chunk_scene(None) as scene:
+            _, rng = fill_clutter(scene, catalogue, index, 0)
+            cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=int(rng.integers(2**31))))
+        for method in totals:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                result = perceive(cloud, PerceptionParams(cluster_method=method))
+            totals[method] += merges_and_fragments(cloud, result)
+    print({k: v.tolist() for k, v in totals.items()})
+    assert totals["segment"][0] <= totals["grid"][0] and totals["segment"][1] <= totals["grid"][1]

@@ -66,14 +66,16 @@ _SRGB_TO_XYZ = np.array([[0.4124564, 0.3575761, 0.1804375],
                          [0.2126729, 0.7151522, 0.0721750],
                          [0.0193339, 0.1191920, 0.9503041]])
 _WHITE = np.array([0.95047, 1.0, 1.08883])
+_CODES = np.arange(256) / 255.0
+_LINEAR = np.where(_CODES > 0.04045, ((_CODES + 0.055) / 1.055) ** 2.4, _CODES / 12.92)   # sRGB's 8-bit values, linear
 
 
 def lab_colours(rgb: np.ndarray) -> np.ndarray:
-    """(N, 3) CIE L*a*b* (L in 0..100) of (N, 3) sRGB colours in [0, 1].
-    Equal distances in Lab look about equally different to a person; in RGB
-    they do not (dark colours are crowded)."""
-    c = np.clip(np.asarray(rgb, dtype=float), 0.0, 1.0)
-    linear = np.where(c > 0.04045, ((c + 0.055) / 1.055) ** 2.4, c / 12.92)
+    """(N, 3) CIE L*a*b* (L in 0..100) of (N, 3) sRGB colours in [0, 1],
+    taken at 8 bits a channel, as a camera gives them (a table lookup; at
+    most 0.3 Delta E from the exact value). Equal distances in Lab look about
+    equally different to a person; in RGB they do not (dark colours are crowded)."""
+    linear = _LINEAR[np.rint(np.clip(np.asarray(rgb, dtype=float), 0.0, 1.0) * 255).astype(np.intp)]
     xyz = linear @ _SRGB_TO_XYZ.T / _WHITE
     f = np.where(xyz > 216 / 24389, np.cbrt(xyz), (24389 / 27 * xyz + 16) / 116)
     return np.stack([116 * f[:, 1] - 16, 500 * (f[:, 0] - f[:, 1]), 200 * (f[:, 1] - f[:, 2])], axis=1)
@@ -115,14 +117,24 @@ class Comparator:
         (line_spacing, or the nearest neighbours off the grid); a pair up to
         SPACING_RATIO times that passes the gap test too (a surface seen at a
         grazing angle, a coarse voxel grid)."""
-        v = points[j] - points[i]
-        ahead = np.maximum(np.einsum("ij,ij->i", v, normals[i]), -np.einsum("ij,ij->i", v, normals[j]))
-        colour = np.einsum("ij,ij->i", lab[i] - lab[j], lab[i] - lab[j]) > self.colour ** 2
-        hint = ahead > self.step / 2
+        # A coordinate at a time on contiguous columns (as organised.py does): several times faster
+        # than gathering (M, 3) rows.
+        ahead_of_i, ahead_of_j = np.zeros(len(i)), np.zeros(len(i))
+        for x, nx in zip(_columns(points), _columns(normals)):
+            step = x[j] - x[i]
+            ahead_of_i += step * nx[i]
+            ahead_of_j -= step * nx[j]
+        ahead = np.maximum(ahead_of_i, ahead_of_j)
         beside = np.zeros(len(d)) if spacing is None else SPACING_RATIO * np.asarray(spacing)
         ok = (d <= self.tolerance) & (ahead <= self.step) & ((d <= self.gap) | (d <= beside))
-        hint |= d > np.where(beside > 0, beside, self.gap / 2)
-        return ok & ~(colour & hint)
+        hint = ok & ((ahead > self.step / 2) | (d > np.where(beside > 0, beside, self.gap / 2)))
+        ask = np.flatnonzero(hint)                  # colour only decides where the geometry hints at an edge
+        change = np.zeros(len(ask))
+        for c in _columns(lab):
+            step = c[j[ask]] - c[i[ask]]
+            change += step * step
+        ok[ask[change > self.colour ** 2]] = False
+        return ok
 
     def segments(self, n: int, i, j, d, joined, weights=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
@@ -131,23 +143,33 @@ class Comparator:
         None: one each), so that `min_points` counts raw points."""
         comp = _components(n, i[joined], j[joined])
         near = (d <= self.tolerance) & ~joined
-        i, j, d = i[near], j[near], d[near]
+        # The rounds work on the components, not the points: the pairs between two of them, both ways.
+        a, b = comp[i[near]], comp[j[near]]
+        a, b, dist = np.r_[a, b], np.r_[b, a], np.r_[d[near], d[near]]
+        apart = a != b
+        a, b, dist = a[apart], b[apart], dist[apart]
+        group = np.arange(comp.max() + 1 if n else 0)     # each component's segment after the rounds
+        sizes = np.bincount(comp, weights)
         for _ in range(GROW_ROUNDS):
-            sizes = np.bincount(comp, weights)
             small = sizes < self.min_points
-            a, b = comp[i], comp[j]
-            a, b, dist = np.r_[a, b], np.r_[b, a], np.r_[d, d]     # each pair both ways: a may join b
-            leaving = small[a] & (a != b)
+            leaving = small[a]
             if not leaving.any():
                 break
-            a, b, dist = a[leaving], b[leaving], dist[leaving]
             # Each small component picks one neighbour: the nearest large one, else the nearest small one.
-            order = np.lexsort((dist, small[b], a))
-            a, b = a[order], b[order]
-            first = np.r_[True, a[1:] != a[:-1]]
+            order = np.flatnonzero(leaving)[np.lexsort((dist[leaving], small[b[leaving]], a[leaving]))]
+            first = order[np.r_[True, a[order[1:]] != a[order[:-1]]]]
             # Every small component has one way out and a large one none, so no two large ones meet.
-            comp = _components(len(sizes), a[first], b[first])[comp]
-        return comp
+            merged = _components(len(sizes), a[first], b[first])
+            group, sizes = merged[group], np.bincount(merged, sizes)
+            a, b = merged[a], merged[b]
+            apart = a != b
+            a, b, dist = a[apart], b[apart], dist[apart]
+        return group[comp]
+
+
+def _columns(values: np.ndarray) -> np.ndarray:
+    """(3, N) contiguous columns of (N, 3) `values` (no copy if they are a transposed (3, N) array)."""
+    return np.ascontiguousarray(np.asarray(values, dtype=float).T)
 
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
