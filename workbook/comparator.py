@@ -220,8 +220,10 @@ def kdtree_segments(cloud: Cloud, comparator: Comparator | None = None) -> np.nd
     KDTREE_NEIGHBOURS nearest points within the tolerance (SciPy's cKDTree),
     the k-d tree's stand-in for the pixels beside it; the gap test lets a
     pair be SPACING_RATIO times as far apart as the nearer neighbours of its
-    two points are (the cloud's own spacing there). Normals: the cloud's,
-    else Open3D's (kdtree_normals)."""
+    two points are (the cloud's own spacing there). Normals: Open3D's of
+    these points (kdtree_normals), never `cloud.normals`: after a voxel grid
+    those are each cube's first raw point's (the features'), which do not
+    describe the cube's mean point and cut a floating snacks box into 7."""
     t = (comparator or Comparator()).validate()
     n = len(cloud)
     if n == 0:
@@ -234,7 +236,7 @@ def kdtree_segments(cloud: Cloud, comparator: Comparator | None = None) -> np.nd
     found = np.isfinite(dist)
     i, j, d = np.repeat(np.arange(n), k)[found.ravel()], index[found], dist[found]
     nearest = np.where(found[:, 0], dist[:, 0], 0.0)
-    normals = cloud.normals if cloud.normals is not None else kdtree_normals(cloud, t.tolerance)
+    normals = kdtree_normals(cloud, t.tolerance)   # not cloud.normals: the features' are a raw point's, not the cloud's
     joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d,
                      spacing=np.maximum(nearest[i], nearest[j]))
     return t.segments(n, i, j, d, joined, cloud.weights)

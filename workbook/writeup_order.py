@@ -59,12 +59,12 @@ def perceive_in_order(cloud: Cloud, params: PerceptionParams | None = None, orde
     work = log("input", start(cloud, p.box if order[0] == "pass_through" else None))
     for name in order:
         if name == "voxel" == order[-1]:
-            work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance))
+            work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
         work = log(name, run[name](work))
         if name == "voxel":
             work = _with_normals(work, normals, log)
     if "voxel" not in order:
-        work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance))
+        work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
         work = _with_normals(work, normals, log)
     return clusters_of(work, p, log)
 
