@@ -220,10 +220,11 @@ def test_on_seeded_clutter_the_comparator_merges_and_fragments_no_more_than_eucl
 
 @pytest.mark.parametrize("name", ["book", "snacks"])
 def test_a_floating_capture_view_is_the_same_cluster_with_the_comparator(name):
-    """The floating capture (voxel grid first, so the k-d tree version) keeps
-    the view that Euclidean clustering keeps: with the features' normals
-    (each cube's first raw point's) the comparator cut these two into
-    fragments; it makes its own from the cloud's points."""
+    """A floating capture view (voxel grid first, so the k-d tree version)
+    perceived with the comparator keeps the cluster grid clustering keeps
+    (the capture itself uses grid clustering: capture.CAPTURE_PARAMS): with
+    the features' normals (each cube's first raw point's) the comparator cut
+    these two into fragments; it makes its own from the cloud's points."""
     from workbook.capture import CaptureConfig, capture_view, chunk_scene
     from workbook.catalogue import load_catalogue
     catalogue = load_catalogue(None)
@@ -231,5 +232,5 @@ def test_a_floating_capture_view_is_the_same_cluster_with_the_comparator(name):
     with chunk_scene(None, "floating") as scene:
         words = [0, catalogue.names.index(name), 0]
         euclid = capture_view(scene, catalogue[name], config, words, PerceptionParams(cluster_method="grid"))
-        ours = capture_view(scene, catalogue[name], config, words)
+        ours = capture_view(scene, catalogue[name], config, words, PerceptionParams())   # the comparator
     np.testing.assert_array_equal(ours["points"], euclid["points"])

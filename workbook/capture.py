@@ -47,6 +47,7 @@ from .cloud import Cloud
 from .errors import WorkbookError, excerpt
 from .features import FeatureConfig, GridNormals, cluster_normals
 from .fingerprint import catalogue_hash
+from .perception import PerceptionParams
 from .scaleout import Backend, exit_with_parent, worker_path
 from .scene import aabb_corners, build_scene, object_body, object_shapes
 from .worlds import Placement, load_world
@@ -54,6 +55,9 @@ from .writeup_order import STAGES, perceive_in_order
 from .yamlio import atomic_write, atomic_write_text, check_out_dir, checked_path, read_json, regular_file
 
 CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
+# One object a view: grid clustering, as the default model was captured with (the comparator, now
+# perception's default, gives the same cluster in about 98% of views; switching means a new capture).
+CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
 MAX_MANIFEST_BYTES = 1_000_000
 MAX_CHUNK_BYTES = 200_000_000        # one chunk file; a chunk of 25 views is about 1 MB
 MAX_CHUNK_UNPACKED = 1_000_000_000   # its arrays once decompressed
@@ -178,7 +182,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                result = perceive_in_order(cloud, params, order, GridNormals(features))
+                result = perceive_in_order(cloud, params or CAPTURE_PARAMS, order, GridNormals(features))
             except WorkbookError:
                 return None
         if not result.clusters:
