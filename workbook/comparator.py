@@ -2,14 +2,17 @@
 
 Euclidean clustering joins two points closer than its tolerance (1.25 cm),
 so two boxes 5 mm apart become one cluster. Lowering the tolerance does not
-help: neighbouring pixels on one tilted, noisy surface are often farther
-apart than that. PCL's organised segmentation (OrganizedConnectedComponent-
+help: neighbouring pixels on one tilted, noisy surface are often as far
+apart as the pairs across a 5 mm slit (notebook 04 counts them). PCL's organised segmentation (OrganizedConnectedComponent-
 Segmentation with its edge-aware comparators) asks more of a pair: two
 neighbouring points belong to one object only if depth, surface and colour
 all agree. `Comparator.agree` is that question, asked of every pair at once:
 
-* **gap**: the two points are at most `gap` metres apart (on one surface,
-  neighbouring pixels of the camera, about 3 mm apart at 1 m, almost always are);
+* **gap**: the two points are at most `gap` metres apart (on one surface
+  facing the camera, neighbouring pixels, about 3 mm apart at 1 m, almost
+  always are), or at most SPACING_RATIO (1.5) times as far apart as the
+  pairs beside them on their image line (`line_spacing`): a face seen at a
+  grazing angle has every pair far apart, a slit one far pair among close ones;
 * **step**: neither point stands more than `step` metres *in front of* the
   other's tangent plane, on the side its normal faces. Across a box's own
   edge (a convex edge, faces at 90 degrees) each point lies behind the other's
@@ -20,8 +23,8 @@ all agree. `Comparator.agree` is that question, asked of every pair at once:
   test of PCL's LCCP;
 * **colour**: two points whose colours differ by more than `colour` (CIE
   Lab distance, Delta E, a perceptual scale: about 2.3 is just noticeable)
-  are cut only where the geometry hints at an edge too (more than half the
-  gap apart, or half the step in front). A printed stripe on one flat face
+  are cut only where the geometry hints at an edge too (farther apart than
+  1.5 times the pairs beside them, or half the step in front). A printed stripe on one flat face
   never cuts the face; a change of colour at a slit between two objects does.
 
 The joined pairs make a graph; its connected components (SciPy's csgraph)
@@ -37,7 +40,12 @@ Two ways to find the pairs:
   the image grid (organised.grid_normals);
 * `kdtree_segments`: any cloud (a voxel grid's, a fused map), each point's
   8 nearest points within `tolerance` from a k-d tree (SciPy's cKDTree) in
-  place of the pixels beside it, and Open3D's normals.
+  place of the pixels beside it, the spacing beside a pair being its two
+  points' nearest-neighbour distances, and Open3D's normals.
+
+What it cannot do: two objects touching (0-3 mm apart) with faces that meet
+flush and the same colours look like one surface to every test; they stay
+one segment.
 
 Points are metres in the world frame; colours RGB in [0, 1].
 """

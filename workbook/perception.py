@@ -9,11 +9,17 @@
 objects' points only, the statistical outlier filter, clustering and the
 voxel grid, which keeps the clusters apart. The outlier filter and the
 clustering take each point's neighbours from the image grid
-(`outlier_method="grid"`, `cluster_method="grid"`, see organised.py), which
-a cloud straight from the camera gives for free; what they find is passed
-from stage to stage in one `Neighbourhood` (neighbourhood.py). A cloud that
-is not organised (a fused map, a file) gets the k-d tree versions (Open3D's
-outlier filter; Euclidean clustering after the voxel grid, as PCL does it).
+(`outlier_method="grid"`, see organised.py), which a cloud straight from
+the camera gives for free; the clustering (`cluster_method="segment"`) is
+the edge-aware comparator of comparator.py, which joins two neighbours
+only if distance, surface and colour agree, so that objects 5 mm apart
+stay apart ('grid' is plain Euclidean clustering on the grid). What they
+find is passed from stage to stage in one `Neighbourhood`
+(neighbourhood.py). A cloud that is not organised (a file, a voxel grid's)
+gets the k-d tree versions (Open3D's outlier filter; the comparator with
+each point's nearest points, or Euclidean clustering, after the voxel grid,
+as PCL does it); a fused map of several views, with no viewpoint, gets
+Euclidean clustering.
 The features' normals are the features' own stage (features.GridNormals),
 run after the voxel grid when one is given. The write-ups' order, kept to be
 timed against, runs the same stages in another order (writeup_order.py).
