@@ -43,9 +43,11 @@ Two ways to find the pairs:
   place of the pixels beside it, the spacing beside a pair being its two
   points' nearest-neighbour distances, and Open3D's normals.
 
-What it cannot do: two objects touching (0-3 mm apart) with faces that meet
-flush and the same colours look like one surface to every test; they stay
-one segment.
+What it cannot always do: objects closer than about 3 mm (touching, or a
+slit narrower than a pixel) where no step or crease shows: the gap test
+sees no slit and the colour test no geometric hint, so they may stay one
+segment (on 50 scenes of the close clutter family, every merge left was a
+pair 0.2 to 3.3 mm apart).
 
 Points are metres in the world frame; colours RGB in [0, 1].
 """
