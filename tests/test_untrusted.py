@@ -476,6 +476,14 @@ def bad_worlds():
         ("object name a list", mutate(base, ["objects", 0, "name"], ["soap"]), "objects[0]"),
         ("object name with a newline", mutate(base, ["objects", 0, "name"], "soap\n"), "objects[0]"),
         ("unknown object", mutate(base, ["objects", 0, "name"], "teapot"), "unknown object"),
+        ("unknown object's instance", mutate(base, ["objects", 0, "name"], "teapot#2"), "unknown object 'teapot'"),
+        ("instance #1", mutate(base, ["objects", 0, "name"], "soap#1"), "objects[0]"),
+        ("instance #0", mutate(base, ["objects", 0, "name"], "soap#0"), "objects[0]"),
+        ("instance #1000", mutate(base, ["objects", 0, "name"], "soap#1000"), "objects[0]"),
+        ("instance not a number", mutate(base, ["objects", 0, "name"], "soap#x"), "objects[0]"),
+        ("instance alone", mutate(base, ["objects", 0, "name"], "#2"), "objects[0]"),
+        ("instance twice", mutate(mutate(base, ["objects", 0, "name"], "soap#2"), ["objects", 1, "name"], "soap#2"),
+         "objects[1].name"),
         ("distractor a string", mutate(base, ["objects", 0, "distractor"], "yes"), "objects[0].distractor"),
         ("objects a mapping", mutate(base, ["objects"], {"a": 1}), "objects"),
         ("boxes a mapping", mutate(base, ["boxes"], {"a": 1}), "boxes"),
@@ -540,13 +548,15 @@ def test_bad_pick_lists_are_refused(tmp_path, capfd):
              ("unknown object", mutate(base, ["object_list", 0, "name"], "teapot"), "unknown object"),
              ("name with a newline", mutate(base, ["object_list", 0, "name"], "soap\n"), "object_list[0]"),
              ("name a mapping", mutate(base, ["object_list", 0, "name"], {"a": 1}), "object_list[0]"),
-             ("twice", mutate(base, ["object_list", 1], base["object_list"][0]), "object_list[1].name"),
+             ("an instance, not an object", mutate(base, ["object_list", 0, "name"], "soap#2"), "object_list[0]"),
+             ("too many", mutate(base, ["object_list"], base["object_list"] * 40), "object_list"),
              ("object_list a string", mutate(base, ["object_list"], "abc"), "object_list"),
              ("test_scene_num huge", mutate(base, ["test_scene_num"], HUGE), "test_scene_num")]
     for i, (label, data, needle) in enumerate(cases):
         path = tmp_path / f"p{i}.yaml"
         path.write_text(yaml.safe_dump(data))
         for argv in (["recognize", "--world", "1", "--pick-list", path, "--out", tmp_path / "o"],
+                     ["run", "--world", "1", "--pick-list", path, "--out", tmp_path / "o"],
                      ["grade", DATA_DIR / "pick_lists" / "pick_list_1.yaml", "--world", "1", "--pick-list", path]):
             rc, out, err = run_main(capfd, *argv)
             assert_refused(rc, out, err, [path, needle], out_dir=tmp_path / "o")
@@ -574,7 +584,9 @@ def test_bad_requests_are_refused_by_grade(tmp_path, capfd):
              ("position a string", mutate(base, entry + ["place_pose", "position", "y"], "0"), "place_pose.position.y"),
              ("quaternion zero", mutate(base, entry + ["pick_pose", "orientation", "w"], 0.0), "orientation"),
              ("an extra key", mutate(base, entry + ["colour"], "red"), "unexpected key"),
-             ("twice", {"object_list": base["object_list"] * 2}, "object_list[1].object_name"),
+             ("an instance, not an object", mutate(base, entry + ["object_name"], "soap#2"),
+              "object_list[0].object_name"),
+             ("more than 100", {"object_list": base["object_list"] * 101}, "object_list"),
              ("entry a string", mutate(base, entry, "soap"), "object_list[0]"),
              ("object_list a mapping", {"object_list": {"a": 1}}, "object_list")]
     for i, (label, data, needle) in enumerate(cases):

@@ -27,6 +27,7 @@ def add_parsers(sub, common) -> None:
                        help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
     p.add_argument("--world", default="all", help="1, 2, 3, all, challenge or a world YAML file (default all)")
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--pick-list", default=None, help="pick list YAML, for one --world (default: each world's own)")
     p.add_argument("--out", default="out", help="folder for output_N.yaml, snapshots and run_report.json")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the planner (default 0)")
     p.add_argument("--attempts", type=int, default=3, help="tries per object before it is reported (default 3)")
@@ -70,6 +71,9 @@ def cmd_run(args) -> dict:
     if not args.clutter and (args.scheduler or args.local_cluster is not None):
         raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
                             else "--local-cluster")
+    if args.pick_list is not None and (args.clutter or args.world == "all"):
+        raise WorkbookError("a pick list is for one world: give --world too (not all, not --clutter)",
+                            field="--pick-list")
     t0 = time.perf_counter()
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
@@ -82,11 +86,11 @@ def cmd_run(args) -> dict:
                   f"{time.perf_counter() - t0:.0f} s")
         return summary
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
-    for w in worlds:   # every world and its pick list checked before the first one runs
-        world_pick_list(load_world(w), catalogue)
+    # every world and its pick list checked before the first one runs
+    pick_lists = [world_pick_list(load_world(w), catalogue, args.pick_list) for w in worlds]
     reports = [run_world(w, catalogue=catalogue, classifier=classifier, seed=args.seed, assist=args.assist,
-                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui, progress=not args.json)
-               for w in worlds]
+                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui,
+                         progress=not args.json, pick_list=p) for w, p in zip(worlds, pick_lists)]
     total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
              "requested": sum(r["requested"] for r in reports),
              "knocked_off": sum(len(r["knocked_off"]) for r in reports),

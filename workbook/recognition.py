@@ -6,32 +6,34 @@
 
 Each cluster gets the model's label and a confidence: the softmax of the
 SVC's per-class scores, which scikit-learn builds from its one-vs-one votes
-(a score in [0, 1], not a calibrated probability). The pick pose is the cluster's centroid (the centre of its raw
-points, metres, world frame); the place pose is a slot above the box of the
-item's group, so that successive objects do not land on one another.
+(a score in [0, 1], not a calibrated probability). Fragments (small pieces
+segmentation cut off an object) first join their object's cluster or are
+dropped (`workbook.fragments`). The pick pose is the cluster's centroid
+(the centre of its raw points, metres, world frame); the place pose is a
+slot above the box of the item's group, so that successive objects do not
+land on one another. Reading and grading a requests file:
+`workbook.requests_file`.
 """
 from __future__ import annotations
 
 import functools
 import hashlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from .camera import Camera, frame_to_cloud
 from .card import card_path
-from .catalogue import Catalogue, load_catalogue
-from .fields import NAME_RULE, is_number, valid_name
-from .classifier import DEFAULT_MODEL, Classifier, load_model
+from .classifier import DEFAULT_MODEL, UNKNOWN, Classifier, load_model
 from .cloud import Cloud
-from .errors import WorkbookError, excerpt
+from .errors import WorkbookError
 from .features import FeatureConfig, GridNormals
+from .fragments import JOINED, FragmentRule, find_fragments, join_clouds
 from .perception import PerceptionParams, PerceptionResult, perceive
-from .scene import build_scene
-from .worlds import load_world, world_pick_list
-from .yamlio import atomic_write_text, load_yaml
+from .requests_file import (ORIGINAL_PASS, ORIGINAL_TOLERANCE, STRICT_TOLERANCE,  # noqa: F401 (re-exported)
+                            grade, load_requests)
+from .yamlio import atomic_write_text
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0)
 SLOT_MARGIN = 0.08  # metres between the outer place slots and a box's walls
@@ -43,7 +45,11 @@ class Recognition:
     `centroids` (K, 3) metres, world frame, one per cluster of `perception`
     (what perception found: its `clusters` and `centroids`); `classes` the
     classifier's objects; `novelty` (K,) the unknown-object test's distance
-    (NaN without the test; see Classifier.label_features)."""
+    (NaN without the test; see Classifier.label_features). `fragments`:
+    the clusters segmentation found that were no objects (see
+    workbook.fragments), each {points, label, fate ("joined" or "dropped"),
+    into (the index of the cluster it joined, or None), centroid (3,) m};
+    `perception` holds the clusters after they were joined or dropped."""
 
     labels: list
     confidence: np.ndarray
@@ -51,6 +57,7 @@ class Recognition:
     perception: PerceptionResult
     classes: list = field(default_factory=list)
     novelty: np.ndarray | None = None
+    fragments: list = field(default_factory=list)
 
 
 @functools.lru_cache(maxsize=4)
@@ -71,11 +78,14 @@ def default_classifier(features: FeatureConfig | None = None) -> Classifier:
 
 
 def recognize(seen: Cloud | PerceptionResult, classifier: Classifier | None = None,
-              params: PerceptionParams | None = None) -> Recognition:
+              params: PerceptionParams | None = None, fragments: FragmentRule | None = FragmentRule()) -> Recognition:
     """Label each object found in `seen` with `classifier` (default:
     `default_classifier()`). `seen` is a world-frame Cloud, perceived here
     with `params`, or what perception already found in one (a
-    PerceptionResult, e.g. of several tables); see `Classifier.label`."""
+    PerceptionResult, e.g. of several tables); see `Classifier.label`.
+    Fragments (`fragments`, a FragmentRule; None: keep every cluster) join
+    the cluster they border or are dropped, and the joined clusters are
+    labelled again: a pick pose is never a fragment's."""
     classifier = classifier or default_classifier()
     if isinstance(seen, Cloud):
         seen = perceive(seen, params, GridNormals(classifier.features))
@@ -83,8 +93,39 @@ def recognize(seen: Cloud | PerceptionResult, classifier: Classifier | None = No
         raise WorkbookError("perception parameters apply to a cloud, not to what was already perceived",
                             field="params")
     labels, confidence, novelty = classifier.label(seen.clusters)
-    return Recognition(labels, confidence, seen.centroids if seen.clusters else np.zeros((0, 3)), seen,
-                       list(classifier.classes), novelty)
+    rec = Recognition(labels, confidence, seen.centroids if seen.clusters else np.zeros((0, 3)), seen,
+                      list(classifier.classes), novelty)
+    return rec if fragments is None or not seen.clusters else _without_fragments(rec, classifier, fragments)
+
+
+def _without_fragments(rec: Recognition, classifier: Classifier, rule: FragmentRule) -> Recognition:
+    """`rec` with its fragments joined to their clusters or dropped (see
+    workbook.fragments); the joined clusters labelled again. `rec` itself
+    when there are none."""
+    seen = rec.perception
+    root, fate = find_fragments(seen.clusters, rec.labels, UNKNOWN, rule)
+    if not any(fate):
+        return rec
+    keep = [i for i in range(len(fate)) if fate[i] is None]
+    new_index = np.full(len(fate) + 1, -1)          # old cluster -> new (the last entry: a point of no cluster)
+    new_index[keep] = np.arange(len(keep))
+    new_index[:-1] = np.where(np.array([f == JOINED for f in fate]), new_index[root], new_index[:-1])
+    clusters = [join_clouds([c for c, r, f in zip(seen.clusters, root, fate) if r == i and f in (None, JOINED)])
+                for i in keep]
+    centroids = np.array([c.centroid() for c in clusters])
+    labels, confidence, novelty = list(rec.labels), rec.confidence.copy(), rec.novelty.copy()
+    grown = [k for k, i in enumerate(keep) if len(clusters[k]) > len(seen.clusters[i])]
+    again = classifier.label([clusters[k] for k in grown])
+    labels, confidence, novelty = [labels[i] for i in keep], confidence[keep], novelty[keep]
+    for n, k in enumerate(grown):
+        labels[k], confidence[k], novelty[k] = again[0][n], again[1][n], again[2][n]
+    dropped = [{"points": len(seen.clusters[i]), "label": rec.labels[i], "fate": fate[i],
+                "into": int(new_index[i]) if fate[i] == JOINED else None,
+                "centroid": [round(float(v), 4) for v in seen.centroids[i]]} for i in range(len(fate)) if fate[i]]
+    point_labels = seen.labels if not len(seen.labels) else new_index[np.where(seen.labels >= 0, seen.labels, -1)]
+    perception = replace(seen, clusters=clusters, centroids=centroids, tables=[seen.tables[i] for i in keep],
+                         labels=point_labels)
+    return Recognition(labels, confidence, centroids, perception, rec.classes, novelty, dropped)
 
 
 def _pose(position, orientation=IDENTITY) -> dict:
@@ -110,9 +151,12 @@ def place_slot(box, k: int) -> np.ndarray:
 
 
 def plan_requests(rec: Recognition, pick_list, boxes, test_scene_num: int) -> dict:
-    """Match each pick-list item, in order, to a recognised cluster (the most
-    confident one with its label, each cluster used once). Returns
-    {"object_list": [...] in the original's layout, "not_found": [names]}."""
+    """Match each pick-list item, in order, to a recognised cluster with its
+    label, each cluster used once, so one object answers one request (of
+    several with the label, the one of the most raw points: the most of an
+    object in view; then the most confident). An item no cluster is left
+    for is not found. Returns {"object_list": [...] in the original's
+    layout, "not_found": [names, one per item not found]}."""
     by_group = {b.group: b for b in boxes}
     used, requests, missing = set(), [], []
     filled = {b.group: 0 for b in boxes}
@@ -124,7 +168,7 @@ def plan_requests(rec: Recognition, pick_list, boxes, test_scene_num: int) -> di
         if not candidates:
             missing.append(item.name)
             continue
-        i = max(candidates, key=lambda c: rec.confidence[c])
+        i = max(candidates, key=lambda c: (float(rec.perception.clusters[c].weights.sum()), rec.confidence[c]))
         used.add(i)
         box = by_group[item.group]
         requests.append({"test_scene_num": int(test_scene_num), "arm_name": box.arm, "object_name": item.name,
@@ -143,134 +187,6 @@ def write_requests(requests: dict, path) -> Path:
         return atomic_write_text(path, text)
     except OSError as exc:
         raise WorkbookError(f"cannot write the requests ({exc.strerror})", file=path) from None
-
-
-REQUEST_KEYS = ("test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose")
-MAX_REQUESTS = 100
-MAX_POSITION = 20.0   # metres from the world's origin
-
-
-def _request_pose(path, entry, key, where) -> np.ndarray:
-    """(3,) the position of entry[key] = {position: {x, y, z}, orientation:
-    {x, y, z, w}}, every number checked (finite, within MAX_POSITION m; a
-    quaternion's components in [-1, 1], not all zero)."""
-    pose = entry[key]
-    line = entry.line(key) if hasattr(entry, "line") else None
-    if not isinstance(pose, dict) or set(pose) != {"position", "orientation"}:
-        raise WorkbookError("expected {position: {x, y, z}, orientation: {x, y, z, w}}", file=path,
-                            field=f"{where}.{key}", line=line)
-    out = {}
-    for part, names, bound in (("position", "xyz", MAX_POSITION), ("orientation", "xyzw", 1.0)):
-        value = pose[part]
-        part_line = pose.line(part) if hasattr(pose, "line") else line
-        if not isinstance(value, dict) or set(value) != set(names):
-            raise WorkbookError(f"expected a mapping of {', '.join(names)}, got {excerpt(value)}", file=path,
-                                field=f"{where}.{key}.{part}", line=part_line)
-        for n in names:
-            if not is_number(value[n]) or abs(value[n]) > bound:
-                raise WorkbookError(f"expected a number in [-{bound:g}, {bound:g}], got {excerpt(value[n])}",
-                                    file=path, field=f"{where}.{key}.{part}.{n}",
-                                    line=value.line(n) if hasattr(value, "line") else part_line)
-        out[part] = np.array([float(value[n]) for n in names])
-    if not np.any(out["orientation"]):
-        raise WorkbookError("expected a unit quaternion, got all zeros", file=path,
-                            field=f"{where}.{key}.orientation", line=line)
-    return out["position"]
-
-
-def load_requests(path, catalogue=None, test_scene_num: int | None = None) -> list:
-    """The `object_list` of a requests file, every field checked: each entry
-    has exactly test_scene_num (a whole number; `test_scene_num` if given),
-    arm_name (left or right), object_name (a name; one in `catalogue` if
-    given; each at most once), pick_pose and place_pose (see _request_pose).
-    Returns the entries with "pick" and "place" positions (3,) in metres."""
-    data = load_yaml(path)
-    if not isinstance(data, dict) or not isinstance(data.get("object_list"), list):
-        raise WorkbookError("expected a mapping with an object_list", file=path)
-    if len(data["object_list"]) > MAX_REQUESTS:
-        raise WorkbookError(f"expected at most {MAX_REQUESTS} requests, got {len(data['object_list'])}",
-                            file=path, field="object_list", line=data.line("object_list"))
-    out, seen = [], set()
-    for i, entry in enumerate(data["object_list"]):
-        where = f"object_list[{i}]"
-        line = entry.line() if hasattr(entry, "line") else data.line("object_list")
-        if not isinstance(entry, dict):
-            raise WorkbookError(f"expected a mapping, got {excerpt(entry)}", file=path, field=where, line=line)
-        for key in REQUEST_KEYS:
-            if key not in entry:
-                raise WorkbookError(f"missing {key}", file=path, field=where, line=line)
-        extra = [k for k in entry if k not in REQUEST_KEYS]
-        if extra:
-            raise WorkbookError(f"unexpected key {excerpt(extra[0])}; expected {', '.join(REQUEST_KEYS)}",
-                                file=path, field=where, line=entry.line(extra[0]))
-        num = entry["test_scene_num"]
-        if isinstance(num, bool) or not isinstance(num, int) or (test_scene_num is not None and num != test_scene_num):
-            expected = f"{test_scene_num}, the world's" if test_scene_num is not None else "a whole number"
-            raise WorkbookError(f"expected {expected}, got {excerpt(num)}", file=path,
-                                field=f"{where}.test_scene_num", line=entry.line("test_scene_num"))
-        if entry["arm_name"] not in ("left", "right"):
-            raise WorkbookError(f"expected left or right, got {excerpt(entry['arm_name'])}", file=path,
-                                field=f"{where}.arm_name", line=entry.line("arm_name"))
-        name = entry["object_name"]
-        if not valid_name(name):
-            raise WorkbookError(f"expected an object name ({NAME_RULE}), got {excerpt(name)}", file=path,
-                                field=f"{where}.object_name", line=entry.line("object_name"))
-        if catalogue is not None and name not in catalogue:
-            raise WorkbookError(f"unknown object {name!r}: not in catalogue {catalogue.path}", file=path,
-                                field=f"{where}.object_name", line=entry.line("object_name"))
-        if name in seen:
-            raise WorkbookError(f"{name!r} is requested twice", file=path, field=f"{where}.object_name",
-                                line=entry.line("object_name"))
-        seen.add(name)
-        pick = _request_pose(path, entry, "pick_pose", where)
-        place = _request_pose(path, entry, "place_pose", where)
-        out.append({**entry, "pick": pick, "place": place})
-    return out
-
-
-ORIGINAL_PASS = {1: 1.0, 2: 0.8, 3: 0.75}
-ORIGINAL_TOLERANCE = 0.03 ** 0.5  # metres: the original passed a squared distance under 0.03 m^2
-STRICT_TOLERANCE = 0.02
-
-
-def grade(path, world, seed: int = 0, catalogue=None, pick_list=None) -> dict:
-    """Compare a requests file with the ground truth of `world`: for each
-    pick-list item, whether it was requested, whether the named object is
-    the one at the pick pose, whether the arm and box match its group, and
-    the pick pose's distance (m) from the centre of the object's visible
-    points (rendered with `seed`)."""
-    catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
-    world_spec = load_world(world)
-    pick_list = world_pick_list(world_spec, catalogue, pick_list)
-    requests = load_requests(path, catalogue, world_spec.test_scene_num)
-    boxes = {b.group: b for b in world_spec.boxes}
-    with build_scene(world_spec, catalogue) as scene:
-        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=seed))
-    centres = {n: cloud.centre_of(n) for n, k in cloud.label_counts().items() if k}
-    rows = []
-    by_name = {r["object_name"]: r for r in requests}
-    for item in pick_list.items:
-        r = by_name.get(item.name)
-        row = {"object": item.name, "group": item.group, "requested": r is not None}
-        if r is not None and centres:
-            nearest = min(centres, key=lambda n: np.linalg.norm(centres[n] - r["pick"]))
-            box = boxes.get(item.group)
-            in_box = box is not None and np.all(np.abs(r["place"][:2] - np.array(box.position[:2]))
-                                                 <= np.array(box.size[:2]) / 2)
-            error = float(np.linalg.norm(r["pick"] - centres[item.name])) if item.name in centres else None
-            arm_correct = box is not None and r["arm_name"] == box.arm
-            close = error is not None and nearest == item.name
-            row.update(label_correct=nearest == item.name, arm_correct=arm_correct, box_correct=bool(in_box),
-                       pick_error_cm=None if error is None else round(100 * error, 2),
-                       original_pass=close and error < ORIGINAL_TOLERANCE,
-                       strict_pass=close and error <= STRICT_TOLERANCE and arm_correct and bool(in_box))
-        rows.append(row)
-    n = len(rows)
-    summary = {"items": n, "requested": sum(r["requested"] for r in rows),
-               "original_score": sum(r.get("original_pass", False) for r in rows) / n if n else 0.0,
-               "strict_score": sum(r.get("strict_pass", False) for r in rows) / n if n else 0.0,
-               "original_bar": ORIGINAL_PASS.get(world_spec.test_scene_num)}
-    return {"world": world_spec.name, "file": str(path), "rows": rows, "summary": summary}
 
 
 def card_matches_catalogue(card, catalogue) -> None:

@@ -253,7 +253,7 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
         for placement in world.objects:
             if placement.distractor and not include_distractors:
                 continue
-            spec = (distractors if placement.distractor else catalogue)[placement.name]
+            spec = (distractors if placement.distractor else catalogue)[placement.object]
             specs[placement.name] = spec
             bodies[placement.name] = object_body(client, spec, placement)
         scene = Scene(client=client, world=world, catalogue=catalogue, specs=specs, bodies=bodies,

@@ -30,7 +30,7 @@ from .plots import plot_images, save_figure
 from .recognition import load_requests, plan_requests, recognize, write_requests
 from .scene import build_scene
 from .survey import fuse, look_around, object_tables, perceive_tables
-from .worlds import load_pick_list
+from .worlds import load_pick_list, object_of
 
 
 def recognise_tables(scene, classifier=None, seed: int = 0) -> tuple:
@@ -74,9 +74,9 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
     for entry in (tqdm(entries, desc=f"world {world.name}", unit="object") if progress else entries):
         k = int(np.argmin(np.linalg.norm(rec.centroids - entry["pick"], axis=1)))
         true_name = truth[k]
-        right_box = group_box.get(groups.get(true_name))
+        right_box = group_box.get(groups.get(object_of(true_name)))   # true_name: an instance, e.g. soap#2
         r = picker.pick_and_place(entry, boxes_by_arm[entry["arm_name"]], judge=true_name)
-        r.label_correct = true_name == entry["object_name"]
+        r.label_correct = true_name is not None and object_of(true_name) == entry["object_name"]
         rows.append((r, true_name, right_box))
     return rows
 
@@ -113,7 +113,8 @@ def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: 
     catalogue_objects = [p.name for p in world.objects if not p.distractor]
     return {"world": world.name, "test_scene_num": world.test_scene_num,
             "clusters": clusters, "looked_around": looked_around,
-            "recognised": sorted({c["object"] for c in clusters if c["object"] == c["label"]} & set(catalogue_objects)),
+            "recognised": sorted({c["object"] for c in clusters if c["object"] is not None
+                                  and object_of(c["object"]) == c["label"]} & set(catalogue_objects)),
             "distractors_labelled": sorted(c["object"] for c in clusters
                                            if c["object"] in distractors and c["label"] != UNKNOWN),
             "requests_file": None if out_file is None else str(out_file),
@@ -159,7 +160,7 @@ def judge_run(scene, results, params: PickParams = PickParams()) -> tuple:
     and a later claim is reported, not counted. Returns (rows as dicts, the
     settle steps taken)."""
     steps = settle(scene, params)
-    order = sorted(range(len(results)), key=lambda i: results[i][0].object != results[i][1])   # stable
+    order = sorted(range(len(results)), key=lambda i: results[i][0].object != object_of(results[i][1]))   # stable
     rows, claimed = [None] * len(results), set()
     for i in order:
         result, true_name, right_box = results[i]
@@ -226,13 +227,15 @@ def snapshot(scene, width: int = 800, height: int = 600) -> np.ndarray:
 
 
 def run_world(world, *, catalogue=None, classifier=None, seed: int = 0, assist: bool = False,
-              params: PickParams = PickParams(), out_dir="out", gui: bool = False, progress: bool = False) -> dict:
+              params: PickParams = PickParams(), out_dir="out", gui: bool = False, progress: bool = False,
+              pick_list=None) -> dict:
     """Build `world` (1, 2, 3, 'challenge', a path or a World), run the main
-    job on it (see `run_scene`), write `out_dir/output_N.yaml` and a PNG
-    snapshot of the scene afterwards; returns the report with "snapshot"."""
+    job on it (see `run_scene`; `pick_list` a PickList, default the world's
+    own), write `out_dir/output_N.yaml` and a PNG snapshot of the scene
+    afterwards; returns the report with "snapshot"."""
     with build_scene(world, catalogue, gui=gui) as scene:
-        report = run_scene(scene, classifier=classifier, seed=seed, assist=assist, params=params,
-                           out_dir=out_dir, progress=progress)
+        report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed, assist=assist,
+                           params=params, out_dir=out_dir, progress=progress)
         image = snapshot(scene)
     png = Path(out_dir) / f"run_{report['world']}.png"
     fig = plot_images([image], [f"{report['world']}: {report['placed_correctly']} of {report['requested']} placed"],

@@ -5,7 +5,11 @@ dataclasses; `workbook.scene` builds them in PyBullet. Units are metres and
 radians in the world frame (z up, x forward from the robot, y to its left).
 
 Worlds and pick lists name objects; the catalogue says what they are. An
-unknown name is an error that names the file and the line.
+unknown name is an error that names the file and the line. A world may place
+one catalogue object more than once: each placement is an *instance*, named
+after its object, the first `soap`, the next `soap#2`, `soap#3` (a world file
+may also write `soap#2` itself); `object_of` gives an instance's object. A
+pick list may name an object more than once: one request per item.
 """
 from __future__ import annotations
 
@@ -16,9 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from .catalogue import DATA_DIR, MAX_ANGLE, Catalogue
-from .fields import (NAME_RULE, FileContext, is_number, parse_colour, parse_mapping, parse_number, parse_section,
+from .fields import (NAME_RULE, FileContext, parse_colour, parse_mapping, parse_number, parse_section,
                      parse_vector, parse_whole, valid_name)
 from .errors import WorkbookError, excerpt
+from .placements import (MAX_HEIGHT, MAX_PLACED, MAX_REACH, Placement, instance_name,  # noqa: F401 (re-exported)
+                         object_of, parse_placements)
 from .yamlio import checked_path, load_yaml, regular_file
 
 LAYOUT_FILE = DATA_DIR / "layout.yaml"
@@ -27,10 +33,7 @@ WORLD_NAMES = ("1", "2", "3", "challenge")
 PICK_LISTS = (1, 2, 3, 4)   # the test_scene_num of the built-in pick lists (4: the challenge world)
 
 # Bounds on what a world, layout or box file may say (metres, radians).
-MAX_REACH = 20.0            # |x|, |y| of anything placed in the world
-MAX_HEIGHT = 5.0            # z of anything placed, and a table's height
 MAX_FURNITURE = 20.0        # a table's or a drop box's extent
-MAX_PLACED = 100            # objects in one world, items in one pick list
 MAX_BOXES = 8
 MAX_TABLES = 16
 MAX_SCENE_NUM = 10 ** 6
@@ -95,24 +98,6 @@ class CameraSpec:
     far: float = 4.5
 
 
-@dataclass(frozen=True)
-class Placement:
-    """An object in a world: its name and pose (x, y, z, yaw, roll, pitch)."""
-
-    name: str
-    pose: tuple
-    distractor: bool = False
-    line: int | None = None
-
-    @property
-    def position(self) -> np.ndarray:
-        return np.array(self.pose[:3])
-
-    @property
-    def yaw(self) -> float:
-        return float(self.pose[3])
-
-
 @dataclass
 class World:
     name: str
@@ -127,6 +112,7 @@ class World:
     scene_num_line: int | None = None   # the line of test_scene_num in the world file
 
     def names(self, include_distractors: bool = False) -> list:
+        """The instance names of the placements (see Placement)."""
         return [p.name for p in self.objects if include_distractors or not p.distractor]
 
     def check_names(self, catalogue: Catalogue, distractors: Catalogue | None = None):
@@ -134,10 +120,10 @@ class World:
         distractor, in the world's distractor catalogue)."""
         for p in self.objects:
             source = distractors if p.distractor else catalogue
-            if source is None or p.name not in source:
+            if source is None or p.object not in source:
                 where = "distractor catalogue" if p.distractor else f"catalogue {catalogue.path}"
                 known = ", ".join(sorted(source.names)) if source is not None else "none"
-                raise WorkbookError(f"unknown object {p.name!r}: not in the {where} (it has: {known})",
+                raise WorkbookError(f"unknown object {p.object!r}: not in the {where} (it has: {known})",
                                     file=self.path, line=p.line, field="objects")
 
 
@@ -259,20 +245,6 @@ def world_path(world) -> Path:
     raise WorkbookError(f"unknown world {excerpt(key)}: expected 1, 2, 3, challenge or a .yaml file", field="world")
 
 
-def _pose(ctx, o, w) -> tuple:
-    pose = o.get("pose")
-    if not (isinstance(pose, list) and len(pose) in (4, 6) and all(is_number(v) for v in pose)):
-        ctx.fail(o, "pose" if "pose" in o else None, f"{w}.pose",
-                 f"expected [x, y, z, yaw] or [x, y, z, yaw, roll, pitch], got {excerpt(pose)}")
-    x, y, z, *angles = pose
-    if abs(x) > MAX_REACH or abs(y) > MAX_REACH or not -1.0 <= z <= MAX_HEIGHT:
-        ctx.fail(o, "pose", f"{w}.pose", f"expected |x|, |y| <= {MAX_REACH} m and z in [-1, {MAX_HEIGHT}] m, "
-                 f"got {excerpt(pose)}")
-    if any(abs(a) > MAX_ANGLE for a in angles):
-        ctx.fail(o, "pose", f"{w}.pose", f"expected angles within +-{MAX_ANGLE} rad, got {excerpt(pose)}")
-    return tuple(float(v) for v in pose) + (0.0,) * (6 - len(pose))
-
-
 def load_world(world, layout=None, boxes=None) -> World:
     """Read a world: its objects and poses, with the default furniture and
     boxes unless the world file gives its own `tables` and `boxes`. Its
@@ -299,20 +271,7 @@ def load_world(world, layout=None, boxes=None) -> World:
     if not isinstance(objects, list) or len(objects) > MAX_PLACED:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",
                  f"expected a list of at most {MAX_PLACED} {{name, pose}}, got {excerpt(objects)}")
-    placements = []
-    for i, o in enumerate(objects):
-        w = f"objects[{i}]"
-        if not isinstance(o, dict) or not valid_name(o.get("name")):
-            line = o.line() if isinstance(o, dict) else data.line("objects")
-            raise WorkbookError(f"expected {{name: ..., pose: [x, y, z, yaw]}} with a name ({NAME_RULE})",
-                                file=path, field=w, line=line)
-        distractor = o.get("distractor", False)
-        if not isinstance(distractor, bool):
-            ctx.fail(o, "distractor", f"{w}.distractor", f"expected true or false, got {excerpt(distractor)}")
-        placements.append(Placement(name=o["name"], pose=_pose(ctx, o, w), distractor=distractor, line=o.line()))
-    names = [p.name for p in placements]
-    if len(set(names)) != len(names):
-        raise WorkbookError(f"an object is placed twice: {excerpt(names)}", file=path, field="objects")
+    placements = parse_placements(ctx, data, objects)
     distractors = None
     if "distractors" in data:
         value = data["distractors"]
@@ -358,7 +317,9 @@ def world_pick_list(world: World, catalogue: Catalogue | None = None, pick_list=
 
 def load_pick_list(world, catalogue: Catalogue | None = None, groups=None) -> PickList:
     """A world's pick list (1, 2, 3, 'challenge' or a path). With a catalogue,
-    unknown names are an error; with `groups`, so is an unknown group."""
+    unknown names are an error; with `groups`, so is an unknown group. An
+    object may be listed more than once (a world with two soaps): each item
+    asks for one more of it."""
     path = pick_list_path(world)
     ctx = FileContext(path)
     data = parse_mapping(ctx, load_yaml(path), "test_scene_num and object_list")
@@ -379,8 +340,6 @@ def load_pick_list(world, catalogue: Catalogue | None = None, groups=None) -> Pi
                                 field=w, line=line)
         if groups is not None and it["group"] not in groups:
             ctx.fail(it, "group", f"{w}.group", f"expected one of {', '.join(groups)}, got {excerpt(it['group'])}")
-        if any(p.name == it["name"] for p in out):
-            ctx.fail(it, "name", f"{w}.name", f"{it['name']!r} is listed twice")
         out.append(PickItem(name=it["name"], group=it["group"], line=it.line()))
     pick_list = PickList(test_scene_num=num, items=out, path=path)
     if catalogue is not None:
