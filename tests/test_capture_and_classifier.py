@@ -16,7 +16,7 @@ from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig, features_of
 from workbook.resources import resource_dir
 from workbook.teach import save_training_report
-from workbook.training import dataset_features, train
+from workbook.training import dataset_features, partial_features, partial_views, train
 
 SMALL = dict(samples_per_object=6, seed=3)
 
@@ -213,3 +213,60 @@ def test_overwrite_replaces_a_capture_made_with_other_settings(small_capture, tm
     manifest = capture(copy, workers=1, progress=False, config=other, overwrite=True)
     assert manifest["views"] == 16 and manifest["config"]["seed"] == 9
     assert len(list((copy / "chunks").glob("*.npz"))) == 8
+
+
+# --- the unknown-object test on partial views (issue 16, Build 3) ---------------------------
+
+def test_partial_views_keep_40_to_100_percent_on_one_side_of_a_vertical_plane(small_capture):
+    out, _ = small_capture
+    clusters = load_capture(out)["clusters"]
+    keep = partial_views(clusters, seed=0)
+    shares = np.array([len(k) / len(c) for k, c in zip(keep, clusters)])
+    assert shares.min() >= 0.4 - 1 / min(len(c) for c in clusters) and shares.max() <= 1.0
+    assert shares.std() > 0.1                                        # drawn, not one share for all
+    angles = np.linspace(-np.pi, np.pi, 7200, endpoint=False)
+    directions = np.stack([np.cos(angles), np.sin(angles)])          # (2, 7200) horizontal unit vectors
+    for k, c in zip(keep, clusters):     # one side of a vertical plane: along some horizontal direction, every
+        along = c.points[:, :2] @ directions                          # kept point comes before every cut one
+        gone = np.setdiff1d(np.arange(len(c)), k)
+        if len(gone):
+            assert np.any(along[k].max(axis=0) <= along[gone].min(axis=0) + 1e-4)
+    again = partial_views(clusters, seed=0)
+    assert all(np.array_equal(a, b) for a, b in zip(keep, again))   # seeded
+    X, *_ = dataset_features(out, cache=False)
+    assert partial_features(out).shape == X.shape
+
+
+def test_the_default_model_calibrated_its_unknown_test_on_partial_views_too():
+    card = json.loads((resource_dir("models") / "default.card.json").read_text())["novelty"]
+    # 100 reference views per class and their partial views; the 98th percentile of the 3 200 held-out views'
+    # distances and of their partial views' (40-100% of the points)
+    assert (card["per_class"], card["partial_fraction"], card["partial_views"]) == (100, [0.4, 1.0], 4000)
+    classifier = load_model(resource_dir("models") / "default.skops")
+    assert len(classifier.novelty.reference) == 2 * 100 * len(classifier.classes)
+    print("threshold", card["threshold"])
+    assert card["threshold"] == pytest.approx(1.866013)
+
+
+def test_a_partly_hidden_glue_is_labelled_glue(tmp_path):
+    from workbook.camera import Camera, frame_to_cloud
+    from workbook.perception import match_clusters
+    from workbook.recognition import default_classifier, recognize
+    from workbook.scene import build_scene
+    glue = "  - {name: glue, pose: [0.66, -0.02, 0.61, 0.0]}\n"
+    snacks = "  - {name: snacks, pose: [0.5, 0.0, 0.61, 1.5708]}\n"    # in front of it, seen from the robot
+    pixels = {}
+    for name, objects in (("alone", glue), ("hidden", snacks + glue)):
+        world = tmp_path / f"{name}.yaml"
+        world.write_text(f"name: {name}\ntest_scene_num: 3\nobjects:\n{objects}")
+        with build_scene(world) as scene:
+            cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
+        pixels[name] = cloud.label_counts()["glue"]
+    rec = recognize(cloud)
+    found = [i for i, m in enumerate(match_clusters(rec.perception, cloud)) if m.object == "glue"]
+    threshold = default_classifier().novelty.threshold
+    print("glue in view", pixels, "novelty", rec.novelty[found], "threshold", threshold)
+    assert 0.25 < pixels["hidden"] / pixels["alone"] < 0.4                  # about a third of it in view
+    assert len(found) == 1 and rec.labels[found[0]] == "glue"
+    # the previous card's threshold, from whole held-out views only (1.800875), would have called it unknown
+    assert 1.800875 < rec.novelty[found[0]] <= threshold

@@ -13,10 +13,11 @@ from workbook import recognition
 from workbook.camera import Camera, frame_to_cloud
 from workbook.card import card_path, novelty_path
 from workbook.catalogue import load_catalogue
-from workbook.classifier import DEFAULT_MODEL, fit_novelty, load_model, make_model, save_model
+from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, make_model, save_model
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig, GridNormals
-from workbook.perception import PerceptionParams, perceive
+from workbook.fragments import DROPPED, FragmentRule, find_fragments
+from workbook.perception import PerceptionParams, match_clusters, perceive
 from workbook.recognition import (default_classifier, grade, load_requests, place_slot, plan_requests, recognize,
                                   write_requests)
 from workbook.scene import build_scene
@@ -221,3 +222,86 @@ def test_a_two_class_classifier_labels_every_cluster():
     labels, confidence, novelty = classifier.label_features(rows)
     assert labels == ["hammer", "coke_can", "hammer"]
     assert confidence.shape == (3,) and np.all(confidence > 0.5) and np.all(np.isnan(novelty))
+
+
+# --- fragments (issue 16, Build 2) ----------------------------------------------------------
+
+# A close clutter scene (0.6 cm apart) in which the segmentation of main cuts the book into one large
+# cluster and two or three small ones, one of them labelled book (seed 0: 263 + 25 + 18 points).
+FRAGMENTING_BOOK = textwrap.dedent("""\
+    name: fragmenting_book
+    test_scene_num: 3
+    objects:
+      - {name: sticky_notes, pose: [0.5021, -0.2954, 0.61, 1.1258]}
+      - {name: soap, pose: [0.6925, -0.1126, 0.61, -2.0762]}
+      - {name: soap2, pose: [0.5979, 0.2811, 0.61, 0.5092]}
+      - {name: snacks, pose: [0.7485, 0.2397, 0.61, -0.0677]}
+      - {name: glue, pose: [0.6364, -0.0276, 0.61, -0.99]}
+      - {name: eraser, pose: [0.4914, 0.3133, 0.64, 1.2617, -1.5708, 0.95]}
+      - {name: book, pose: [0.4583, -0.0575, 0.61, -2.2758]}
+      - {name: biscuits, pose: [0.6467, 0.0671, 0.61, 3.0018]}
+    """)
+
+
+@pytest.fixture(scope="module")
+def fragmenting_book(tmp_path_factory):
+    path = tmp_path_factory.mktemp("book") / "book.yaml"
+    path.write_text(FRAGMENTING_BOOK)
+    with build_scene(path) as scene:
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
+    return path, cloud
+
+
+def test_a_fragmenting_book_is_one_object_and_its_pick_pose_is_the_books(fragmenting_book, tmp_path):
+    path, cloud = fragmenting_book
+    raw = recognize(cloud, fragments=None)
+    pieces = [(len(c), label) for c, m, label in zip(raw.perception.clusters, match_clusters(raw.perception, cloud),
+                                                      raw.labels) if m.object == "book"]
+    print("the book's clusters, segmentation alone:", pieces)
+    assert len(pieces) >= 2 and sum(label == "book" for _, label in pieces) >= 2   # the failure: two books
+    rec = recognize(cloud)
+    matches = match_clusters(rec.perception, cloud)
+    books = [i for i, m in enumerate(matches) if m.object == "book"]
+    print("after:", [(len(rec.perception.clusters[i]), rec.labels[i], matches[i].centroid_error) for i in books],
+          rec.fragments)
+    assert len(books) == 1 and rec.labels[books[0]] == "book" and rec.labels.count("book") == 1
+    assert len(rec.fragments) == len(pieces) - 1 and all(f["fate"] == "joined" for f in rec.fragments)
+    assert len(rec.perception.clusters[books[0]]) == sum(n for n, _ in pieces)          # every piece joined it
+    assert matches[books[0]].centroid_error < 0.01
+    pick = tmp_path / "pick.yaml"
+    pick.write_text("test_scene_num: 3\nobject_list:\n  - {name: book, group: red}\n  - {name: glue, group: red}\n")
+    spec = load_world(path)
+    requests = plan_requests(rec, load_pick_list(pick), spec.boxes, 3)
+    # the glue stands so close to the biscuits that they are one cluster (Build 1): no cluster carries its name
+    assert requests["not_found"] == ["glue"] and "glue" not in rec.labels
+    report = grade(write_requests(requests, tmp_path / "output_3.yaml"), path, pick_list=pick)
+    book = report["rows"][0]
+    print("book's pick pose off by", book["pick_error_cm"], "cm")
+    assert book["strict_pass"] and book["pick_error_cm"] <= 2.0 and not report["rows"][1]["requested"]
+
+
+def test_a_fragment_with_another_objects_name_is_dropped_and_a_small_object_kept(fragmenting_book):
+    _, cloud = fragmenting_book
+    raw = recognize(cloud, fragments=None)
+    clusters = raw.perception.clusters
+    big = max((i for i, m in enumerate(match_clusters(raw.perception, cloud)) if m.object == "book"),
+              key=lambda i: len(clusters[i]))
+    small = [i for i, m in enumerate(match_clusters(raw.perception, cloud)) if m.object == "book" and i != big]
+    labels = list(raw.labels)
+    for i in small:
+        labels[i] = "snacks"            # a piece of the book taken for another object (issue 16, kind 3)
+    root, fate = find_fragments(clusters, labels, UNKNOWN)
+    assert all(fate[i] == DROPPED and root[i] == big for i in small) and fate[big] is None
+    assert sum(f is not None for f in fate) == len(small)     # nothing else is anybody's fragment
+    # the same pieces, were they large enough to be an object of their own, are kept: a small object half
+    # hidden beside a larger one is still itself
+    root, fate = find_fragments(clusters, labels, UNKNOWN, FragmentRule(min_points=min(len(clusters[i]) for i in small)))
+    assert all(fate[i] is None and root[i] == i for i in small)
+    # a piece farther than the gap is nobody's fragment
+    root, fate = find_fragments(clusters, labels, UNKNOWN, FragmentRule(gap=0.002))
+    assert all(f is None for f in fate)
+
+
+def test_a_plain_world_has_no_fragments(recognitions):
+    for world, count in ((1, 3), (2, 5), (3, 8)):
+        assert recognitions[world].fragments == [] and len(recognitions[world].labels) == count

@@ -33,7 +33,8 @@ KERNELS = ("linear", "rbf", "poly", "sigmoid")
 C_VALUES = (0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
 DEFAULT_KERNEL, DEFAULT_C = "rbf", 10.0
 NOVELTY_REFERENCE = 100   # training views per class kept as the reference
-NOVELTY_QUANTILE = 0.98   # of the held-out views' distances: the threshold
+NOVELTY_QUANTILE = 0.98   # of the held-out views' distances (whole and partial): the threshold
+PARTIAL_FRACTION = (0.4, 1.0)   # the share of a held-out view's points a partial view keeps
 UNKNOWN = "unknown"
 
 
@@ -81,16 +82,21 @@ def nearest_reference(colours: np.ndarray, labels, reference: np.ndarray, ref_la
 
 
 def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOVELTY_REFERENCE,
-                quantile: float = NOVELTY_QUANTILE) -> dict:
+                quantile: float = NOVELTY_QUANTILE, partial: np.ndarray | None = None) -> dict:
     """A test for objects the model was not trained on. The colour histograms
     of `per_class` training views of each class (chosen with `seed`) are kept
     as the reference (half of them if there are fewer than twice as many);
     the other views' distances to the nearest reference of
-    their class give the threshold, their `quantile`. A cluster whose colours
-    are farther than that from every reference view of the class the SVM
-    gives it is "unknown". Returns the card's entry (threshold, quantile,
-    per_class, held_out_max, measure) with the arrays `reference` (M, 3 *
-    colour_bins) and `labels` (M,)."""
+    their class give the threshold, their `quantile`. `partial` (K, D), if
+    given, holds the features of a partial view of each of the K views (row
+    for row; see training.partial_views), so that an object partly hidden is
+    still itself: the reference views' partial views join the reference, and
+    the held-out views' partial views count in the threshold. A cluster
+    whose colours are farther than the threshold from every reference view
+    of the class the SVM gives it is "unknown". Returns the card's entry
+    (threshold, quantile, per_class, held_out_max, partial_views: how many
+    were used, measure) with the arrays `reference` (M, 3 * colour_bins) and
+    `labels` (M,)."""
     rng = np.random.default_rng(seed)
     colours = colour_part(X, config)
     per_class = min(per_class, max(1, int(np.bincount(y).min()) // 2))   # small captures keep half as reference
@@ -103,10 +109,20 @@ def fit_novelty(X, y, config: FeatureConfig, seed: int = 0, per_class: int = NOV
     if len(held) == 0:
         raise WorkbookError(f"too few views to calibrate the unknown-object test: need more than {per_class} "
                             "per object", field="samples_per_object")
-    d = nearest_reference(colours[held], y[held], colours[ref], y[ref])
-    return {"reference": colours[ref].astype(np.float32), "labels": y[ref].astype(np.int32),
+    reference, labels = colours[ref], y[ref]
+    if partial is not None:
+        if np.shape(partial) != np.shape(X):
+            raise WorkbookError(f"expected one partial view per view, {np.shape(X)}, got {np.shape(partial)}",
+                                field="partial")
+        partial = colour_part(partial, config)
+        reference, labels = np.concatenate([reference, partial[ref]]), np.concatenate([labels, y[ref]])
+    d = nearest_reference(colours[held], y[held], reference, labels)
+    if partial is not None:
+        d = np.concatenate([d, nearest_reference(partial[held], y[held], reference, labels)])
+    return {"reference": reference.astype(np.float32), "labels": labels.astype(np.int32),
             "threshold": round(float(np.quantile(d, quantile)), 6), "quantile": quantile,
             "per_class": per_class, "held_out_max": round(float(d.max()), 6),
+            "partial_views": 0 if partial is None else int(len(ref) + len(held)),
             "measure": "L1 distance between colour histograms, to the nearest reference view of the predicted class"}
 
 

@@ -13,6 +13,8 @@ from .yamlio import LineDict
 NAME = re.compile(r"[A-Za-z0-9_]{1,64}")
 NAME_RULE = "names are 1 to 64 letters, digits and _"
 HEX_COLOUR = re.compile(r"#[0-9a-fA-F]{6}")
+INSTANCE = re.compile(r"([A-Za-z0-9_]{1,64})(?:#([1-9][0-9]{0,2}))?")   # soap, soap#2 (up to #999)
+INSTANCE_RULE = "an object name (1 to 64 letters, digits and _) or an instance of one, e.g. soap#2"
 
 
 class FileContext:
@@ -41,6 +43,44 @@ def valid_name(value) -> bool:
     """True for a str of 1 to 64 letters, digits and _ (the whole string: no
     trailing newline slips through)."""
     return isinstance(value, str) and NAME.fullmatch(value) is not None
+
+
+def object_of(instance) -> str:
+    """The catalogue object of an instance name: 'soap#2' -> 'soap', 'soap' -> 'soap'."""
+    return str(instance).split("#", 1)[0]
+
+
+def instance_name(name: str, k: int) -> str:
+    """The k-th instance (1, 2, ...) of object `name`: 'soap', 'soap#2', ..."""
+    return name if k == 1 else f"{name}#{k}"
+
+
+def instance_names(ctx, data, objects) -> list:
+    """The instance name of each entry of a world's `objects` list (a list of
+    mappings with a `name`): a plain name becomes its object's first free
+    instance (soap, soap#2, ...) in file order, after the names the file
+    writes out itself (soap#3); an instance named twice, a malformed name or
+    #1 (the first instance is the plain name) is an error on its line."""
+    explicit = {o["name"] for o in objects if isinstance(o, dict) and isinstance(o.get("name"), str)
+                and "#" in o["name"]}
+    taken, out = set(), []
+    for i, o in enumerate(objects):
+        match = INSTANCE.fullmatch(o["name"]) if isinstance(o, dict) and isinstance(o.get("name"), str) else None
+        if match is None or match.group(2) == "1":
+            line = o.line() if isinstance(o, LineDict) else data.line("objects")
+            raise WorkbookError(f"expected {{name: ..., pose: [x, y, z, yaw]}} with a name ({INSTANCE_RULE}; "
+                                "not #1: the first instance is the plain name)", file=ctx.path, field=f"objects[{i}]",
+                                line=line)
+        name = o["name"]
+        if match.group(2) is None:   # a plain name: the first instance no entry has taken or writes out
+            name = next(instance_name(name, k) for k in range(1, len(objects) + len(explicit) + 2)
+                        if instance_name(name, k) not in taken | explicit)
+        if name in taken:
+            ctx.fail(o, "name", f"objects[{i}].name", f"{name!r} is placed twice (name further instances of one "
+                     f"object {match.group(1)}#2, {match.group(1)}#3, ... or just {match.group(1)} again)")
+        taken.add(name)
+        out.append(name)
+    return out
 
 
 def _in_range(ctx, d, key, field_name, value, low, high, positive, nonneg, unit=""):

@@ -10,12 +10,15 @@ the clusters' sizes, where they lie and what they were labelled:
   lies within `FragmentRule.gap` metres of that cluster's, or of one of
   that cluster's fragments', and it has fewer than `FragmentRule.share`
   times that object cluster's points (of several, the nearest);
-* a fragment with its parent's label, or labelled unknown, *joins* the
-  parent (their points together are one object, labelled again);
+* a fragment with its parent's label *joins* the parent (their points
+  together are one object, labelled again), and so does one labelled
+  unknown with fewer than `FragmentRule.min_points` points;
 * a fragment with another object's label is *dropped* when it has fewer
   than `FragmentRule.min_points` points (too few to be an object of its
-  own), and otherwise kept: a small object half hidden behind a larger one
-  is still itself.
+  own);
+* any other is kept: a small object half hidden behind a larger one is
+  still itself, and an object the model does not know, standing beside
+  one it knows, stays unknown.
 
 Every count is of the clusters' (down-sampled) points; distances in metres,
 world frame. The decision is the library's k-d tree (SciPy's cKDTree) over
@@ -38,8 +41,8 @@ JOINED, DROPPED = "joined", "dropped"
 class FragmentRule:
     """`share`: a fragment has fewer points than this share of its parent's;
     `gap` (m): its nearest point is at most this far from the parent's;
-    `min_points`: a fragment named as another object with fewer points than
-    this is dropped. Measured on seeded close clutter (0.6 cm apart, the
+    `min_points`: a fragment labelled unknown or as another object with
+    fewer points than this is joined or dropped, with more it is kept. Measured on seeded close clutter (0.6 cm apart, the
     segmentation of main, 25 scenes): the pieces had 16 to 35 points, 5 to 17%
     of their object's, 0.9 to 2.9 cm from it (one piece from another piece);
     the smallest cluster of a whole object at least a quarter visible, 67."""
@@ -63,8 +66,9 @@ def find_fragments(clusters, labels, unknown: str, rule: FragmentRule | None = N
     that i is a fragment of (i itself if it is none), `fate[i]` None (an
     object), JOINED (its points join root[i]'s) or DROPPED (not an object).
     Clusters are judged from the largest down, so a cluster's parent is
-    already known to be an object or a fragment of one (whose object is
-    then the parent: a piece beside a piece belongs to the same object)."""
+    already known to be an object or a fragment of one, joined or dropped
+    (whose object is then the parent: a piece beside a piece belongs to the
+    same object)."""
     rule = (rule or FragmentRule()).validate()
     sizes = np.array([len(c) for c in clusters])
     root, fate, trees = np.arange(len(clusters)), [None] * len(clusters), {}
@@ -73,7 +77,7 @@ def find_fragments(clusters, labels, unknown: str, rule: FragmentRule | None = N
         best, best_gap = i, np.inf
         for j in order[:n]:                  # every larger cluster (or as large and earlier)
             r = root[j]
-            if fate[j] == DROPPED or sizes[i] >= rule.share * sizes[r] or sizes[j] <= sizes[i]:
+            if sizes[i] >= rule.share * sizes[r] or sizes[j] <= sizes[i]:
                 continue
             tree = trees.setdefault(j, cKDTree(clusters[j].points))
             gap = tree.query(clusters[i].points, k=1, distance_upper_bound=rule.gap)[0].min()
@@ -81,11 +85,12 @@ def find_fragments(clusters, labels, unknown: str, rule: FragmentRule | None = N
                 best, best_gap = r, gap
         if best == i:
             continue
-        if labels[i] in (labels[best], unknown):
+        if labels[i] == labels[best] or (labels[i] == unknown and sizes[i] < rule.min_points):
             root[i], fate[i] = best, JOINED
         elif sizes[i] < rule.min_points:
             root[i], fate[i] = best, DROPPED
-        # else: another object's name and enough points: an object of its own (a small one half hidden)
+        # else: unknown or another object's name, and enough points: an object of its own (a small one half
+        # hidden, or one the model does not know standing beside a known one)
     return root, fate
 
 

@@ -24,13 +24,14 @@ from tqdm.auto import tqdm
 from .camera import NO_NOISE, Camera, Intrinsics, frame_to_cloud, look_at
 from .classifier import UNKNOWN
 from .failures import Failure, FailureKind
+from .fields import object_of
 from .perception import majority_label, match_clusters
 from .picker import Picker, PickParams, inside_box
 from .plots import plot_images, save_figure
 from .recognition import load_requests, plan_requests, recognize, write_requests
 from .scene import build_scene
 from .survey import fuse, look_around, object_tables, perceive_tables
-from .worlds import load_pick_list, object_of
+from .worlds import load_pick_list
 
 
 def recognise_tables(scene, classifier=None, seed: int = 0) -> tuple:
@@ -39,8 +40,8 @@ def recognise_tables(scene, classifier=None, seed: int = 0) -> tuple:
     the true name of each cluster's majority of points, or None)."""
     views = look_around(scene, seed=seed)
     found = perceive_tables(fuse([v.cloud for v in views]), scene.world, views)
-    rec = recognize(found, classifier)
-    truth = [None if (k := majority_label(c)) is None else c.names[k] for c in found.clusters]
+    rec = recognize(found, classifier)   # its clusters: found's, with fragments joined or dropped
+    truth = [None if (k := majority_label(c)) is None else c.names[k] for c in rec.perception.clusters]
     return rec, truth
 
 

@@ -5,7 +5,8 @@
 * `confusion`, `learning_curve`: what gets confused, and how many samples
   are enough;
 * `train`: the whole study on a capture, then the chosen model, its card
-  and its unknown-object test saved (`classifier.save_model`). The card
+  and its unknown-object test, calibrated on held-out views whole and
+  partly hidden (`partial_views`), saved (`classifier.save_model`). The card
   holds every number of the study; the report's figures are drawn from it
   by the display layer (`teach.save_training_report`).
 """
@@ -26,8 +27,8 @@ from sklearn.model_selection import GridSearchCV, cross_val_predict
 
 from .capture import load_capture
 from .card import card_path
-from .classifier import (C_VALUES, DEFAULT_C, DEFAULT_KERNEL, KERNELS, cross_validate, fit_novelty, folds,
-                         make_model, save_model)
+from .classifier import (C_VALUES, DEFAULT_C, DEFAULT_KERNEL, KERNELS, PARTIAL_FRACTION, cross_validate,
+                         fit_novelty, folds, make_model, save_model)
 from .errors import WorkbookError
 from .features import FeatureConfig, features_of
 from .yamlio import atomic_write
@@ -60,6 +61,35 @@ def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bo
     if cache:
         atomic_write(path, lambda tmp: np.savez_compressed(tmp, X=X, y=y))
     return X, y, list(data["names"]), data["hash"]
+
+
+def partial_views(clusters, seed: int = 0, fraction=PARTIAL_FRACTION) -> list:
+    """One partial view of each captured cluster, as an object partly hidden
+    by a neighbour is seen: the points on one side of a vertical plane of
+    random direction, placed so that a share of the points drawn uniformly
+    from `fraction` (40-100%) stays (at least one point). Returns a list of
+    index arrays into each cluster's points, drawn with `seed`."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 16]))
+    angles = rng.uniform(-np.pi, np.pi, len(clusters))
+    shares = rng.uniform(*fraction, len(clusters))
+    out = []
+    for c, a, share in zip(clusters, angles, shares):
+        along = c.points[:, :2] @ np.array([np.cos(a), np.sin(a)])       # (N,) metres along the plane's normal
+        keep = max(1, int(round(share * len(c))))
+        out.append(np.sort(np.argsort(along, kind="stable")[:keep]))
+    return out
+
+
+def partial_features(capture_dir, config: FeatureConfig | None = None, seed: int = 0) -> np.ndarray:
+    """(K, D) the features of one partial view (see `partial_views`) of each
+    of a capture's K views, in the order of `dataset_features`' rows."""
+    config = (config or FeatureConfig()).validate()
+    data = load_capture(capture_dir)
+    keep = partial_views(data["clusters"], seed)
+    parts = [c.select(k) for c, k in zip(data["clusters"], keep)]
+    captured = data["manifest"]["config"]
+    same = {k: captured.get(k) for k in config.normals_key()} == config.normals_key()
+    return features_of(parts, config, [p.normals for p in parts] if same else None)
 
 
 def subset_per_class(y: np.ndarray, n: int) -> np.ndarray:
@@ -158,5 +188,6 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
                     "views": int(len(y)), "data_hash": capture_hash, "feature_hash": data_hash(X, y)},
         "versions": library_versions(),
     }
-    save_model(out, model, card, fit_novelty(X, y, config, seed))
+    novelty = fit_novelty(X, y, config, seed, partial=partial_features(capture_dir, config, seed))
+    save_model(out, model, card, {**novelty, "partial_fraction": list(PARTIAL_FRACTION)})
     return json.loads(card_path(out).read_text())   # as saved: with the unknown-object test's entry

@@ -20,11 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from .catalogue import DATA_DIR, MAX_ANGLE, Catalogue
-from .fields import (NAME_RULE, FileContext, parse_colour, parse_mapping, parse_number, parse_section,
-                     parse_vector, parse_whole, valid_name)
+from .fields import (NAME_RULE, FileContext, instance_names, is_number, object_of, parse_colour, parse_mapping,
+                     parse_number, parse_section, parse_vector, parse_whole, valid_name)
 from .errors import WorkbookError, excerpt
-from .placements import (MAX_HEIGHT, MAX_PLACED, MAX_REACH, Placement, instance_name,  # noqa: F401 (re-exported)
-                         object_of, parse_placements)
 from .yamlio import checked_path, load_yaml, regular_file
 
 LAYOUT_FILE = DATA_DIR / "layout.yaml"
@@ -33,7 +31,10 @@ WORLD_NAMES = ("1", "2", "3", "challenge")
 PICK_LISTS = (1, 2, 3, 4)   # the test_scene_num of the built-in pick lists (4: the challenge world)
 
 # Bounds on what a world, layout or box file may say (metres, radians).
+MAX_REACH = 20.0            # |x|, |y| of anything placed in the world
+MAX_HEIGHT = 5.0            # z of anything placed, and a table's height
 MAX_FURNITURE = 20.0        # a table's or a drop box's extent
+MAX_PLACED = 100            # objects in one world, items in one pick list
 MAX_BOXES = 8
 MAX_TABLES = 16
 MAX_SCENE_NUM = 10 ** 6
@@ -96,6 +97,31 @@ class CameraSpec:
     hfov: float = 1.5
     near: float = 0.5
     far: float = 4.5
+
+
+@dataclass(frozen=True)
+class Placement:
+    """An object in a world: its instance name (its catalogue object's name,
+    or `object#k` for the k-th one of several) and pose (x, y, z metres,
+    yaw, roll, pitch radians)."""
+
+    name: str
+    pose: tuple
+    distractor: bool = False
+    line: int | None = None
+
+    @property
+    def object(self) -> str:
+        """The catalogue object this placement is an instance of."""
+        return object_of(self.name)
+
+    @property
+    def position(self) -> np.ndarray:
+        return np.array(self.pose[:3])
+
+    @property
+    def yaw(self) -> float:
+        return float(self.pose[3])
 
 
 @dataclass
@@ -245,6 +271,20 @@ def world_path(world) -> Path:
     raise WorkbookError(f"unknown world {excerpt(key)}: expected 1, 2, 3, challenge or a .yaml file", field="world")
 
 
+def _pose(ctx, o, w) -> tuple:
+    pose = o.get("pose")
+    if not (isinstance(pose, list) and len(pose) in (4, 6) and all(is_number(v) for v in pose)):
+        ctx.fail(o, "pose" if "pose" in o else None, f"{w}.pose",
+                 f"expected [x, y, z, yaw] or [x, y, z, yaw, roll, pitch], got {excerpt(pose)}")
+    x, y, z, *angles = pose
+    if abs(x) > MAX_REACH or abs(y) > MAX_REACH or not -1.0 <= z <= MAX_HEIGHT:
+        ctx.fail(o, "pose", f"{w}.pose", f"expected |x|, |y| <= {MAX_REACH} m and z in [-1, {MAX_HEIGHT}] m, "
+                 f"got {excerpt(pose)}")
+    if any(abs(a) > MAX_ANGLE for a in angles):
+        ctx.fail(o, "pose", f"{w}.pose", f"expected angles within +-{MAX_ANGLE} rad, got {excerpt(pose)}")
+    return tuple(float(v) for v in pose) + (0.0,) * (6 - len(pose))
+
+
 def load_world(world, layout=None, boxes=None) -> World:
     """Read a world: its objects and poses, with the default furniture and
     boxes unless the world file gives its own `tables` and `boxes`. Its
@@ -271,7 +311,13 @@ def load_world(world, layout=None, boxes=None) -> World:
     if not isinstance(objects, list) or len(objects) > MAX_PLACED:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",
                  f"expected a list of at most {MAX_PLACED} {{name, pose}}, got {excerpt(objects)}")
-    placements = parse_placements(ctx, data, objects)
+    placements = []
+    for i, (o, name) in enumerate(zip(objects, instance_names(ctx, data, objects))):
+        distractor = o.get("distractor", False)
+        if not isinstance(distractor, bool):
+            ctx.fail(o, "distractor", f"objects[{i}].distractor", f"expected true or false, got {excerpt(distractor)}")
+        placements.append(Placement(name=name, pose=_pose(ctx, o, f"objects[{i}]"), distractor=distractor,
+                                    line=o.line()))
     distractors = None
     if "distractors" in data:
         value = data["distractors"]
