@@ -203,7 +203,8 @@ def test_a_loaded_classifier_keeps_its_card_as_the_plain_json_on_disk():
     assert classifier.card == json.loads(card_path(DEFAULT_MODEL).read_text())   # no arrays put into it
     assert classifier.classes == tuple(classifier.card["classes"])
     assert classifier.novelty.threshold == classifier.card["novelty"]["threshold"]
-    assert classifier.novelty.reference.shape == (100 * len(classifier.classes), 3 * FeatureConfig().colour_bins)
+    # 100 views of each class and a partial view of each (see training.partial_views)
+    assert classifier.novelty.reference.shape == (2 * 100 * len(classifier.classes), 3 * FeatureConfig().colour_bins)
     moved = classifier.with_threshold(0.0)
     assert moved.novelty.threshold == 0.0 and classifier.novelty.threshold == classifier.card["novelty"]["threshold"]
 
