@@ -227,8 +227,9 @@ def test_a_two_class_classifier_labels_every_cluster():
 
 # --- fragments (issue 16, Build 2) ----------------------------------------------------------
 
-# A close clutter scene (0.6 cm apart) in which the segmentation of main cuts the book into one large
-# cluster and two or three small ones, one of them labelled book (seed 0: 263 + 25 + 18 points).
+# A close clutter scene (0.6 cm apart) in which segmentation cuts the book into one large cluster and two or
+# three small ones, some of them labelled book (seed 0: 232 + 32 + 25 + 18 points with the edge-aware
+# comparator; 263 + 25 + 18 with Euclidean clustering on the image grid).
 FRAGMENTING_BOOK = textwrap.dedent("""\
     name: fragmenting_book
     test_scene_num: 3
@@ -259,7 +260,7 @@ def test_a_fragmenting_book_is_one_object_and_its_pick_pose_is_the_books(fragmen
     pieces = [(len(c), label) for c, m, label in zip(raw.perception.clusters, match_clusters(raw.perception, cloud),
                                                       raw.labels) if m.object == "book"]
     print("the book's clusters, segmentation alone:", pieces)
-    assert len(pieces) >= 2 and sum(label == "book" for _, label in pieces) >= 2   # the failure: two books
+    assert len(pieces) >= 3 and sum(label == "book" for _, label in pieces) >= 2   # the failure: two books
     rec = recognize(cloud)
     matches = match_clusters(rec.perception, cloud)
     books = [i for i, m in enumerate(matches) if m.object == "book"]
@@ -270,11 +271,13 @@ def test_a_fragmenting_book_is_one_object_and_its_pick_pose_is_the_books(fragmen
     assert len(rec.perception.clusters[books[0]]) == sum(n for n, _ in pieces)          # every piece joined it
     assert matches[books[0]].centroid_error < 0.01
     pick = tmp_path / "pick.yaml"
-    pick.write_text("test_scene_num: 3\nobject_list:\n  - {name: book, group: red}\n  - {name: glue, group: red}\n")
+    pick.write_text("test_scene_num: 3\nobject_list:\n  - {name: book, group: red}\n  - {name: book, group: red}\n")
     spec = load_world(path)
     requests = plan_requests(rec, load_pick_list(pick), spec.boxes, 3)
-    # the glue stands so close to the biscuits that they are one cluster (Build 1): no cluster carries its name
-    assert requests["not_found"] == ["glue"] and "glue" not in rec.labels
+    # one book on the table, asked for twice: its pieces do not answer the second request, it is not found
+    assert len(requests["object_list"]) == 1 and requests["not_found"] == ["book"]
+    before = plan_requests(raw, load_pick_list(pick), spec.boxes, 3)
+    assert len(before["object_list"]) == 2      # segmentation alone: a piece of the book would have answered it
     report = grade(write_requests(requests, tmp_path / "output_3.yaml"), path, pick_list=pick)
     book = report["rows"][0]
     print("book's pick pose off by", book["pick_error_cm"], "cm")
