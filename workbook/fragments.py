@@ -71,13 +71,20 @@ def find_fragments(clusters, labels, unknown: str, rule: FragmentRule | None = N
     same object)."""
     rule = (rule or FragmentRule()).validate()
     sizes = np.array([len(c) for c in clusters])
+    lo = np.array([c.points.min(axis=0) for c in clusters]).reshape(-1, 3)
+    hi = np.array([c.points.max(axis=0) for c in clusters]).reshape(-1, 3)
+    # (K, K) the gap between the clusters' bounding boxes (m): no two points are nearer than it
+    box_gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[:, None] - hi[None], lo[None] - hi[:, None])), axis=2)
     root, fate, trees = np.arange(len(clusters)), [None] * len(clusters), {}
+    near = (box_gap <= rule.gap) & (sizes[:, None] < sizes[None, :])   # (K, K) i may be a piece of j's object
+    if not near.any():
+        return root, fate                    # the common case, a tidy table: no cluster is near a larger one
     order = np.argsort(-sizes, kind="stable")
     for n, i in enumerate(order):
         best, best_gap = i, np.inf
         for j in order[:n]:                  # every larger cluster (or as large and earlier)
             r = root[j]
-            if sizes[i] >= rule.share * sizes[r] or sizes[j] <= sizes[i]:
+            if sizes[i] >= rule.share * sizes[r] or not near[i, j]:
                 continue
             tree = trees.setdefault(j, cKDTree(clusters[j].points))
             gap = tree.query(clusters[i].points, k=1, distance_upper_bound=rule.gap)[0].min()
