@@ -312,11 +312,11 @@ def load_world(world, layout=None, boxes=None) -> World:
         ctx.fail(data, "objects" if "objects" in data else None, "objects",
                  f"expected a list of at most {MAX_PLACED} {{name, pose}}, got {excerpt(objects)}")
     placements = []
-    for i, (o, name) in enumerate(zip(objects, instance_names(ctx, data, objects))):
+    for i, (o, instance) in enumerate(zip(objects, instance_names(ctx, data, objects))):
         distractor = o.get("distractor", False)
         if not isinstance(distractor, bool):
             ctx.fail(o, "distractor", f"objects[{i}].distractor", f"expected true or false, got {excerpt(distractor)}")
-        placements.append(Placement(name=name, pose=_pose(ctx, o, f"objects[{i}]"), distractor=distractor,
+        placements.append(Placement(name=instance, pose=_pose(ctx, o, f"objects[{i}]"), distractor=distractor,
                                     line=o.line()))
     distractors = None
     if "distractors" in data:
