@@ -38,11 +38,14 @@ def cmd_recognize(args) -> dict:
                  "ground_truth": t} for label, c, xyz, t in zip(rec.labels, rec.confidence, rec.centroids, truth)]
     result = {"world": world.name, "file": str(out), "clusters": clusters,
               "requests": [{"object": r["object_name"], "arm": r["arm_name"]} for r in requests["object_list"]],
-              "not_found": requests["not_found"], "seconds": round(seconds, 2)}
+              "fragments": rec.fragments, "not_found": requests["not_found"], "seconds": round(seconds, 2)}
     if not args.json:
         print(table([[i, c["label"], f"{c['confidence']:.2f}", c["ground_truth"] or "-",
                       "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")"] for i, c in enumerate(clusters)],
                     ["cluster", "label", "confidence", "ground truth", "centroid (m)"]))
+        if rec.fragments:
+            print(f"{len(rec.fragments)} fragments: " + ", ".join(f"{f['points']} points ({f['label']}) {f['fate']}"
+                                                          for f in rec.fragments))
         print(f"{len(requests['object_list'])} requests written to {out}"
               + (f"; not found: {', '.join(requests['not_found'])}" if requests["not_found"] else ""))
     return result
