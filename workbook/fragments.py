@@ -42,10 +42,13 @@ class FragmentRule:
     """`share`: a fragment has fewer points than this share of its parent's;
     `gap` (m): its nearest point is at most this far from the parent's;
     `min_points`: a fragment labelled unknown or as another object with
-    fewer points than this is joined or dropped, with more it is kept. Measured on seeded close clutter (0.6 cm apart, the
-    segmentation of main, 25 scenes): the pieces had 16 to 35 points, 5 to 17%
+    fewer points than this is joined or dropped, with more it is kept.
+    Measured on seeded close clutter (0.6 cm apart, 25 scenes, Euclidean
+    clustering on the image grid): the pieces had 16 to 35 points, 5 to 17%
     of their object's, 0.9 to 2.9 cm from it (one piece from another piece);
-    the smallest cluster of a whole object at least a quarter visible, 67."""
+    the smallest cluster of a whole object at least a quarter visible, 67.
+    In the challenge's fused map, a 128-point distractor (unknown) stands
+    within 3 cm of the book: it must stay an object of its own."""
 
     share: float = 0.25
     gap: float = 0.03

@@ -125,13 +125,13 @@ def _without_fragments(rec: Recognition, classifier: Classifier, rule: FragmentR
     labels, confidence, novelty = [labels[i] for i in keep], confidence[keep], novelty[keep]
     for n, k in enumerate(grown):
         labels[k], confidence[k], novelty[k] = again[0][n], again[1][n], again[2][n]
-    dropped = [{"points": len(seen.clusters[i]), "label": rec.labels[i], "fate": fate[i],
+    records = [{"points": len(seen.clusters[i]), "label": rec.labels[i], "fate": fate[i],
                 "into": int(new_index[i]) if fate[i] == JOINED else None,
                 "centroid": [round(float(v), 4) for v in seen.centroids[i]]} for i in range(len(fate)) if fate[i]]
     point_labels = seen.labels if not len(seen.labels) else new_index[np.where(seen.labels >= 0, seen.labels, -1)]
     perception = replace(seen, clusters=clusters, centroids=centroids, tables=[seen.tables[i] for i in keep],
                          labels=point_labels)
-    return Recognition(labels, confidence, centroids, perception, rec.classes, novelty, dropped)
+    return Recognition(labels, confidence, centroids, perception, rec.classes, novelty, records)
 
 
 def _pose(position, orientation=IDENTITY) -> dict:
