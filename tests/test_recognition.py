@@ -309,3 +309,14 @@ def test_a_fragment_with_another_objects_name_is_dropped_and_a_small_object_kept
 def test_a_plain_world_has_no_fragments(recognitions):
     for world, count in ((1, 3), (2, 5), (3, 8)):
         assert recognitions[world].fragments == [] and len(recognitions[world].labels) == count
+
+
+def test_recognize_reports_the_fragments_it_joined(fragmenting_book, tmp_path):
+    path, _ = fragmenting_book
+    proc = subprocess.run([sys.executable, "-m", "workbook", "recognize", "--world", str(path), "--out", str(tmp_path),
+                           "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["fragments"] and all(f["fate"] == "joined" for f in result["fragments"])
+    assert [c["label"] for c in result["clusters"]].count("book") == 1
+    assert [c["ground_truth"] for c in result["clusters"]].count("book") == 1
