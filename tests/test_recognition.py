@@ -13,10 +13,11 @@ from workbook import recognition
 from workbook.camera import Camera, frame_to_cloud
 from workbook.card import card_path, novelty_path
 from workbook.catalogue import load_catalogue
-from workbook.classifier import DEFAULT_MODEL, fit_novelty, load_model, make_model, save_model
+from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, make_model, save_model
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig, GridNormals
-from workbook.perception import PerceptionParams, perceive
+from workbook.fragments import DROPPED, FragmentRule, find_fragments
+from workbook.perception import PerceptionParams, match_clusters, perceive
 from workbook.recognition import (default_classifier, grade, load_requests, place_slot, plan_requests, recognize,
                                   write_requests)
 from workbook.scene import build_scene
@@ -202,7 +203,8 @@ def test_a_loaded_classifier_keeps_its_card_as_the_plain_json_on_disk():
     assert classifier.card == json.loads(card_path(DEFAULT_MODEL).read_text())   # no arrays put into it
     assert classifier.classes == tuple(classifier.card["classes"])
     assert classifier.novelty.threshold == classifier.card["novelty"]["threshold"]
-    assert classifier.novelty.reference.shape == (100 * len(classifier.classes), 3 * FeatureConfig().colour_bins)
+    # 100 views of each class and a partial view of each (see training.partial_views)
+    assert classifier.novelty.reference.shape == (2 * 100 * len(classifier.classes), 3 * FeatureConfig().colour_bins)
     moved = classifier.with_threshold(0.0)
     assert moved.novelty.threshold == 0.0 and classifier.novelty.threshold == classifier.card["novelty"]["threshold"]
 
@@ -221,3 +223,100 @@ def test_a_two_class_classifier_labels_every_cluster():
     labels, confidence, novelty = classifier.label_features(rows)
     assert labels == ["hammer", "coke_can", "hammer"]
     assert confidence.shape == (3,) and np.all(confidence > 0.5) and np.all(np.isnan(novelty))
+
+
+# --- fragments (issue 16, Build 2) ----------------------------------------------------------
+
+# A close clutter scene (0.6 cm apart) in which segmentation cuts the book into one large cluster and two or
+# three small ones, some of them labelled book (seed 0: 232 + 32 + 25 + 18 points with the edge-aware
+# comparator; 263 + 25 + 18 with Euclidean clustering on the image grid).
+FRAGMENTING_BOOK = textwrap.dedent("""\
+    name: fragmenting_book
+    test_scene_num: 3
+    objects:
+      - {name: sticky_notes, pose: [0.5021, -0.2954, 0.61, 1.1258]}
+      - {name: soap, pose: [0.6925, -0.1126, 0.61, -2.0762]}
+      - {name: soap2, pose: [0.5979, 0.2811, 0.61, 0.5092]}
+      - {name: snacks, pose: [0.7485, 0.2397, 0.61, -0.0677]}
+      - {name: glue, pose: [0.6364, -0.0276, 0.61, -0.99]}
+      - {name: eraser, pose: [0.4914, 0.3133, 0.64, 1.2617, -1.5708, 0.95]}
+      - {name: book, pose: [0.4583, -0.0575, 0.61, -2.2758]}
+      - {name: biscuits, pose: [0.6467, 0.0671, 0.61, 3.0018]}
+    """)
+
+
+@pytest.fixture(scope="module")
+def fragmenting_book(tmp_path_factory):
+    path = tmp_path_factory.mktemp("book") / "book.yaml"
+    path.write_text(FRAGMENTING_BOOK)
+    with build_scene(path) as scene:
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
+    return path, cloud
+
+
+def test_a_fragmenting_book_is_one_object_and_its_pick_pose_is_the_books(fragmenting_book, tmp_path):
+    path, cloud = fragmenting_book
+    raw = recognize(cloud, fragments=None)
+    pieces = [(len(c), label) for c, m, label in zip(raw.perception.clusters, match_clusters(raw.perception, cloud),
+                                                      raw.labels) if m.object == "book"]
+    print("the book's clusters, segmentation alone:", pieces)
+    assert len(pieces) >= 3 and sum(label == "book" for _, label in pieces) >= 2   # the failure: two books
+    rec = recognize(cloud)
+    matches = match_clusters(rec.perception, cloud)
+    books = [i for i, m in enumerate(matches) if m.object == "book"]
+    print("after:", [(len(rec.perception.clusters[i]), rec.labels[i], matches[i].centroid_error) for i in books],
+          rec.fragments)
+    assert len(books) == 1 and rec.labels[books[0]] == "book" and rec.labels.count("book") == 1
+    assert len(rec.fragments) == len(pieces) - 1 and all(f["fate"] == "joined" for f in rec.fragments)
+    assert len(rec.perception.clusters[books[0]]) == sum(n for n, _ in pieces)          # every piece joined it
+    assert matches[books[0]].centroid_error < 0.01
+    pick = tmp_path / "pick.yaml"
+    pick.write_text("test_scene_num: 3\nobject_list:\n  - {name: book, group: red}\n  - {name: book, group: red}\n")
+    spec = load_world(path)
+    requests = plan_requests(rec, load_pick_list(pick), spec.boxes, 3)
+    # one book on the table, asked for twice: its pieces do not answer the second request, it is not found
+    assert len(requests["object_list"]) == 1 and requests["not_found"] == ["book"]
+    before = plan_requests(raw, load_pick_list(pick), spec.boxes, 3)
+    assert len(before["object_list"]) == 2      # segmentation alone: a piece of the book would have answered it
+    report = grade(write_requests(requests, tmp_path / "output_3.yaml"), path, pick_list=pick)
+    book = report["rows"][0]
+    print("book's pick pose off by", book["pick_error_cm"], "cm")
+    assert book["strict_pass"] and book["pick_error_cm"] <= 2.0 and not report["rows"][1]["requested"]
+
+
+def test_a_fragment_with_another_objects_name_is_dropped_and_a_small_object_kept(fragmenting_book):
+    _, cloud = fragmenting_book
+    raw = recognize(cloud, fragments=None)
+    clusters = raw.perception.clusters
+    big = max((i for i, m in enumerate(match_clusters(raw.perception, cloud)) if m.object == "book"),
+              key=lambda i: len(clusters[i]))
+    small = [i for i, m in enumerate(match_clusters(raw.perception, cloud)) if m.object == "book" and i != big]
+    labels = list(raw.labels)
+    for i in small:
+        labels[i] = "snacks"            # a piece of the book taken for another object (issue 16, kind 3)
+    root, fate = find_fragments(clusters, labels, UNKNOWN)
+    assert all(fate[i] == DROPPED and root[i] == big for i in small) and fate[big] is None
+    assert sum(f is not None for f in fate) == len(small)     # nothing else is anybody's fragment
+    # the same pieces, were they large enough to be an object of their own, are kept: a small object half
+    # hidden beside a larger one is still itself
+    root, fate = find_fragments(clusters, labels, UNKNOWN, FragmentRule(min_points=min(len(clusters[i]) for i in small)))
+    assert all(fate[i] is None and root[i] == i for i in small)
+    # a piece farther than the gap is nobody's fragment
+    root, fate = find_fragments(clusters, labels, UNKNOWN, FragmentRule(gap=0.002))
+    assert all(f is None for f in fate)
+
+
+def test_a_plain_world_has_no_fragments(recognitions):
+    for world, count in ((1, 3), (2, 5), (3, 8)):
+        assert recognitions[world].fragments == [] and len(recognitions[world].labels) == count
+
+
+def test_recognize_reports_the_fragments_it_joined(fragmenting_book, tmp_path):
+    path, _ = fragmenting_book
+    proc = subprocess.run([sys.executable, "-m", "workbook", "recognize", "--world", str(path), "--out", str(tmp_path),
+                           "--json"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["fragments"] and all(f["fate"] == "joined" for f in result["fragments"])
+    assert [c["label"] for c in result["clusters"]].count("book") == 1
+    assert [c["ground_truth"] for c in result["clusters"]].count("book") == 1

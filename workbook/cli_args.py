@@ -139,6 +139,7 @@ def _run_commands(sub, common) -> None:
                        help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
     p.add_argument("--world", default="all", help="1, 2, 3, all, challenge or a world YAML file (default all)")
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
+    p.add_argument("--pick-list", default=None, help="pick list YAML, for one --world (default: each world's own)")
     p.add_argument("--out", default="out", help="folder for output_N.yaml, snapshots and run_report.json")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise and the planner (default 0)")
     p.add_argument("--attempts", type=int, default=3, help="tries per object before it is reported (default 3)")
