@@ -3,9 +3,10 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
-from workbook.clutter import accuracy_by_visibility, clutter_scene, run_clutter
+from workbook.clutter import CLEARANCE, CLOSE_GAPS, accuracy_by_visibility, clutter_scene, run_clutter
 from workbook.errors import WorkbookError
 
 
@@ -44,3 +45,31 @@ def test_clutter_cli(tmp_path):
     assert out["scenes"] == 3 and len(out["rows"]) == 5 and png.stat().st_size > 5000
     with pytest.raises(WorkbookError, match="scenes"):
         run_clutter(0)
+
+
+def test_the_close_family_keeps_every_object_0_to_1_5_cm_from_its_nearest_neighbour():
+    # measured on the built, settled scenes by PyBullet's closest points (clutter.nearest_gaps); settling
+    # moves an object by at most a millimetre here, which the bounds allow
+    records = [r for i in range(8) for r in clutter_scene(i, seed=0, family="close")]
+    gaps = [r["gap"] for r in records]
+    assert len(records) >= 8 * 3 and all(r["family"] == "close" for r in records)
+    assert all(-0.001 <= g <= CLOSE_GAPS[1] + 0.001 for g in gaps), gaps
+    assert min(gaps) < 0.001                      # touching included
+    assert sum(g < 0.01 for g in gaps) > len(gaps) / 2 > sum(g > 0.01 for g in gaps) > 0   # spread over the range
+    # the spread family, placed CLEARANCE apart (an object that topples while settling may end nearer)
+    spread = [r["gap"] for i in range(3) for r in clutter_scene(i, seed=0)]
+    assert float(np.median(spread)) >= CLEARANCE > CLOSE_GAPS[1]
+
+
+def test_clutter_refuses_an_unknown_family_and_the_cli_reports_the_family(tmp_path):
+    with pytest.raises(WorkbookError, match="family"):
+        run_clutter(1, family="piled")
+    proc = subprocess.run([sys.executable, "-m", "workbook", "clutter", "--scenes", "2", "--family", "close",
+                           "--json", "--png", str(tmp_path / "c.png")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["family"] == "close" and {r["family"] for r in out["records"]} == {"close"}
+    assert all(r["gap"] <= CLOSE_GAPS[1] + 0.001 for r in out["records"])
+    proc = subprocess.run([sys.executable, "-m", "workbook", "run", "--family", "close", "--json"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--family" in proc.stderr and proc.stdout == ""

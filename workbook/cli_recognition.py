@@ -10,7 +10,7 @@ from .camera import Camera, frame_to_cloud
 from .catalogue import load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
 from .cli_common import backend, cluster_options, table
-from .clutter import accuracy_by_visibility, run_clutter
+from .clutter import FAMILIES, accuracy_by_visibility, run_clutter
 from .perception import match_clusters
 from .plots import save_figure
 from .plots_recognition import plot_visibility
@@ -39,6 +39,8 @@ def add_parsers(sub, common) -> None:
     p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
     p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
+    p.add_argument("--family", choices=FAMILIES, default="spread",
+                   help="spread: objects 2.5 cm apart (default); close: gaps of 0 to 1.5 cm, touching included")
     cluster_options(p)
     p.set_defaults(func=cmd_clutter)
 
@@ -93,7 +95,7 @@ def cmd_clutter(args) -> dict:
     card_matches_catalogue(card, load_catalogue(args.catalogue))
     t0 = time.perf_counter()
     records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json,
-                          backend=backend(args))
+                          backend=backend(args), family=args.family)
     rows = accuracy_by_visibility(records)
     seconds = time.perf_counter() - t0
     if args.png:
@@ -104,6 +106,6 @@ def cmd_clutter(args) -> dict:
         print(table([[f"{100 * r['from']:.0f}-{100 * r['to']:.0f}%" + (" (all at least 50%)" if r.get("summary") else ""),
                       r["objects"], r["correct"], "-" if r["accuracy"] is None else f"{r['accuracy']:.1%}"]
                      for r in rows], ["visible", "objects", "labelled correctly", "accuracy"]))
-        print(f"{args.scenes} scenes of series {args.seed}, {len(records)} objects, in {seconds:.0f} s"
+        print(f"{args.scenes} {args.family} scenes of series {args.seed}, {len(records)} objects, in {seconds:.0f} s"
               + (f"; plot in {args.png}" if args.png else ""))
-    return {"scenes": args.scenes, "seed": args.seed, "rows": rows, "records": records, "seconds": round(seconds, 1)}
+    return {"scenes": args.scenes, "seed": args.seed, "family": args.family, "rows": rows, "records": records, "seconds": round(seconds, 1)}

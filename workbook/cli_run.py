@@ -9,7 +9,7 @@ from pathlib import Path
 
 from .catalogue import load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
-from .clutter import run_clutter_picks
+from .clutter import FAMILIES, run_clutter_picks
 from .cli_common import backend, cluster_options, jsonable, table
 from .errors import WorkbookError
 from .grading import grade_notebooks, rows_to_csv
@@ -34,6 +34,8 @@ def add_parsers(sub, common) -> None:
                    help="grasp assist: fix an object to the hand once both fingers touch it (off by default)")
     p.add_argument("--clutter", type=int, default=0, metavar="N",
                    help="instead: pick-and-place on N random clutter scenes and print the success rate")
+    p.add_argument("--family", choices=FAMILIES, default="spread",
+                   help="--clutter's scenes: spread (2.5 cm apart, default) or close (gaps of 0 to 1.5 cm)")
     p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     cluster_options(p)
@@ -70,15 +72,18 @@ def cmd_run(args) -> dict:
     if not args.clutter and (args.scheduler or args.local_cluster is not None):
         raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
                             else "--local-cluster")
+    if not args.clutter and args.family != "spread":
+        raise WorkbookError("only run --clutter N takes a clutter family", field="--family")
     t0 = time.perf_counter()
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
                                     assist=args.assist, progress=not args.json, workers=args.workers,
-                                    backend=backend(args))
+                                    backend=backend(args), family=args.family)
         if not args.json:
-            print(f"{args.clutter} clutter scenes of series {args.seed}: {summary['placed']} of "
+            print(f"{args.clutter} {args.family} clutter scenes of series {args.seed}: {summary['placed']} of "
                   f"{summary['pickable']} recognised objects within reach placed in the right box "
                   f"({summary['rate']:.1%}); {summary['recognised']} of {summary['objects']} recognised; "
+                  f"{summary['knocked_off']} knocked off the table; "
                   f"{time.perf_counter() - t0:.0f} s")
         return summary
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]

@@ -45,10 +45,49 @@ from .worlds import PickItem, PickList, Placement, load_world
 
 VISIBILITY_BINS = (0.0, 0.25, 0.5, 0.75, 1.0001)
 CLEARANCE = 0.025  # metres kept free between objects, as in the test worlds, so clusters can separate
+FAMILIES = ("spread", "close")   # the series' families: CLEARANCE apart, or CLOSE_GAPS apart
+CLOSE_GAPS = (0.0, 0.015)        # metres: the close family's gaps to the nearest neighbour are drawn from this
 
 
-def _place(scene, specs, rng, tries: int = 40):
-    """Spawn the objects one by one at random free poses; returns the names placed."""
+def _clash(scene, body, others, distance: float) -> bool:
+    """Whether `body` comes within `distance` m of any of `others` (body ids)."""
+    return any(pb.getClosestPoints(body, other, distance, physicsClientId=scene.client) for other in others)
+
+
+def _gap(scene, body, others, reach: float = 0.5) -> float:
+    """The smallest distance (m) between `body` and any of `others` (body ids),
+    negative when they overlap; `reach` (m) when none is nearer."""
+    return min((c[8] for other in others
+                for c in pb.getClosestPoints(body, other, reach, physicsClientId=scene.client)), default=reach)
+
+
+def _slide_to_gap(scene, body, others, anchor, gap: float, steps: int = 12) -> bool:
+    """Slide `body` horizontally towards the point `anchor` (3,) m until its
+    gap to the nearest of `others` is `gap` (m). The distance between convex
+    shapes changes by at most the distance moved, so each step (the gap still
+    to close) never overshoots into an overlap; at most `steps` steps (a
+    count). Returns whether it ended within 1 mm of `gap`."""
+    position, quat = pb.getBasePositionAndOrientation(body, physicsClientId=scene.client)
+    position = np.array(position)
+    toward = np.asarray(anchor, float)[:2] - position[:2]
+    toward /= max(np.linalg.norm(toward), 1e-9)
+    d = _gap(scene, body, others)
+    for _ in range(steps):
+        if abs(d - gap) < 5e-4:
+            break
+        position[:2] += (d - gap) * toward
+        pb.resetBasePositionAndOrientation(body, position.tolist(), quat, physicsClientId=scene.client)
+        d = _gap(scene, body, others)
+    return bool(-1e-4 <= d and abs(d - gap) < 1e-3)
+
+
+def _place(scene, specs, rng, family: str = "spread", tries: int = 40):
+    """Spawn the objects one by one at random free poses; returns the names
+    placed. `spread`: each at a random place at least `CLEARANCE` from the
+    others. `close`: the first at a random place; each next one drawn at a
+    free pose (as for `spread`) and let come to rest, then slid towards a
+    random object already placed until its gap to the nearest one is a gap
+    drawn from `CLOSE_GAPS` (0 is touching)."""
     config = CaptureConfig(region_x=(0.42, 0.75), region_y=(-0.38, 0.38))
     table_top = scene.world.tables["main"].height
     placed = {}
@@ -58,41 +97,74 @@ def _place(scene, specs, rng, tries: int = 40):
             origin, quat = random_pose(rng, spec, config, table_top)
             rpy = pb.getEulerFromQuaternion(quat)
             body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
-            clash = any(pb.getClosestPoints(body, other, CLEARANCE, physicsClientId=scene.client)
-                        for other in placed.values())
-            if not clash:
+            ok = not _clash(scene, body, placed.values(), CLEARANCE)
+            if ok and family == "close":
+                scene.step(0.5)      # let it come to rest first (an object stood on its end topples), then slide
+                pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=scene.client)
+            if ok and family == "close" and placed:
+                gap = float(rng.uniform(*CLOSE_GAPS))
+                anchor = list(placed.values())[int(rng.integers(len(placed)))]
+                centre = pb.getBasePositionAndOrientation(anchor, physicsClientId=scene.client)[0]
+                ok = _slide_to_gap(scene, body, list(placed.values()), centre, gap)
+                xy = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=scene.client)[0][:2])
+                ok = ok and config.region_x[0] - 0.05 <= xy[0] <= config.region_x[1] + 0.05 \
+                    and abs(xy[1]) <= config.region_y[1] + 0.05
+            if ok:
                 placed[spec.name] = body
                 break
             pb.removeBody(body, physicsClientId=scene.client)
     return placed
 
 
-def fill_clutter(scene, catalogue: Catalogue, index: int, seed: int):
-    """Put scene `index` of the series `seed` into an empty `scene`: 3 to 8
-    catalogue objects placed one by one (see `_place`), adopted as the
-    scene's objects and settled for a second. Returns (name -> body id, the
-    scene's random generator, for whatever else the scene draws). In a
-    joblib worker (clutter and run --clutter), the worker ends if its main
-    process is killed (scaleout.exit_with_parent)."""
+def fill_clutter(scene, catalogue: Catalogue, index: int, seed: int, family: str = "spread"):
+    """Put scene `index` of the series `seed` of `family` ('spread' or
+    'close') into an empty `scene`: 3 to 8 catalogue objects placed one by
+    one (see `_place`), adopted as the scene's objects and settled for a
+    second. Returns (name -> body id, the scene's random generator, for
+    whatever else the scene draws). The close family draws from its own
+    seed sequence, so the spread series stays what it was. In a joblib
+    worker (clutter and run --clutter), the worker ends if its main process
+    is killed (scaleout.exit_with_parent)."""
     exit_with_parent()
-    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    check_family(family)
+    words = [seed, index] if family == "spread" else [seed, index, FAMILIES.index(family)]
+    rng = np.random.default_rng(np.random.SeedSequence(words))
     count = int(rng.integers(3, min(8, len(catalogue)) + 1))
     names = [catalogue.names[i] for i in rng.choice(len(catalogue), count, replace=False)]
-    placed = _place(scene, [catalogue[n] for n in names], rng)
+    placed = _place(scene, [catalogue[n] for n in names], rng, family)
     scene.adopt(placed, {n: catalogue[n] for n in placed})
     scene.step(1.0)
     return placed, rng
 
 
-def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, details: bool = False):
+def check_family(family) -> str:
+    """Refuse a clutter family other than those of `FAMILIES` (a WorkbookError naming it)."""
+    if family not in FAMILIES:
+        raise WorkbookError(f"expected a clutter family, one of {', '.join(FAMILIES)}, got {family!r}",
+                            field="family")
+    return family
+
+
+def nearest_gaps(scene, placed: dict, reach: float = 0.5) -> dict:
+    """Each placed object's gap (m) to its nearest neighbour, from the
+    scene's geometry as it stands (PyBullet's closest points; negative:
+    overlapping): name -> metres."""
+    return {name: _gap(scene, body, [b for n, b in placed.items() if n != name], reach)
+            for name, body in placed.items()}
+
+
+def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, details: bool = False,
+                  family: str = "spread"):
     """Build, recognise and score scene `index` of the series `seed`.
+    of `family` ('spread' or 'close').
     Returns one record per placed object: name, visible fraction, label,
-    correct. With `details`, returns (records, {"frame", "cloud",
+    correct, its gap to its nearest neighbour (m, as settled). With `details`, returns (records, {"frame", "cloud",
     "recognition", "matches"}) for a closer look."""
     catalogue = load_catalogue(catalogue_path)
     classifier = load_model(model_path or DEFAULT_MODEL)
     with chunk_scene(catalogue_path) as scene:
-        placed, rng = fill_clutter(scene, catalogue, index, seed)
+        placed, rng = fill_clutter(scene, catalogue, index, seed, family)
+        gaps = nearest_gaps(scene, placed)
         camera = Camera.from_scene(scene)
         frame = camera.render(seed=int(rng.integers(2**31)))
         cloud = frame_to_cloud(frame)
@@ -113,31 +185,35 @@ def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, d
         warnings.simplefilter("ignore")
         rec = recognize(cloud, classifier)
     matches = match_clusters(rec.perception, cloud)
-    label_of = {}
+    label_of, error_of = {}, {}
     for m, label in zip(matches, rec.labels):
         if m.object is not None and m.purity >= 0.5 and m.object not in label_of:
-            label_of[m.object] = label
+            label_of[m.object], error_of[m.object] = label, m.centroid_error
     records = []
     for k, name in enumerate(scene.labels):
         fraction = float(seen[k] / alone[k]) if alone[k] else 0.0
         label = label_of.get(name)
-        records.append({"scene": index, "object": name, "visible": round(min(fraction, 1.0), 4),
-                        "label": label, "correct": label == name})
+        records.append({"scene": index, "family": family, "object": name,
+                        "visible": round(min(fraction, 1.0), 4), "gap": round(float(gaps[name]), 4),
+                        "label": label, "correct": label == name,
+                        "pick_error": None if name not in error_of else round(error_of[name], 4)})
     if details:
         return records, {"frame": frame, "cloud": cloud, "recognition": rec, "matches": matches}
     return records
 
 
 def run_clutter(scenes: int = 50, seed: int = 0, catalogue=None, model=None, workers: int = -1,
-                progress: bool = False, backend=None) -> list:
-    """All records of `scenes` scenes of the series `seed`, in scene order,
+                progress: bool = False, backend=None, family: str = "spread") -> list:
+    """All records of `scenes` scenes of the series `seed` of `family`
+    ('spread' or 'close'), in scene order,
     the scenes run on `backend` (a `scaleout.Backend`; default: `workers`
     joblib processes here)."""
     if not (isinstance(scenes, int) and scenes >= 1):
         raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
     backend = (backend or Backend(workers=workers)).validate()
     catalogue_path = worker_path(catalogue.path if isinstance(catalogue, Catalogue) else catalogue)
-    tasks = [(i, seed, catalogue_path, worker_path(model)) for i in range(scenes)]
+    check_family(family)
+    tasks = [(i, seed, catalogue_path, worker_path(model), False, family) for i in range(scenes)]
     with backend.session() as run:
         by_scene = dict(run(clutter_scene, tasks, desc="clutter", unit="scene", progress=progress))
     return [r for i in range(scenes) for r in by_scene[i]]
@@ -178,7 +254,7 @@ def true_grasp_axes(spec, quaternion):
 
 
 def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=None, assist: bool = False,
-                       params: PickParams = PickParams()) -> list:
+                       params: PickParams = PickParams(), family: str = "spread") -> list:
     """Scene `index` of the clutter series `seed` (the same scenes as
     `clutter_scene`), now with the PR2: objects on the robot's left go to
     the left (red) box, the others to the right (green). Returns one record
@@ -191,7 +267,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
     world = load_world(1)
     world.objects, world.name = [], f"clutter{index}"
     with build_scene(world, catalogue, settle=0.0) as scene:
-        placed, _ = fill_clutter(scene, catalogue, index, seed)
+        placed, _ = fill_clutter(scene, catalogue, index, seed, family)
         groups = {b.arm: b.group for b in world.boxes}
         poses = {n: scene.object_pose(n) for n in placed}
         boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}   # before the run
@@ -213,28 +289,32 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
                                                            width).quaternion, rng=np.random.default_rng(0)) is not None
                         for sign in (1.0, -1.0))
             row = rows.get(item.name)
-            records.append({"scene": index, "object": item.name, "recognised": row is not None,
+            records.append({"scene": index, "family": family, "object": item.name, "recognised": row is not None,
                             "pickable": bool(reach and width <= params.grasp.max_opening), "placed": bool(row and row["placed"]),
-                            "failure": row["failure"] if row else None})
+                            "failure": row["failure"] if row else None,
+                            "knocked_off": item.name in report["knocked_off"]})
     return records
 
 
 def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_path=None, assist: bool = False,
-                      workers: int = -1, progress: bool = False, backend=None) -> dict:
+                      workers: int = -1, progress: bool = False, backend=None, family: str = "spread") -> dict:
     """Pick-and-place on `scenes` clutter scenes of the series `seed` (run
     on `backend`, a `scaleout.Backend`; default: `workers` joblib processes);
     returns the records and the figure: of the objects recognised and
-    pickable, the fraction placed in the right box."""
+    pickable, the fraction placed in the right box; and how many objects
+    ended knocked off the table (judged from the physics)."""
     if not (isinstance(scenes, int) and scenes >= 1):
         raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
     backend = (backend or Backend(workers=workers)).validate()
     catalogue_path = worker_path(catalogue.path if isinstance(catalogue, Catalogue) else catalogue)
-    tasks = [(i, seed, catalogue_path, worker_path(model_path), assist) for i in range(scenes)]
+    check_family(family)
+    tasks = [(i, seed, catalogue_path, worker_path(model_path), assist, PickParams(), family) for i in range(scenes)]
     with backend.session() as run:
         by_scene = dict(run(clutter_pick_scene, tasks, desc="clutter picks", unit="scene", progress=progress))
     records = [r for i in range(scenes) for r in by_scene[i]]
     eligible = [r for r in records if r["recognised"] and r["pickable"]]
     placed = sum(r["placed"] for r in eligible)
-    return {"scenes": scenes, "seed": seed, "objects": len(records),
+    return {"scenes": scenes, "seed": seed, "family": family, "objects": len(records),
+            "knocked_off": sum(r["knocked_off"] for r in records),
             "recognised": sum(r["recognised"] for r in records), "pickable": len(eligible), "placed": placed,
             "rate": placed / len(eligible) if eligible else 0.0, "assist": assist, "records": records}
