@@ -13,7 +13,7 @@ from workbook.clutter import run_clutter_picks
 from workbook.errors import WorkbookError
 from workbook.failures import Failure, FailureKind
 from workbook.grasps import GraspParams, grasp_candidates, object_box
-from workbook.picker import Picker, PickParams, PickResult, inside_box
+from workbook.picker import Picker, PickParams, PickPlan, PickResult, inside_box
 from workbook.planning import Planner, voxelize
 from workbook.robot import FINGER_FRICTION, HOME
 from workbook.scene import build_scene
@@ -406,3 +406,65 @@ def test_the_plan_carries_its_transit_height_and_the_picker_keeps_no_plan_state(
     table_z = float(np.median(planned.perception.table.points[:, 2]))
     assert planned.transit == pytest.approx(max(params.transit_z, table_z + params.transit_above_table))
     assert planned.transit > 0.95                                    # the table (0.61 m) sets it, 0.35 m above it
+
+
+# -- clutter: neighbours, the pick list's order ---------------------------------------------------
+
+def test_a_neighbour_knocked_off_or_toppled_during_a_pick_is_that_picks_failure(monkeypatch):
+    # The first pick (biscuits) "knocks" soap2 onto the floor and lays soap on its side on the table: the
+    # physics then judges them (contacts, the objects' up axes), and the failure is the biscuits pick's.
+    real = Picker.pick_and_place
+
+    def clumsy(self, request, box, **kwargs):
+        result = real(self, request, box, **kwargs)
+        if request["object_name"] == "biscuits":
+            c = self.scene.client
+            pb.resetBasePositionAndOrientation(self.scene.bodies["soap2"], [1.2, 0.8, 0.1], [0, 0, 0, 1],
+                                               physicsClientId=c)
+            (x, y, _), _ = pb.getBasePositionAndOrientation(self.scene.bodies["soap"], physicsClientId=c)
+            pb.resetBasePositionAndOrientation(self.scene.bodies["soap"], [x, y, 0.66],
+                                               pb.getQuaternionFromEuler([np.pi / 2, 0, 0]), physicsClientId=c)
+            self.scene.step(1.0)
+        return result
+
+    monkeypatch.setattr(Picker, "pick_and_place", clumsy)
+    with build_scene(1) as scene:
+        report = run_scene(scene, params=PickParams(max_attempts=1))
+    rows = {r["object"]: r for r in report["rows"]}
+    biscuits = rows["biscuits"]
+    assert biscuits["placed"]                                    # its own object is in the box ...
+    assert [f.kind for f in biscuits["disturbed"]] == [FailureKind.KNOCKED_NEIGHBOUR, FailureKind.TOPPLED_NEIGHBOUR]
+    assert biscuits["failure"] == Failure(FailureKind.KNOCKED_NEIGHBOUR, "soap2")   # ... but the pick failed
+    assert str(biscuits["disturbed"][1]) == "toppled soap"
+    assert "soap2" in report["knocked_off"]
+    assert all(not r["disturbed"] for name, r in rows.items() if name != "biscuits")
+
+
+def test_undisturbed_picks_report_no_neighbour_and_keep_the_pick_lists_order(runs):
+    _, reports = runs
+    for report in reports.values():
+        assert all(row["disturbed"] == [] and not row["deferred"] for row in report["rows"])
+        assert report["reordered"] is False and report["order"] == [row["object"] for row in report["rows"]]
+
+
+def test_a_request_with_no_free_grasp_waits_for_the_next_one_and_the_report_says_so(monkeypatch):
+    # biscuits, first on world 1's list, finds no free grasp while soap stands on the table (as if soap
+    # hemmed it in); the robot picks soap and soap2 first, looks again, and then picks the biscuits
+    real = Picker.plan_pick
+
+    def hemmed_in(self, side, pick):
+        soap_down = self.scene.object_pose("soap")[0][2] > 0.55
+        near_biscuits = np.linalg.norm(np.asarray(pick)[:2] - self.scene.object_pose("biscuits")[0][:2]) < 0.05
+        if soap_down and near_biscuits:
+            return PickPlan(None, failure=Failure(FailureKind.NO_GRASP, "top: approach in collision"))
+        return real(self, side, pick)
+
+    monkeypatch.setattr(Picker, "plan_pick", hemmed_in)
+    with build_scene(1) as scene:
+        report = run_scene(scene)
+    rows = {r["object"]: r for r in report["rows"]}
+    assert [r["object"] for r in report["rows"]] == ["biscuits", "soap", "soap2"]   # rows in the pick list's order
+    assert report["reordered"] is True and report["order"] == ["soap", "soap2", "biscuits"]
+    assert rows["biscuits"]["deferred"] and rows["biscuits"]["placed"]
+    assert rows["biscuits"]["history"][0].kind is FailureKind.NO_GRASP and rows["biscuits"]["attempts"] == 2
+    assert report["placed_correctly"] == 3 and not rows["soap"]["deferred"]

@@ -28,6 +28,8 @@ class FailureKind(Enum):
     DROPPED = "dropped on the way"
     NOT_IN_BOX = "not in the box"                                # judged from the physics
     COUNTED_ELSEWHERE = "{detail} counted for another request"   # detail: the object's name
+    KNOCKED_NEIGHBOUR = "knocked {detail} off the table"         # detail: the neighbours' names (judged from the physics)
+    TOPPLED_NEIGHBOUR = "toppled {detail}"                       # detail: the neighbours' names (judged from the physics)
 
     @property
     def ends_request(self) -> bool:

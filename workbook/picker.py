@@ -107,6 +107,8 @@ class PickResult:
     failure: Failure | None = None
     assisted: bool = False
     history: list = field(default_factory=list)   # a Failure for each failed attempt
+    disturbed: list = field(default_factory=list)  # a Failure for each way the pick disturbed a neighbour (sorting)
+    deferred: bool = False                          # put after the requests behind it, for want of a free grasp
 
     def row(self) -> dict:
         return dict(self.__dict__)
@@ -241,10 +243,10 @@ class Picker:
             out.failure = Failure(FailureKind.NO_PATH_TO_OBJECT)
         return out
 
-    def pick_and_place(self, request: dict, box, *, judge: str | None = None) -> PickResult:
+    def pick_and_place(self, request: dict, box, *, judge: str | None = None, attempts: int | None = None) -> PickResult:
         """Execute one request (as `recognition.load_requests` gives it): find
         its cluster near the pick pose, grasp, lift, carry, release into `box`
-        (a worlds.DropBox). Tries up to `params.max_attempts` times, each from
+        (a worlds.DropBox). Tries up to `attempts` (default `params.max_attempts`) times, each from
         a fresh view; never raises for a failed grasp, reports it. The robot
         acts on what it sees and feels (the cloud, finger contacts, the
         gripper's opening); `judge`, the true object's name, is used only to
@@ -254,7 +256,7 @@ class Picker:
         result = PickResult(object=name, arm=side, assisted=self.assist)
         pick = np.asarray(request["pick"], float)
         judged = judge if judge in self.scene.bodies else None
-        for attempt in range(1, self.params.max_attempts + 1):
+        for attempt in range(1, (attempts or self.params.max_attempts) + 1):
             result.attempts = attempt
             planned = self.plan_pick(side, pick)
             if planned.failure is not None:

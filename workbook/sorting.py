@@ -63,22 +63,81 @@ def _request_entries(requests: dict, world, out_dir) -> tuple:
                   for r in requests["object_list"]]
 
 
-def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, pick_list, progress: bool) -> list:
-    """Pick and place every request entry with its arm: a list of (PickResult,
-    the true name of the cluster nearest its pick pose, that object's right box)."""
+TOPPLE_ANGLE = np.radians(45.0)   # a neighbour whose own up axis turns more than this during a pick has toppled
+
+
+def _ups(scene) -> dict:
+    """name -> (3,) each object's own z axis in the world frame, from the physics."""
+    return {n: np.array(pb.getMatrixFromQuaternion(scene.object_pose(n)[1])).reshape(3, 3)[:, 2] for n in scene.bodies}
+
+
+def disturbed(scene, resting: set, ups: dict, picked, params: PickParams = PickParams()) -> list:
+    """What a pick did to the neighbours of `picked` (the true name of the
+    object it was for), judged from the physics right after it: failures
+    (`failures.Failure`) for the objects that rested on a table before it
+    (`resting`, see `on_tables`) and now rest on none and lie in no box
+    (KNOCKED_NEIGHBOUR), then for those still on it whose own up axis
+    turned by more than TOPPLE_ANGLE from `ups` (name -> (3,), see `_ups`)
+    (TOPPLED_NEIGHBOUR). Empty when none was disturbed."""
+    knocked = sorted((set(knocked_off(scene, params)) & resting) - {picked})
+    now = _ups(scene)
+    on = set(on_tables(scene, params))
+    toppled = sorted(n for n in (on & resting) - {picked}
+                     if np.arccos(np.clip(now[n] @ ups[n], -1.0, 1.0)) > TOPPLE_ANGLE)
+    return ([Failure(FailureKind.KNOCKED_NEIGHBOUR, ", ".join(knocked))] if knocked else []) + \
+        ([Failure(FailureKind.TOPPLED_NEIGHBOUR, ", ".join(toppled))] if toppled else [])
+
+
+def _pick_watched(scene, picker: Picker, entry, box, true_name, attempts: int):
+    """One request picked with at most `attempts` attempts, its neighbours
+    watched (see `disturbed`): the PickResult, with `disturbed` filled in."""
+    resting, ups = set(on_tables(scene, picker.params)), _ups(scene)
+    r = picker.pick_and_place(entry, box, judge=true_name, attempts=attempts)
+    r.disturbed = disturbed(scene, resting, ups, true_name, picker.params)
+    return r
+
+
+def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, pick_list, progress: bool) -> tuple:
+    """Pick and place every request entry with its arm. The pick list's
+    order is a preference: a request that finds no free grasp (NO_GRASP) on
+    its first attempt while others wait is put after them, and tried again
+    (from a fresh view, with the attempts it has left) once they are done;
+    each request is put back at most once, so the run is bounded by counts.
+    Returns (a list, in the entries' order, of (PickResult, the true name of
+    the cluster nearest its pick pose, that object's right box), the order
+    the requests were carried out in (their indices))."""
     world = scene.world
     boxes_by_arm = {b.arm: b for b in world.boxes}
     group_box = {b.group: b for b in world.boxes}
     groups = {item.name: item.group for item in pick_list.items}
-    rows = []
-    for entry in (tqdm(entries, desc=f"world {world.name}", unit="object") if progress else entries):
+    attempts = picker.params.max_attempts
+    queue, first, done, order = list(range(len(entries))), {}, {}, []
+    bar = tqdm(total=len(entries), desc=f"world {world.name}", unit="object") if progress else None
+    while queue:
+        i = queue.pop(0)
+        entry = entries[i]
         k = int(np.argmin(np.linalg.norm(rec.centroids - entry["pick"], axis=1)))
         true_name = truth[k]
-        right_box = group_box.get(groups.get(true_name))
-        r = picker.pick_and_place(entry, boxes_by_arm[entry["arm_name"]], judge=true_name)
+        defer = i not in first and bool(queue) and attempts >= 2
+        left = 1 if defer else attempts - (first[i].attempts if i in first else 0)
+        r = _pick_watched(scene, picker, entry, boxes_by_arm[entry["arm_name"]], true_name, left)
+        if defer and r.failure is not None and r.failure.kind is FailureKind.NO_GRASP:
+            first[i] = r
+            queue.append(i)
+            continue
+        if i in first:      # the second go: one request, all its attempts
+            r.attempts += first[i].attempts
+            r.history = first[i].history + r.history
+            r.disturbed = first[i].disturbed + r.disturbed
+            r.deferred = True
         r.label_correct = true_name == entry["object_name"]
-        rows.append((r, true_name, right_box))
-    return rows
+        done[i] = (r, true_name, group_box.get(groups.get(true_name)))
+        order.append(i)
+        if bar is not None:
+            bar.update()
+    if bar is not None:
+        bar.close()
+    return [done[i] for i in range(len(entries))], order
 
 
 def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: bool = False,
@@ -100,7 +159,7 @@ def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: 
     out_file, entries = _request_entries(requests, world, out_dir)
     picker = Picker(scene, seed=seed, assist=assist, params=params)
     try:
-        rows = _execute_requests(scene, picker, entries, rec, truth, pick_list, progress)
+        rows, order = _execute_requests(scene, picker, entries, rec, truth, pick_list, progress)
     finally:
         picker.close()
     # Judged once everything has come to rest: each object inside the box of its true group, once.
@@ -118,6 +177,7 @@ def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: 
                                            if c["object"] in distractors and c["label"] != UNKNOWN),
             "requests_file": None if out_file is None else str(out_file),
             "rows": rows, "not_found": requests["not_found"],
+            "order": [rows[i]["object"] for i in order], "reordered": order != sorted(order),
             "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
             "knocked_off": knocked, "on_tables": on_tables(scene, params), "settle_steps": settled,
             "max_penetration_m": round(picker.monitor.penetration, 4),
@@ -174,6 +234,10 @@ def judge_run(scene, results, params: PickParams = PickParams()) -> tuple:
             row["failure"] = Failure(FailureKind.COUNTED_ELSEWHERE, true_name)
         elif row["failure"] is None:
             row["failure"] = Failure(FailureKind.NOT_IN_BOX)
+        if row["disturbed"]:            # a pick that knocked off or toppled a neighbour failed, wherever its object is
+            if row["failure"] is not None:
+                row["history"] = row["history"] + [row["failure"]]
+            row["failure"] = row["disturbed"][0]
         rows[i] = row
     return rows, steps
 
