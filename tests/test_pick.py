@@ -12,13 +12,14 @@ from workbook import quick
 from workbook.clutter import run_clutter_picks
 from workbook.errors import WorkbookError
 from workbook.failures import Failure, FailureKind
-from workbook.grasps import GraspParams, grasp_candidates, object_box
+from workbook import picker as picker_module
+from workbook.grasps import GraspParams, clutter_candidates, grasp_candidates, grasp_clear, object_box
 from workbook.picker import Picker, PickParams, PickPlan, PickResult, inside_box
 from workbook.planning import Planner, voxelize
 from workbook.robot import FINGER_FRICTION, HOME
 from workbook.scene import build_scene
 from workbook.sorting import judge_run, knocked_off, on_tables, run_scene, run_world
-from workbook.worlds import load_world
+from workbook.worlds import PickItem, PickList, Placement, load_world
 
 
 def box_points(centre, size, yaw, n=4000, seed=0):
@@ -468,3 +469,55 @@ def test_a_request_with_no_free_grasp_waits_for_the_next_one_and_the_report_says
     assert rows["biscuits"]["deferred"] and rows["biscuits"]["placed"]
     assert rows["biscuits"]["history"][0].kind is FailureKind.NO_GRASP and rows["biscuits"]["attempts"] == 2
     assert report["placed_correctly"] == 3 and not rows["soap"]["deferred"]
+
+
+def between_neighbours_world():
+    """World 1's table with the sticky notes (4.3 cm along x, 5.5 cm along y) between soap2 in front and the
+    glue behind, 1.4 cm from each (a close-family gap, just over the Euclidean clustering's 1.25 cm)."""
+    world = load_world(1)
+    world.objects = [Placement("sticky_notes", (0.56, 0.0, 0.61, -0.68, 0.0, 0.0)),     # its catalogue yaw undone
+                     Placement("soap2", (0.56 - 0.0215 - 0.014 - 0.02, 0.0, 0.61, np.pi / 2 + 1.0, 0.0, 0.0)),
+                     Placement("glue", (0.56 + 0.0215 + 0.014 + 0.016, 0.0, 0.61, 0.0, 0.0, 0.0))]
+    world.name = "between"
+    return world
+
+
+def test_a_grasp_between_two_close_neighbours_is_found_free_and_the_object_placed(monkeypatch):
+    pick_list = PickList(1, [PickItem("sticky_notes", "green")], path=None)
+    with build_scene(between_neighbours_world()) as scene:
+        picker = Picker(scene)
+        try:
+            planned = picker.plan_pick("right", scene.object_pose("sticky_notes")[0] + [0, 0, 0.06])
+        finally:
+            picker.close()
+        report = run_scene(scene, pick_list=pick_list)
+    assert planned.failure is None and planned.grasp.kind == "top"
+    closing = planned.grasp.rotation[:, 1]
+    assert abs(closing[0]) < 0.5            # it closes across y, where there is room, not towards the neighbours
+    row = report["rows"][0]
+    assert row["placed"] and row["attempts"] == 1 and row["disturbed"] == [] and report["knocked_off"] == []
+    # the grasps of before (the box's two axes and the side) find none: every one ends in collision
+    monkeypatch.setattr(picker_module, "clutter_candidates", lambda *a, **k: [])
+    with build_scene(between_neighbours_world()) as scene:
+        picker = Picker(scene)
+        try:
+            before = picker.plan_pick("right", scene.object_pose("sticky_notes")[0] + [0, 0, 0.06])
+        finally:
+            picker.close()
+    assert before.failure is not None and before.failure.kind is FailureKind.NO_GRASP
+    assert "collision" in before.failure.detail or "neighbour" in before.failure.detail
+
+
+def test_grasp_clear_sees_a_neighbour_beside_the_pads_or_under_the_palm_and_not_one_beyond():
+    box = object_box(box_points(np.array([0.6, 0.0, 0.66]), np.array([0.05, 0.04, 0.1]), 0.0))
+    grasp = [g for g in grasp_candidates(box, 0.61) if g.kind == "top"][0]
+    closing, opening = grasp.rotation[:, 1], GraspParams().opening(grasp.width)
+    at_pad = grasp.position + (opening / 2 + 0.005) * closing
+    assert not grasp_clear(grasp, at_pad[None], opening, 0.1)
+    assert not grasp_clear(grasp, (at_pad + [0, 0, 0.08])[None], opening, 0.1)     # where the pad passes on the way down
+    assert grasp_clear(grasp, (grasp.position + (opening / 2 + 0.03) * closing)[None], opening, 0.1)
+    assert grasp_clear(grasp, np.zeros((0, 3)), opening, 0.1)
+    more = clutter_candidates(box, 0.61, np.array([0.0, -0.2, 1.0]))
+    spans = [g.width for g in more if g.kind == "top"]
+    assert min(spans) == pytest.approx(box.extents[1], abs=1e-9) and max(spans) <= GraspParams().max_opening
+    assert {g.kind for g in more} == {"top", "side"}

@@ -2,6 +2,8 @@
 
     box = object_box(cluster.points)                    # upright bounding box, world frame
     grasps = grasp_candidates(box, table_z, shoulder)   # best first: from above, then from the side
+    more = clutter_candidates(box, table_z, shoulder)   # among neighbours: other turns, heights, sides
+    free = [g for g in grasps + more if grasp_clear(g, neighbour_points, opening, pre_grasp)]
 
 `GraspParams` holds the few lengths that shape the grasps (metres).
 """
@@ -13,7 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .errors import WorkbookError
-from .robot_model import FINGER_PAD
+from .robot_model import FINGER_PAD, TOOL_OFFSET
 
 
 def check_at_least(params, name: str, low: float, expected: str):
@@ -36,6 +38,11 @@ class GraspParams:
         the object's end at which the off-centre top grasps close.
     pad_half_length: metres kept between an off-middle grasp point and the object's end.
     top_slice: metres below a cluster's top whose points measure its footprint.
+    yaw_step: degrees between the closing directions tried from above in clutter
+        (`clutter_candidates`), each kept if the footprint's span across it fits.
+    extra_depths: metres below the top of the further heights tried from above in clutter.
+    clear_margin: metres the fingers and palm, swept from the pre-grasp in, keep
+        from a neighbour's points (`grasp_clear`).
     """
 
     depth: float = 0.03
@@ -45,10 +52,18 @@ class GraspParams:
     off_centre: float = 0.6
     pad_half_length: float = 0.035
     top_slice: float = 0.015
+    yaw_step: float = 15.0
+    extra_depths: tuple = (0.015, 0.05)
+    clear_margin: float = 0.004
 
     def __post_init__(self):
-        for name in ("depth", "finger_clearance", "max_opening", "preshape", "pad_half_length", "top_slice"):
+        for name in ("depth", "finger_clearance", "max_opening", "preshape", "pad_half_length", "top_slice",
+                     "clear_margin"):
             check_at_least(self, name, 0.0, "a length >= 0 m")
+        check_at_least(self, "yaw_step", 1.0, "an angle >= 1 degree")
+        if not isinstance(self.extra_depths, tuple) or not all(
+                isinstance(d, (int, float)) and not isinstance(d, bool) and d >= 0 for d in self.extra_depths):
+            raise WorkbookError(f"expected a tuple of lengths >= 0 m, got {self.extra_depths!r}", field="extra_depths")
         check_at_least(self, "off_centre", 0.0, "a share from 0 to 1")
         if self.off_centre > 1:
             raise WorkbookError(f"expected a share from 0 to 1, got {self.off_centre!r}", field="off_centre")
@@ -170,3 +185,67 @@ def side_grasp(box: ObjectBox, table_z: float, shoulder=None, params: GraspParam
         rot = tool_frame(approach, -short_axis)
     inset = max(0.0, box.extents[0] / 2 - FINGER_PAD[0] / 2)
     return Grasp("side", np.array([box.centre[0], box.centre[1], z]) - inset * approach, rot, box.extents[1])
+
+
+PALM = (0.05, 0.12, 0.04)   # the gripper link's box (along the approach, closing, up), metres: see robot_model
+
+
+def clutter_candidates(box: ObjectBox, table_z: float, shoulder=None, params: GraspParams = GraspParams()) -> list:
+    """Further grasps for an object among close neighbours, after
+    `grasp_candidates`'s: from above, closing across every direction
+    `params.yaw_step` degrees apart whose span of the footprint (its long
+    and short extents projected on it) fits the open gripper, narrowest
+    first, at the usual depth and at each of `params.extra_depths`, both
+    ways round; then from the side, approaching horizontally along either
+    horizontal axis of the box and from either end, closing across the
+    other, wherever that fits, except straight back towards the robot
+    (`shoulder` (3,) m). Which of them is free is for `grasp_clear` and the
+    planner to say."""
+    long_axis, short_axis = (np.array([*a, 0.0]) for a in box.axes)
+    length, width = box.extents[0], box.extents[1]
+    yaws = np.radians(np.arange(0.0, 180.0, params.yaw_step))
+    spans = length * np.abs(np.cos(yaws)) + width * np.abs(np.sin(yaws))
+    out = []
+    for depth in (params.depth, *params.extra_depths):
+        z = max(box.top - depth, table_z + params.finger_clearance)
+        centre = np.array([box.centre[0], box.centre[1], z])
+        for k in np.argsort(spans, kind="stable"):
+            if spans[k] > params.max_opening:
+                continue
+            closing = np.cos(yaws[k]) * long_axis + np.sin(yaws[k]) * short_axis
+            out += [Grasp("top", centre, tool_frame([0, 0, -1], sign * closing), float(spans[k])) for sign in (1.0, -1.0)]
+    toward = box.centre[:2] - (np.asarray(shoulder[:2]) if shoulder is not None else np.zeros(2))
+    toward = toward / max(np.linalg.norm(toward), 1e-9)
+    z = max(box.bottom + min(box.extents[2] / 2, 0.05), table_z + params.finger_clearance)
+    for along, across, reach, span in ((long_axis, short_axis, length, width), (short_axis, long_axis, width, length)):
+        if span > params.max_opening:
+            continue
+        for approach in (along, -along):
+            if approach[:2] @ toward < -0.3:      # the hand would come back at the robot
+                continue
+            rot = tool_frame(approach, across)
+            if rot[2, 2] < 0:                     # the hand's back up
+                rot = tool_frame(approach, -across)
+            inset = max(0.0, reach / 2 - FINGER_PAD[0] / 2)
+            out.append(Grasp("side", np.array([box.centre[0], box.centre[1], z]) - inset * approach, rot, float(span)))
+    return out
+
+
+def grasp_clear(grasp: Grasp, points: np.ndarray, opening: float, pre_grasp: float, margin: float = 0.004) -> bool:
+    """Whether the two finger pads, open `opening` m apart (with the room
+    between them), and the palm, swept along the approach from `pre_grasp` m
+    back to the `grasp`, stay `margin` m clear of every one of `points`
+    (N, 3) m, world frame (the neighbours' points, never the target's).
+    Vectorised: the points in the tool frame against two boxes."""
+    points = np.asarray(points, float).reshape(-1, 3)
+    if len(points) == 0:
+        return True
+    local = (points - grasp.position) @ grasp.rotation        # (N, 3): along the approach, closing, up
+    length, thick, height = FINGER_PAD
+    x_lo, x_hi = -pre_grasp - length / 2 - margin, length / 2 + margin
+    pad = (local[:, 0] >= x_lo) & (local[:, 0] <= x_hi) & (np.abs(local[:, 2]) <= height / 2 + margin) \
+        & (np.abs(local[:, 1]) <= opening / 2 + thick + margin)      # the pads, and a neighbour caught between them
+    palm_x = -TOOL_OFFSET
+    palm = (local[:, 0] >= palm_x - PALM[0] / 2 - pre_grasp - margin) & (local[:, 0] <= palm_x + PALM[0] / 2 + margin) \
+        & (np.abs(local[:, 1]) <= PALM[1] / 2 + margin) & (np.abs(local[:, 2]) <= PALM[2] / 2 + margin)
+    return not bool(np.any(pad | palm))

@@ -21,7 +21,8 @@ import pybullet as pb
 from .camera import Camera, frame_to_cloud
 from .errors import WorkbookError
 from .failures import Failure, FailureKind
-from .grasps import Grasp, GraspParams, ObjectBox, check_at_least, grasp_candidates, object_box
+from .grasps import (Grasp, GraspParams, ObjectBox, check_at_least, clutter_candidates, grasp_candidates, grasp_clear,
+                     object_box)
 from .motions import ArmMotions
 from .perception import perceive
 from .planning import Held, Planner, perception_map
@@ -47,6 +48,8 @@ class PickParams:
     plan_iterations: RRT-Connect samples of one search (count; see `Planner.plan`;
         the worlds' picks need at most about 250).
     ik_tries: IK solutions tried for each grasp's pre-grasp (count).
+    max_grasps: grasps planned at most for one attempt, the free ones best first (count;
+        see `Picker.candidates`).
     release_searches: carry paths planned in the search for a way into the box,
         over all places and turns (count; the worlds' picks need one).
     settle_steps, settle_max_steps: simulated steps (of scene.TIME_STEP) the
@@ -68,6 +71,7 @@ class PickParams:
     plan_iterations: int = 1000
     ik_tries: int = 3
     release_searches: int = 4
+    max_grasps: int = 16
     settle_steps: int = 240
     settle_max_steps: int = 2400
     rest_speed: float = 0.005
@@ -80,7 +84,7 @@ class PickParams:
         for name in ("pre_grasp", "lift", "close_margin", "place_clearance", "transit_z", "transit_above_table",
                      "rest_speed", "rest_spin", "contact_distance"):
             check_at_least(self, name, 0.0, "a number >= 0")
-        for name in ("max_attempts", "plan_iterations", "ik_tries", "release_searches", "settle_steps",
+        for name in ("max_attempts", "plan_iterations", "ik_tries", "release_searches", "max_grasps", "settle_steps",
                      "settle_max_steps"):
             value = getattr(self, name)
             if not (isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= 1):
@@ -219,13 +223,16 @@ class Picker:
         table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
         transit = max(self.params.transit_z, table_z + self.params.transit_above_table)
         self.planner.sync(self.robot)
-        self.planner.set_map(*perception_map(perception, self.planner.voxel))
+        self.planner.set_map(*perception_map(perception, self.planner.voxel, target=target))
         self.planner.hold(None)
         mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
         shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
         out = PickPlan(perception, target, perception.centroids[target], box_obj, transit=transit)
         reasons = []
-        for grasp in grasp_candidates(box_obj, table_z, shoulder, self.params.grasp):
+        grasps, made = self.candidates(perception, target, box_obj, table_z, shoulder)
+        if made and not grasps:
+            reasons.append("every grasp: fingers or palm against a neighbour")
+        for grasp in grasps:
             self.planner.robot.set_fingers(side, self.params.grasp.opening(grasp.width))   # the hand pre-shaped
             plan, reason = self.motions.plan_grasp(side, grasp, transit, ignore=mine)
             if plan is not None:
@@ -242,6 +249,23 @@ class Picker:
         if out.path is None:
             out.failure = Failure(FailureKind.NO_PATH_TO_OBJECT)
         return out
+
+    def candidates(self, perception, target: int, box_obj: ObjectBox, table_z: float, shoulder) -> list:
+        """The grasps worth planning for cluster `target`, best first, at most
+        `params.max_grasps` (a count), and how many there were before the
+        check: `grasp_candidates`, then
+        `clutter_candidates`, each kept only if its fingers and palm, swept
+        in from the pre-grasp, stay clear of the other clusters' points
+        (`grasp_clear`). Units: metres, world frame."""
+        g = self.params.grasp
+        centre = perception.centroids[target]
+        others = [c.points for k, c in enumerate(perception.clusters)
+                  if k != target and np.linalg.norm(perception.centroids[k] - centre) < 0.3]
+        points = np.concatenate(others) if others else np.zeros((0, 3))
+        all_grasps = grasp_candidates(box_obj, table_z, shoulder, g) + clutter_candidates(box_obj, table_z, shoulder, g)
+        free = [grasp for grasp in all_grasps
+                if grasp_clear(grasp, points, g.opening(grasp.width), self.params.pre_grasp, g.clear_margin)]
+        return free[:self.params.max_grasps], len(all_grasps)
 
     def pick_and_place(self, request: dict, box, *, judge: str | None = None, attempts: int | None = None) -> PickResult:
         """Execute one request (as `recognition.load_requests` gives it): find

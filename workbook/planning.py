@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from .robot import Robot
@@ -31,6 +32,8 @@ from .scene import drop_box_body, table_body
 from .transforms import make_transform
 
 VOXEL = 0.02            # collision map voxel edge, metres
+FINE_VOXEL = 0.01       # the voxel edge of the target's close neighbours, metres (see perception_map)
+NEAR_TARGET = 0.05      # metres: a cluster this close to the target is a close neighbour
 COMPOUND_LIMIT = 16     # boxes per PyBullet compound shape (it keeps no more)
 MARGIN = 0.015          # clearance demanded from obstacles, metres
 CHECK_STEP = 0.02       # largest joint change between checked configurations on a path, rad (about 2 cm at the fingers)
@@ -72,13 +75,18 @@ def voxel_runs(centres: np.ndarray, size: float = VOXEL):
     return (lo + hi) / 2, (hi - lo) / 2
 
 
-def perception_map(result, voxel: float = VOXEL):
+def perception_map(result, voxel: float = VOXEL, target: int | None = None, fine: float = FINE_VOXEL,
+                   near: float = NEAR_TARGET):
     """The collision map's input from a perception.PerceptionResult: ({'table':
     its RANSAC inliers laid on the fitted plane, 'cluster:k': each cluster's
-    points}, {'table': a grid corner on the plane}) for `Planner.set_map`, so
-    the table's voxels fill the layer just under its surface. Points (N, 3)
-    metres, world frame; `voxel` the map's voxel edge (m)."""
-    clouds, origins = {}, {}
+    points}, {'table': a grid corner on the plane}, {'cluster:k': a voxel edge
+    of its own}) for `Planner.set_map`, so the table's voxels fill the layer
+    just under its surface. With a `target` cluster (the one being picked),
+    every cluster that comes within `near` m of it gets voxels of edge `fine`
+    (m), so that a neighbour a centimetre away does not fill the gap the
+    fingers go into; the others keep `voxel`. Points (N, 3) metres, world
+    frame; `voxel` the map's voxel edge (m)."""
+    clouds, origins, sizes = {}, {}, {}
     if result.table is not None and len(result.table.points):
         pts = result.table.points.copy()
         a, b, c, d = result.plane
@@ -86,9 +94,12 @@ def perception_map(result, voxel: float = VOXEL):
         pts[:, 2] = surface - voxel / 2
         clouds["table"] = pts
         origins["table"] = (0.0, 0.0, float(np.median(surface)) - voxel)
+    tree = cKDTree(result.clusters[target].points) if target is not None else None
     for k, cluster in enumerate(result.clusters):
         clouds[f"cluster:{k}"] = cluster.points
-    return clouds, origins
+        if tree is not None and k != target and np.isfinite(tree.query(cluster.points, distance_upper_bound=near)[0]).any():
+            sizes[f"cluster:{k}"] = fine
+    return clouds, origins, sizes
 
 
 @dataclass
@@ -131,11 +142,12 @@ class Planner:
         self.close()
 
     # -- the collision map ----------------------------------------------------------------------
-    def set_map(self, clouds: dict, origins: dict | None = None):
+    def set_map(self, clouds: dict, origins: dict | None = None, sizes: dict | None = None):
         """Replace the collision map: `clouds` maps a name (an object, or
         'table') to its (N, 3) points (metres, world frame); `origins` may
         give a name its own grid corner (3,) (the table's, so that its voxels
-        end at its surface, not up to a voxel above it). Each becomes
+        end at its surface, not up to a voxel above it), `sizes` a voxel edge
+        (m) of its own (default the planner's `voxel`). Each becomes
         static bodies of occupied voxels, merged into boxes along x (see
         `voxel_runs`) and packed 16 to a body, the most a PyBullet compound
         shape holds (`createCollisionShapeArray` silently keeps only 16)."""
@@ -145,9 +157,10 @@ class Planner:
                 self._aabbs.pop(body, None)
         self.map_bodies, self.map_voxels = {}, {}
         for name, points in clouds.items():
-            centres = voxelize(points, self.voxel, (origins or {}).get(name, (0.0, 0.0, 0.0)))
+            size = (sizes or {}).get(name, self.voxel)
+            centres = voxelize(points, size, (origins or {}).get(name, (0.0, 0.0, 0.0)))
             self.map_voxels[name] = centres
-            boxes_c, boxes_h = voxel_runs(centres, self.voxel)
+            boxes_c, boxes_h = voxel_runs(centres, size)
             bodies = []
             for i in range(0, len(boxes_c), COMPOUND_LIMIT):
                 c, h = boxes_c[i:i + COMPOUND_LIMIT], boxes_h[i:i + COMPOUND_LIMIT]
