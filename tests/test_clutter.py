@@ -6,7 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from workbook.clutter import CLEARANCE, CLOSE_GAPS, accuracy_by_visibility, clutter_scene, run_clutter
+from workbook.cli_args import CLUTTER_FAMILIES
+from workbook.clutter import CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene, run_clutter
 from workbook.errors import WorkbookError
 
 
@@ -73,3 +74,7 @@ def test_clutter_refuses_an_unknown_family_and_the_cli_reports_the_family(tmp_pa
     proc = subprocess.run([sys.executable, "-m", "workbook", "run", "--family", "close", "--json"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "--family" in proc.stderr and proc.stdout == ""
+
+
+def test_the_command_lines_families_are_the_clutter_series_families():
+    assert CLUTTER_FAMILIES == FAMILIES == ("spread", "close")
