@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from workbook.cli_args import CLUTTER_FAMILIES
-from workbook.clutter import CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene, run_clutter
+from workbook.clutter import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
+                              pick_pose_accuracy, run_clutter)
 from workbook.errors import WorkbookError
 
 
@@ -27,14 +28,29 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-def test_the_readme_figure_96_percent_of_273_well_visible_objects_labelled_correctly():
+def test_the_spread_series_0_labels_265_of_its_273_well_visible_objects_not_worse_than_the_96_percent_before():
     scenes = 50  # the README's series 0; about 10 s on two cores, so quick mode runs it too
     records = run_clutter(scenes, seed=0)
     well_visible = accuracy_by_visibility(records)[-1]
     assert well_visible["summary"] and well_visible["from"] == 0.5   # at least half visible
-    assert (well_visible["correct"], well_visible["objects"]) == (262, 273), well_visible
-    assert f"{well_visible['accuracy']:.1%}" == "96.0%"
+    # 262 of 273 (96.0%) with Euclidean clustering; 265 (97.1%) with the edge-aware segmentation (s16)
+    assert (well_visible["correct"], well_visible["objects"]) == (265, 273), well_visible
+    assert well_visible["accuracy"] >= 0.960
     assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
+    pick = pick_pose_accuracy(records)
+    assert (pick["within"], pick["objects"]) == (264, 265)
+
+
+def test_the_close_family_slice_of_10_scenes_as_measured():
+    # The CI slice of the close family (the 50-scene figure: `clutter --scenes 50 --family close`).
+    # Measured with the edge-aware segmentation (s16): 57 of the 61 objects at least half visible are
+    # labelled right (93.4%, short of the 95%: 'unknown' labels and objects without a cluster of
+    # their own), and 54 of those 57 have their pick pose within 2 cm.
+    records = run_clutter(10, seed=0, family="close")
+    well_visible = accuracy_by_visibility(records)[-1]
+    assert (well_visible["correct"], well_visible["objects"]) == (57, 61), well_visible
+    pick = pick_pose_accuracy(records)
+    assert (pick["within"], pick["objects"]) == (54, 57)
 
 
 def test_clutter_cli(tmp_path):

@@ -10,7 +10,7 @@ from .camera import Camera, frame_to_cloud
 from .catalogue import load_catalogue
 from .classifier import DEFAULT_MODEL, load_model
 from .cli_common import backend, table
-from .clutter import accuracy_by_visibility, run_clutter
+from .clutter import accuracy_by_visibility, pick_pose_accuracy, run_clutter
 from .perception import match_clusters
 from .plots import save_figure
 from .plots_recognition import plot_visibility
@@ -71,6 +71,7 @@ def cmd_clutter(args) -> dict:
     records = run_clutter(args.scenes, args.seed, args.catalogue, args.model, progress=not args.json,
                           backend=backend(args), family=args.family)
     rows = accuracy_by_visibility(records)
+    pick = pick_pose_accuracy(records)
     seconds = time.perf_counter() - t0
     if args.png:
         fig = plot_visibility(records, rows)
@@ -80,6 +81,9 @@ def cmd_clutter(args) -> dict:
         print(table([[f"{100 * r['from']:.0f}-{100 * r['to']:.0f}%" + (" (all at least 50%)" if r.get("summary") else ""),
                       r["objects"], r["correct"], "-" if r["accuracy"] is None else f"{r['accuracy']:.1%}"]
                      for r in rows], ["visible", "objects", "labelled correctly", "accuracy"]))
+        if pick["objects"]:
+            print(f"pick pose within 2 cm of the visible points' centre: {pick['within']} of the {pick['objects']} "
+                  f"objects at least 50% visible and labelled right ({pick['share']:.1%})")
         print(f"{args.scenes} {args.family} scenes of series {args.seed}, {len(records)} objects, in {seconds:.0f} s"
               + (f"; plot in {args.png}" if args.png else ""))
-    return {"scenes": args.scenes, "seed": args.seed, "family": args.family, "rows": rows, "records": records, "seconds": round(seconds, 1)}
+    return {"scenes": args.scenes, "seed": args.seed, "family": args.family, "rows": rows, "pick_pose": pick, "records": records, "seconds": round(seconds, 1)}

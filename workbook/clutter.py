@@ -235,6 +235,16 @@ def accuracy_by_visibility(records, bins=VISIBILITY_BINS) -> list:
     return rows
 
 
+def pick_pose_accuracy(records, tolerance: float = 0.02, visible: float = 0.5) -> dict:
+    """Of the objects at least `visible` visible and labelled right, how many
+    have a pick pose (the labelled cluster's centroid) within `tolerance` m of
+    the centre of their visible points: {objects, within, share}."""
+    right = [r for r in records if r["visible"] >= visible and r["correct"]]
+    within = sum(r["pick_error"] is not None and r["pick_error"] <= tolerance for r in right)
+    return {"objects": len(right), "within": within, "share": within / len(right) if right else None,
+            "tolerance": tolerance}
+
+
 def true_grasp_axes(spec, quaternion):
     """(narrow horizontal width (m), its direction (3,)) of an object in the
     pose `quaternion`: a mesh's from its own vertices (`footprint`, whatever

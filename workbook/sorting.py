@@ -102,7 +102,8 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
     order is a preference: a request that finds no free grasp (NO_GRASP) on
     its first attempt while others wait is put after them, and tried again
     (from a fresh view, with the attempts it has left) once they are done;
-    each request is put back at most once, so the run is bounded by counts.
+    a first attempt that fails otherwise goes on at once with the rest. Each
+    request is put back at most once, so the run is bounded by counts.
     Returns (a list, in the entries' order, of (PickResult, the true name of
     the cluster nearest its pick pose, that object's right box), the order
     the requests were carried out in (their indices))."""
@@ -111,7 +112,7 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
     group_box = {b.group: b for b in world.boxes}
     groups = {item.name: item.group for item in pick_list.items}
     attempts = picker.params.max_attempts
-    queue, first, done, order = list(range(len(entries))), {}, {}, []
+    queue, first, done, order, waited = list(range(len(entries))), {}, {}, [], set()
     bar = tqdm(total=len(entries), desc=f"world {world.name}", unit="object") if progress else None
     while queue:
         i = queue.pop(0)
@@ -120,16 +121,21 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
         true_name = truth[k]
         defer = i not in first and bool(queue) and attempts >= 2
         left = 1 if defer else attempts - (first[i].attempts if i in first else 0)
-        r = _pick_watched(scene, picker, entry, boxes_by_arm[entry["arm_name"]], true_name, left)
-        if defer and r.failure is not None and r.failure.kind is FailureKind.NO_GRASP:
+        box = boxes_by_arm[entry["arm_name"]]
+        r = _pick_watched(scene, picker, entry, box, true_name, left)
+        if defer and r.failure is not None and not r.failure.kind.ends_request:
             first[i] = r
-            queue.append(i)
-            continue
-        if i in first:      # the second go: one request, all its attempts
+            if r.failure.kind is FailureKind.NO_GRASP:      # no free grasp: wait behind the others
+                queue.append(i)
+                waited.add(i)
+                continue
+            r = _pick_watched(scene, picker, entry, box, true_name, attempts - 1)   # anything else: at once
+        if i in first:      # one request, all its attempts
             r.attempts += first[i].attempts
+            r.seconds = round(r.seconds + first[i].seconds, 2)
             r.history = first[i].history + r.history
             r.disturbed = first[i].disturbed + r.disturbed
-            r.deferred = True
+            r.deferred = i in waited
         r.label_correct = true_name == entry["object_name"]
         done[i] = (r, true_name, group_box.get(groups.get(true_name)))
         order.append(i)
