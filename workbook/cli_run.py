@@ -45,7 +45,8 @@ def cmd_run(args) -> dict:
             print(f"{args.clutter} {args.family} clutter scenes of series {args.seed}: {summary['placed']} of "
                   f"{summary['pickable']} recognised objects within reach placed in the right box "
                   f"({summary['rate']:.1%}); {summary['recognised']} of {summary['objects']} recognised; "
-                  f"{summary['knocked_off']} knocked off the table; "
+                  f"{summary['knocked_off']} knocked off the table; {summary['picks_knocking_a_neighbour_off']} picks "
+                  f"knocked a neighbour off, {summary['picks_toppling_a_neighbour']} toppled one; "
                   f"{time.perf_counter() - t0:.0f} s")
         return summary
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]

@@ -286,6 +286,7 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed * 1000 + index,
                            assist=assist, params=params)
         rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
+        named = {r["object"]: r for r in report["rows"]}        # the request naming each object, labelled right or not
         records = []
         for item in items:
             origin, quat = poses[item.name]
@@ -302,7 +303,11 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
             records.append({"scene": index, "family": family, "object": item.name, "recognised": row is not None,
                             "pickable": bool(reach and width <= params.grasp.max_opening), "placed": bool(row and row["placed"]),
                             "failure": row["failure"] if row else None,
-                            "knocked_off": item.name in report["knocked_off"]})
+                            "knocked_off": item.name in report["knocked_off"],
+                            # what the pick requested by this name did to its neighbours (sorting.disturbed)
+                            "disturbed": [str(f) for f in named[item.name]["disturbed"]] if item.name in named else [],
+                            "disturbed_kinds": [f.kind.name for f in named[item.name]["disturbed"]]
+                            if item.name in named else []})
     return records
 
 
@@ -311,8 +316,9 @@ def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_
     """Pick-and-place on `scenes` clutter scenes of the series `seed` (run
     on `backend`, a `scaleout.Backend`; default: `workers` joblib processes);
     returns the records and the figure: of the objects recognised and
-    pickable, the fraction placed in the right box; and how many objects
-    ended knocked off the table (judged from the physics)."""
+    pickable, the fraction placed in the right box; how many objects ended
+    knocked off the table, and how many picks knocked a neighbour off or
+    toppled one (judged from the physics)."""
     if not (isinstance(scenes, int) and scenes >= 1):
         raise WorkbookError(f"expected a whole number of scenes >= 1, got {scenes!r}", field="scenes")
     backend = (backend or Backend(workers=workers)).validate()
@@ -326,5 +332,7 @@ def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_
     placed = sum(r["placed"] for r in eligible)
     return {"scenes": scenes, "seed": seed, "family": family, "objects": len(records),
             "knocked_off": sum(r["knocked_off"] for r in records),
+            "picks_knocking_a_neighbour_off": sum("KNOCKED_NEIGHBOUR" in r["disturbed_kinds"] for r in records),
+            "picks_toppling_a_neighbour": sum("TOPPLED_NEIGHBOUR" in r["disturbed_kinds"] for r in records),
             "recognised": sum(r["recognised"] for r in records), "pickable": len(eligible), "placed": placed,
             "rate": placed / len(eligible) if eligible else 0.0, "assist": assist, "records": records}
