@@ -31,7 +31,7 @@ LAYER_PLAN = [
     ("pipeline", ["perception", "writeup_order"]),
     ("features", ["features"]),
     ("learning", ["capture", "card", "classifier", "training"]),
-    ("recognition", ["recognition", "survey"]),
+    ("recognition", ["fragments", "recognition", "survey"]),
     ("planning", ["planning"]),
     ("picking", ["grasps", "motions", "picker"]),
     ("display", ["palette", "plots", "plots_recognition", "viewer", "viewer_robot"]),

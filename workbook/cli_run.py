@@ -36,6 +36,9 @@ def cmd_run(args) -> dict:
                             else "--local-cluster")
     if not args.clutter and args.family != "spread":
         raise WorkbookError("only run --clutter N takes a clutter family", field="--family")
+    if args.pick_list is not None and (args.clutter or args.world == "all"):
+        raise WorkbookError("a pick list is for one world: give --world too (not all, not --clutter)",
+                            field="--pick-list")
     t0 = time.perf_counter()
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
@@ -50,11 +53,11 @@ def cmd_run(args) -> dict:
                   f"{time.perf_counter() - t0:.0f} s")
         return summary
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
-    for w in worlds:   # every world and its pick list checked before the first one runs
-        world_pick_list(load_world(w), catalogue)
+    # every world and its pick list checked before the first one runs
+    pick_lists = [world_pick_list(load_world(w), catalogue, args.pick_list) for w in worlds]
     reports = [run_world(w, catalogue=catalogue, classifier=classifier, seed=args.seed, assist=args.assist,
-                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui, progress=not args.json)
-               for w in worlds]
+                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui,
+                         progress=not args.json, pick_list=p) for w, p in zip(worlds, pick_lists)]
     total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
              "requested": sum(r["requested"] for r in reports),
              "knocked_off": sum(len(r["knocked_off"]) for r in reports),

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 from .camera import NO_NOISE, Camera, Intrinsics, frame_to_cloud, look_at
 from .classifier import UNKNOWN
 from .failures import Failure, FailureKind
+from .fields import object_of
 from .perception import majority_label, match_clusters
 from .picker import Picker, PickParams, inside_box
 from .plots import plot_images, save_figure
@@ -39,8 +40,8 @@ def recognise_tables(scene, classifier=None, seed: int = 0) -> tuple:
     the true name of each cluster's majority of points, or None)."""
     views = look_around(scene, seed=seed)
     found = perceive_tables(fuse([v.cloud for v in views]), scene.world, views)
-    rec = recognize(found, classifier)
-    truth = [None if (k := majority_label(c)) is None else c.names[k] for c in found.clusters]
+    rec = recognize(found, classifier)   # its clusters: found's, with fragments joined or dropped
+    truth = [None if (k := majority_label(c)) is None else c.names[k] for c in rec.perception.clusters]
     return rec, truth
 
 
@@ -136,8 +137,8 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
             r.history = first[i].history + r.history
             r.disturbed = first[i].disturbed + r.disturbed
             r.deferred = i in waited
-        r.label_correct = true_name == entry["object_name"]
-        done[i] = (r, true_name, group_box.get(groups.get(true_name)))
+        r.label_correct = true_name is not None and object_of(true_name) == entry["object_name"]
+        done[i] = (r, true_name, group_box.get(groups.get(object_of(true_name))))   # true_name: an instance, e.g. soap#2
         order.append(i)
         if bar is not None:
             bar.update()
@@ -178,7 +179,8 @@ def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: 
     catalogue_objects = [p.name for p in world.objects if not p.distractor]
     return {"world": world.name, "test_scene_num": world.test_scene_num,
             "clusters": clusters, "looked_around": looked_around,
-            "recognised": sorted({c["object"] for c in clusters if c["object"] == c["label"]} & set(catalogue_objects)),
+            "recognised": sorted({c["object"] for c in clusters if c["object"] is not None
+                                  and object_of(c["object"]) == c["label"]} & set(catalogue_objects)),
             "distractors_labelled": sorted(c["object"] for c in clusters
                                            if c["object"] in distractors and c["label"] != UNKNOWN),
             "requests_file": None if out_file is None else str(out_file),
@@ -225,7 +227,7 @@ def judge_run(scene, results, params: PickParams = PickParams()) -> tuple:
     and a later claim is reported, not counted. Returns (rows as dicts, the
     settle steps taken)."""
     steps = settle(scene, params)
-    order = sorted(range(len(results)), key=lambda i: results[i][0].object != results[i][1])   # stable
+    order = sorted(range(len(results)), key=lambda i: results[i][0].object != object_of(results[i][1]))   # stable
     rows, claimed = [None] * len(results), set()
     for i in order:
         result, true_name, right_box = results[i]
@@ -296,13 +298,15 @@ def snapshot(scene, width: int = 800, height: int = 600) -> np.ndarray:
 
 
 def run_world(world, *, catalogue=None, classifier=None, seed: int = 0, assist: bool = False,
-              params: PickParams = PickParams(), out_dir="out", gui: bool = False, progress: bool = False) -> dict:
+              params: PickParams = PickParams(), out_dir="out", gui: bool = False, progress: bool = False,
+              pick_list=None) -> dict:
     """Build `world` (1, 2, 3, 'challenge', a path or a World), run the main
-    job on it (see `run_scene`), write `out_dir/output_N.yaml` and a PNG
-    snapshot of the scene afterwards; returns the report with "snapshot"."""
+    job on it (see `run_scene`; `pick_list` a PickList, default the world's
+    own), write `out_dir/output_N.yaml` and a PNG snapshot of the scene
+    afterwards; returns the report with "snapshot"."""
     with build_scene(world, catalogue, gui=gui) as scene:
-        report = run_scene(scene, classifier=classifier, seed=seed, assist=assist, params=params,
-                           out_dir=out_dir, progress=progress)
+        report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed, assist=assist,
+                           params=params, out_dir=out_dir, progress=progress)
         image = snapshot(scene)
     png = Path(out_dir) / f"run_{report['world']}.png"
     fig = plot_images([image], [f"{report['world']}: {report['placed_correctly']} of {report['requested']} placed"],
