@@ -43,14 +43,14 @@ def test_the_spread_series_0_labels_265_of_its_273_well_visible_objects_not_wors
 
 def test_the_close_family_slice_of_10_scenes_as_measured():
     # The CI slice of the close family (the 50-scene figure: `clutter --scenes 50 --family close`).
-    # Measured with the edge-aware segmentation (s16): 57 of the 61 objects at least half visible are
-    # labelled right (93.4%, short of the 95%: 'unknown' labels and objects without a cluster of
-    # their own), and 54 of those 57 have their pick pose within 2 cm.
+    # Measured with the edge-aware segmentation (s16) and the fragments joined (f16): 56 of the 61 objects
+    # at least half visible are labelled right (91.8%, short of the 95%: 'unknown' labels and
+    # objects without a cluster of their own), and 54 of those 56 have their pick pose within 2 cm.
     records = run_clutter(10, seed=0, family="close")
     well_visible = accuracy_by_visibility(records)[-1]
-    assert (well_visible["correct"], well_visible["objects"]) == (57, 61), well_visible
+    assert (well_visible["correct"], well_visible["objects"]) == (56, 61), well_visible
     pick = pick_pose_accuracy(records)
-    assert (pick["within"], pick["objects"]) == (54, 57)
+    assert (pick["within"], pick["objects"]) == (54, 56)
 
 
 def test_clutter_cli(tmp_path):
