@@ -3,9 +3,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
-from workbook.clutter import accuracy_by_visibility, clutter_scene, run_clutter
+from workbook.cli_args import CLUTTER_FAMILIES
+from workbook.clutter import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
+                              pick_pose_accuracy, run_clutter)
 from workbook.errors import WorkbookError
 
 
@@ -25,14 +28,29 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-def test_the_readme_figure_96_percent_of_273_well_visible_objects_labelled_correctly():
+def test_the_spread_series_0_labels_265_of_its_273_well_visible_objects_not_worse_than_the_96_percent_before():
     scenes = 50  # the README's series 0; about 10 s on two cores, so quick mode runs it too
     records = run_clutter(scenes, seed=0)
     well_visible = accuracy_by_visibility(records)[-1]
     assert well_visible["summary"] and well_visible["from"] == 0.5   # at least half visible
-    assert (well_visible["correct"], well_visible["objects"]) == (262, 273), well_visible
-    assert f"{well_visible['accuracy']:.1%}" == "96.0%"
+    # 262 of 273 (96.0%) with Euclidean clustering; 265 (97.1%) with the edge-aware segmentation (s16)
+    assert (well_visible["correct"], well_visible["objects"]) == (265, 273), well_visible
+    assert well_visible["accuracy"] >= 0.960
     assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
+    pick = pick_pose_accuracy(records)
+    assert (pick["within"], pick["objects"]) == (264, 265)
+
+
+def test_the_close_family_slice_of_10_scenes_as_measured():
+    # The CI slice of the close family (the 50-scene figure: `clutter --scenes 50 --family close`).
+    # Measured with the edge-aware segmentation (s16) and the fragments joined (f16): 56 of the 61 objects
+    # at least half visible are labelled right (91.8%, short of the 95%: 'unknown' labels and
+    # objects without a cluster of their own), and 54 of those 56 have their pick pose within 2 cm.
+    records = run_clutter(10, seed=0, family="close")
+    well_visible = accuracy_by_visibility(records)[-1]
+    assert (well_visible["correct"], well_visible["objects"]) == (56, 61), well_visible
+    pick = pick_pose_accuracy(records)
+    assert (pick["within"], pick["objects"]) == (54, 56)
 
 
 def test_clutter_cli(tmp_path):
@@ -44,3 +62,35 @@ def test_clutter_cli(tmp_path):
     assert out["scenes"] == 3 and len(out["rows"]) == 5 and png.stat().st_size > 5000
     with pytest.raises(WorkbookError, match="scenes"):
         run_clutter(0)
+
+
+def test_the_close_family_keeps_every_object_0_to_1_5_cm_from_its_nearest_neighbour():
+    # measured on the built, settled scenes by PyBullet's closest points (clutter.nearest_gaps); settling
+    # moves an object by at most a millimetre here, which the bounds allow
+    records = [r for i in range(8) for r in clutter_scene(i, seed=0, family="close")]
+    gaps = [r["gap"] for r in records]
+    assert len(records) >= 8 * 3 and all(r["family"] == "close" for r in records)
+    assert all(-0.001 <= g <= CLOSE_GAPS[1] + 0.001 for g in gaps), gaps
+    assert min(gaps) < 0.001                      # touching included
+    assert sum(g < 0.01 for g in gaps) > len(gaps) / 2 > sum(g > 0.01 for g in gaps) > 0   # spread over the range
+    # the spread family, placed CLEARANCE apart (an object that topples while settling may end nearer)
+    spread = [r["gap"] for i in range(3) for r in clutter_scene(i, seed=0)]
+    assert float(np.median(spread)) >= CLEARANCE > CLOSE_GAPS[1]
+
+
+def test_clutter_refuses_an_unknown_family_and_the_cli_reports_the_family(tmp_path):
+    with pytest.raises(WorkbookError, match="family"):
+        run_clutter(1, family="piled")
+    proc = subprocess.run([sys.executable, "-m", "workbook", "clutter", "--scenes", "2", "--family", "close",
+                           "--json", "--png", str(tmp_path / "c.png")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["family"] == "close" and {r["family"] for r in out["records"]} == {"close"}
+    assert all(r["gap"] <= CLOSE_GAPS[1] + 0.001 for r in out["records"])
+    proc = subprocess.run([sys.executable, "-m", "workbook", "run", "--family", "close", "--json"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "--family" in proc.stderr and proc.stdout == ""
+
+
+def test_the_command_lines_families_are_the_clutter_series_families():
+    assert CLUTTER_FAMILIES == FAMILIES == ("spread", "close")

@@ -112,6 +112,9 @@ def _perception_commands(sub, common) -> None:
     p.add_argument("--report", default="out/train", help="folder for the confusion-matrix and grid PNGs")
 
 
+CLUTTER_FAMILIES = ("spread", "close")   # clutter.FAMILIES, spelt out so that parsing imports no physics (a test ties them)
+
+
 def _recognition_commands(sub, common) -> None:
     """recognize, grade, clutter (run by cli_recognition)."""
     p = sub.add_parser("recognize", parents=[common], help="recognise a world's objects and write output_N.yaml")
@@ -130,6 +133,8 @@ def _recognition_commands(sub, common) -> None:
     p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
     p.add_argument("--png", default="out/clutter.png", help="where to put the plot (default out/clutter.png)")
+    p.add_argument("--family", choices=CLUTTER_FAMILIES, default="spread",
+                   help="spread: objects 2.5 cm apart (default); close: gaps of 0 to 1.5 cm, touching included")
     cluster_options(p)
 
 
@@ -147,6 +152,8 @@ def _run_commands(sub, common) -> None:
                    help="grasp assist: fix an object to the hand once both fingers touch it (off by default)")
     p.add_argument("--clutter", type=int, default=0, metavar="N",
                    help="instead: pick-and-place on N random clutter scenes and print the success rate")
+    p.add_argument("--family", choices=CLUTTER_FAMILIES, default="spread",
+                   help="--clutter's scenes: spread (2.5 cm apart, default) or close (gaps of 0 to 1.5 cm)")
     p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
     cluster_options(p)

@@ -34,6 +34,8 @@ def cmd_run(args) -> dict:
     if not args.clutter and (args.scheduler or args.local_cluster is not None):
         raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
                             else "--local-cluster")
+    if not args.clutter and args.family != "spread":
+        raise WorkbookError("only run --clutter N takes a clutter family", field="--family")
     if args.pick_list is not None and (args.clutter or args.world == "all"):
         raise WorkbookError("a pick list is for one world: give --world too (not all, not --clutter)",
                             field="--pick-list")
@@ -41,11 +43,13 @@ def cmd_run(args) -> dict:
     if args.clutter:
         summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
                                     assist=args.assist, progress=not args.json, workers=args.workers,
-                                    backend=backend(args))
+                                    backend=backend(args), family=args.family)
         if not args.json:
-            print(f"{args.clutter} clutter scenes of series {args.seed}: {summary['placed']} of "
+            print(f"{args.clutter} {args.family} clutter scenes of series {args.seed}: {summary['placed']} of "
                   f"{summary['pickable']} recognised objects within reach placed in the right box "
                   f"({summary['rate']:.1%}); {summary['recognised']} of {summary['objects']} recognised; "
+                  f"{summary['knocked_off']} knocked off the table; {summary['picks_knocking_a_neighbour_off']} picks "
+                  f"knocked a neighbour off, {summary['picks_toppling_a_neighbour']} toppled one; "
                   f"{time.perf_counter() - t0:.0f} s")
         return summary
     worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
