@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import trimesh
 
@@ -35,7 +36,7 @@ def test_a_dae_with_its_texture_and_an_sdf_box_with_a_pose_becomes_a_box_collisi
     assert spec.size == pytest.approx(report["extents"], abs=1e-3)   # scale and orientation kept
 
 
-def test_an_obj_with_its_mtl_and_an_ogre_script_texture_are_found(tmp_path):
+def test_an_obj_with_its_mtl_and_an_ogre_script_texture_are_found_and_a_tipping_hull_gets_a_fitted_box(tmp_path):
     gazebo_folder(tmp_path, "tin_mtl", "obj", texture="mtl", box=False)
     gazebo_folder(tmp_path, "tin_ogre", "obj", texture="ogre")
     (tmp_path / "tin_ogre" / "materials" / "textures" / "tin.png").rename(
@@ -43,8 +44,16 @@ def test_an_obj_with_its_mtl_and_an_ogre_script_texture_are_found(tmp_path):
     result = import_models([tmp_path / "tin_mtl", tmp_path / "tin_ogre"], tmp_path / "out" / "cat.yaml")
     mtl, ogre = result["objects"]
     assert mtl["texture"] == [128, 128] and ogre["texture"] == [128, 128]
-    assert mtl["collision"].startswith("hull") and not mtl["stability"]["stands"]   # the uneven underside tips
-    assert ogre["collision"] == "box from the SDF" and ogre["stability"]["stands"]
+    # the SDF gives no collision and the hull tips on the uneven underside: the importer fits a box, which stands
+    assert mtl["collision"].startswith("box fitted to the mesh, since its hull tips")
+    assert mtl["hull_stability"]["tilt_degrees"] > 45 and not mtl["hull_stability"]["stands"]
+    assert mtl["stability"]["stands"] and mtl["stability"]["tilt_degrees"] < 1.0
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin_mtl"]
+    # fitted to the mesh as it stands: its extents (the sag included), centred on the footprint, not turned
+    # (to within the 0.3 mm jitter of the mesh's sides, which tilts the smallest rectangle a little)
+    assert spec.collision.kind == "box" and spec.collision.size == pytest.approx(spec.size, abs=5e-4)
+    assert spec.collision.pose == pytest.approx((0, 0, spec.size[2] / 2, 0, 0, 0), abs=0.01)
+    assert ogre["collision"] == "box from the SDF" and ogre["stability"]["stands"] and "hull_stability" not in ogre
 
 
 @pytest.mark.parametrize("break_it, says", [
@@ -173,3 +182,63 @@ def test_a_dae_in_inches_is_scaled_and_a_config_naming_no_present_sdf_falls_back
     (folder / "model.config").write_text("<?xml version='1.0'?><model><sdf version='1.2'>model-1_2.sdf</sdf></model>")
     report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
     assert report["extents"] == pytest.approx([0.066, 0.066, 0.124], abs=1e-3) and report["mass"] == 0.39
+
+
+def test_the_sdf_inertial_pose_becomes_the_centre_of_mass_and_the_physics_uses_it(tmp_path):
+    import pybullet as pb
+
+    from workbook.scene import build_scene
+    from workbook.worlds import Placement, load_world
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    sdf.write_text(sdf.read_text().replace("<inertial>", "<inertial><pose>0.02 -0.01 0.03 0 0 0.5</pose>"))
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    catalogue = load_catalogue(tmp_path / "out" / "cat.yaml")
+    spec = catalogue["tin"]
+    link_origin = -spec.mesh_offset[0], -spec.mesh_offset[1], -spec.mesh_offset[2]   # in the object's frame
+    expected = (0.02 - link_origin[0], -0.01 - link_origin[1], 0.03 - link_origin[2])
+    assert report["centre_of_mass"] == pytest.approx(expected, abs=1e-6)
+    assert spec.centre_of_mass == pytest.approx(expected, abs=1e-6)
+    world = load_world(1)
+    world.objects = [Placement("tin", (0.6, 0.0, world.tables["main"].height + 0.001, 0.0, 0.0, 0.0))]
+    with build_scene(world, catalogue, settle=0.5, robot=False) as scene:
+        com, quat = pb.getBasePositionAndOrientation(scene.bodies["tin"], physicsClientId=scene.client)
+        origin, _ = scene.object_pose("tin")
+    R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    assert np.asarray(com) - origin == pytest.approx(R @ np.asarray(expected), abs=1e-6)   # PyBullet's body at it
+    assert R[2, 2] > np.cos(np.radians(1.0))                                              # still standing
+
+
+def test_a_centre_of_mass_outside_the_mesh_is_refused_in_one_line(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    sdf.write_text(sdf.read_text().replace("<inertial>", "<inertial><pose>0 0 0.5 0 0 0</pose>"))
+    run = cli("import-models", folder, "--out", tmp_path / "out" / "cat.yaml", "--json")
+    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1
+    assert "centre of mass" in run.stderr and "link.inertial.pose" in run.stderr and not (tmp_path / "out").exists()
+
+
+def test_an_sdf_drawn_by_a_primitive_is_refused_in_one_line_with_the_reason(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    text = sdf.read_text()
+    start, end = text.index("<visual"), text.index("</visual>") + len("</visual>")
+    sdf.write_text(text[:start] + "<visual name='v'><geometry><cylinder><radius>0.03</radius><length>0.1</length>"
+                   "</cylinder></geometry></visual>" + text[end:])
+    run = cli("import-models", folder, "--out", tmp_path / "out" / "cat.yaml", "--json")
+    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1
+    assert "the visual is an SDF <cylinder>, not a mesh" in run.stderr and "shape: box or cylinder" in run.stderr
+    assert "link.visual.geometry" in run.stderr and not (tmp_path / "out").exists()
+
+
+def test_a_texture_the_dae_names_is_found_in_materials_textures_and_refused_if_nowhere(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    (folder / "materials" / "textures").mkdir(parents=True)
+    (folder / "meshes" / "tin_diffuse.png").rename(folder / "materials" / "textures" / "tin_diffuse.png")
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    assert report["texture"] == [128, 128]
+    (folder / "materials" / "textures" / "tin_diffuse.png").unlink()
+    run = cli("import-models", folder, "--out", tmp_path / "out2" / "cat.yaml", "--json")
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
+    assert "names the texture 'tin_diffuse.png', which is not there (nor in" in run.stderr
+    assert not (tmp_path / "out2").exists()

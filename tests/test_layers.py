@@ -35,7 +35,7 @@ LAYER_PLAN = [
     ("planning", ["planning"]),
     ("picking", ["grasps", "motions", "picker"]),
     ("display", ["palette", "plots", "plots_recognition", "viewer", "viewer_robot"]),
-    ("jobs", ["sorting", "clutter", "teach", "grading", "exercises", "exercises.*", "importer",
+    ("jobs", ["sorting", "clutter", "teach", "grading", "exercises", "exercises.*", "importer", "sdf",
               "cli", "cli_common", "cli_perception", "cli_recognition", "cli_run", "__main__"]),
 ]
 LAYERS = {name: k for k, (_, names) in enumerate(LAYER_PLAN) for name in names}

@@ -116,3 +116,15 @@ def test_grade_says_not_found_for_a_pick_list_item_the_requests_file_lacks(tmp_p
     assert run.returncode == 0, run.stderr
     rows = [line for line in run.stdout.splitlines() if line.split()[:1] in (["biscuits"], ["soap"], ["soap2"])]
     assert len(rows) == 3 and all("not found" in row for row in rows) and "not requested" not in run.stdout
+
+
+def test_a_centre_of_mass_is_read_in_the_object_frame_and_refused_outside_the_mesh(scan):
+    (scan / "com.yaml").write_text(catalogue_text("scan.obj", None, BOX) + "    yaw: 1.5707963\n"
+                                   "    centre_of_mass: [0.01, 0.0, 0.05]\n")
+    spec = load_catalogue(scan / "com.yaml")["scan"]
+    assert spec.centre_of_mass == (0.01, 0.0, 0.05) and spec.com == pytest.approx((0.0, 0.01, 0.05), abs=1e-6)
+    assert load_catalogue(scan / "box.yaml")["scan"].com == pytest.approx((0, 0, load_catalogue(
+        scan / "box.yaml")["scan"].height / 2))
+    (scan / "out.yaml").write_text(catalogue_text("scan.obj", None, BOX) + "    centre_of_mass: [0.0, 0.0, 0.5]\n")
+    with pytest.raises(WorkbookError, match="objects.scan.centre_of_mass.*inside the mesh's bounding box"):
+        load_catalogue(scan / "out.yaml")

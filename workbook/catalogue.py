@@ -9,7 +9,8 @@ A catalogue is a YAML file (the built-in one is `data/catalogue.yaml`) with a
   (kg), ``friction`` and a ``texture`` recipe (palette, pattern, seed) that
   `workbook.textures` turns into an image, deterministically; or
 * a mesh: ``shape: mesh`` with ``mesh`` (an OBJ file), optional
-  ``texture_image``, ``scale``, ``rpy`` (radians), ``mass``, ``collision`` (`CollisionSpec`).
+  ``texture_image``, ``scale``, ``rpy`` (radians), ``mass``, ``collision`` (`CollisionSpec`) and
+  ``centre_of_mass`` (x, y, z metres in the object's frame; default the middle of its bounding box).
 
 Paths are relative to the catalogue file; ``pybullet_data/…`` means the
 meshes that ship with PyBullet. ``yaw`` (rad) turns the shape inside the
@@ -84,10 +85,20 @@ class ObjectSpec:
     rpy: tuple = (0.0, 0.0, 0.0)
     mesh_offset: tuple = (0.0, 0.0, 0.0)  # added to the mesh's vertices (scaled, rotated)
     collision: CollisionSpec = CollisionSpec()
+    centre_of_mass: tuple | None = None   # (3,) metres, object frame before `yaw`; None: the middle of `size`
 
     @property
     def height(self) -> float:
         return float(self.size[2])
+
+    @property
+    def com(self) -> np.ndarray:
+        """(3,) metres: the centre of mass in the object's frame (footprint
+        centre, z up, `yaw` applied): `centre_of_mass` turned by `yaw`, or
+        half the height above the origin."""
+        if self.centre_of_mass is None:
+            return np.array([0.0, 0.0, self.height / 2])
+        return rpy_matrix(0.0, 0.0, self.yaw) @ np.asarray(self.centre_of_mass, float)
 
 
 @dataclass
@@ -282,7 +293,22 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     texture = _parse_texture(ctx, obj, where, palettes, base) if "texture" in obj else None
     return ObjectSpec(name=name, shape="mesh", size=size, mass=mass, friction=friction, yaw=yaw,
                       texture=texture, mesh=mesh, texture_image=texture_image, scale=scale,
-                      rpy=rpy, mesh_offset=offset, collision=_parse_collision(ctx, obj, where))
+                      rpy=rpy, mesh_offset=offset, collision=_parse_collision(ctx, obj, where),
+                      centre_of_mass=_parse_centre_of_mass(ctx, obj, where, size))
+
+
+def _parse_centre_of_mass(ctx, obj, where, size):
+    """A mesh entry's optional `centre_of_mass` (x, y, z metres, object frame
+    before yaw), which must lie within the mesh's bounding box."""
+    if "centre_of_mass" not in obj:
+        return None
+    com = parse_vector(ctx, obj, "centre_of_mass", where, low=-MAX_EXTENT, high=MAX_EXTENT)
+    half = np.asarray(size) / 2
+    if np.any(np.abs(com[:2]) > half[:2] + 1e-9) or not -1e-9 <= com[2] <= size[2] + 1e-9:
+        ctx.fail(obj, "centre_of_mass", f"{where}.centre_of_mass",
+                 f"expected a point inside the mesh's bounding box (x, y within +/-{half[0]:.4g}, +/-{half[1]:.4g} "
+                 f"m, z in [0, {size[2]:.4g}] m), got {list(com)}")
+    return com
 
 
 def load_catalogue(path=None) -> Catalogue:

@@ -15,6 +15,7 @@ import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from .catalogue import ObjectSpec
+from .footprint import footprint
 from .transforms import rpy_matrix
 
 
@@ -65,3 +66,18 @@ def shape_vertices(spec: ObjectSpec) -> np.ndarray:
     points = local @ R_yaw.T
     points.setflags(write=False)
     return points
+
+
+def fitted_box(spec: ObjectSpec) -> dict:
+    """A catalogue `collision` value for `spec`: the box fitted to its shape
+    as it stands (the smallest-area rectangle around its vertices seen from
+    above, `workbook.footprint`, from its lowest to its highest point), in
+    the object's frame before `yaw`: {"box": {"size": [x, y, z] metres,
+    "pose": [x, y, z, roll, pitch, yaw]}}, the box's centre and its turn."""
+    points = shape_vertices(spec) @ rpy_matrix(0.0, 0.0, spec.yaw)    # undo the yaw shape_vertices applies
+    fit = footprint(points)
+    turn = float(np.arctan2(fit.length_axis[1], fit.length_axis[0]))
+    turn = (turn + np.pi / 2) % np.pi - np.pi / 2                      # a box turned by pi is the same box
+    centre = [*fit.centre[:2], fit.centre[2] + fit.height / 2]
+    return {"box": {"size": [round(v, 6) for v in (fit.length, fit.width, fit.height)],
+                    "pose": [round(float(v), 6) for v in (*centre, 0.0, 0.0, turn)]}}

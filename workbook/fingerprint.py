@@ -12,6 +12,7 @@ from .errors import WorkbookError
 from .yamlio import regular_file
 
 _MTLLIB = re.compile(rb"^[ \t]*mtllib[ \t]+(.+?)[ \t]*$", re.M)
+_ADDED_OPTIONAL = ("centre_of_mass",)   # fields added later: left unset they leave older catalogues' hashes alone
 _MAP = re.compile(rb"^[ \t]*map_\w+[ \t]+(?:-\S+[ \t]+\S+[ \t]+)*(.+?)[ \t]*$", re.M)
 
 
@@ -40,7 +41,8 @@ def catalogue_hash(catalogue: Catalogue) -> str:
     catalogue moved with its files keeps its hash."""
     digest = hashlib.sha256()
     for spec in sorted(catalogue, key=lambda o: o.name):
-        fields = {k: (None if isinstance(v, Path) else v) for k, v in vars(spec).items()}
+        fields = {k: (None if isinstance(v, Path) else v) for k, v in vars(spec).items()
+                  if not (k in _ADDED_OPTIONAL and v is None)}
         digest.update(repr(sorted(fields.items())).encode())
         for path in (spec.mesh, spec.texture_image):
             if path is not None:

@@ -14,14 +14,20 @@ data are taken as z up, as Gazebo shows them), OBJ (with its MTL) or STL; the te
 mesh names (DAE image, MTL map_Kd), else the OGRE material script's
 `texture` under materials/scripts, else the single image in
 materials/textures. A plain OBJ/GLB/STL/DAE file (a GLB turned from y-up to z-up) needs `--size` (its largest
-extent in metres); it collides as its hull and weighs DEFAULT_MASS kg.
+extent in metres); it weighs DEFAULT_MASS kg.
 
 Every mesh keeps its scale and orientation (z up) and is written as OBJ +
-PNG (the texture scaled down to at most MAX_TEXTURE pixels a side: the
+PNG (the texture scaled down to at most MAX_TEXTURE_SIDE pixels a side: the
 camera sees an object over a few hundred pixels) in a folder per object
 beside the output catalogue. The SDF's collision box or cylinder becomes the
-entry's `collision`, moved into the object's frame (footprint centre); a
-mesh collision becomes `hull`. Nothing is written until every input is read.
+entry's `collision`, moved into the object's frame (footprint centre).
+An object with no box or cylinder (the SDF's collision is the mesh itself,
+or there is none, or a plain mesh file) collides as its hull if that hull,
+settled alone on the table, stands within HULL_TILT_DEGREES of upright; a
+scan's rough underside usually makes it lean or tip, and then the entry gets
+the box fitted to the mesh as it stands (`collision.fitted_box`), and the
+report says so and how the hull settled (`hull_stability`). Nothing is
+written until every input is read.
 """
 from __future__ import annotations
 
@@ -35,20 +41,20 @@ import trimesh
 import yaml
 from defusedxml import ElementTree
 from PIL import Image
-from scipy.spatial.transform import Rotation
 
 from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, check_image, load_catalogue
-from .fields import NAME
+from .collision import fitted_box
 from .errors import WorkbookError
+from .fields import NAME
+from .sdf import centre_of_mass, element_pose, floats, link_collision, mesh_visual, read_xml, resolve_uri, sdf_link
 from .stability import settle_catalogue
-from .transforms import make_transform, rpy_matrix
+from .textures import MAX_TEXTURE_SIDE
 from .yamlio import atomic_write, atomic_write_text, check_out_file, regular_file
 
 MESH_SUFFIXES = (".dae", ".obj", ".stl", ".glb")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-MAX_TEXTURE = 512       # pixels a side of a converted texture
 DEFAULT_MASS = 0.2      # kg, for a plain mesh file
-MAX_XML_BYTES = 5_000_000
+HULL_TILT_DEGREES = 1.0   # a hull settling further than this from upright gets a box fitted to the mesh
 _MAP_KD = re.compile(r"^\s*map_Kd\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", re.M)
 _OGRE_TEXTURE = re.compile(r"^\s*texture\s+(\S+)", re.M)
 
@@ -64,49 +70,10 @@ class Imported:
     png: bytes | None
     report: dict
 
-
-def read_xml(path: Path, what: str):
-    """The root element of an untrusted XML file (an SDF, a model.config), parsed
-    by defusedxml within MAX_XML_BYTES; anything else is a one-line WorkbookError."""
-    regular_file(path, what, MAX_XML_BYTES)
-    try:
-        return ElementTree.fromstring(path.read_bytes())
-    except Exception as exc:  # ParseError, or defusedxml refusing entities
-        raise WorkbookError(f"not a readable {what} ({type(exc).__name__})", file=path) from None
-
-
-def _floats(text, n, where, path):
-    try:
-        values = [float(v) for v in (text or "").split()]
-    except ValueError:
-        values = []
-    if len(values) != n or not np.isfinite(values).all():
-        raise WorkbookError(f"expected {n} numbers, got {text!r}", file=path, field=where)
-    return values
-
-
-def _pose(element, path, where) -> np.ndarray:
-    """(4, 4) transform of an SDF element's <pose> (x y z roll pitch yaw), identity if none."""
-    pose = element.find("pose") if element is not None else None
-    if pose is None:
-        return np.eye(4)
-    x, y, z, r, p, yw = _floats(pose.text, 6, f"{where}.pose", path)
-    return make_transform(rpy_matrix(r, p, yw), [x, y, z])
-
-
-def _resolve_uri(uri: str, folder: Path, sdf: Path) -> Path:
-    """A mesh URI: model://NAME/rest is the folder NAME beside `folder`; a plain path is relative to `folder`."""
-    uri = (uri or "").strip()
-    if uri.startswith("model://"):
-        name, _, rest = uri[len("model://"):].partition("/")
-        path = (folder.parent / name / rest) if name != folder.name else folder / rest
-    elif uri.startswith("file://"):
-        path = Path(uri[len("file://"):])
-    else:
-        path = folder / uri
-    if not path.is_file():
-        raise WorkbookError(f"the mesh {uri!r} is not there ({path})", file=sdf, field="visual.geometry.mesh.uri")
-    return path
+    @property
+    def hull(self) -> bool:
+        """True if the entry collides as its hull: no box or cylinder came with it, so the importer may fit one."""
+        return self.entry["collision"] == "hull"
 
 
 def _referenced_images(mesh_path: Path) -> list:
@@ -124,6 +91,16 @@ def _referenced_images(mesh_path: Path) -> list:
                 if mtl.is_file():
                     names += _MAP_KD.findall(mtl.read_text(errors="replace"))
     return [mesh_path.parent / n.replace("file://", "") for n in names]
+
+
+def _find_texture(named: Path, folder: Path | None) -> Path:
+    """The image file a mesh names: `named` if it is there, else the file of
+    the same name in the model folder's materials/textures (where Gazebo's
+    resource paths find it), else `named` (missing)."""
+    if named.is_file() or folder is None:
+        return named
+    beside = folder / "materials" / "textures" / named.name
+    return beside if beside.is_file() else named
 
 
 def _folder_texture(folder: Path) -> Path | None:
@@ -147,15 +124,16 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise WorkbookError(f"expected a mesh ending in {', '.join(MESH_SUFFIXES)}", file=path)
     try:
-        referenced = _referenced_images(path)
-        missing = [p for p in referenced if not p.is_file()]
+        referenced = [_find_texture(p, folder) for p in _referenced_images(path)]
         mesh = trimesh.load(path, force="mesh", process=False)
         if path.suffix.lower() == ".dae" and mesh.units not in (None, "meters"):
             mesh.convert_units("meters")   # the DAE's <unit meter=...>: trimesh records it, Gazebo applies it
     except Exception as exc:  # trimesh and pycollada raise many kinds on a bad file
         raise WorkbookError(f"cannot read this mesh ({type(exc).__name__})", file=path) from None
-    if missing:
-        raise WorkbookError(f"the mesh names the texture {missing[0].name!r}, which is not there", file=path)
+    missing = next((p for p in referenced if not p.is_file()), None)
+    if missing is not None:
+        where = f" (nor in {folder / 'materials' / 'textures'})" if folder is not None else ""
+        raise WorkbookError(f"the mesh names the texture {missing.name!r}, which is not there{where}", file=path)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or not np.isfinite(mesh.vertices).all():
         raise WorkbookError("cannot read this mesh (no faces, or vertices that are not finite)", file=path)
     image = None
@@ -179,63 +157,6 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
     return mesh, image
 
 
-def _newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
-    """The SDF a model.config names with the highest `version` among those
-    present in the folder, as Gazebo picks it (a config may name one SDF
-    per format version, oldest first, and name files that are not there);
-    None if it names none that is there."""
-    named = []
-    for element in config_root.findall("sdf"):
-        version = (element.get("version") or "0").strip()
-        if element.text and element.text.strip() and (folder / element.text.strip()).is_file():
-            try:
-                key = tuple(int(v) for v in version.split("."))
-            except ValueError:
-                raise WorkbookError(f"expected a version like 1.5, got {version!r}", file=config,
-                                    field="sdf.version") from None
-            named.append((key, element.text.strip()))
-    return folder / max(named)[1] if named else None
-
-
-def _sdf_link(folder: Path):
-    """(model.sdf path, its first <link> element) of a Gazebo model folder."""
-    config = folder / "model.config"
-    sdf = folder / "model.sdf"
-    if config.is_file():
-        sdf = _newest_sdf(read_xml(config, "model.config"), folder, config) or sdf
-    if not sdf.is_file():
-        raise WorkbookError("not a Gazebo model folder: no model.sdf (or the SDF model.config names)", file=folder)
-    root = read_xml(sdf, "SDF")
-    link = root.find(".//link")
-    if link is None:
-        raise WorkbookError("expected a <model> with a <link>", file=sdf, field="model.link")
-    return sdf, link
-
-
-def _collision(link, sdf: Path, offset: np.ndarray) -> tuple:
-    """(catalogue `collision` value, what the report says) from the link's
-    first <collision>: a box or cylinder moved into the object's frame
-    (`offset`: the object's origin in the link frame), else 'hull'."""
-    element = link.find("collision")
-    geometry = element.find("geometry") if element is not None else None
-    if geometry is None:
-        return "hull", "hull (the SDF gives no collision)"
-    T = _pose(element, sdf, "collision")
-    box, cylinder = geometry.find("box"), geometry.find("cylinder")
-    if box is not None:
-        kind, size = "box", _floats(getattr(box.find("size"), "text", ""), 3, "collision.box.size", sdf)
-    elif cylinder is not None:
-        radius = _floats(getattr(cylinder.find("radius"), "text", ""), 1, "collision.cylinder.radius", sdf)[0]
-        length = _floats(getattr(cylinder.find("length"), "text", ""), 1, "collision.cylinder.length", sdf)[0]
-        kind, size = "cylinder", [2 * radius, 2 * radius, length]
-    else:
-        return "hull", f"hull (the SDF's collision is a {geometry[0].tag if len(geometry) else 'nothing'})"
-    position = T[:3, 3] - offset
-    rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz")
-    pose = [round(float(v), 6) for v in (*position, *rpy)]
-    return {kind: {"size": [round(float(v), 6) for v in size], "pose": pose}}, f"{kind} from the SDF"
-
-
 def _converted(name: str, mesh, image, mass: float, collision, found: dict, source: Path) -> Imported:
     """The OBJ text, PNG bytes and catalogue entry of a mesh already in the
     object's orientation (z up), with its report."""
@@ -246,7 +167,7 @@ def _converted(name: str, mesh, image, mass: float, collision, found: dict, sour
     png = None
     if image is not None:
         image = image.convert("RGB")
-        image.thumbnail((MAX_TEXTURE, MAX_TEXTURE))
+        image.thumbnail((MAX_TEXTURE_SIDE, MAX_TEXTURE_SIDE))
         buffer = io.BytesIO()
         image.save(buffer, format="PNG")
         png = buffer.getvalue()
@@ -275,24 +196,26 @@ def _plain_name(text: str) -> str:
 
 def read_gazebo_folder(folder: Path) -> Imported:
     """One Gazebo model folder, read and converted in memory (see the module docstring)."""
-    sdf, link = _sdf_link(folder)
+    sdf, link = sdf_link(folder)
     mass_element = link.find("inertial/mass")
-    mass = _floats(mass_element.text, 1, "link.inertial.mass", sdf)[0] if mass_element is not None else DEFAULT_MASS
+    mass = floats(mass_element.text, 1, "link.inertial.mass", sdf)[0] if mass_element is not None else DEFAULT_MASS
     if not 0 < mass <= 100:
         raise WorkbookError(f"expected a mass in (0, 100] kg, got {mass}", file=sdf, field="link.inertial.mass")
-    visual = next((v for v in link.findall("visual") if v.find("geometry/mesh/uri") is not None), None)
-    if visual is None:
-        raise WorkbookError("expected a <visual> with a <mesh><uri>", file=sdf, field="link.visual")
-    mesh_path = _resolve_uri(visual.find("geometry/mesh/uri").text, folder, sdf)
+    visual = mesh_visual(link, sdf)
+    mesh_path = resolve_uri(visual.find("geometry/mesh/uri").text, folder, sdf)
     mesh, image = _read_mesh(mesh_path, folder)
     scale_element = visual.find("geometry/mesh/scale")
-    scale = _floats(scale_element.text, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
-    mesh.apply_transform(_pose(visual, sdf, "visual") @ np.diag([*scale, 1.0]))
+    scale = floats(scale_element.text, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
+    mesh.apply_transform(element_pose(visual, sdf, "visual") @ np.diag([*scale, 1.0]))
     offset = _object_offset(mesh.vertices)
-    collision, said = _collision(link, sdf, offset)
+    collision, said = link_collision(link, sdf, offset)
+    found = {"collision": said, "centre_of_mass": centre_of_mass(link, sdf, offset, mesh.vertices)}
     model = read_xml(sdf, "SDF").find(".//model")
     name = _plain_name(model.get("name", folder.name) if model is not None else folder.name)
-    return _converted(name, mesh, image, mass, collision, {"collision": said}, folder)
+    imported = _converted(name, mesh, image, mass, collision, found, folder)
+    if found["centre_of_mass"] is not None:
+        imported.entry["centre_of_mass"] = found["centre_of_mass"]
+    return imported
 
 
 def read_plain_mesh(path: Path, size: float | None) -> Imported:
@@ -305,7 +228,7 @@ def read_plain_mesh(path: Path, size: float | None) -> Imported:
         raise WorkbookError("the mesh is a point: its vertices span nothing", file=path)
     mesh.apply_scale(size / float(extents.max()))
     return _converted(_plain_name(path.stem), mesh, image, DEFAULT_MASS, "hull",
-                      {"collision": f"hull (a plain mesh; scaled to {size:g} m)"}, path)
+                      {"collision": f"hull (a plain mesh; scaled to {size:g} m)", "centre_of_mass": None}, path)
 
 
 def import_models(sources, out, size: float | None = None) -> dict:
@@ -334,14 +257,28 @@ def import_models(sources, out, size: float | None = None) -> dict:
         atomic_write_text(folder / f"{item.name}.obj", item.obj_text)
         if item.png is not None:
             atomic_write(folder / f"{item.name}.png", lambda tmp, data=item.png: Path(tmp).write_bytes(data))
-    header = "# Written by `python -m workbook import-models`; paths are relative to this file.\n"
-    atomic_write_text(out, header + yaml.safe_dump({"objects": {i.name: i.entry for i in imported}},
-                                                   sort_keys=False, default_flow_style=None))
-    catalogue = load_catalogue(out)
+    catalogue = _write_catalogue(out, imported)
     settled = settle_catalogue(catalogue)
+    refit = [item for item in imported if item.hull and settled[item.name].tilt > HULL_TILT_DEGREES]
+    for item in refit:   # the hull rests crooked on a rough underside: a box fitted to the mesh stands
+        item.entry["collision"] = fitted_box(catalogue[item.name])
+        item.report["hull_stability"] = settled[item.name].as_dict()
+        item.report["collision"] = (f"box fitted to the mesh, since its hull tips {settled[item.name].tilt:.1f} "
+                                    f"deg; was {item.report['collision']}")
+    if refit:
+        catalogue = _write_catalogue(out, imported)
+        settled = settle_catalogue(catalogue)
     for item in imported:
         item.report["stability"] = settled[item.name].as_dict()
     return {"catalogue": str(out), "objects": [item.report for item in imported]}
+
+
+def _write_catalogue(out: Path, imported: list):
+    """Write the catalogue of the `imported` entries to `out`; returns it loaded."""
+    header = "# Written by `python -m workbook import-models`; paths are relative to this file.\n"
+    atomic_write_text(out, header + yaml.safe_dump({"objects": {i.name: i.entry for i in imported}},
+                                                   sort_keys=False, default_flow_style=None))
+    return load_catalogue(out)
 
 
 def cmd_import_models(args) -> dict:

@@ -6,7 +6,7 @@
 
 Object origins are the centre of each object's footprint (see
 `workbook.catalogue`); `Scene.object_pose(name)` gives that origin, not the
-centre of mass PyBullet reports.
+centre of mass PyBullet reports (`ObjectSpec.com` in the object's frame).
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from .catalogue import Catalogue, ObjectSpec, load_catalogue
 from .collision import mesh_collision
 from .errors import WorkbookError
 from .robot import Robot
-from .textures import primitive_assets
+from .textures import camera_texture, primitive_assets
 from .transforms import rpy_matrix
 from .worlds import World, load_world
 
@@ -84,7 +84,7 @@ class Scene:
         spec = self.specs[name]
         com, quat = pb.getBasePositionAndOrientation(self.bodies[name], physicsClientId=self.client)
         R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
-        origin = np.array(com) - R @ np.array([0.0, 0.0, spec.height / 2])
+        origin = np.array(com) - R @ spec.com
         return origin, np.array(quat)
 
     def object_positions(self) -> dict:
@@ -196,7 +196,7 @@ def object_shapes(client, spec: ObjectSpec):
                                    physicsClientId=client)
     if col < 0 or vis < 0:
         raise WorkbookError(f"PyBullet could not load the shape of {spec.name!r}", field=spec.name)
-    texture = pb.loadTexture(str(image), physicsClientId=client) if image is not None else None
+    texture = pb.loadTexture(str(camera_texture(image)), physicsClientId=client) if image is not None else None
     return col, vis, texture
 
 
@@ -206,7 +206,7 @@ def object_body(client, spec: ObjectSpec, placement, shapes=None):
     col, vis, texture = shapes or object_shapes(client, spec)
     body = pb.createMultiBody(spec.mass, col, vis, basePosition=[x, y, z],
                               baseOrientation=_quat(roll, pitch, yaw),
-                              baseInertialFramePosition=[0, 0, spec.height / 2], physicsClientId=client)
+                              baseInertialFramePosition=list(spec.com), physicsClientId=client)
     pb.changeDynamics(body, -1, lateralFriction=spec.friction, spinningFriction=0.001,
                       rollingFriction=0.0001, physicsClientId=client)
     if texture is not None:

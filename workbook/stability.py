@@ -17,6 +17,7 @@ import numpy as np
 import pybullet as pb
 
 from .catalogue import Catalogue
+from .collision import fitted_box
 from .errors import WorkbookError
 from .fingerprint import catalogue_hash
 from .scene import build_scene
@@ -76,9 +77,13 @@ def settle_catalogue(catalogue: Catalogue, steps: int = SETTLE_STEPS) -> dict:
 
 
 def box_fix(spec) -> str:
-    """The catalogue line that gives `spec` a box collision of its own size."""
-    size = ", ".join(f"{s:.3f}" for s in spec.size)
-    return f"collision: {{box: {{size: [{size}]}}}}"
+    """The catalogue line that gives `spec` a box collision of its own size:
+    for a mesh the box fitted to its vertices (`collision.fitted_box`)."""
+    if spec.shape != "mesh":
+        return f"collision: {{box: {{size: [{', '.join(f'{s:.3f}' for s in spec.size)}]}}}}"
+    box = fitted_box(spec)["box"]
+    size, pose = (", ".join(f"{v:.3f}" for v in box[k]) for k in ("size", "pose"))
+    return f"collision: {{box: {{size: [{size}], pose: [{pose}]}}}}"
 
 
 def check_stands(catalogue: Catalogue, steps: int = SETTLE_STEPS) -> dict:

@@ -23,6 +23,7 @@ from .errors import WorkbookError
 from .yamlio import atomic_write
 
 TEXTURE_SIZE = 256
+MAX_TEXTURE_SIDE = 512   # pixels a side of the image an object is drawn with: it spans a few hundred camera pixels
 WRAP_FRACTION = 0.75  # share of the image height used by the side wrap
 _VERSION = "1"  # bump when the generator changes, so caches are rebuilt
 
@@ -200,3 +201,22 @@ def primitive_assets(spec: ObjectSpec) -> tuple[Path, Path]:
         text = obj_text(*parts)
         atomic_write(mesh_path, lambda tmp: Path(tmp).write_text(text))
     return mesh_path, image_path
+
+
+def camera_texture(path: Path) -> Path:
+    """The image to draw a texture file with: `path` itself if it is at most
+    MAX_TEXTURE_SIDE pixels a side, else a copy scaled down to that (aspect
+    kept, PNG) in the cache, made once per file contents. A 2048-pixel scan
+    texture costs the renderer three times the time per view of a 512-pixel
+    one, for detail the 640 x 480 camera cannot see (bench/capture.py)."""
+    path = Path(path)
+    with Image.open(path) as image:
+        if max(image.size) <= MAX_TEXTURE_SIDE:
+            return path
+        key = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+        small = cache_dir() / f"texture-{key}-{MAX_TEXTURE_SIDE}.png"
+        if not small.exists():
+            copy = image.convert("RGB")
+            copy.thumbnail((MAX_TEXTURE_SIDE, MAX_TEXTURE_SIDE), Image.LANCZOS)
+            atomic_write(small, lambda tmp: copy.save(tmp, format="PNG"))
+    return small

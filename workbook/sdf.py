@@ -1,0 +1,155 @@
+"""Reading a Gazebo model folder's SDF: which SDF (model.config), the first
+link's mass, its visual mesh, its collision geometry and its centre of mass,
+each checked, a problem refused in one line naming the file and the field.
+Poses are SDF's (x y z roll pitch yaw, metres and radians, in the link's
+frame); `workbook.importer` moves them into the object's frame (the centre
+of the mesh's footprint at its lowest point), given as `offset`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from defusedxml import ElementTree
+from scipy.spatial.transform import Rotation
+
+from .errors import WorkbookError
+from .transforms import make_transform, rpy_matrix
+from .yamlio import regular_file
+
+MAX_XML_BYTES = 5_000_000
+
+
+def read_xml(path: Path, what: str):
+    """The root element of an untrusted XML file (an SDF, a model.config), parsed
+    by defusedxml within MAX_XML_BYTES; anything else is a one-line WorkbookError."""
+    regular_file(path, what, MAX_XML_BYTES)
+    try:
+        return ElementTree.fromstring(path.read_bytes())
+    except Exception as exc:  # ParseError, or defusedxml refusing entities
+        raise WorkbookError(f"not a readable {what} ({type(exc).__name__})", file=path) from None
+
+
+def floats(text, n, where, path):
+    try:
+        values = [float(v) for v in (text or "").split()]
+    except ValueError:
+        values = []
+    if len(values) != n or not np.isfinite(values).all():
+        raise WorkbookError(f"expected {n} numbers, got {text!r}", file=path, field=where)
+    return values
+
+
+def element_pose(element, path, where) -> np.ndarray:
+    """(4, 4) transform of an SDF element's <pose> (x y z roll pitch yaw), identity if none."""
+    pose = element.find("pose") if element is not None else None
+    if pose is None:
+        return np.eye(4)
+    x, y, z, r, p, yw = floats(pose.text, 6, f"{where}.pose", path)
+    return make_transform(rpy_matrix(r, p, yw), [x, y, z])
+
+
+def resolve_uri(uri: str, folder: Path, sdf: Path) -> Path:
+    """A mesh URI: model://NAME/rest is the folder NAME beside `folder`; a plain path is relative to `folder`."""
+    uri = (uri or "").strip()
+    if uri.startswith("model://"):
+        name, _, rest = uri[len("model://"):].partition("/")
+        path = (folder.parent / name / rest) if name != folder.name else folder / rest
+    elif uri.startswith("file://"):
+        path = Path(uri[len("file://"):])
+    else:
+        path = folder / uri
+    if not path.is_file():
+        raise WorkbookError(f"the mesh {uri!r} is not there ({path})", file=sdf, field="visual.geometry.mesh.uri")
+    return path
+
+
+def newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
+    """The SDF a model.config names with the highest `version` among those
+    present in the folder, as Gazebo picks it (a config may name one SDF
+    per format version, oldest first, and name files that are not there);
+    None if it names none that is there."""
+    named = []
+    for element in config_root.findall("sdf"):
+        version = (element.get("version") or "0").strip()
+        if element.text and element.text.strip() and (folder / element.text.strip()).is_file():
+            try:
+                key = tuple(int(v) for v in version.split("."))
+            except ValueError:
+                raise WorkbookError(f"expected a version like 1.5, got {version!r}", file=config,
+                                    field="sdf.version") from None
+            named.append((key, element.text.strip()))
+    return folder / max(named)[1] if named else None
+
+
+def sdf_link(folder: Path):
+    """(model.sdf path, its first <link> element) of a Gazebo model folder."""
+    config = folder / "model.config"
+    sdf = folder / "model.sdf"
+    if config.is_file():
+        sdf = newest_sdf(read_xml(config, "model.config"), folder, config) or sdf
+    if not sdf.is_file():
+        raise WorkbookError("not a Gazebo model folder: no model.sdf (or the SDF model.config names)", file=folder)
+    root = read_xml(sdf, "SDF")
+    link = root.find(".//link")
+    if link is None:
+        raise WorkbookError("expected a <model> with a <link>", file=sdf, field="model.link")
+    return sdf, link
+
+
+def link_collision(link, sdf: Path, offset: np.ndarray) -> tuple:
+    """(catalogue `collision` value, what the report says) from the link's
+    first <collision>: a box or cylinder moved into the object's frame
+    (`offset`: the object's origin in the link frame), else 'hull'."""
+    element = link.find("collision")
+    geometry = element.find("geometry") if element is not None else None
+    if geometry is None:
+        return "hull", "hull (the SDF gives no collision)"
+    T = element_pose(element, sdf, "collision")
+    box, cylinder = geometry.find("box"), geometry.find("cylinder")
+    if box is not None:
+        kind, size = "box", floats(getattr(box.find("size"), "text", ""), 3, "collision.box.size", sdf)
+    elif cylinder is not None:
+        radius = floats(getattr(cylinder.find("radius"), "text", ""), 1, "collision.cylinder.radius", sdf)[0]
+        length = floats(getattr(cylinder.find("length"), "text", ""), 1, "collision.cylinder.length", sdf)[0]
+        kind, size = "cylinder", [2 * radius, 2 * radius, length]
+    else:
+        return "hull", f"hull (the SDF's collision is a {geometry[0].tag if len(geometry) else 'nothing'})"
+    position = T[:3, 3] - offset
+    rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz")
+    pose = [round(float(v), 6) for v in (*position, *rpy)]
+    return {kind: {"size": [round(float(v), 6) for v in size], "pose": pose}}, f"{kind} from the SDF"
+
+
+def mesh_visual(link, sdf: Path):
+    """The link's first <visual> with a <mesh><uri>; a link drawn only by SDF
+    primitives (box, cylinder, sphere) is refused, saying what to write instead."""
+    visuals = link.findall("visual")
+    visual = next((v for v in visuals if v.find("geometry/mesh/uri") is not None), None)
+    if visual is not None:
+        return visual
+    geometries = [v.find("geometry") for v in visuals]
+    shapes = [shape.tag for g in geometries if g is not None for shape in g]
+    if shapes:
+        raise WorkbookError(f"the visual is an SDF <{shapes[0]}>, not a mesh: import-models converts textured meshes; "
+                            f"write a catalogue entry with shape: box or cylinder and a texture recipe instead",
+                            file=sdf, field="link.visual.geometry")
+    raise WorkbookError("expected a <visual> with a <mesh><uri>", file=sdf, field="link.visual")
+
+
+def centre_of_mass(link, sdf: Path, offset: np.ndarray, vertices: np.ndarray):
+    """The link's <inertial><pose> position (its centre of mass) in the
+    object's frame (`offset`: the object's origin in the link frame), as a
+    list of 3 metres, or None if the SDF gives none. Its rotation only turns
+    the inertia tensor, which the workbook leaves to PyBullet. A centre of
+    mass outside the mesh's bounding box is refused."""
+    inertial = link.find("inertial")
+    if inertial is None or inertial.find("pose") is None:
+        return None
+    com = element_pose(inertial, sdf, "link.inertial")[:3, 3]
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    if np.any(com < lo - 1e-6) or np.any(com > hi + 1e-6):
+        raise WorkbookError(f"the centre of mass {com.round(4).tolist()} m lies outside the mesh (from "
+                            f"{lo.round(4).tolist()} to {hi.round(4).tolist()} m, link frame)",
+                            file=sdf, field="link.inertial.pose")
+    return [round(float(v), 6) for v in com - offset]
