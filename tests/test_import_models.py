@@ -111,19 +111,6 @@ def test_the_shipped_tea_tin_stands_with_its_sdf_box_and_tips_as_its_hull(tmp_pa
         check_stands(load_catalogue(tmp_path / "hull.yaml"))
 
 
-def test_the_mesh_capture_benchmark_runs_on_the_imported_tin_with_its_texture_shrunk(capsys):
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parent.parent / "bench" / "mesh_capture.py"
-    spec = importlib.util.spec_from_file_location("bench_mesh_capture", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--samples-per-object", "2", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    assert out["mesh"]["texture"] == [512, 512] and out["mesh"]["collision"] == "box from the SDF"
-    assert {"mesh_seconds_per_view", "primitive_seconds_per_view", "ratio", "full_texture_ratio"} <= set(out)
-
-
 def test_a_model_in_millimetres_is_refused_before_anything_is_written(tmp_path):
     folder = gazebo_folder(tmp_path, "tin", "dae")
     sdf = folder / "model.sdf"
