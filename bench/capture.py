@@ -2,8 +2,10 @@
 
 Captures `--samples-per-object` views of each of eight objects (default
 500: 4 000 views) from nothing (a fresh folder: a capture resumes from the
-chunks it finds), three times in this process with the same seed and
-workers (default every core):
+chunks it finds), three ways in this process with the same seed and
+workers (default every core), one after the other in each of `--repeats`
+rounds (the medians are printed, so that a change in the machine's load
+falls on all three alike):
 
 * primitives: the built-in catalogue's boxes and cylinder;
 * meshes: the same eight objects as Gazebo scans (`tests/model_folders.py`
@@ -19,7 +21,7 @@ It prints the seconds per view of each and the ratios to the primitives'
 view. The primitives' capture is kept in `--out` (default out/bench/capture,
 replaced), where bench/train.py trains on it.
 
-    python bench/capture.py [--samples-per-object N] [--workers W] [--out DIR] [--json]
+    python bench/capture.py [--samples-per-object N] [--repeats R] [--workers W] [--out DIR] [--json]
 """
 from __future__ import annotations
 
@@ -27,6 +29,7 @@ import argparse
 import importlib.util
 import json
 import shutil
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -79,6 +82,7 @@ def timed_capture(out: Path, samples: int, catalogue, workers: int, progress: bo
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples-per-object", type=int, default=20 if quick() else 500)
+    parser.add_argument("--repeats", type=int, default=1, help="rounds of the three captures (default 1)")
     parser.add_argument("--workers", type=int, default=-1, help="processes (default: one per core)")
     parser.add_argument("--out", default=OUT, help=f"where the primitives' capture is kept (default {OUT})")
     parser.add_argument("--json", action="store_true")
@@ -94,16 +98,23 @@ def main(argv=None):
             imported = import_models(folders, tmp / "mesh" / "catalogue.yaml")
             written = hand_written(tmp / "mesh" / "catalogue.yaml", folders, tmp / "hand" / "catalogue.yaml")
             timed_capture(tmp / "warm-up", 1, None, args.workers, False)   # the first capture pays for imports
-            runs = {"primitives": timed_capture(fresh, n, None, args.workers, show),
-                    "meshes": timed_capture(tmp / "cap-mesh", n, tmp / "mesh" / "catalogue.yaml", args.workers, show),
-                    "hand_written": timed_capture(tmp / "cap-hand", n, written, args.workers, show)}
+            catalogues = {"primitives": None, "meshes": tmp / "mesh" / "catalogue.yaml", "hand_written": written}
+            rounds = {k: [] for k in catalogues}
+            for r in range(max(args.repeats, 1)):
+                for k, catalogue in catalogues.items():
+                    folder = fresh if k == "primitives" else tmp / f"cap-{k}"
+                    shutil.rmtree(folder, ignore_errors=True)
+                    rounds[k].append(timed_capture(folder, n, catalogue, args.workers, show))
+            runs = {k: {**v[0], "seconds": statistics.median(m["seconds"] for m in v),
+                        "seconds_per_view": statistics.median(m["seconds_per_view"] for m in v)}
+                    for k, v in rounds.items()}
     except BaseException:
         shutil.rmtree(fresh, ignore_errors=True)
         raise
     shutil.rmtree(out, ignore_errors=True)
     fresh.rename(out)
     base = runs["primitives"]["seconds_per_view"]
-    result = {"benchmark": "capture", "samples_per_object": n, "out": str(out),
+    result = {"benchmark": "capture", "samples_per_object": n, "repeats": max(args.repeats, 1), "out": str(out),
               "mesh_faces": [o["faces"] for o in imported["objects"]],
               "mesh_textures": [o["texture"] for o in imported["objects"]], "hand_written_texture": BIG_TEXTURE,
               **{k: {"views": r["views"], "missed": r["missed"], "seconds": round(r["seconds"], 1),

@@ -53,11 +53,13 @@ def test_scan_folders_import_as_they_are_and_every_object_stands_within_1_degree
     _, catalogue, imported = scans
     reports = {r["name"]: r for r in imported["objects"]}
     assert list(reports) == load_catalogue().names
-    assert all(300 <= r["faces"] <= 600 and r["texture"] == [512, 512] for r in reports.values())
+    faces = [r["faces"] for r in reports.values()]
+    assert (min(faces), max(faces)) == (336, 512) and all(r["texture"] == [512, 512] for r in reports.values())
     assert all(r["collision"].startswith(("hull", "box fitted to the mesh")) for r in reports.values())
     fitted = {n: r["hull_stability"]["tilt_degrees"] for n, r in reports.items() if "hull_stability" in r}
     print("hull tilts where a box was fitted:", fitted)
-    assert max(fitted.values()) > 45 and min(fitted.values()) > 1.0   # the folders have the scans' fault
+    assert sorted(fitted) == ["book", "soap2", "sticky_notes"]   # the folders have the scans' fault:
+    assert fitted["book"] > 80 and min(fitted.values()) > 1.0    # one hull falls over, two lean
     assert all(r["stability"]["stands"] and r["stability"]["tilt_degrees"] < 1.0 for r in reports.values())
     checked = cli("catalogue", "--catalogue", catalogue)   # the check every command makes accepts it as it is
     assert all(o["settled"]["stands"] for o in checked["objects"])

@@ -117,17 +117,18 @@ class CaptureConfig:
 
 # --- one chunk's scene ---------------------------------------------------------------------
 
-def chunk_scene(catalogue_path, mode: str = "table"):
+def chunk_scene(catalogue, mode: str = "table"):
     """An empty tabletop (or, floating, an empty room) in a new PyBullet
-    client. Each chunk gets its own, so that its physics does not depend on
-    what the worker simulated before."""
+    client, for `catalogue` (a path or a loaded Catalogue). Each chunk gets
+    its own, so that its physics does not depend on what the worker
+    simulated before."""
     world = load_world(1)
     world.objects = []
     world.name = "capture"
     if mode == "floating":
         world.tables = {}
         world.boxes = []
-    return build_scene(world, catalogue_path, settle=0.0, robot=False)
+    return build_scene(world, catalogue, settle=0.0, robot=False)
 
 
 def random_pose(rng, spec, config, table_top):
@@ -211,10 +212,11 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) 
     (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
     the task a worker runs. `catalogue_path` None is the built-in catalogue."""
     exit_with_parent()
-    spec = load_catalogue(catalogue_path)[name]
+    catalogue = load_catalogue(catalogue_path)   # once per chunk: its meshes and textures are read here once
+    spec = catalogue[name]
     first = index * config.chunk
     views = range(first, min(first + config.chunk, config.samples_per_object))
-    with chunk_scene(catalogue_path, config.mode) as scene:
+    with chunk_scene(catalogue, config.mode) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]

@@ -19,6 +19,8 @@ the centre of its footprint, on the surface it stands on.
 """
 from __future__ import annotations
 
+import hashlib
+import io
 import math
 import re
 import warnings
@@ -192,13 +194,24 @@ def _parse_texture(ctx, obj, where, palettes, base):
     return TextureSpec(colours=colours, pattern=pattern, seed=seed, palette=name)
 
 
+_MESH_VERTICES: dict = {}   # (path, SHA-256 of its bytes) -> (N, 3) vertices read, in this process
+
+
+def _mesh_vertices(path: Path) -> np.ndarray:
+    """(N, 3) vertices of the mesh file `path` as Open3D reads them, kept per
+    process for the file's contents: every capture chunk loads the catalogue."""
+    key = (str(path), hashlib.sha256(path.read_bytes()).digest())
+    if key not in _MESH_VERTICES:
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
+            _MESH_VERTICES[key] = np.asarray(o3d.io.read_triangle_mesh(str(path)).vertices)
+    return _MESH_VERTICES[key]
+
+
 def _mesh_bounds(path: Path, scale, rpy):
     """Extents and the offset that puts the footprint centre at the origin,
     or None if no vertex could be read, or a str saying what is wrong with
     the vertices (not finite, or too large once scaled)."""
-    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
-        mesh = o3d.io.read_triangle_mesh(str(path))
-    vertices = np.asarray(mesh.vertices)
+    vertices = _mesh_vertices(path)
     if len(vertices) == 0:
         return None
     if not np.isfinite(vertices).all():
@@ -220,11 +233,31 @@ def _mesh_bounds(path: Path, scale, rpy):
 
 def check_image(path: Path) -> str | None:
     """None if `path` is an image PyBullet can use as a texture (PNG or JPEG,
-    RGB or RGBA, 1 to MAX_IMAGE_SIDE pixels a side), else what is wrong."""
+    RGB or RGBA, 1 to MAX_IMAGE_SIDE pixels a side), else what is wrong.
+    Decoding a scan's 2048-pixel texture takes a tenth of a second, and every
+    capture chunk loads the catalogue, so the answer is kept per process for
+    the file's contents (their SHA-256, a few milliseconds)."""
+    try:
+        if Path(path).stat().st_size > MAX_IMAGE_BYTES:
+            return f"expected an image file of at most {MAX_IMAGE_BYTES} bytes"
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        return f"not a readable image ({exc.strerror or type(exc).__name__})"
+    digest = hashlib.sha256(data).digest()
+    if digest not in _IMAGE_CHECKS:
+        _IMAGE_CHECKS[digest] = _decoded_image_problem(data)
+    return _IMAGE_CHECKS[digest]
+
+
+_IMAGE_CHECKS: dict = {}   # SHA-256 of an image file's bytes -> check_image's answer, in this process
+
+
+def _decoded_image_problem(data: bytes) -> str | None:
+    """What is wrong with the image file holding `data`, or None."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
-            with Image.open(path) as image:
+            with Image.open(io.BytesIO(data)) as image:
                 if image.format not in ("PNG", "JPEG"):
                     return f"expected a PNG or JPEG image, got {image.format or 'another format'}"
                 width, height = image.size
