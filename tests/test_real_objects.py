@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -128,3 +129,22 @@ def test_a_centre_of_mass_is_read_in_the_object_frame_and_refused_outside_the_me
     (scan / "out.yaml").write_text(catalogue_text("scan.obj", None, BOX) + "    centre_of_mass: [0.0, 0.0, 0.5]\n")
     with pytest.raises(WorkbookError, match="objects.scan.centre_of_mass.*inside the mesh's bounding box"):
         load_catalogue(scan / "out.yaml")
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.7, -1.2])
+def test_the_box_fitted_to_a_turned_mesh_has_the_mesh_size_and_turn_and_stands(tmp_path, yaw):
+    import trimesh
+
+    from model_folders import scan_mesh
+    from workbook.collision import fitted_box
+    mesh = scan_mesh()
+    mesh.apply_transform(trimesh.transformations.rotation_matrix(yaw, (0, 0, 1)))
+    write_obj(tmp_path, mesh=mesh)
+    (tmp_path / "hull.yaml").write_text(catalogue_text("scan.obj", "material_0.png"))
+    box = fitted_box(load_catalogue(tmp_path / "hull.yaml")["scan"])["box"]
+    height = SIZE[2] + 0.012                                         # the scan's sag hangs 12 mm below its rim
+    assert box["size"] == pytest.approx((SIZE[0], SIZE[1], height), abs=1.5e-3)
+    turn = (box["pose"][5] - yaw + np.pi / 2) % np.pi - np.pi / 2     # a box turned by pi is the same box
+    assert abs(turn) < 0.02 and box["pose"][2] == pytest.approx(height / 2, abs=1e-3)
+    (tmp_path / "box.yaml").write_text(catalogue_text("scan.obj", "material_0.png", json.dumps({"box": box})))
+    assert check_stands(load_catalogue(tmp_path / "box.yaml"))["scan"].tilt < 1.0
