@@ -47,7 +47,7 @@ from .collision import fitted_box
 from .errors import WorkbookError
 from .fields import NAME
 from .sdf import centre_of_mass, element_pose, floats, link_collision, mesh_visual, read_xml, resolve_uri, sdf_link
-from .stability import settle_catalogue
+from .stability import settle_alone, settle_catalogue
 from .textures import MAX_TEXTURE_SIDE
 from .yamlio import atomic_write, atomic_write_text, check_out_file, regular_file
 
@@ -265,9 +265,9 @@ def import_models(sources, out, size: float | None = None) -> dict:
         item.report["hull_stability"] = settled[item.name].as_dict()
         item.report["collision"] = (f"box fitted to the mesh, since its hull tips {settled[item.name].tilt:.1f} "
                                     f"deg; was {item.report['collision']}")
-    if refit:
+    if refit:   # each object settles alone: only the refitted ones need settling again
         catalogue = _write_catalogue(out, imported)
-        settled = settle_catalogue(catalogue)
+        settled = {**settled, **{item.name: settle_alone(catalogue, item.name) for item in refit}}
     for item in imported:
         item.report["stability"] = settled[item.name].as_dict()
     return {"catalogue": str(out), "objects": [item.report for item in imported]}
