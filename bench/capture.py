@@ -17,7 +17,8 @@ falls on all three alike):
   pointing at a scanner's output would write it.
 
 It prints the seconds per view of each and the ratios to the primitives'
-(issue 19 asks for at most 1.5). The original exercise took 5 to 10 s per
+(issue 19 asks for at most 1.5); with `--workers 1` also the CPU time per
+view, which a busy machine disturbs far less than the wall clock. The original exercise took 5 to 10 s per
 view. The primitives' capture is kept in `--out` (default out/bench/capture,
 replaced), where bench/train.py trains on it.
 
@@ -71,12 +72,16 @@ def hand_written(imported: Path, folders: list, target: Path) -> Path:
 
 
 def timed_capture(out: Path, samples: int, catalogue, workers: int, progress: bool) -> dict:
-    """Capture into `out` (fresh); returns the manifest with `seconds` and `seconds_per_view`."""
-    t0 = time.perf_counter()
+    """Capture into `out` (fresh); returns the manifest with `seconds` and
+    `seconds_per_view` (wall clock) and `cpu_per_view` (this process's CPU
+    time: the whole capture's with one worker, which joblib runs here, so
+    other programs on the machine hardly change it)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     manifest = capture(out, samples_per_object=samples, seed=0, catalogue=catalogue, workers=workers,
                        progress=progress)
-    seconds = time.perf_counter() - t0
-    return {**manifest, "seconds": seconds, "seconds_per_view": seconds / max(manifest["views"] + manifest["missed"], 1)}
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    views = max(manifest["views"] + manifest["missed"], 1)
+    return {**manifest, "seconds": seconds, "seconds_per_view": seconds / views, "cpu_per_view": cpu / views}
 
 
 def main(argv=None):
@@ -105,29 +110,33 @@ def main(argv=None):
                     folder = fresh if k == "primitives" else tmp / f"cap-{k}"
                     shutil.rmtree(folder, ignore_errors=True)
                     rounds[k].append(timed_capture(folder, n, catalogue, args.workers, show))
-            runs = {k: {**v[0], "seconds": statistics.median(m["seconds"] for m in v),
-                        "seconds_per_view": statistics.median(m["seconds_per_view"] for m in v)}
+            runs = {k: {**v[0], **{key: statistics.median(m[key] for m in v)
+                                   for key in ("seconds", "seconds_per_view", "cpu_per_view")}}
                     for k, v in rounds.items()}
     except BaseException:
         shutil.rmtree(fresh, ignore_errors=True)
         raise
     shutil.rmtree(out, ignore_errors=True)
     fresh.rename(out)
-    base = runs["primitives"]["seconds_per_view"]
+    base, base_cpu = runs["primitives"]["seconds_per_view"], runs["primitives"]["cpu_per_view"]
+    one = args.workers == 1   # only then is the capture's CPU time this process's
     result = {"benchmark": "capture", "samples_per_object": n, "repeats": max(args.repeats, 1), "out": str(out),
               "mesh_faces": [o["faces"] for o in imported["objects"]],
               "mesh_textures": [o["texture"] for o in imported["objects"]], "hand_written_texture": BIG_TEXTURE,
               **{k: {"views": r["views"], "missed": r["missed"], "seconds": round(r["seconds"], 1),
                      "views_per_second": round(r["views"] / r["seconds"], 1),
                      "ms_per_view": round(1000 * r["seconds_per_view"], 2),
-                     "ratio": round(r["seconds_per_view"] / base, 2)} for k, r in runs.items()}}
+                     "ratio": round(r["seconds_per_view"] / base, 2),
+                     "cpu_ms_per_view": round(1000 * r["cpu_per_view"], 2) if one else None,
+                     "cpu_ratio": round(r["cpu_per_view"] / base_cpu, 2) if one else None} for k, r in runs.items()}}
     if args.json:
         print(json.dumps(result, indent=2))
     else:
         for k in runs:
             r = result[k]
             print(f"{k:>12}: {r['views']} views in {r['seconds']} s, {r['views_per_second']} views/s, "
-                  f"{r['ms_per_view']} ms/view, {r['ratio']:.2f}x the primitives' ({r['missed']} found nothing)")
+                  f"{r['ms_per_view']} ms/view, {r['ratio']:.2f}x the primitives' ({r['missed']} found nothing)"
+                  + (f"; CPU {r['cpu_ms_per_view']} ms/view, {r['cpu_ratio']:.2f}x" if one else ""))
         print(f"(meshes of {min(result['mesh_faces'])}-{max(result['mesh_faces'])} faces; issue 19 asks for at most "
               f"1.5x; the original took 5-10 s per view; the primitives' capture is kept in {out})")
     return 0

@@ -21,8 +21,8 @@ def test_the_capture_benchmark_runs_primitives_meshes_and_big_textures_side_by_s
     assert module.main(["--samples-per-object", "2", "--workers", "1", "--out", str(tmp_path / "cap"), "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     for run in ("primitives", "meshes", "hand_written"):
-        assert out[run]["views"] + out[run]["missed"] == 16 and out[run]["ratio"] > 0
-    assert out["primitives"]["ratio"] == 1.0 and out["hand_written_texture"] == 2048
+        assert out[run]["views"] + out[run]["missed"] == 16 and out[run]["ratio"] > 0 and out[run]["cpu_ratio"] > 0
+    assert out["primitives"]["ratio"] == out["primitives"]["cpu_ratio"] == 1.0 and out["hand_written_texture"] == 2048
     assert all(t == [512, 512] for t in out["mesh_textures"]) and all(300 <= f <= 600 for f in out["mesh_faces"])
     assert (tmp_path / "cap" / "capture.json").is_file()   # the primitives' capture, for bench/train.py
 
