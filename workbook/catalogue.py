@@ -9,7 +9,8 @@ A catalogue is a YAML file (the built-in one is `data/catalogue.yaml`) with a
   (kg), ``friction`` and a ``texture`` recipe (palette, pattern, seed) that
   `workbook.textures` turns into an image, deterministically; or
 * a mesh: ``shape: mesh`` with ``mesh`` (an OBJ file), optional
-  ``texture_image``, ``scale``, ``rpy`` (radians), ``mass``, ``collision`` (`CollisionSpec`).
+  ``texture_image``, ``scale``, ``rpy`` (radians), ``mass``, ``collision`` (`CollisionSpec`) and
+  ``centre_of_mass`` (x, y, z metres in the object's frame; default the middle of its bounding box).
 
 Paths are relative to the catalogue file; ``pybullet_data/…`` means the
 meshes that ship with PyBullet. ``yaw`` (rad) turns the shape inside the
@@ -18,6 +19,8 @@ the centre of its footprint, on the surface it stands on.
 """
 from __future__ import annotations
 
+import hashlib
+import io
 import math
 import re
 import warnings
@@ -84,10 +87,20 @@ class ObjectSpec:
     rpy: tuple = (0.0, 0.0, 0.0)
     mesh_offset: tuple = (0.0, 0.0, 0.0)  # added to the mesh's vertices (scaled, rotated)
     collision: CollisionSpec = CollisionSpec()
+    centre_of_mass: tuple | None = None   # (3,) metres, object frame before `yaw`; None: the middle of `size`
 
     @property
     def height(self) -> float:
         return float(self.size[2])
+
+    @property
+    def com(self) -> np.ndarray:
+        """(3,) metres: the centre of mass in the object's frame (footprint
+        centre, z up, `yaw` applied): `centre_of_mass` turned by `yaw`, or
+        half the height above the origin."""
+        if self.centre_of_mass is None:
+            return np.array([0.0, 0.0, self.height / 2])
+        return rpy_matrix(0.0, 0.0, self.yaw) @ np.asarray(self.centre_of_mass, float)
 
 
 @dataclass
@@ -181,13 +194,24 @@ def _parse_texture(ctx, obj, where, palettes, base):
     return TextureSpec(colours=colours, pattern=pattern, seed=seed, palette=name)
 
 
+_MESH_VERTICES: dict = {}   # (path, SHA-256 of its bytes) -> (N, 3) vertices read, in this process
+
+
+def _mesh_vertices(path: Path) -> np.ndarray:
+    """(N, 3) vertices of the mesh file `path` as Open3D reads them, kept per
+    process for the file's contents: every capture chunk loads the catalogue."""
+    key = (str(path), hashlib.sha256(path.read_bytes()).digest())
+    if key not in _MESH_VERTICES:
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
+            _MESH_VERTICES[key] = np.asarray(o3d.io.read_triangle_mesh(str(path)).vertices)
+    return _MESH_VERTICES[key]
+
+
 def _mesh_bounds(path: Path, scale, rpy):
     """Extents and the offset that puts the footprint centre at the origin,
     or None if no vertex could be read, or a str saying what is wrong with
     the vertices (not finite, or too large once scaled)."""
-    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no warnings on stdout
-        mesh = o3d.io.read_triangle_mesh(str(path))
-    vertices = np.asarray(mesh.vertices)
+    vertices = _mesh_vertices(path)
     if len(vertices) == 0:
         return None
     if not np.isfinite(vertices).all():
@@ -209,11 +233,31 @@ def _mesh_bounds(path: Path, scale, rpy):
 
 def check_image(path: Path) -> str | None:
     """None if `path` is an image PyBullet can use as a texture (PNG or JPEG,
-    RGB or RGBA, 1 to MAX_IMAGE_SIDE pixels a side), else what is wrong."""
+    RGB or RGBA, 1 to MAX_IMAGE_SIDE pixels a side), else what is wrong.
+    Decoding a scan's 2048-pixel texture takes a tenth of a second, and every
+    capture chunk loads the catalogue, so the answer is kept per process for
+    the file's contents (their SHA-256, a few milliseconds)."""
+    try:
+        if Path(path).stat().st_size > MAX_IMAGE_BYTES:
+            return f"expected an image file of at most {MAX_IMAGE_BYTES} bytes"
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        return f"not a readable image ({exc.strerror or type(exc).__name__})"
+    digest = hashlib.sha256(data).digest()
+    if digest not in _IMAGE_CHECKS:
+        _IMAGE_CHECKS[digest] = _decoded_image_problem(data)
+    return _IMAGE_CHECKS[digest]
+
+
+_IMAGE_CHECKS: dict = {}   # SHA-256 of an image file's bytes -> check_image's answer, in this process
+
+
+def _decoded_image_problem(data: bytes) -> str | None:
+    """What is wrong with the image file holding `data`, or None."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error", Image.DecompressionBombWarning)
-            with Image.open(path) as image:
+            with Image.open(io.BytesIO(data)) as image:
                 if image.format not in ("PNG", "JPEG"):
                     return f"expected a PNG or JPEG image, got {image.format or 'another format'}"
                 width, height = image.size
@@ -282,7 +326,22 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     texture = _parse_texture(ctx, obj, where, palettes, base) if "texture" in obj else None
     return ObjectSpec(name=name, shape="mesh", size=size, mass=mass, friction=friction, yaw=yaw,
                       texture=texture, mesh=mesh, texture_image=texture_image, scale=scale,
-                      rpy=rpy, mesh_offset=offset, collision=_parse_collision(ctx, obj, where))
+                      rpy=rpy, mesh_offset=offset, collision=_parse_collision(ctx, obj, where),
+                      centre_of_mass=_parse_centre_of_mass(ctx, obj, where, size))
+
+
+def _parse_centre_of_mass(ctx, obj, where, size):
+    """A mesh entry's optional `centre_of_mass` (x, y, z metres, object frame
+    before yaw), which must lie within the mesh's bounding box."""
+    if "centre_of_mass" not in obj:
+        return None
+    com = parse_vector(ctx, obj, "centre_of_mass", where, low=-MAX_EXTENT, high=MAX_EXTENT)
+    half = np.asarray(size) / 2
+    if np.any(np.abs(com[:2]) > half[:2] + 1e-9) or not -1e-9 <= com[2] <= size[2] + 1e-9:
+        ctx.fail(obj, "centre_of_mass", f"{where}.centre_of_mass",
+                 f"expected a point inside the mesh's bounding box (x, y within +/-{half[0]:.4g}, +/-{half[1]:.4g} "
+                 f"m, z in [0, {size[2]:.4g}] m), got {list(com)}")
+    return com
 
 
 def load_catalogue(path=None) -> Catalogue:
