@@ -55,8 +55,7 @@ from .writeup_order import STAGES, perceive_in_order
 from .yamlio import atomic_write, atomic_write_text, check_out_dir, checked_path, read_json, regular_file
 
 CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
-# One object a view: grid clustering, as the default model was captured with (the comparator, now
-# perception's default, gives the same cluster in about 98% of views; switching means a new capture).
+# Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
 CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
 MAX_MANIFEST_BYTES = 1_000_000
 MAX_CHUNK_BYTES = 200_000_000        # one chunk file; a chunk of 25 views is about 1 MB
