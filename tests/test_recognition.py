@@ -16,7 +16,7 @@ from workbook.catalogue import load_catalogue
 from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, make_model, save_model
 from workbook.errors import WorkbookError
 from workbook.features import FeatureConfig, GridNormals
-from workbook.fragments import DROPPED, FragmentRule, find_fragments
+from workbook.fragments import DROPPED, JOINED, FragmentRule, find_fragments
 from workbook.perception import PerceptionParams, match_clusters, perceive
 from workbook.recognition import (default_classifier, grade, load_requests, place_slot, plan_requests, recognize,
                                   write_requests)
@@ -304,6 +304,44 @@ def test_a_fragment_with_another_objects_name_is_dropped_and_a_small_object_kept
     # a piece farther than the gap is nobody's fragment
     root, fate = find_fragments(clusters, labels, UNKNOWN, FragmentRule(gap=0.002))
     assert all(f is None for f in fate)
+
+
+# Two soaps side by side, 1 cm apart (the catalogue turns a soap by -1.05 rad; the world turns it back).
+TWO_SOAPS = textwrap.dedent("""\
+    name: two_soaps
+    test_scene_num: 1
+    objects:
+      - {name: soap, pose: [0.55, 0.0, 0.61, 1.05]}
+      - {name: soap#2, pose: [0.55, 0.075, 0.61, 1.05]}
+      - {name: biscuits, pose: [0.6, -0.25, 0.61, 0]}
+    """)
+
+
+def test_a_second_soap_partly_hidden_stays_a_second_object_and_a_small_piece_of_it_joins(tmp_path):
+    path = tmp_path / "two_soaps.yaml"
+    path.write_text(TWO_SOAPS)
+    with build_scene(path) as scene:
+        cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
+    raw = recognize(cloud, fragments=None)
+    matches = match_clusters(raw.perception, cloud)
+    clusters = raw.perception.clusters
+    first = max((i for i, m in enumerate(matches) if m.object == "soap"), key=lambda i: len(clusters[i]))
+    second = max((i for i, m in enumerate(matches) if m.object == "soap#2"), key=lambda i: len(clusters[i]))
+    assert raw.labels[first] == raw.labels[second] == "soap"
+    rule = FragmentRule()
+    # The second soap mostly hidden: only its points nearest the first soap are seen, fewer than a quarter of
+    # the first soap's (so by size alone it could be a fragment of it) but enough to be an object.
+    keep = int(rule.share * len(clusters[first])) - 1
+    assert keep >= rule.min_points
+    for k in (keep, rule.min_points - 1):
+        near_first = np.argsort(clusters[second].points[:, 1])[:k]      # the side facing the first soap (y smaller)
+        pieces = [clusters[first], clusters[second].select(np.sort(near_first))]
+        root, fate = find_fragments(pieces, ["soap", "soap"], UNKNOWN, rule)
+        print(f"the second soap with {k} of its points next to the first's {len(clusters[first])}: {fate}")
+        if k >= rule.min_points:
+            assert fate == [None, None], "a second soap, partly hidden, was joined to the first"
+        else:
+            assert fate == [None, JOINED] and root[1] == 0   # a piece too small to be a soap of its own
 
 
 def test_a_plain_world_has_no_fragments(recognitions):

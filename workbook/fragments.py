@@ -10,15 +10,15 @@ the clusters' sizes, where they lie and what they were labelled:
   lies within `FragmentRule.gap` metres of that cluster's, or of one of
   that cluster's fragments', and it has fewer than `FragmentRule.share`
   times that object cluster's points (of several, the nearest);
-* a fragment with its parent's label *joins* the parent (their points
-  together are one object, labelled again), and so does one labelled
-  unknown with fewer than `FragmentRule.min_points` points;
-* a fragment with another object's label is *dropped* when it has fewer
-  than `FragmentRule.min_points` points (too few to be an object of its
-  own);
-* any other is kept: a small object half hidden behind a larger one is
-  still itself, and an object the model does not know, standing beside
-  one it knows, stays unknown.
+* a fragment of fewer than `FragmentRule.min_points` points (too few to
+  be an object of its own) *joins* the parent when it has the parent's
+  label or is labelled unknown (their points together are one object,
+  labelled again), and is *dropped* when it has another object's label;
+* any other is kept, whatever its label: a small object half hidden behind
+  a larger one is still itself, a second instance of the same object (two
+  soaps side by side, one partly hidden) stays a second object, and an
+  object the model does not know, standing beside one it knows, stays
+  unknown.
 
 Every count is of the clusters' (down-sampled) points; distances in metres,
 world frame. The decision is the library's k-d tree (SciPy's cKDTree) over
@@ -41,8 +41,9 @@ JOINED, DROPPED = "joined", "dropped"
 class FragmentRule:
     """`share`: a fragment has fewer points than this share of its parent's;
     `gap` (m): its nearest point is at most this far from the parent's;
-    `min_points`: a fragment labelled unknown or as another object with
-    fewer points than this is joined or dropped, with more it is kept.
+    `min_points`: a fragment with fewer points than this is joined (its
+    parent's label, or unknown) or dropped (another object's); with more
+    it is kept, as an object of its own.
     Measured on seeded close clutter (0.6 cm apart, 25 scenes, Euclidean
     clustering on the image grid): the pieces had 16 to 35 points, 5 to 17%
     of their object's, 0.9 to 2.9 cm from it (one piece from another piece);
@@ -95,12 +96,9 @@ def find_fragments(clusters, labels, unknown: str, rule: FragmentRule | None = N
                 best, best_gap = r, gap
         if best == i:
             continue
-        if labels[i] == labels[best] or (labels[i] == unknown and sizes[i] < rule.min_points):
-            root[i], fate[i] = best, JOINED
-        elif sizes[i] < rule.min_points:
-            root[i], fate[i] = best, DROPPED
-        # else: unknown or another object's name, and enough points: an object of its own (a small one half
-        # hidden, or one the model does not know standing beside a known one)
+        if sizes[i] >= rule.min_points:
+            continue     # enough points to be an object of its own: a small one half hidden, a second soap
+        root[i], fate[i] = best, JOINED if labels[i] in (labels[best], unknown) else DROPPED
     return root, fate
 
 
