@@ -351,11 +351,26 @@ def test_one_physical_object_satisfies_one_request_only():
 
 
 @pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on six clutter scenes takes minutes")
-def test_pick_and_place_on_the_first_six_clutter_scenes_puts_33_of_the_35_pickable_objects_in_the_right_box():
+def test_pick_and_place_on_the_first_six_clutter_scenes_puts_35_of_the_36_pickable_objects_in_the_right_box():
+    # 33 of 35 before issue 16; with the edge-aware segmentation, fragments joined and the clutter grasps
+    # (measured with `run --clutter 6 --family spread`): 38 of 40 recognised, 36 pickable, 35 placed; one pick
+    # toppled a neighbour (reported as that pick's failure), none knocked one off
     summary = run_clutter_picks(6, seed=0, workers=2)
-    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (40, 37, 35)   # the README's figures
-    assert summary["placed"] >= 33
+    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (40, 38, 36)
+    assert summary["placed"] >= 35
+    assert summary["picks_knocking_a_neighbour_off"] == 0 and summary["knocked_off"] == 0
     assert all(r["scene"] in range(6) for r in summary["records"])
+
+
+@pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on four close clutter scenes takes minutes")
+def test_pick_and_place_on_the_first_four_close_clutter_scenes_puts_18_of_the_21_pickable_objects_in_the_right_box():
+    # the CI slice of the close family (main before issue 16: 11 of 17, 64.7%; the 50-scene figure is
+    # `run --clutter 50 --family close`); no neighbour knocked off or toppled
+    summary = run_clutter_picks(4, seed=0, workers=2, family="close")
+    assert summary["family"] == "close" and all(r["family"] == "close" for r in summary["records"])
+    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (31, 24, 21)
+    assert summary["placed"] >= 18 and summary["placed"] / summary["pickable"] >= 0.85
+    assert summary["picks_knocking_a_neighbour_off"] == 0 and summary["knocked_off"] == 0
 
 
 # -- parameters and failures as data --------------------------------------------------------------
