@@ -229,3 +229,77 @@ def test_a_texture_the_dae_names_is_found_in_materials_textures_and_refused_if_n
     assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1
     assert "names the texture 'tin_diffuse.png', which is not there (nor in" in run.stderr
     assert not (tmp_path / "out2").exists()
+
+
+# --- a crafted folder names files elsewhere on the disk, or is too big (issue 19, untrusted input) ---------
+
+def _secret_png(root):
+    """An image outside the folder of model folders: a crafted model must not get it read or copied."""
+    outside = root / "elsewhere"
+    outside.mkdir()
+    texture_image(3).save(outside / "secret.png")
+    return outside / "secret.png"
+
+
+def test_a_model_naming_files_outside_its_folders_is_refused_in_one_line_and_nothing_is_written(tmp_path):
+    models = tmp_path / "models"
+    secret = _secret_png(tmp_path)
+    cases = []
+    f = gazebo_folder(models, "dae_up", "dae")                    # the DAE's <image> climbs out
+    dae = f / "meshes" / "tin.dae"
+    dae.write_text(dae.read_text().replace("tin_diffuse.png", "../../../elsewhere/secret.png"))
+    cases.append((f, "texture"))
+    f = gazebo_folder(models, "file_uri", "dae")                  # the SDF names a mesh by an absolute file://
+    elsewhere_mesh = tmp_path / "elsewhere" / "tin.dae"
+    textured_dae(scan_mesh(), elsewhere_mesh, "tin_diffuse.png")
+    sdf = f / "model.sdf"
+    sdf.write_text(sdf.read_text().replace("model://file_uri/meshes/tin.dae", f"file://{elsewhere_mesh}"))
+    cases.append((f, "visual.geometry.mesh.uri"))
+    f = gazebo_folder(models, "model_up", "dae")                  # model://../ climbs out of the models folder
+    sdf = f / "model.sdf"
+    sdf.write_text(sdf.read_text().replace("model://model_up/meshes/tin.dae", "model://../elsewhere/tin.dae"))
+    cases.append((f, "visual.geometry.mesh.uri"))
+    f = gazebo_folder(models, "mtl_up", "obj", texture="mtl", box=False)   # the OBJ's mtllib climbs out
+    (tmp_path / "elsewhere" / "x.mtl").write_text(f"newmtl m\nmap_Kd {secret}\n")
+    obj = f / "meshes" / "tin.obj"
+    obj.write_text("\n".join("mtllib ../../../elsewhere/x.mtl" if line.startswith("mtllib") else line
+                             for line in obj.read_text().splitlines()))
+    cases.append((f, "mtllib"))
+    f = gazebo_folder(models, "config_up", "dae")                 # model.config names an SDF elsewhere
+    (tmp_path / "elsewhere" / "model.sdf").write_text((f / "model.sdf").read_text())
+    (f / "model.config").write_text("<?xml version='1.0'?><model><name>x</name>"
+                                    "<sdf version='1.7'>../../elsewhere/model.sdf</sdf></model>\n")
+    cases.append((f, "sdf"))
+    for folder, field in cases:
+        out = tmp_path / "out" / folder.name
+        run = cli("import-models", folder, "--out", out / "cat.yaml", "--json")
+        assert run.returncode == 2 and run.stdout == "", (folder.name, run.stderr)
+        line = run.stderr.strip()
+        assert len(line.splitlines()) == 1 and "refusing a file outside" in line and field in line, (folder.name, line)
+        assert not out.exists(), folder.name
+
+
+def test_a_mesh_with_too_many_faces_is_refused_before_anything_is_written(tmp_path, monkeypatch):
+    import workbook.importer as importer
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    monkeypatch.setattr(importer, "MAX_FACES", len(scan_mesh().faces) - 1)
+    with pytest.raises(WorkbookError, match="faces, more than .* simplify the mesh") as caught:
+        import_models([folder], tmp_path / "out" / "cat.yaml")
+    assert "tin.dae" in str(caught.value) and not (tmp_path / "out").exists()
+
+
+def test_a_catalogue_refused_when_it_is_loaded_leaves_nothing_beside_the_output(tmp_path, monkeypatch):
+    # The converted files and the catalogue are checked (loaded, settled) in a scratch folder and moved into
+    # place only then: a refusal at that point (here: a catalogue check that fails) leaves nothing behind.
+    import workbook.importer as importer
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "mine.txt").write_text("the user's own file")
+
+    def refuse(path):
+        raise WorkbookError("a check that fails", file=path)
+    monkeypatch.setattr(importer, "load_catalogue", refuse)
+    with pytest.raises(WorkbookError, match="a check that fails"):
+        import_models([folder], out / "cat.yaml")
+    assert sorted(p.name for p in out.iterdir()) == ["mine.txt"]

@@ -27,12 +27,19 @@ settled alone on the table, stands within HULL_TILT_DEGREES of upright; a
 scan's rough underside usually makes it lean or tip, and then the entry gets
 the box fitted to the mesh as it stands (`collision.fitted_box`), and the
 report says so and how the hull settled (`hull_stability`). Nothing is
-written until every input is read.
+written until every input is read; the converted files and the catalogue are
+built and checked in a scratch folder beside the output and moved into
+place only once they load and settle, so a refusal leaves nothing behind.
+Every file a model names (its mesh, SDF, MTL, textures) must lie inside the
+folder that holds the model folders: a crafted model cannot make the import
+read another file on the disk.
 """
 from __future__ import annotations
 
 import io
+import os
 import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +53,8 @@ from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, check_image, load_catalogue
 from .collision import fitted_box
 from .errors import WorkbookError
 from .fields import NAME
-from .sdf import centre_of_mass, element_pose, floats, link_collision, mesh_visual, read_xml, resolve_uri, sdf_link
+from .sdf import (centre_of_mass, element_pose, floats, inside, link_collision, mesh_visual, read_xml, resolve_uri,
+                  sdf_link)
 from .stability import settle_alone, settle_catalogue
 from .textures import MAX_TEXTURE_SIDE
 from .yamlio import atomic_write, atomic_write_text, check_out_file, regular_file
@@ -54,6 +62,8 @@ from .yamlio import atomic_write, atomic_write_text, check_out_file, regular_fil
 MESH_SUFFIXES = (".dae", ".obj", ".stl", ".glb")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 DEFAULT_MASS = 0.2      # kg, for a plain mesh file
+MAX_FACES = 500_000     # a mesh with more is refused: the hull, the settle check and every capture would crawl
+MAX_MTL_BYTES = 1_000_000
 HULL_TILT_DEGREES = 1.0   # a hull settling further than this from upright gets a box fitted to the mesh
 _MAP_KD = re.compile(r"^\s*map_Kd\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", re.M)
 _OGRE_TEXTURE = re.compile(r"^\s*texture\s+(\S+)", re.M)
@@ -76,21 +86,26 @@ class Imported:
         return self.entry["collision"] == "hull"
 
 
-def _referenced_images(mesh_path: Path) -> list:
-    """The image files a mesh names: a DAE's <image> paths, an OBJ's MTL map_Kd (relative to the mesh)."""
+def _referenced_images(mesh_path: Path, root: Path) -> list:
+    """The image files a mesh names: a DAE's <image> paths, an OBJ's MTL
+    map_Kd (relative to the mesh), each refused unless inside `root`. The
+    DAE is parsed here by defusedxml first, so a DAE with entities is
+    refused before pycollada (lxml) ever reads it."""
     suffix = mesh_path.suffix.lower()
     names = []
     if suffix == ".dae":
-        root = ElementTree.fromstring(mesh_path.read_bytes())
-        names = [e.text.strip() for e in root.iter() if e.tag.endswith("init_from") and e.text
+        root_element = ElementTree.fromstring(mesh_path.read_bytes())
+        names = [e.text.strip() for e in root_element.iter() if e.tag.endswith("init_from") and e.text
                  and e.text.strip().lower().endswith(IMAGE_SUFFIXES)]
     elif suffix == ".obj":
         for line in mesh_path.read_text(errors="replace").splitlines():
             if line.strip().startswith("mtllib"):
                 mtl = mesh_path.parent / line.strip()[len("mtllib"):].strip()
                 if mtl.is_file():
+                    regular_file(inside(mtl, root, mesh_path, "mtllib"), "MTL", MAX_MTL_BYTES)
                     names += _MAP_KD.findall(mtl.read_text(errors="replace"))
-    return [mesh_path.parent / n.replace("file://", "") for n in names]
+    paths = [mesh_path.parent / n.replace("file://", "") for n in names]
+    return [inside(p, root, mesh_path, "texture") if p.exists() else p for p in paths]
 
 
 def _find_texture(named: Path, folder: Path | None) -> Path:
@@ -107,11 +122,12 @@ def _folder_texture(folder: Path) -> Path | None:
     """The texture a Gazebo folder names in an OGRE material script, else its single image in materials/textures."""
     textures = folder / "materials" / "textures"
     for script in sorted((folder / "materials" / "scripts").glob("*.material")):
+        regular_file(script, "OGRE material script", MAX_MTL_BYTES)
         for name in _OGRE_TEXTURE.findall(script.read_text(errors="replace")):
             if not (textures / name).is_file():
                 raise WorkbookError(f"the material script names the texture {name!r}, which is not in {textures}",
                                     file=script, field="texture")
-            return textures / name
+            return inside(textures / name, folder, script, "texture")
     images = sorted(p for p in textures.glob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
     return images[0] if len(images) == 1 else None
 
@@ -124,10 +140,12 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise WorkbookError(f"expected a mesh ending in {', '.join(MESH_SUFFIXES)}", file=path)
     try:
-        referenced = [_find_texture(p, folder) for p in _referenced_images(path)]
+        referenced = [_find_texture(p, folder) for p in _referenced_images(path, folder.parent if folder else path.parent)]
         mesh = trimesh.load(path, force="mesh", process=False)
         if path.suffix.lower() == ".dae" and mesh.units not in (None, "meters"):
             mesh.convert_units("meters")   # the DAE's <unit meter=...>: trimesh records it, Gazebo applies it
+    except WorkbookError:
+        raise
     except Exception as exc:  # trimesh and pycollada raise many kinds on a bad file
         raise WorkbookError(f"cannot read this mesh ({type(exc).__name__})", file=path) from None
     missing = next((p for p in referenced if not p.is_file()), None)
@@ -136,6 +154,9 @@ def _read_mesh(path: Path, folder: Path | None) -> tuple:
         raise WorkbookError(f"the mesh names the texture {missing.name!r}, which is not there{where}", file=path)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or not np.isfinite(mesh.vertices).all():
         raise WorkbookError("cannot read this mesh (no faces, or vertices that are not finite)", file=path)
+    if len(mesh.faces) > MAX_FACES:
+        raise WorkbookError(f"{len(mesh.faces)} faces, more than {MAX_FACES}: simplify the mesh first (e.g. "
+                            "trimesh's simplify_quadric_decimation, or Blender's Decimate)", file=path)
     image = None
     if path.suffix.lower() == ".glb":   # glTF is y-up; the workbook is z-up
         mesh.apply_transform(np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]]))
@@ -163,6 +184,8 @@ def _converted(name: str, mesh, image, mass: float, collision, found: dict, sour
     text, _ = trimesh.exchange.obj.export_obj(mesh, include_normals=False, include_texture=image is not None,
                                               return_texture=True, write_texture=False, mtl_name=f"{name}.mtl")
     text = "\n".join(line for line in text.splitlines() if not line.startswith(("mtllib", "usemtl"))) + "\n"
+    if len(text.encode()) > MAX_MESH_BYTES:
+        raise WorkbookError(f"its mesh would be an OBJ over {MAX_MESH_BYTES} bytes: simplify it first", file=source)
     entry = {"shape": "mesh", "mesh": f"{name}/{name}.obj", "mass": mass, "collision": collision}
     png = None
     if image is not None:
@@ -252,6 +275,23 @@ def import_models(sources, out, size: float | None = None) -> dict:
     if len(set(names)) != len(names):
         twice = next(n for n in names if names.count(n) > 1)
         raise WorkbookError(f"two models are named {twice!r}; import them into different catalogues", field="sources")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out.parent, prefix=".import-") as scratch:
+        # Built and checked (loaded, settled) in a scratch folder beside `out`, moved into place only then:
+        # a refusal leaves nothing behind.
+        result = _build_and_settle(Path(scratch) / out.name, imported)
+        for item in imported:
+            (out.parent / item.name).mkdir(exist_ok=True)
+            for f in sorted((Path(scratch) / item.name).iterdir()):
+                os.replace(f, out.parent / item.name / f.name)
+        os.replace(Path(scratch) / out.name, out)
+    return {"catalogue": str(out), "objects": result}
+
+
+def _build_and_settle(out: Path, imported: list) -> list:
+    """Write the converted files and the catalogue `out` (in a scratch
+    folder), load and settle it, fit a box to each hull that tips, and
+    return each object's report."""
     for item in imported:
         folder = out.parent / item.name
         atomic_write_text(folder / f"{item.name}.obj", item.obj_text)
@@ -270,7 +310,7 @@ def import_models(sources, out, size: float | None = None) -> dict:
         settled = {**settled, **{item.name: settle_alone(catalogue, item.name) for item in refit}}
     for item in imported:
         item.report["stability"] = settled[item.name].as_dict()
-    return {"catalogue": str(out), "objects": [item.report for item in imported]}
+    return [item.report for item in imported]
 
 
 def _write_catalogue(out: Path, imported: list):

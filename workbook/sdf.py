@@ -20,6 +20,17 @@ from .yamlio import regular_file
 MAX_XML_BYTES = 5_000_000
 
 
+def inside(path: Path, root: Path, file, field: str) -> Path:
+    """`path` with its symlinks resolved, refused (one line naming `file`
+    and `field`) unless it lies inside `root`: a model folder may name the
+    files of the model folders beside it (model://), never others on the
+    disk, which the import would otherwise read and copy beside --out."""
+    resolved = Path(path).resolve()
+    if not resolved.is_relative_to(Path(root).resolve()):
+        raise WorkbookError(f"refusing a file outside {root} ({path})", file=file, field=field)
+    return resolved
+
+
 def read_xml(path: Path, what: str):
     """The root element of an untrusted XML file (an SDF, a model.config), parsed
     by defusedxml within MAX_XML_BYTES; anything else is a one-line WorkbookError."""
@@ -50,7 +61,8 @@ def element_pose(element, path, where) -> np.ndarray:
 
 
 def resolve_uri(uri: str, folder: Path, sdf: Path) -> Path:
-    """A mesh URI: model://NAME/rest is the folder NAME beside `folder`; a plain path is relative to `folder`."""
+    """A mesh URI: model://NAME/rest is the folder NAME beside `folder`; a plain path is relative to `folder`;
+    either way (and file://) it must lie inside the folder that holds `folder` (`inside`)."""
     uri = (uri or "").strip()
     if uri.startswith("model://"):
         name, _, rest = uri[len("model://"):].partition("/")
@@ -61,7 +73,7 @@ def resolve_uri(uri: str, folder: Path, sdf: Path) -> Path:
         path = folder / uri
     if not path.is_file():
         raise WorkbookError(f"the mesh {uri!r} is not there ({path})", file=sdf, field="visual.geometry.mesh.uri")
-    return path
+    return inside(path, folder.parent, sdf, "visual.geometry.mesh.uri")
 
 
 def newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
@@ -73,6 +85,7 @@ def newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
     for element in config_root.findall("sdf"):
         version = (element.get("version") or "0").strip()
         if element.text and element.text.strip() and (folder / element.text.strip()).is_file():
+            inside(folder / element.text.strip(), folder, config, "sdf")
             try:
                 key = tuple(int(v) for v in version.split("."))
             except ValueError:
