@@ -497,14 +497,19 @@ def between_neighbours_world():
     return world
 
 
+def plan_sticky_notes(scene):
+    """The right arm's plan to pick the sticky notes of `scene` (a fresh Picker, closed after)."""
+    picker = Picker(scene)
+    try:
+        return picker.plan_pick("right", scene.object_pose("sticky_notes")[0] + [0, 0, 0.06])
+    finally:
+        picker.close()
+
+
 def test_a_grasp_between_two_close_neighbours_is_found_free_and_the_object_placed(monkeypatch):
     pick_list = PickList(1, [PickItem("sticky_notes", "green")], path=None)
     with build_scene(between_neighbours_world()) as scene:
-        picker = Picker(scene)
-        try:
-            planned = picker.plan_pick("right", scene.object_pose("sticky_notes")[0] + [0, 0, 0.06])
-        finally:
-            picker.close()
+        planned = plan_sticky_notes(scene)
         report = run_scene(scene, pick_list=pick_list)
     assert planned.failure is None and planned.grasp.kind == "top"
     closing = planned.grasp.rotation[:, 1]
@@ -514,11 +519,7 @@ def test_a_grasp_between_two_close_neighbours_is_found_free_and_the_object_place
     # the grasps of before (the box's two axes and the side) find none: every one ends in collision
     monkeypatch.setattr(picker_module, "clutter_candidates", lambda *a, **k: [])
     with build_scene(between_neighbours_world()) as scene:
-        picker = Picker(scene)
-        try:
-            before = picker.plan_pick("right", scene.object_pose("sticky_notes")[0] + [0, 0, 0.06])
-        finally:
-            picker.close()
+        before = plan_sticky_notes(scene)
     assert before.failure is not None and before.failure.kind is FailureKind.NO_GRASP
     assert "collision" in before.failure.detail or "neighbour" in before.failure.detail
 

@@ -100,10 +100,10 @@ class PerceptionParams:
     cluster_max_size: int = 5000
     dbscan_eps: float = 0.0125
     dbscan_min_points: int = 5
-    segment_gap: float = 0.009
-    segment_step: float = 0.0025
-    segment_colour: float = 20.0
-    segment_min_points: int = 40
+    segment_gap: float = Comparator.gap              # the comparator's own defaults, one place for them
+    segment_step: float = Comparator.step
+    segment_colour: float = Comparator.colour
+    segment_min_points: int = Comparator.min_points
     seed: int = 0
 
     def validate(self) -> "PerceptionParams":
