@@ -155,8 +155,8 @@ def nearest_gaps(scene, placed: dict, reach: float = 0.5) -> dict:
 
 def clutter_scene(index: int, seed: int, catalogue_path=None, model_path=None, details: bool = False,
                   family: str = "spread"):
-    """Build, recognise and score scene `index` of the series `seed`.
-    of `family` ('spread' or 'close').
+    """Build, recognise and score scene `index` of the series `seed` of
+    `family` ('spread' or 'close').
     Returns one record per placed object: name, visible fraction, label,
     correct, its gap to its nearest neighbour (m, as settled). With `details`, returns (records, {"frame", "cloud",
     "recognition", "matches"}) for a closer look."""

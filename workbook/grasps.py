@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .errors import WorkbookError
-from .robot_model import FINGER_PAD, TOOL_OFFSET
+from .robot_model import FINGER_PAD, PALM_BOX, TOOL_OFFSET
 
 
 def check_at_least(params, name: str, low: float, expected: str):
@@ -187,7 +187,6 @@ def side_grasp(box: ObjectBox, table_z: float, shoulder=None, params: GraspParam
     return Grasp("side", np.array([box.centre[0], box.centre[1], z]) - inset * approach, rot, box.extents[1])
 
 
-PALM = (0.05, 0.12, 0.04)   # the gripper link's box (along the approach, closing, up), metres: see robot_model
 
 
 def clutter_candidates(box: ObjectBox, table_z: float, shoulder=None, params: GraspParams = GraspParams()) -> list:
@@ -231,7 +230,8 @@ def clutter_candidates(box: ObjectBox, table_z: float, shoulder=None, params: Gr
     return out
 
 
-def grasp_clear(grasp: Grasp, points: np.ndarray, opening: float, pre_grasp: float, margin: float = 0.004) -> bool:
+def grasp_clear(grasp: Grasp, points: np.ndarray, opening: float, pre_grasp: float,
+                margin: float = GraspParams.clear_margin) -> bool:
     """Whether the two finger pads, open `opening` m apart (with the room
     between them), and the palm, swept along the approach from `pre_grasp` m
     back to the `grasp`, stay `margin` m clear of every one of `points`
@@ -246,6 +246,6 @@ def grasp_clear(grasp: Grasp, points: np.ndarray, opening: float, pre_grasp: flo
     pad = (local[:, 0] >= x_lo) & (local[:, 0] <= x_hi) & (np.abs(local[:, 2]) <= height / 2 + margin) \
         & (np.abs(local[:, 1]) <= opening / 2 + thick + margin)      # the pads, and a neighbour caught between them
     palm_x = -TOOL_OFFSET
-    palm = (local[:, 0] >= palm_x - PALM[0] / 2 - pre_grasp - margin) & (local[:, 0] <= palm_x + PALM[0] / 2 + margin) \
-        & (np.abs(local[:, 1]) <= PALM[1] / 2 + margin) & (np.abs(local[:, 2]) <= PALM[2] / 2 + margin)
+    palm = (local[:, 0] >= palm_x - PALM_BOX[0] / 2 - pre_grasp - margin) & (local[:, 0] <= palm_x + PALM_BOX[0] / 2 + margin) \
+        & (np.abs(local[:, 1]) <= PALM_BOX[1] / 2 + margin) & (np.abs(local[:, 2]) <= PALM_BOX[2] / 2 + margin)
     return not bool(np.any(pad | palm))

@@ -53,7 +53,7 @@ from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, check_image, load_catalogue
 from .collision import fitted_box
 from .errors import WorkbookError
 from .fields import NAME
-from .sdf import (centre_of_mass, element_pose, floats, inside, link_collision, mesh_visual, read_xml, resolve_uri,
+from .sdf import (centre_of_mass, element_pose, floats, inside, link_collision, mesh_visual, resolve_uri,
                   sdf_link)
 from .stability import settle_alone, settle_catalogue
 from .textures import MAX_TEXTURE_SIDE
@@ -219,7 +219,7 @@ def _plain_name(text: str) -> str:
 
 def read_gazebo_folder(folder: Path) -> Imported:
     """One Gazebo model folder, read and converted in memory (see the module docstring)."""
-    sdf, link = sdf_link(folder)
+    sdf, model, link = sdf_link(folder)
     mass_element = link.find("inertial/mass")
     mass = floats(mass_element.text, 1, "link.inertial.mass", sdf)[0] if mass_element is not None else DEFAULT_MASS
     if not 0 < mass <= 100:
@@ -233,7 +233,6 @@ def read_gazebo_folder(folder: Path) -> Imported:
     offset = _object_offset(mesh.vertices)
     collision, said = link_collision(link, sdf, offset)
     found = {"collision": said, "centre_of_mass": centre_of_mass(link, sdf, offset, mesh.vertices)}
-    model = read_xml(sdf, "SDF").find(".//model")
     name = _plain_name(model.get("name", folder.name) if model is not None else folder.name)
     imported = _converted(name, mesh, image, mass, collision, found, folder)
     if found["centre_of_mass"] is not None:

@@ -31,6 +31,8 @@ from .robot import HOME, PenetrationMonitor
 from .survey import object_tables, table_params, turn_base
 from .transforms import make_transform
 
+NEIGHBOUR_REACH = 0.3   # metres: clusters whose centroid is this near the target's are checked against each grasp
+
 
 @dataclass(frozen=True)
 class PickParams:
@@ -260,7 +262,7 @@ class Picker:
         g = self.params.grasp
         centre = perception.centroids[target]
         others = [c.points for k, c in enumerate(perception.clusters)
-                  if k != target and np.linalg.norm(perception.centroids[k] - centre) < 0.3]
+                  if k != target and np.linalg.norm(perception.centroids[k] - centre) < NEIGHBOUR_REACH]
         points = np.concatenate(others) if others else np.zeros((0, 3))
         all_grasps = grasp_candidates(box_obj, table_z, shoulder, g) + clutter_candidates(box_obj, table_z, shoulder, g)
         free = [grasp for grasp in all_grasps

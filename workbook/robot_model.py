@@ -29,6 +29,7 @@ TORSO_LIMITS = (0.01, 0.2)
 FINGER_TRAVEL = 0.05          # each finger closes by up to this much, metres
 FINGER_OFFSET = 0.06          # each finger's origin from the gripper's centre line, open
 FINGER_PAD = (0.05, 0.01, 0.025)   # length (along the approach), thickness, height
+PALM_BOX = (0.05, 0.12, 0.04)      # the gripper link's box: along the approach, closing, up
 TOOL_OFFSET = 0.075           # tool centre point from gripper_link: the middle of the pads
 CAMERA_MOUNT = (0.065, 0.0, 0.4)
 CAMERA_PITCH = 0.75
@@ -191,7 +192,7 @@ def _arm(side: str) -> list:
                             lower=j.lower, upper=j.upper, velocity=j.velocity, effort=j.effort, damping=0.5))
         parent = link
     palm = f"{side}_gripper_link"
-    parts.append(_link(palm, [("box", (0.05, 0.12, 0.04), (0.0, 0.0, 0.0), DARK)], mass=0.2))
+    parts.append(_link(palm, [("box", PALM_BOX, (0.0, 0.0, 0.0), DARK)], mass=0.2))
     parts.append(_joint(f"{side}_gripper_joint", "fixed", parent, palm, origin=(0.075, 0, 0)))
     for finger, sign in (("left", 1.0), ("right", -1.0)):
         link = f"{side}_{finger}_finger_link"

@@ -96,7 +96,7 @@ def newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
 
 
 def sdf_link(folder: Path):
-    """(model.sdf path, its first <link> element) of a Gazebo model folder."""
+    """(model.sdf path, its <model> element or None, its first <link> element) of a Gazebo model folder."""
     config = folder / "model.config"
     sdf = folder / "model.sdf"
     if config.is_file():
@@ -107,7 +107,7 @@ def sdf_link(folder: Path):
     link = root.find(".//link")
     if link is None:
         raise WorkbookError("expected a <model> with a <link>", file=sdf, field="model.link")
-    return sdf, link
+    return sdf, root.find(".//model"), link
 
 
 def link_collision(link, sdf: Path, offset: np.ndarray) -> tuple:
