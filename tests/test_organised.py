@@ -256,3 +256,18 @@ def test_the_voxel_grid_refuses_nan_points_and_keeps_its_shape_when_empty():
     assert len(down) == 0 and len(groups) == 0
     with pytest.raises(WorkbookError, match="NaN"):
         voxel_grid(Cloud(np.array([[0.0, 0.0, np.nan], [0.1, 0.1, 0.1]]), np.zeros((2, 3))), 0.01)
+
+
+def test_each_direction_s_pairs_come_together_before_and_after_dropping(rng=np.random.default_rng(9)):
+    cloud = two_surfaces(rng)
+    keep = rng.random(len(cloud)) < 0.7
+    for neighbours in (ImageNeighbours(cloud), ImageNeighbours(cloud).drop(keep),
+                       ImageNeighbours(cloud).drop(keep).drop(rng.random(len(cloud)) < 0.9),
+                       ImageNeighbours(cloud).drop(keep).reaching(3),
+                       ImageNeighbours(cloud).drop(np.zeros(len(cloud), bool))):
+        i, j, _ = neighbours.pairs
+        lines = neighbours.lines
+        assert lines[0].start == 0 and lines[-1].stop == len(i)
+        grid = neighbours.grid
+        for (drow, dcol), line in zip(((0, 1), (1, 0)), lines):   # organised.RING
+            np.testing.assert_array_equal(grid.index[grid.at[i[line]] + grid.offset(drow, dcol)], j[line])

@@ -15,6 +15,7 @@ The study that chooses the kernel and C, and `train`, are in
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -72,12 +73,26 @@ def nearest_reference(colours: np.ndarray, labels, reference: np.ndarray, ref_la
     """(K,) for each colour histogram, the L1 distance to the nearest reference
     histogram of its own label (inf if the label has none): one cdist call
     per label, against that label's references only."""
-    colours, labels, ref_labels = np.asarray(colours), np.asarray(labels), np.asarray(ref_labels)
+    return _nearest(colours, labels, _by_label(reference, ref_labels))
+
+
+def _by_label(reference: np.ndarray, ref_labels: np.ndarray) -> dict:
+    """label -> the (R, D) reference histograms of that label, in order, in
+    double precision and contiguous (what cdist would convert them to on every call)."""
+    reference, ref_labels = np.asarray(reference), np.asarray(ref_labels)
+    return {int(label): np.ascontiguousarray(reference[ref_labels == label], dtype=np.float64)
+            for label in np.unique(ref_labels)}
+
+
+def _nearest(colours: np.ndarray, labels, by_label: dict) -> np.ndarray:
+    """nearest_reference with the references already split by label (`_by_label`)."""
+    colours, labels = np.asarray(colours), np.asarray(labels)
     out = np.full(len(colours), np.inf)
     for label in np.unique(labels):
-        mine, refs = np.flatnonzero(labels == label), np.flatnonzero(ref_labels == label)
-        if len(refs):
-            out[mine] = cdist(colours[mine], reference[refs], metric="cityblock").min(axis=1)
+        refs = by_label.get(int(label))
+        if refs is not None:
+            mine = np.flatnonzero(labels == label)
+            out[mine] = cdist(colours[mine], refs, metric="cityblock").min(axis=1)
     return out
 
 
@@ -138,7 +153,12 @@ class NoveltyTest:
 
     def distances(self, colours: np.ndarray, predicted: np.ndarray) -> np.ndarray:
         """(K,) each colour histogram's distance to the nearest reference view of its predicted class."""
-        return nearest_reference(colours, predicted, self.reference, self.labels)
+        return _nearest(colours, predicted, self._by_label)
+
+    @functools.cached_property
+    def _by_label(self) -> dict:
+        """The reference split by class once (see _by_label), not on every frame."""
+        return _by_label(self.reference, self.labels)
 
 
 # --- the classifier ------------------------------------------------------------------------

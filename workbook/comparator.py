@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
@@ -169,7 +169,7 @@ class Comparator:
             order = np.flatnonzero(leaving)[np.lexsort((dist[leaving], small[b[leaving]], a[leaving]))]
             first = order[np.r_[True, a[order[1:]] != a[order[:-1]]]]
             # Every small component has one way out and a large one none, so no two large ones meet.
-            merged = _components(len(sizes), a[first], b[first])
+            merged = _ways_out(len(sizes), a[first], b[first])
             group, sizes = merged[group], np.bincount(merged, sizes)
             a, b = merged[a], merged[b]
             apart = a != b
@@ -183,9 +183,31 @@ def _columns(values: np.ndarray) -> np.ndarray:
 
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """(n,) the connected component of each of n points joined by the pairs (i, j) (SciPy's csgraph)."""
-    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
+    """(n,) the connected component of each of n points joined by the pairs
+    (i, j) (SciPy's csgraph; numbered in the order of each component's lowest point)."""
+    graph = csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))   # csgraph's own format and dtype: no conversion
     return connected_components(graph, directed=False)[1]
+
+
+def _ways_out(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) what `_components(n, a, b)` gives, numbered the same way, when
+    each of n nodes is some a[m] at most once (its one way out, to b[m] !=
+    a[m]), without building a graph: each node follows its ways out, twice
+    as far each time, noting the lowest node it passes; after 2**k >= n
+    steps it stands on the end of its path (a node with no way out) or on
+    the cycle it ends in, the same for every node of its component, and that
+    end's lowest node names the component. About a quarter of a csgraph
+    call on the few hundred components of a frame."""
+    to, low = np.arange(n), np.arange(n)
+    to[a] = b
+    for _ in range(max(n - 1, 0).bit_length()):   # a count: 2**k >= n
+        np.minimum(low, low[to], out=low)
+        to = to[to]
+    end = low[to]
+    _, first, inverse = np.unique(end, return_index=True, return_inverse=True)
+    number = np.empty(len(first), dtype=np.int64)
+    number[np.argsort(first)] = np.arange(len(first))   # in the order of each component's lowest node, as csgraph
+    return number[inverse.ravel()]
 
 
 def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
@@ -213,9 +235,8 @@ def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:
     grazing angle every pair is far apart, at a slit only the pair across it."""
     grid, (i, j, d) = neighbours.grid, neighbours.pairs
     out = np.zeros(len(i))
-    for drow, dcol in RING:
+    for (drow, dcol), line in zip(RING, neighbours.lines):   # the pairs along each image direction
         offset = grid.offset(drow, dcol)
-        line = grid.index[grid.at[i] + offset] == j        # the pairs along this image direction
         ahead = np.full(len(neighbours) + 1, np.inf)       # each point's distance to the next one (inf: none)
         ahead[i[line]] = d[line]
         before = ahead[grid.index[grid.at[i[line]] - offset]]   # index -1 (no point) reads the last: inf

@@ -84,7 +84,8 @@ class ImageNeighbours:
     """The neighbours of each point of an organised `cloud` in its image,
     found once. `pairs` = (i, j, d): every pair of points at neighbouring
     pixels (right and down, so each pair once; i, j (M,) indices into the
-    cloud) and their distance d (M,) in metres, found on first use. `pad`:
+    cloud) and their distance d (M,) in metres, found on first use; those
+    along each direction of RING come together, `pairs[.][lines[k]]`. `pad`:
     how many pixels away neighbours may be looked up (grid_normals needs its
     `step`).
 
@@ -99,6 +100,7 @@ class ImageNeighbours:
         self.columns = np.ascontiguousarray(cloud.points.T)   # (3, N) metres
         self.kept = None                                       # (N,) bool after drop, else None (all)
         self._pairs = None
+        self._bounds = None                                    # where each direction's pairs begin and end
 
     @property
     def pairs(self) -> tuple:
@@ -116,7 +118,14 @@ class ImageNeighbours:
                 found_j.append(j)
                 found_d.append(np.sqrt(squared))
             self._pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
+            self._bounds = np.cumsum([0] + [len(i) for i in found_i])
         return self._pairs
+
+    @property
+    def lines(self) -> tuple:
+        """One slice of `pairs` per direction of RING: the pairs along it (each direction's come together)."""
+        self.pairs                                             # found first, with their bounds
+        return tuple(slice(int(a), int(b)) for a, b in zip(self._bounds[:-1], self._bounds[1:]))
 
     def __len__(self) -> int:
         return len(self.cloud)
@@ -136,7 +145,7 @@ class ImageNeighbours:
         if self.grid.pad >= pad:
             return self
         wider = ImageNeighbours(self.cloud, pad)
-        wider._pairs = self._pairs
+        wider._pairs, wider._bounds = self._pairs, self._bounds
         if self.kept is not None:
             wider.grid.index[wider.grid.at[~self.kept]] = -1
             wider.kept = self.kept
@@ -163,6 +172,7 @@ class ImageNeighbours:
         i, j, d = self.pairs
         both = keep[i] & keep[j]
         self._pairs = (i[both], j[both], d[both])
+        self._bounds = np.r_[0, np.cumsum(both)][self._bounds]       # the kept pairs before each bound
         self.kept = keep if self.kept is None else self.kept & keep
         return self
 
