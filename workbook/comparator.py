@@ -87,7 +87,9 @@ def lab_colours(rgb: np.ndarray) -> np.ndarray:
     equally different to a person; in RGB they do not (dark colours are crowded)."""
     linear = _LINEAR[np.rint(np.clip(np.asarray(rgb, dtype=float), 0.0, 1.0) * 255).astype(np.intp)]
     xyz = linear @ _SRGB_TO_XYZ.T / _WHITE
-    f = np.where(xyz > 216 / 24389, np.cbrt(xyz), (24389 / 27 * xyz + 16) / 116)
+    f = np.cbrt(xyz)
+    dark = xyz <= 216 / 24389                        # near black the curve is a straight line (few points)
+    f[dark] = (24389 / 27 * xyz[dark] + 16) / 116
     return np.stack([116 * f[:, 1] - 16, 500 * (f[:, 0] - f[:, 1]), 200 * (f[:, 1] - f[:, 2])], axis=1)
 
 
@@ -154,10 +156,10 @@ class Comparator:
         comp = _components(n, i[joined], j[joined])
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
-        a, b = comp[i[near]], comp[j[near]]
-        a, b, dist = np.r_[a, b], np.r_[b, a], np.r_[d[near], d[near]]
+        a, b, dist = comp[i[near]], comp[j[near]], d[near]
         apart = a != b
         a, b, dist = a[apart], b[apart], dist[apart]
+        a, b, dist = np.concatenate([a, b]), np.concatenate([b, a]), np.concatenate([dist, dist])
         group = np.arange(comp.max() + 1 if n else 0)     # each component's segment after the rounds
         sizes = np.bincount(comp, weights)
         for _ in range(GROW_ROUNDS):
@@ -184,8 +186,14 @@ def _columns(values: np.ndarray) -> np.ndarray:
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """(n,) the connected component of each of n points joined by the pairs
-    (i, j) (SciPy's csgraph; numbered in the order of each component's lowest point)."""
-    graph = csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))   # csgraph's own format and dtype: no conversion
+    (i, j) (SciPy's csgraph; numbered in the order of each component's
+    lowest point). The graph is built in csgraph's own format
+    (CSR, float64): the pairs sorted by i (a stable sort, which merges the
+    already sorted runs the image grid's and the k-d tree's pairs come in)."""
+    order = np.argsort(i, kind="stable")
+    start = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(i, minlength=n), out=start[1:])
+    graph = csr_matrix((np.ones(len(i)), np.asarray(j, dtype=np.int64)[order], start), shape=(n, n))
     return connected_components(graph, directed=False)[1]
 
 
@@ -223,7 +231,8 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     neighbours = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud, NORMAL_STEP))
     i, j, d = neighbours.pairs
     normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
-    joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d, spacing=line_spacing(neighbours))
+    points = neighbours.columns.T              # cloud.points, as the contiguous columns agree reads
+    joined = t.agree(points, normals, lab_colours(cloud.colors), i, j, d, spacing=line_spacing(neighbours))
     return t.segments(n, i, j, d, joined)
 
 
