@@ -172,7 +172,7 @@ class ImageNeighbours:
         i, j, d = self.pairs
         both = keep[i] & keep[j]
         self._pairs = (i[both], j[both], d[both])
-        self._bounds = np.r_[0, np.cumsum(both)][self._bounds]       # the kept pairs before each bound
+        self._bounds = np.array([np.count_nonzero(both[:end]) for end in self._bounds])   # kept pairs before each
         self.kept = keep if self.kept is None else self.kept & keep
         return self
 
