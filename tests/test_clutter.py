@@ -28,29 +28,31 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-def test_the_spread_series_0_labels_265_of_its_273_well_visible_objects_not_worse_than_the_96_percent_before():
+def test_the_spread_series_0_labels_268_of_its_273_well_visible_objects_not_worse_than_the_96_percent_before():
     scenes = 50  # the README's series 0; about 10 s on two cores, so quick mode runs it too
     records = run_clutter(scenes, seed=0)
     well_visible = accuracy_by_visibility(records)[-1]
     assert well_visible["summary"] and well_visible["from"] == 0.5   # at least half visible
-    # 262 of 273 (96.0%) with Euclidean clustering; 265 (97.1%) with the edge-aware segmentation (s16)
-    assert (well_visible["correct"], well_visible["objects"]) == (265, 273), well_visible
+    # 262 of 273 (96.0%) with Euclidean clustering; 265 (97.1%) with the edge-aware segmentation (s16);
+    # 268 (98.2%) with its seam test (Comparator.seams)
+    assert (well_visible["correct"], well_visible["objects"]) == (268, 273), well_visible
     assert well_visible["accuracy"] >= 0.960
     assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
     pick = pick_pose_accuracy(records)
-    assert (pick["within"], pick["objects"]) == (264, 265)
+    assert (pick["within"], pick["objects"]) == (264, 268)
 
 
-def test_the_close_family_slice_of_10_scenes_as_measured():
-    # The CI slice of the close family (the 50-scene figure: `clutter --scenes 50 --family close`).
-    # Measured with the edge-aware segmentation (s16) and the fragments joined (f16): 56 of the 61 objects
-    # at least half visible are labelled right (91.8%, short of the issue's 95%: 'unknown' labels and
-    # objects without a cluster of their own), and 54 of those 56 have their pick pose within 2 cm.
-    records = run_clutter(10, seed=0, family="close")
+def test_the_close_family_labels_95_percent_of_its_well_visible_objects_with_their_pick_pose_within_2_cm():
+    # Issue 16's figure, all 50 scenes of the close family (`clutter --scenes 50 --family close`; about
+    # 40 s on two cores). Euclidean clustering labelled 74.0% right, the edge-aware segmentation 92.1%
+    # (its misses: pairs 0.2-3.3 mm apart, one segment); with its seam test 261 of 265 (98.5%).
+    records = run_clutter(50, seed=0, family="close")
     well_visible = accuracy_by_visibility(records)[-1]
-    assert (well_visible["correct"], well_visible["objects"]) == (56, 61), well_visible
+    assert (well_visible["correct"], well_visible["objects"]) == (261, 265), well_visible
+    assert well_visible["accuracy"] >= 0.95
     pick = pick_pose_accuracy(records)
-    assert (pick["within"], pick["objects"]) == (54, 56)
+    assert (pick["within"], pick["objects"]) == (256, 261)
+    assert pick["share"] >= 0.95
 
 
 def test_clutter_cli(tmp_path):

@@ -68,6 +68,26 @@ def test_two_boxes_5_mm_apart_are_one_euclidean_cluster_and_two_segments(boxes_5
     assert max(m.centroid_error for m in found) <= 0.006
 
 
+@pytest.mark.parametrize("a, b", [("soap", "eraser"), ("glue", "sticky_notes")])
+def test_two_objects_touching_are_two_segments_where_their_colours_meet(tmp_path, a, b):
+    """Two objects of different colours 1 mm apart (a slit narrower than the
+    pixels are apart, 3 mm): the gap and step tests cut most pairs across
+    the contact but let a few through, which made one segment; the seam test
+    (Comparator.seams) cuts those few where the colour changes, so each
+    object is its own cluster again, nearly pure, centroid within 6 mm."""
+    scene, gap = pair_scene(tmp_path, a, b, 0.001)
+    with scene:
+        cloud = camera_cloud(scene)
+    assert gap == pytest.approx(0.001, abs=0.0003)
+    merged = match_clusters(perceive(cloud, PerceptionParams(segment_seam_pairs=0)), cloud)   # no seam test
+    assert len(merged) == 1 and merged[0].purity < 0.8
+    result = perceive(cloud)
+    assert result.params.segment_seam_pairs == Comparator.seam_pairs > 0
+    found = match_clusters(result, cloud)
+    assert sorted(m.object for m in found) == sorted([a, b])
+    assert min(m.purity for m in found) > 0.98 and max(m.centroid_error for m in found) <= 0.006
+
+
 def off_the_grid(cloud):
     """The same points with no pixels (as read from a file, or fused): not organised."""
     return Cloud(cloud.points, cloud.colors, cloud.labels, names=list(cloud.names), viewpoint=cloud.viewpoint)
@@ -161,6 +181,7 @@ def test_lab_colours_of_known_colours():
 @pytest.mark.parametrize("change, field", [({"gap": 0.0}, "segment_gap"), ({"step": -1.0}, "segment_step"),
                                            ({"colour": 0.0}, "segment_colour"),
                                            ({"min_points": 0}, "segment_min_points"),
+                                           ({"seam_pairs": -1}, "segment_seam_pairs"),
                                            ({"tolerance": 0.0}, "segment_tolerance")])
 def test_bad_thresholds_name_their_field(change, field):
     with pytest.raises(WorkbookError) as err:

@@ -27,6 +27,14 @@ all agree. `Comparator.agree` is that question, asked of every pair at once:
   1.5 times the pairs beside them, or half the step in front). A printed stripe on one flat face
   never cuts the face; a change of colour at a slit between two objects does.
 
+Where two objects touch (a slit narrower than the pixels are apart), the
+gap and step tests cut most pairs across the contact, but noise lets a few
+through, and one pair is enough to join two objects. `Comparator.seams`
+takes those few back where the colour changes: the pairs that keep their
+colour make regions, and a colour edge holds two regions together only if
+at least `seam_pairs` (3) pairs across it were joined. A printed stripe is
+held along its whole length; a contact leaks one to three.
+
 The joined pairs make a graph; its connected components (SciPy's csgraph)
 are the segments. The tests cut some pairs inside an object too (sensor
 noise), which leaves small islands of points: each component of fewer than
@@ -43,11 +51,14 @@ Two ways to find the pairs:
   place of the pixels beside it, the spacing beside a pair being its two
   points' nearest-neighbour distances, and Open3D's normals.
 
-What it cannot always do: objects closer than about 3 mm (touching, or a
-slit narrower than a pixel) where no step or crease shows: the gap test
-sees no slit and the colour test no geometric hint, so they may stay one
-segment (on 50 scenes of the close clutter family, every merge left was a
-pair 0.2 to 3.3 mm apart).
+What it cannot always do: two objects touching where they have a colour
+in common (soap's white beside the eraser's or the glue's) and no step or
+crease between them stay one segment: the seam test sees no colour edge
+there. On 50 scenes of the close clutter family that left 3 of 265 objects
+at least half visible without a cluster of their own (and a half-hidden
+soap taken for soap2, its palette twin). The seam test is the organised
+version's only: its counts were measured on the image grid, and on the
+k-d tree's pairs it cut a floating view of the book in two.
 
 Points are metres in the world frame; colours RGB in [0, 1].
 """
@@ -65,6 +76,8 @@ from .cloud import Cloud
 from .errors import WorkbookError
 from .organised import RING, ImageNeighbours, grid_normals
 
+SEAM_PIECE = 100           # raw points: the least a colour seam may cut off (a smaller piece is a printed patch)
+SEAM_ROUNDS = 3            # rounds of such patches joining a neighbour (a count, never a time)
 SPACING_RATIO = 1.5        # a pair this many times as far apart as the pairs beside it on its image line is a slit
 GROW_ROUNDS = 8            # rounds of small components joining their neighbour (a count, never a time)
 NORMAL_STEP = 1            # pixels: grid normals from the adjacent pixels, so they look across no slit
@@ -102,6 +115,8 @@ class Comparator:
     colour: CIE Lab Delta E above which a colour change counts as an edge
         where the geometry hints at one.
     min_points: raw points; a smaller component joins the one it touches.
+    seam_pairs: joined pairs across a colour edge it takes to keep two
+        regions together (`seams`; 0: no such test).
     """
 
     tolerance: float = 0.0125
@@ -109,6 +124,7 @@ class Comparator:
     step: float = 0.0025
     colour: float = 20.0
     min_points: int = 40
+    seam_pairs: int = 3
 
     def validate(self) -> "Comparator":
         for name in ("tolerance", "gap", "step", "colour"):
@@ -116,6 +132,8 @@ class Comparator:
                 raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=f"segment_{name}")
         if not (isinstance(self.min_points, (int, np.integer)) and self.min_points >= 1):
             raise WorkbookError(f"expected a whole number >= 1, got {self.min_points}", field="segment_min_points")
+        if not (isinstance(self.seam_pairs, (int, np.integer)) and self.seam_pairs >= 0):
+            raise WorkbookError(f"expected a whole number >= 0, got {self.seam_pairs}", field="segment_seam_pairs")
         return self
 
     def agree(self, points, normals, lab, i, j, d, spacing=None) -> np.ndarray:
@@ -145,6 +163,65 @@ class Comparator:
             change += step * step
         ok[ask[change > self.colour ** 2]] = False
         return ok
+
+    def seams(self, n: int, i, j, joined, lab) -> np.ndarray:
+        """(M,) `joined` less the few pairs that leak across the line where two
+        objects of different colours touch.
+
+        Where two objects touch (a slit narrower than the pixels are apart),
+        the gap and step tests cut most pairs across the contact, but sensor
+        noise lets one, two or three through, and one joined pair is enough
+        to make the two objects one component. Those pairs change colour.
+        So a joined pair whose colours differ by more than `colour` (Delta E)
+        is an edge: the pairs that keep their colour make regions (csgraph's
+        components), and two regions stay joined across such edges only if
+        at least `seam_pairs` of them join the two. A printed stripe on one
+        face is joined to the face along its whole length, tens of pairs;
+        a contact between two objects leaks a few (measured on 50 close
+        clutter scenes: 1 to 3 pairs in 19 of 21 contacts between two
+        objects of at least 40 points, while half the pattern edges inside
+        one object had 15 or more). A piece the cuts would leave with fewer
+        than SEAM_PIECE points is a printed patch, not an object, and stays
+        with one neighbour. 0 turns the test off. lab (N, 3) CIE Lab; i, j
+        (M,) the pairs of an organised cloud (image neighbours), as for
+        `agree` (the k-d tree version does not use this test: see the
+        module doc)."""
+        if self.seam_pairs == 0:
+            return joined
+        change = np.zeros(len(i))
+        for c in _columns(lab):
+            step = c[j] - c[i]
+            change += step * step
+        edge = joined & (change > self.colour ** 2)
+        if not edge.any():
+            return joined
+        keep = joined & ~edge
+        region = _components(n, i[keep], j[keep])
+        across = np.flatnonzero(edge)
+        a, b = region[i[across]], region[j[across]]
+        apart = a != b
+        across, a, b = across[apart], a[apart], b[apart]
+        _, which = np.unique(np.minimum(a, b).astype(np.int64) * n + np.maximum(a, b), return_inverse=True)
+        keep[across[np.bincount(which)[which] >= self.seam_pairs]] = True
+        keep[np.flatnonzero(edge)[~apart]] = True       # an edge inside one region (a stripe's end) cuts nothing
+        # A piece the cuts would leave smaller than SEAM_PIECE points is a printed patch (a label, a
+        # stripe on a face seen at a slant, whose pairs noise cut too), not an object: it keeps its
+        # edges to one neighbour, a large one if it has one (the one most of its cut pairs lead to),
+        # a few rounds. A large piece keeps none, so a patch between two objects joins one of them.
+        cut = np.flatnonzero(edge & ~keep)
+        for _ in range(SEAM_ROUNDS):
+            piece = _components(n, i[keep], j[keep])
+            small = np.bincount(piece) < SEAM_PIECE
+            p, q = np.r_[piece[i[cut]], piece[j[cut]]], np.r_[piece[j[cut]], piece[i[cut]]]   # both ways
+            way = small[p] & (p != q)
+            if not way.any():
+                break
+            pair, count = np.unique(p[way].astype(np.int64) * n + q[way], return_counts=True)
+            chosen = pair[np.lexsort((-count, small[pair % n], pair // n))]   # per piece: large first, then most pairs
+            chosen = chosen[np.r_[True, chosen[1:] // n != chosen[:-1] // n]]
+            keep[np.r_[cut, cut][np.isin(p.astype(np.int64) * n + q, chosen)]] = True
+            cut = np.flatnonzero(edge & ~keep)
+        return keep
 
     def segments(self, n: int, i, j, d, joined, weights=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
@@ -201,8 +278,9 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     neighbours = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud, NORMAL_STEP))
     i, j, d = neighbours.pairs
     normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
-    joined = t.agree(cloud.points, normals, lab_colours(cloud.colors), i, j, d, spacing=line_spacing(neighbours))
-    return t.segments(n, i, j, d, joined)
+    lab = lab_colours(cloud.colors)
+    joined = t.agree(cloud.points, normals, lab, i, j, d, spacing=line_spacing(neighbours))
+    return t.segments(n, i, j, d, t.seams(n, i, j, joined, lab))
 
 
 def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:

@@ -82,6 +82,9 @@ class PerceptionParams:
     segment_colour: CIE Lab Delta E (unitless; about 2.3 is just noticeable)
         above which a change of colour cuts where the geometry hints at an edge.
     segment_min_points: raw points (count); a smaller segment joins the one it touches.
+    segment_seam_pairs: joined pairs (count) across a colour edge that keep
+        two regions one segment (fewer: the line where two objects touch;
+        0: no such test; comparator.Comparator.seams).
     seed: RANSAC's random seed.
     """
 
@@ -104,6 +107,7 @@ class PerceptionParams:
     segment_step: float = Comparator.step
     segment_colour: float = Comparator.colour
     segment_min_points: int = Comparator.min_points
+    segment_seam_pairs: int = Comparator.seam_pairs
     seed: int = 0
 
     def validate(self) -> "PerceptionParams":
@@ -121,6 +125,9 @@ class PerceptionParams:
             value = getattr(self, name)
             if not (isinstance(value, (int, np.integer)) and value >= 1):
                 raise WorkbookError(f"expected a whole number >= 1, got {value}", field=name)
+        if not (isinstance(self.segment_seam_pairs, (int, np.integer)) and self.segment_seam_pairs >= 0):
+            raise WorkbookError(f"expected a whole number >= 0, got {self.segment_seam_pairs}",
+                                field="segment_seam_pairs")
         if self.cluster_min_size > self.cluster_max_size:
             raise WorkbookError(f"the minimum cluster size ({self.cluster_min_size}) is above the maximum "
                                 f"({self.cluster_max_size})", field="cluster_min_size")
@@ -139,7 +146,7 @@ class PerceptionParams:
     def comparator(self) -> Comparator:
         """The segmentation's comparator.Comparator with these thresholds."""
         return Comparator(self.cluster_tolerance, self.segment_gap, self.segment_step, self.segment_colour,
-                          self.segment_min_points)
+                          self.segment_min_points, self.segment_seam_pairs)
 
     @property
     def box(self) -> tuple:
