@@ -164,9 +164,10 @@ class Comparator:
         ok[ask[change > self.colour ** 2]] = False
         return ok
 
-    def seams(self, n: int, i, j, joined, lab) -> np.ndarray:
-        """(M,) `joined` less the few pairs that leak across the line where two
-        objects of different colours touch.
+    def seams(self, n: int, i, j, joined, lab) -> tuple:
+        """((M,) `joined` less the few pairs that leak across the line where
+        two objects of different colours touch, (n,) the connected component
+        of each point that those pairs make, or None where nothing changed).
 
         Where two objects touch (a slit narrower than the pixels are apart),
         the gap and step tests cut most pairs across the contact, but sensor
@@ -187,48 +188,56 @@ class Comparator:
         `agree` (the k-d tree version does not use this test: see the
         module doc)."""
         if self.seam_pairs == 0:
-            return joined
+            return joined, None
         change = np.zeros(len(i))
         for c in _columns(lab):
             step = c[j] - c[i]
             change += step * step
         edge = joined & (change > self.colour ** 2)
         if not edge.any():
-            return joined
+            return joined, None
         keep = joined & ~edge
         region = _components(n, i[keep], j[keep])
-        across = np.flatnonzero(edge)
-        a, b = region[i[across]], region[j[across]]
+        # From here on the work is on the regions, not the points: far fewer.
+        a, b = region[i[edge]], region[j[edge]]
         apart = a != b
-        across, a, b = across[apart], a[apart], b[apart]
-        _, which = np.unique(np.minimum(a, b).astype(np.int64) * n + np.maximum(a, b), return_inverse=True)
-        keep[across[np.bincount(which)[which] >= self.seam_pairs]] = True
-        keep[np.flatnonzero(edge)[~apart]] = True       # an edge inside one region (a stripe's end) cuts nothing
+        a, b = np.minimum(a, b)[apart], np.maximum(a, b)[apart]
+        count = region.max() + 1
+        pairs, between = np.unique(a.astype(np.int64) * count + b, return_counts=True)   # region pairs, edges each
+        a, b = pairs // count, pairs % count
+        held = between >= self.seam_pairs
+        piece = _components(count, a[held], b[held])           # each region's piece after the cuts
+        size = np.bincount(piece, np.bincount(region))          # points per piece
         # A piece the cuts would leave smaller than SEAM_PIECE points is a printed patch (a label, a
-        # stripe on a face seen at a slant, whose pairs noise cut too), not an object: it keeps its
-        # edges to one neighbour, a large one if it has one (the one most of its cut pairs lead to),
-        # a few rounds. A large piece keeps none, so a patch between two objects joins one of them.
-        cut = np.flatnonzero(edge & ~keep)
+        # stripe on a face seen at a slant, whose pairs noise cut too), not an object: it stays with
+        # one neighbour, a large one if it has one (the one most of its cut pairs lead to), a few
+        # rounds. A large piece takes no way out, so a patch between two objects joins one of them.
+        a, b, between = a[~held], b[~held], between[~held]
         for _ in range(SEAM_ROUNDS):
-            piece = _components(n, i[keep], j[keep])
-            small = np.bincount(piece) < SEAM_PIECE
-            p, q = np.r_[piece[i[cut]], piece[j[cut]]], np.r_[piece[j[cut]], piece[i[cut]]]   # both ways
+            p, q = np.r_[piece[a], piece[b]], np.r_[piece[b], piece[a]]   # the cut region pairs, both ways
+            small = size < SEAM_PIECE
             way = small[p] & (p != q)
             if not way.any():
                 break
-            pair, count = np.unique(p[way].astype(np.int64) * n + q[way], return_counts=True)
-            chosen = pair[np.lexsort((-count, small[pair % n], pair // n))]   # per piece: large first, then most pairs
-            chosen = chosen[np.r_[True, chosen[1:] // n != chosen[:-1] // n]]
-            keep[np.r_[cut, cut][np.isin(p.astype(np.int64) * n + q, chosen)]] = True
-            cut = np.flatnonzero(edge & ~keep)
-        return keep
+            pieces = len(size)
+            ways, leading = np.unique(p[way].astype(np.int64) * pieces + q[way], return_counts=True)
+            # leading: how many region pairs lead that way (np.unique counts them once each; weight by edges)
+            leading = np.bincount(np.searchsorted(ways, p[way].astype(np.int64) * pieces + q[way]),
+                                  np.r_[between, between][way], len(ways))
+            order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
+            chosen = ways[order][np.r_[True, ways[order][1:] // pieces != ways[order][:-1] // pieces]]
+            merged = _components(pieces, chosen // pieces, chosen % pieces)
+            piece, size = merged[piece], np.bincount(merged, size)
+        whole = piece[region]                                   # the joined pairs' components, for segments
+        return keep | (edge & (whole[i] == whole[j])), whole
 
-    def segments(self, n: int, i, j, d, joined, weights=None) -> np.ndarray:
+    def segments(self, n: int, i, j, d, joined, weights=None, comp=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
         small ones grown into the larger one they touch (see the module doc).
         `weights` (n,): the raw points each point stands for (Cloud.weights;
-        None: one each), so that `min_points` counts raw points."""
-        comp = _components(n, i[joined], j[joined])
+        None: one each), so that `min_points` counts raw points. `comp` (n,):
+        the joined pairs' connected components if known (seams gives them)."""
+        comp = _components(n, i[joined], j[joined]) if comp is None else comp
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
         a, b = comp[i[near]], comp[j[near]]
@@ -280,7 +289,8 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
     lab = lab_colours(cloud.colors)
     joined = t.agree(cloud.points, normals, lab, i, j, d, spacing=line_spacing(neighbours))
-    return t.segments(n, i, j, d, t.seams(n, i, j, joined, lab))
+    joined, comp = t.seams(n, i, j, joined, lab)
+    return t.segments(n, i, j, d, joined, comp=comp)
 
 
 def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:
