@@ -27,6 +27,14 @@ all agree. `Comparator.agree` is that question, asked of every pair at once:
   1.5 times the pairs beside them, or half the step in front). A printed stripe on one flat face
   never cuts the face; a change of colour at a slit between two objects does.
 
+Where two objects touch (a slit narrower than the pixels are apart), the
+gap and step tests cut most pairs across the contact, but noise lets a few
+through, and one pair is enough to join two objects. `Comparator.seams`
+takes those few back where the colour changes: the pairs that keep their
+colour make regions, and a colour edge holds two regions together only if
+at least `seam_pairs` (3) pairs across it were joined. A printed stripe is
+held along its whole length; a contact leaks one to three.
+
 The joined pairs make a graph; its connected components (SciPy's csgraph)
 are the segments. The tests cut some pairs inside an object too (sensor
 noise), which leaves small islands of points: each component of fewer than
@@ -43,11 +51,14 @@ Two ways to find the pairs:
   place of the pixels beside it, the spacing beside a pair being its two
   points' nearest-neighbour distances, and Open3D's normals.
 
-What it cannot always do: objects closer than about 3 mm (touching, or a
-slit narrower than a pixel) where no step or crease shows: the gap test
-sees no slit and the colour test no geometric hint, so they may stay one
-segment (on 50 scenes of the close clutter family, every merge left was a
-pair 0.2 to 3.3 mm apart).
+What it cannot always do: two objects touching where they have a colour
+in common (soap's white beside the eraser's or the glue's) and no step or
+crease between them stay one segment: the seam test sees no colour edge
+there. On 50 scenes of the close clutter family that left 3 of 265 objects
+at least half visible without a cluster of their own (and a half-hidden
+soap taken for soap2, its palette twin). The seam test is the organised
+version's only: its counts were measured on the image grid, and on the
+k-d tree's pairs it cut a floating view of the book in two.
 
 Points are metres in the world frame; colours RGB in [0, 1].
 """
@@ -65,6 +76,8 @@ from .cloud import Cloud
 from .errors import WorkbookError
 from .organised import RING, ImageNeighbours, grid_normals
 
+SEAM_PIECE = 100           # raw points: the least a colour seam may cut off (a smaller piece is a printed patch)
+SEAM_ROUNDS = 3            # rounds of such patches joining a neighbour (a count, never a time)
 SPACING_RATIO = 1.5        # a pair this many times as far apart as the pairs beside it on its image line is a slit
 GROW_ROUNDS = 8            # rounds of small components joining their neighbour (a count, never a time)
 NORMAL_STEP = 1            # pixels: grid normals from the adjacent pixels, so they look across no slit
@@ -104,6 +117,8 @@ class Comparator:
     colour: CIE Lab Delta E above which a colour change counts as an edge
         where the geometry hints at one.
     min_points: raw points; a smaller component joins the one it touches.
+    seam_pairs: joined pairs across a colour edge it takes to keep two
+        regions together (`seams`; 0: no such test).
     """
 
     tolerance: float = 0.0125
@@ -111,6 +126,7 @@ class Comparator:
     step: float = 0.0025
     colour: float = 20.0
     min_points: int = 40
+    seam_pairs: int = 3
 
     def validate(self) -> "Comparator":
         for name in ("tolerance", "gap", "step", "colour"):
@@ -118,6 +134,8 @@ class Comparator:
                 raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=f"segment_{name}")
         if not (isinstance(self.min_points, (int, np.integer)) and self.min_points >= 1):
             raise WorkbookError(f"expected a whole number >= 1, got {self.min_points}", field="segment_min_points")
+        if not (isinstance(self.seam_pairs, (int, np.integer)) and self.seam_pairs >= 0):
+            raise WorkbookError(f"expected a whole number >= 0, got {self.seam_pairs}", field="segment_seam_pairs")
         return self
 
     def agree(self, points, normals, lab, i, j, d, spacing=None) -> np.ndarray:
@@ -148,12 +166,80 @@ class Comparator:
         ok[ask[change > self.colour ** 2]] = False
         return ok
 
-    def segments(self, n: int, i, j, d, joined, weights=None) -> np.ndarray:
+    def seams(self, n: int, i, j, joined, lab) -> tuple:
+        """((M,) `joined` less the few pairs that leak across the line where
+        two objects of different colours touch, (n,) the connected component
+        of each point that those pairs make, or None where nothing changed).
+
+        Where two objects touch (a slit narrower than the pixels are apart),
+        the gap and step tests cut most pairs across the contact, but sensor
+        noise lets one, two or three through, and one joined pair is enough
+        to make the two objects one component. Those pairs change colour.
+        So a joined pair whose colours differ by more than `colour` (Delta E)
+        is an edge: the pairs that keep their colour make regions (csgraph's
+        components), and two regions stay joined across such edges only if
+        at least `seam_pairs` of them join the two. A printed stripe on one
+        face is joined to the face along its whole length, tens of pairs;
+        a contact between two objects leaks a few (measured on 50 close
+        clutter scenes: 1 to 3 pairs in 19 of 21 contacts between two
+        objects of at least 40 points, while half the pattern edges inside
+        one object had 15 or more). A piece the cuts would leave with fewer
+        than SEAM_PIECE points is a printed patch, not an object, and stays
+        with one neighbour. 0 turns the test off. lab (N, 3) CIE Lab; i, j
+        (M,) the pairs of an organised cloud (image neighbours), as for
+        `agree` (the k-d tree version does not use this test: see the
+        module doc)."""
+        if self.seam_pairs == 0:
+            return joined, None
+        change = np.zeros(len(i))
+        for c in _columns(lab):
+            step = c[j] - c[i]
+            change += step * step
+        edge = joined & (change > self.colour ** 2)
+        if not edge.any():
+            return joined, None
+        keep = joined & ~edge
+        region = _components(n, i[keep], j[keep])
+        # From here on the work is on the regions, not the points: far fewer.
+        a, b = region[i[edge]], region[j[edge]]
+        apart = a != b
+        a, b = np.minimum(a, b)[apart], np.maximum(a, b)[apart]
+        count = region.max() + 1
+        pairs, between = np.unique(a.astype(np.int64) * count + b, return_counts=True)   # region pairs, edges each
+        a, b = pairs // count, pairs % count
+        held = between >= self.seam_pairs
+        piece = _components(count, a[held], b[held])           # each region's piece after the cuts
+        size = np.bincount(piece, np.bincount(region))          # points per piece
+        # A piece the cuts would leave smaller than SEAM_PIECE points is a printed patch (a label, a
+        # stripe on a face seen at a slant, whose pairs noise cut too), not an object: it stays with
+        # one neighbour, a large one if it has one (the one most of its cut pairs lead to), a few
+        # rounds. A large piece takes no way out, so a patch between two objects joins one of them.
+        a, b, between = a[~held], b[~held], between[~held]
+        for _ in range(SEAM_ROUNDS):
+            p, q = np.r_[piece[a], piece[b]], np.r_[piece[b], piece[a]]   # the cut region pairs, both ways
+            small = size < SEAM_PIECE
+            way = small[p] & (p != q)
+            if not way.any():
+                break
+            pieces = len(size)
+            ways, leading = np.unique(p[way].astype(np.int64) * pieces + q[way], return_counts=True)
+            # leading: how many region pairs lead that way (np.unique counts them once each; weight by edges)
+            leading = np.bincount(np.searchsorted(ways, p[way].astype(np.int64) * pieces + q[way]),
+                                  np.r_[between, between][way], len(ways))
+            order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
+            chosen = ways[order][np.r_[True, ways[order][1:] // pieces != ways[order][:-1] // pieces]]
+            merged = _components(pieces, chosen // pieces, chosen % pieces)
+            piece, size = merged[piece], np.bincount(merged, size)
+        whole = piece[region]                                   # the joined pairs' components, for segments
+        return keep | (edge & (whole[i] == whole[j])), whole
+
+    def segments(self, n: int, i, j, d, joined, weights=None, comp=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
         small ones grown into the larger one they touch (see the module doc).
         `weights` (n,): the raw points each point stands for (Cloud.weights;
-        None: one each), so that `min_points` counts raw points."""
-        comp = _components(n, i[joined], j[joined])
+        None: one each), so that `min_points` counts raw points. `comp` (n,):
+        the joined pairs' connected components if known (seams gives them)."""
+        comp = _components(n, i[joined], j[joined]) if comp is None else comp
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
         a, b, dist = comp[i[near]], comp[j[near]], d[near]
@@ -231,9 +317,11 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     neighbours = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud, NORMAL_STEP))
     i, j, d = neighbours.pairs
     normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
+    lab = lab_colours(cloud.colors)
     points = neighbours.columns.T              # cloud.points, as the contiguous columns agree reads
-    joined = t.agree(points, normals, lab_colours(cloud.colors), i, j, d, spacing=line_spacing(neighbours))
-    return t.segments(n, i, j, d, joined)
+    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours))
+    joined, comp = t.seams(n, i, j, joined, lab)
+    return t.segments(n, i, j, d, joined, comp=comp)
 
 
 def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:
