@@ -228,7 +228,7 @@ class Comparator:
                                   np.r_[between, between][way], len(ways))
             order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
             chosen = ways[order][np.r_[True, ways[order][1:] // pieces != ways[order][:-1] // pieces]]
-            merged = _components(pieces, chosen // pieces, chosen % pieces)
+            merged = _ways_out(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
             piece, size = merged[piece], np.bincount(merged, size)
         whole = piece[region]                                   # the joined pairs' components, for segments
         return keep | (edge & (whole[i] == whole[j])), whole
