@@ -107,6 +107,17 @@ def test_retraining_with_the_same_seed_gives_the_same_scores_and_bytes(small_cap
     assert (tmp_path / "again.skops").read_bytes() == path.read_bytes()
 
 
+def test_training_reads_the_capture_once(small_capture, tmp_path, monkeypatch):
+    """The features, the partial views and the card's manifest come from one read of the capture
+    (it read the folder three times: every chunk file loaded and checked again each time)."""
+    import workbook.training as training
+    out, _ = small_capture
+    reads = []
+    monkeypatch.setattr(training, "load_capture", lambda folder: reads.append(folder) or load_capture(folder))
+    train(out, tmp_path / "once.skops", Cs=(0.1,), k=3, sizes=(3,))
+    assert len(reads) == 1
+
+
 def test_loading_refuses_a_model_made_for_other_features(small_model):
     path, _ = small_model
     with pytest.raises(WorkbookError, match="other features.*python -m workbook train"):

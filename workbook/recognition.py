@@ -119,10 +119,9 @@ def _without_fragments(rec: Recognition, classifier: Classifier, rule: FragmentR
     clusters = [join_clouds([c for c, r, f in zip(seen.clusters, root, fate) if r == i and f in (None, JOINED)])
                 for i in keep]
     centroids = np.array([c.centroid() for c in clusters])
-    labels, confidence, novelty = list(rec.labels), rec.confidence.copy(), rec.novelty.copy()
     grown = [k for k, i in enumerate(keep) if len(clusters[k]) > len(seen.clusters[i])]
     again = classifier.label([clusters[k] for k in grown])
-    labels, confidence, novelty = [labels[i] for i in keep], confidence[keep], novelty[keep]
+    labels, confidence, novelty = [rec.labels[i] for i in keep], rec.confidence[keep], rec.novelty[keep]
     for n, k in enumerate(grown):
         labels[k], confidence[k], novelty[k] = again[0][n], again[1][n], again[2][n]
     records = [{"points": len(seen.clusters[i]), "label": rec.labels[i], "fate": fate[i],
@@ -276,8 +275,6 @@ def load_requests(path, catalogue=None, test_scene_num: int | None = None) -> li
         place = _request_pose(path, entry, "place_pose", where)
         out.append({**entry, "pick": pick, "place": place})
     return out
-
-
 
 
 def _claims(requests, centres: dict) -> tuple:

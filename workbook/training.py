@@ -36,12 +36,13 @@ from .yamlio import atomic_write
 
 # --- data --------------------------------------------------------------------------------
 
-def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bool = True):
+def dataset_features(capture_dir, config: FeatureConfig | None = None, cache: bool = True, data=None):
     """(X (K, D), y (K,), names, data hash) of a capture folder, for `config`.
-    Features are cached in the folder as features-<config key>.npz."""
+    Features are cached in the folder as features-<config key>.npz. `data`:
+    the folder's `load_capture` if already read (else it is read here)."""
     config = (config or FeatureConfig()).validate()
     capture_dir = Path(capture_dir)
-    data = load_capture(capture_dir)
+    data = load_capture(capture_dir) if data is None else data
     path = capture_dir / f"features-{config.key()}-{data['hash']}.npz"
     if cache and path.exists():
         with np.load(path) as z:
@@ -80,11 +81,12 @@ def partial_views(clusters, seed: int = 0, fraction=PARTIAL_FRACTION) -> list:
     return out
 
 
-def partial_features(capture_dir, config: FeatureConfig | None = None, seed: int = 0) -> np.ndarray:
+def partial_features(capture_dir, config: FeatureConfig | None = None, seed: int = 0, data=None) -> np.ndarray:
     """(K, D) the features of one partial view (see `partial_views`) of each
-    of a capture's K views, in the order of `dataset_features`' rows."""
+    of a capture's K views, in the order of `dataset_features`' rows.
+    `data`: the folder's `load_capture` if already read."""
     config = (config or FeatureConfig()).validate()
-    data = load_capture(capture_dir)
+    data = load_capture(capture_dir) if data is None else data
     keep = partial_views(data["clusters"], seed)
     parts = [c.select(k) for c, k in zip(data["clusters"], keep)]
     captured = data["manifest"]["config"]
@@ -161,7 +163,8 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
     """The whole study on a capture, then the chosen model saved to `out`
     with its card and its unknown-object reference. Returns the card as saved."""
     config = (config or FeatureConfig()).validate()
-    X, y, names, capture_hash = dataset_features(capture_dir, config)
+    data = load_capture(capture_dir)          # read once: the features, the partial views and the manifest
+    X, y, names, capture_hash = dataset_features(capture_dir, config, data=data)
     if len(np.unique(y)) < 2:
         raise WorkbookError("the capture holds fewer than two objects: nothing to tell apart", file=capture_dir)
     if np.bincount(y).min() < k:
@@ -174,7 +177,7 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
     matrices = confusion(model, X, y, names, seed, k)
     curve = learning_curve(X, y, sizes, best["kernel"], best["C"], seed)
     model.fit(X, y)
-    manifest = load_capture(capture_dir)["manifest"]
+    manifest = data["manifest"]
     card = {
         "model": {"pipeline": "StandardScaler + SVC", "kernel": best["kernel"], "C": best["C"], "seed": seed},
         "features": {**config.as_dict(), "key": config.key()},
@@ -188,6 +191,6 @@ def train(capture_dir, out, config: FeatureConfig | None = None, seed: int = 0, 
                     "views": int(len(y)), "data_hash": capture_hash, "feature_hash": data_hash(X, y)},
         "versions": library_versions(),
     }
-    novelty = fit_novelty(X, y, config, seed, partial=partial_features(capture_dir, config, seed))
+    novelty = fit_novelty(X, y, config, seed, partial=partial_features(capture_dir, config, seed, data))
     save_model(out, model, card, {**novelty, "partial_fraction": list(PARTIAL_FRACTION)})
     return json.loads(card_path(out).read_text())   # as saved: with the unknown-object test's entry
