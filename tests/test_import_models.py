@@ -196,6 +196,30 @@ def test_the_sdf_inertial_pose_becomes_the_centre_of_mass_and_the_physics_uses_i
     assert R[2, 2] > np.cos(np.radians(1.0))                                              # still standing
 
 
+@pytest.mark.parametrize("old, new, marker, field", [
+    ("<mass>0.25</mass>", "<mass>heavy</mass>", "<mass>", "link.inertial.mass"),
+    ("<mass>0.25</mass>", "<mass>-1</mass>", "<mass>", "link.inertial.mass"),
+    ("<pose>0 0 0.06 0 0 0</pose>", "<pose>0 0 0.06</pose>", "<pose>", "collision.pose"),
+    ("<size>0.07 0.05 0.12</size>", "<size>0.07 nan 0.12</size>", "<size>", "collision.box.size"),
+    ("<uri>model://tin/meshes/tin.dae</uri>", "<uri>model://tin/meshes/gone.dae</uri>", "<uri>", "mesh.uri"),
+    ("</link></model>", "</link></model", "</sdf>", None),        # not well-formed: the parser stops at </sdf>
+])
+def test_a_bad_sdf_value_is_refused_with_its_line(tmp_path, old, new, marker, field):
+    """The SDF written one element a line, as Gazebo's are: each refusal names model.sdf, the line of the
+    element at fault (or where the parser stopped) and the field."""
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    text = sdf.read_text().replace("><", ">\n<").replace(old.replace("><", ">\n<"), new.replace("><", ">\n<"))
+    assert new.split(">")[0] in text
+    sdf.write_text(text)
+    line = text[:text.index(marker, text.index(new.split(">")[0]))].count("\n") + 1
+    run = cli("import-models", folder, "--out", tmp_path / "out" / "cat.yaml", "--json")
+    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert f"{sdf}:{line}:" in run.stderr, (line, run.stderr)
+    assert field is None or field in run.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_centre_of_mass_outside_the_mesh_is_refused_in_one_line(tmp_path):
     folder = gazebo_folder(tmp_path, "tin", "dae")
     sdf = folder / "model.sdf"

@@ -53,7 +53,7 @@ from .catalogue import MAX_EXTENT, MAX_MESH_BYTES, check_image, load_catalogue
 from .collision import fitted_box
 from .errors import WorkbookError
 from .fields import NAME
-from .sdf import (centre_of_mass, element_pose, floats, inside, link_collision, mesh_visual, resolve_uri,
+from .sdf import (centre_of_mass, element_pose, floats, inside, line_of, link_collision, mesh_visual, resolve_uri,
                   sdf_link)
 from .stability import settle_alone, settle_catalogue
 from .textures import MAX_TEXTURE_SIDE
@@ -221,14 +221,15 @@ def read_gazebo_folder(folder: Path) -> Imported:
     """One Gazebo model folder, read and converted in memory (see the module docstring)."""
     sdf, model, link = sdf_link(folder)
     mass_element = link.find("inertial/mass")
-    mass = floats(mass_element.text, 1, "link.inertial.mass", sdf)[0] if mass_element is not None else DEFAULT_MASS
+    mass = floats(mass_element, 1, "link.inertial.mass", sdf)[0] if mass_element is not None else DEFAULT_MASS
     if not 0 < mass <= 100:
-        raise WorkbookError(f"expected a mass in (0, 100] kg, got {mass}", file=sdf, field="link.inertial.mass")
+        raise WorkbookError(f"expected a mass in (0, 100] kg, got {mass}", file=sdf, field="link.inertial.mass",
+                            line=line_of(mass_element))
     visual = mesh_visual(link, sdf)
-    mesh_path = resolve_uri(visual.find("geometry/mesh/uri").text, folder, sdf)
+    mesh_path = resolve_uri(visual.find("geometry/mesh/uri"), folder, sdf)
     mesh, image = _read_mesh(mesh_path, folder)
     scale_element = visual.find("geometry/mesh/scale")
-    scale = floats(scale_element.text, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
+    scale = floats(scale_element, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
     mesh.apply_transform(element_pose(visual, sdf, "visual") @ np.diag([*scale, 1.0]))
     offset = _object_offset(mesh.vertices)
     collision, said = link_collision(link, sdf, offset)
