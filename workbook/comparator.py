@@ -222,10 +222,9 @@ class Comparator:
             if not way.any():
                 break
             pieces = len(size)
-            ways, leading = np.unique(p[way].astype(np.int64) * pieces + q[way], return_counts=True)
-            # leading: how many region pairs lead that way (np.unique counts them once each; weight by edges)
-            leading = np.bincount(np.searchsorted(ways, p[way].astype(np.int64) * pieces + q[way]),
-                                  np.r_[between, between][way], len(ways))
+            code = p[way].astype(np.int64) * pieces + q[way]
+            ways = np.unique(code)                                # each (piece, neighbour) once
+            leading = np.bincount(np.searchsorted(ways, code), np.r_[between, between][way], len(ways))   # cut pairs
             order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
             chosen = ways[order][np.r_[True, ways[order][1:] // pieces != ways[order][:-1] // pieces]]
             merged = _ways_out(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
