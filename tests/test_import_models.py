@@ -175,6 +175,7 @@ def test_the_sdf_inertial_pose_becomes_the_centre_of_mass_and_the_physics_uses_i
     import pybullet as pb
 
     from workbook.scene import build_scene
+    from workbook.viewer import object_node_transform
     from workbook.worlds import Placement, load_world
     folder = gazebo_folder(tmp_path, "tin", "dae")
     sdf = folder / "model.sdf"
@@ -191,9 +192,15 @@ def test_the_sdf_inertial_pose_becomes_the_centre_of_mass_and_the_physics_uses_i
     with build_scene(world, catalogue, settle=0.5, robot=False) as scene:
         com, quat = pb.getBasePositionAndOrientation(scene.bodies["tin"], physicsClientId=scene.client)
         origin, _ = scene.object_pose("tin")
+        low, high = pb.getAABB(scene.bodies["tin"], physicsClientId=scene.client)
+        node = object_node_transform(scene, "tin")
     R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
     assert np.asarray(com) - origin == pytest.approx(R @ np.asarray(expected), abs=1e-6)   # PyBullet's body at it
     assert R[2, 2] > np.cos(np.radians(1.0))                                              # still standing
+    # The viewers draw the tin where the physics holds it: its node over the middle of its collision box
+    # (it was drawn at the centre of mass, 2 cm aside), half the mesh's height above its footprint.
+    assert node[:2, 3] == pytest.approx((np.asarray(low[:2]) + np.asarray(high[:2])) / 2, abs=0.002)
+    assert node[2, 3] == pytest.approx(origin[2] + spec.height / 2, abs=0.002)
 
 
 @pytest.mark.parametrize("old, new, marker, field", [

@@ -198,13 +198,23 @@ def object_node_rotation(spec) -> np.ndarray:
     return R
 
 
-def object_node_transform(scene, name) -> np.ndarray:
-    """(4, 4) world transform of object `name`'s meshcat node: at the body's
-    centre (PyBullet's base position; the object's origin is the centre of its
-    footprint, half its height below), turned by `object_node_rotation`."""
-    com, quat = pb.getBasePositionAndOrientation(scene.bodies[name], physicsClientId=scene.client)
+def object_centre(scene, name) -> tuple:
+    """(position (3,), quaternion (x, y, z, w)), world frame, of the middle
+    of object `name`'s shape (its bounding box): half its height above its
+    origin (the centre of its footprint). PyBullet's base position is the
+    centre of mass, which an imported object may have elsewhere
+    (`centre_of_mass`), so it is not used as the middle."""
+    origin, quat = scene.object_pose(name)
     R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
-    return make_transform(R @ object_node_rotation(scene.specs[name]), com)
+    return origin + R @ [0.0, 0.0, scene.specs[name].height / 2], quat
+
+
+def object_node_transform(scene, name) -> np.ndarray:
+    """(4, 4) world transform of object `name`'s meshcat node: at the middle
+    of its shape (`object_centre`), turned by `object_node_rotation`."""
+    centre, quat = object_centre(scene, name)
+    R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    return make_transform(R @ object_node_rotation(scene.specs[name]), centre)
 
 
 def show_scene(vis, scene, path: str = "scene", opacity: float = 1.0):

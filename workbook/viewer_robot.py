@@ -23,7 +23,7 @@ from .palette import cluster_colour
 from .robot_model import FINGER_PAD
 from .scene import TIME_STEP
 from .transforms import make_transform, rpy_matrix
-from .viewer import clear, draw_box, hex_colour, object_node_rotation
+from .viewer import clear, draw_box, hex_colour, object_centre, object_node_rotation
 
 
 def _pose_matrix(position, quaternion) -> np.ndarray:
@@ -210,8 +210,7 @@ class Recorder:
             p_robot, q_robot = np.zeros((0, 3)), np.zeros((0, 4))
         p_obj, q_obj = np.zeros((len(self._objects), 3)), np.zeros((len(self._objects), 4))
         for k, (name, local) in enumerate(zip(self._objects, self._object_quats)):
-            com, quat = pb.getBasePositionAndOrientation(scene.bodies[name], physicsClientId=scene.client)
-            p_obj[k] = com
+            p_obj[k], quat = object_centre(scene, name)
             q_obj[k] = pb.multiplyTransforms([0, 0, 0], quat, [0, 0, 0], local)[1]
         self.positions.append(np.vstack([p_robot, p_obj]))
         self.quaternions.append(np.vstack([q_robot, q_obj]))
