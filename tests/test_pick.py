@@ -9,13 +9,14 @@ import pybullet as pb
 import pytest
 
 from workbook import quick
-from workbook.clutter import run_clutter_picks
+from workbook.clutter import clutter_pick_scene, run_clutter_picks
 from workbook.errors import WorkbookError
 from workbook.failures import Failure, FailureKind
 from workbook import picker as picker_module
+from workbook import sorting as sorting_module
 from workbook.grasps import GraspParams, clutter_candidates, grasp_candidates, grasp_clear, object_box
 from workbook.picker import Picker, PickParams, PickPlan, PickResult, inside_box
-from workbook.planning import Planner, voxelize
+from workbook.planning import Planner, target_pieces, voxelize
 from workbook.robot import FINGER_FRICTION, HOME
 from workbook.scene import build_scene
 from workbook.sorting import judge_run, knocked_off, on_tables, run_scene, run_world
@@ -456,6 +457,43 @@ def test_a_neighbour_knocked_off_or_toppled_during_a_pick_is_that_picks_failure(
     assert all(not r["disturbed"] for name, r in rows.items() if name != "biscuits")
 
 
+def test_a_neighbour_still_rolling_off_the_table_when_the_pick_ends_is_that_picks_failure():
+    # The pick (a stand-in, no robot) ends with the glue lying on its side rolling towards the table's edge at
+    # 0.15 m/s: on the table at that moment, on the floor a second later. The neighbours are judged once the
+    # physics has settled, so the pick is charged with it (judged at once, as before, it was missed).
+    class Rolling:
+        params = PickParams()
+
+        def __init__(self, scene):
+            self.scene = scene
+
+        def pick_and_place(self, entry, box, judge=None, attempts=None):
+            body = self.scene.bodies["glue"]
+            pb.resetBaseVelocity(body, [0.15, 0.0, 0.0], [0.0, 0.15 / 0.016, 0.0], physicsClientId=self.scene.client)
+            return PickResult(entry["object_name"], "right")
+
+    world = load_world(1)
+    green = {b.group: b for b in world.boxes}["green"]
+    with _scene_with([("glue", (0.70, 0.0, 0.64, 0.0, np.pi / 2, 0.0)),
+                      ("biscuits", (0.55, -0.25, 0.61, 0.0, 0.0, 0.0))]) as scene:
+        assert on_tables(scene) == ["biscuits", "glue"]
+        result = sorting_module._pick_watched(scene, Rolling(scene), {"object_name": "biscuits"}, green, "biscuits", 1)
+        assert knocked_off(scene) == ["glue"]
+    assert result.disturbed == [Failure(FailureKind.KNOCKED_NEIGHBOUR, "glue")]
+
+
+@pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on one close clutter scene takes a minute or two")
+def test_the_rise_after_a_lift_never_swings_the_held_object_through_a_neighbour():
+    # close clutter scene 21 (series 0): the snacks' top grasp ends its lift with the right shoulder at its limit;
+    # the rise's IK jumps 4.45 rad to another arm configuration, and the unchecked joint path between them swung
+    # the snacks through the biscuits, off the table. The rise is now checked with the snacks in hand and left
+    # out when it is not free (the carry, planned with the object in hand, starts from the lift's top).
+    records = {r["object"]: r for r in clutter_pick_scene(21, 0, family="close")}
+    assert not any(r["knocked_off"] for r in records.values())
+    assert records["snacks"]["placed"] and records["snacks"]["disturbed"] == []
+    assert records["biscuits"]["placed"]
+
+
 def test_undisturbed_picks_report_no_neighbour_and_keep_the_pick_lists_order(runs):
     _, reports = runs
     for report in reports.values():
@@ -522,6 +560,56 @@ def test_a_grasp_between_two_close_neighbours_is_found_free_and_the_object_place
         before = plan_sticky_notes(scene)
     assert before.failure is not None and before.failure.kind is FailureKind.NO_GRASP
     assert "collision" in before.failure.detail or "neighbour" in before.failure.detail
+
+
+class _Cluster:
+    """A cluster's points, as perception gives them (find_fragments needs its length and points)."""
+
+    def __init__(self, points):
+        self.points = np.asarray(points, float)
+
+    def __len__(self):
+        return len(self.points)
+
+
+def test_a_fragment_of_the_target_is_part_of_it_for_the_grasps_and_a_neighbours_piece_stays_an_obstacle():
+    # A 4 cm wide box seen cut in two: 3.2 cm of it (400 points) and its far edge (30 points, 4 mm wide) beyond a
+    # slit, as segmentation cuts close clutter. Re-perceived with perception alone, the edge was a neighbour right
+    # where the pads go down, and no top grasp across the box was free; joined as recognition joins it (same
+    # label or unknown), the box is whole and grasped across its 4 cm. A piece labelled another object's stays one.
+    centre, size = np.array([0.6, 0.0, 0.66]), np.array([0.10, 0.04, 0.10])
+    whole = box_points(centre, size, 0.0, n=6000)
+    main = whole[whole[:, 1] < 0.012][:400]
+    edge = whole[(whole[:, 1] > 0.016) & (whole[:, 2] > 0.70)][:30]
+    clusters = [_Cluster(main), _Cluster(edge)]
+    calls = []
+
+    def labels(same):
+        def label(cs):
+            calls.append(len(cs))
+            return ["glue", "glue" if same else "soap"]
+        return label
+
+    assert target_pieces(clusters, 0, labels(True)) == (0, (1,))
+    assert target_pieces(clusters, 1, labels(True)) == (0, (1,))          # picked at the piece: its object
+    assert target_pieces(clusters, 0, labels(False)) == (0, ())           # another object's piece: an obstacle
+    assert target_pieces([_Cluster(main)], 0, labels(True)) == (0, ()) and len(calls) == 3   # no piece, no labels
+    params = PickParams()
+
+    class Perceived:
+        centroids = np.array([main.mean(axis=0), edge.mean(axis=0)])
+
+    Perceived.clusters = clusters
+    stub = type("Stub", (), {"params": params})()
+
+    def tops_across(pieces):
+        box = object_box(np.concatenate([clusters[k].points for k in (0, *pieces)]), params.grasp.top_slice)
+        free, _ = Picker.candidates(stub, Perceived, 0, box, 0.61, np.array([0.0, -0.2, 1.0]), pieces)
+        return [g for g in free if g.kind == "top" and abs(g.rotation[:, 1] @ [0, 1, 0]) > 0.9]
+
+    assert tops_across(()) == []                                          # the edge blocks every pad
+    across = tops_across((1,))
+    assert across and 0.04 <= across[0].width < 0.05                     # the box, whole: 4 cm across
 
 
 def test_grasp_clear_sees_a_neighbour_beside_the_pads_or_under_the_palm_and_not_one_beyond():

@@ -25,8 +25,8 @@ from .grasps import (Grasp, GraspParams, ObjectBox, check_at_least, clutter_cand
                      object_box)
 from .motions import ArmMotions
 from .perception import perceive
-from .planning import Held, Planner, perception_map
-from .recognition import place_slot
+from .planning import Held, Planner, perception_map, target_pieces
+from .recognition import default_classifier, place_slot
 from .robot import HOME, PenetrationMonitor
 from .survey import object_tables, table_params, turn_base
 from .transforms import make_transform
@@ -135,10 +135,12 @@ class PickPlan:
     cluster's index, centroid (3,) and box, the chosen Grasp, the
     configurations of the pick (`plan`: descend, above, approach, lift,
     rise), the `path` to above the object and the `transit` height (m) the
-    tool keeps between table and box; `failure` (a Failure) says why not."""
+    tool keeps between table and box; `failure` (a Failure) says why not;
+    `pieces` the target's fragments (see `planning.target_pieces`)."""
 
     perception: object
     target: int | None = None
+    pieces: tuple = ()
     centroid: np.ndarray | None = None
     box: ObjectBox | None = None
     grasp: Grasp | None = None
@@ -147,21 +149,28 @@ class PickPlan:
     transit: float | None = None
     failure: Failure | None = None
 
+    @property
+    def mine(self) -> tuple:
+        """The collision map's entries of the object picked (the fingers may touch them, nothing else)."""
+        return tuple(f"cluster:{k}" for k in (self.target, *self.pieces))
+
 
 class Picker:
     """Executes pick-and-place requests in `scene` with its PR2: `params`
     (PickParams) shape the picks, `perception` (a PerceptionParams, default
     the pipeline's) the views, `seed` the planner's and IK's random draws;
-    `assist` fixes a caught object to the hand (off: friction alone holds it)."""
+    `assist` fixes a caught object to the hand (off: friction alone holds it);
+    `classifier` (default recognition's) tells fragments (`target_pieces`)."""
 
     def __init__(self, scene, *, seed: int = 0, assist: bool = False, params: PickParams = PickParams(),
-                 perception=None):
+                 perception=None, classifier=None):
         if scene.robot is None:
             raise WorkbookError("the scene has no robot: build it with build_scene(..., robot=True)")
         if not isinstance(params, PickParams):
             raise WorkbookError(f"expected a PickParams, got {type(params).__name__}", field="params")
         self.scene, self.robot = scene, scene.robot
         self.seed, self.assist, self.params, self.perception = seed, assist, params, perception
+        self.classifier = classifier
         self.planner = Planner(scene.world, base_yaw=self.robot.base_yaw(), seed=seed)
         self.rng = np.random.default_rng(seed)
         self.motions = ArmMotions(self.planner, self.rng, params)   # shares the picker's random generator
@@ -201,6 +210,9 @@ class Picker:
         return min(self.tables.values(), key=lambda t: (not t.contains_xy(p[:2]),
                                                        np.hypot(p[0] - t.centre[0], p[1] - t.centre[1])))
 
+    def _labels(self, clusters) -> list:
+        self.classifier = self.classifier or default_classifier()
+        return self.classifier.label(clusters)[0]
 
     def _move(self, side, waypoints):
         self.robot.execute(self.scene, side, waypoints)
@@ -221,22 +233,23 @@ class Picker:
         target = int(np.argmin(d))
         if d[target] > 0.08:
             return PickPlan(perception, target, failure=Failure(FailureKind.MOVED))
-        box_obj = object_box(perception.clusters[target].points, self.params.grasp.top_slice)
+        target, pieces = target_pieces(perception.clusters, target, self._labels)
+        box_obj = object_box(np.concatenate([perception.clusters[k].points for k in (target, *pieces)]),
+                             self.params.grasp.top_slice)
         table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
         transit = max(self.params.transit_z, table_z + self.params.transit_above_table)
         self.planner.sync(self.robot)
         self.planner.set_map(*perception_map(perception, self.planner.voxel, target=target))
         self.planner.hold(None)
-        mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
         shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
-        out = PickPlan(perception, target, perception.centroids[target], box_obj, transit=transit)
+        out = PickPlan(perception, target, pieces, perception.centroids[target], box_obj, transit=transit)
         reasons = []
-        grasps, made = self.candidates(perception, target, box_obj, table_z, shoulder)
+        grasps, made = self.candidates(perception, target, box_obj, table_z, shoulder, pieces)
         if made and not grasps:
             reasons.append("every grasp: fingers or palm against a neighbour")
         for grasp in grasps:
             self.planner.robot.set_fingers(side, self.params.grasp.opening(grasp.width))   # the hand pre-shaped
-            plan, reason = self.motions.plan_grasp(side, grasp, transit, ignore=mine)
+            plan, reason = self.motions.plan_grasp(side, grasp, transit, ignore=out.mine)
             if plan is not None:
                 out.grasp, out.plan = grasp, plan
                 break
@@ -252,17 +265,17 @@ class Picker:
             out.failure = Failure(FailureKind.NO_PATH_TO_OBJECT)
         return out
 
-    def candidates(self, perception, target: int, box_obj: ObjectBox, table_z: float, shoulder) -> list:
+    def candidates(self, perception, target: int, box_obj: ObjectBox, table_z: float, shoulder, pieces=()) -> list:
         """The grasps worth planning for cluster `target`, best first, at most
         `params.max_grasps` (a count), and how many there were before the
-        check: `grasp_candidates`, then
-        `clutter_candidates`, each kept only if its fingers and palm, swept
-        in from the pre-grasp, stay clear of the other clusters' points
-        (`grasp_clear`). Units: metres, world frame."""
+        check: `grasp_candidates`, then `clutter_candidates`, each kept only
+        if its fingers and palm, swept in from the pre-grasp, stay clear of
+        the other clusters' points (`grasp_clear`) but for the target's
+        `pieces` (cluster indices). Units: metres, world frame."""
         g = self.params.grasp
         centre = perception.centroids[target]
-        others = [c.points for k, c in enumerate(perception.clusters)
-                  if k != target and np.linalg.norm(perception.centroids[k] - centre) < NEIGHBOUR_REACH]
+        others = [c.points for k, c in enumerate(perception.clusters) if k != target and k not in pieces
+                  and np.linalg.norm(perception.centroids[k] - centre) < NEIGHBOUR_REACH]
         points = np.concatenate(others) if others else np.zeros((0, 3))
         all_grasps = grasp_candidates(box_obj, table_z, shoulder, g) + clutter_candidates(box_obj, table_z, shoulder, g)
         free = [grasp for grasp in all_grasps
@@ -318,22 +331,25 @@ class Picker:
         constraint = None
         if self.assist and touched:
             objects = sorted(touched - set(self.scene.static.values()))   # never the table or a box
-            constraint = self._attach(side, objects[0]) if objects else None
+            constraint = self.robot.attach(side, objects[0]) if objects else None
         self._move(side, [plan["approach"][-1]] + plan["lift"])
         if not touched or not self.robot.holding(side):
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.SLIPPED if touched else FailureKind.CLOSED_ON_NOTHING)
-        self._move(side, [plan["lift"][-1]] + plan["rise"])
-        # carry: plan with the object in hand, against the map and the furniture
+        # from here on, plan and check with the object in hand, against the map and the furniture
         T_tool = make_transform(grasp.rotation, grasp.position)
         T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
                                box_obj.centre)
         self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
-        q_top = ([plan["lift"][-1]] + plan["rise"])[-1]
+        # the rise only if free (near a joint limit its IK can jump, swinging the object through a neighbour)
+        free = self.planner.path_free(side, [plan["lift"][-1]] + plan["rise"], planned.mine, self.params.close_margin)
+        rise = plan["rise"] if free else []
+        self._move(side, [plan["lift"][-1]] + rise)
+        q_top = ([plan["lift"][-1]] + rise)[-1]
         carry, lower = self._release_path(side, request, box, planned, q_top)
         self.planner.hold(None)
         if carry is None:
-            back = [q_top] + (plan["rise"][::-1] + [plan["lift"][-1]])[1:] + plan["lift"][::-1][1:] + [plan["approach"][-1]]
+            back = [q_top] + (rise[::-1] + [plan["lift"][-1]])[1:] + plan["lift"][::-1][1:] + [plan["approach"][-1]]
             self._move(side, back)   # put it back down where it was
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.NO_PATH_TO_BOX)
@@ -354,24 +370,12 @@ class Picker:
         searches, carry, lower = 0, None, None
         for place in places:
             carry, lower, n = self.motions.plan_release(side, planned.grasp, planned.box, place, q_top,
-                                                        planned.transit, ignore=(f"cluster:{planned.target}",),
+                                                        planned.transit, ignore=planned.mine,
                                                         max_searches=self.params.release_searches - searches)
             searches += n
             if carry is not None or searches >= self.params.release_searches:
                 break
         return carry, lower
-
-    def _attach(self, side, body):
-        """The optional grasp assist: fix the object to the gripper (like the
-        original's grasp plugin). Off unless Picker(assist=True)."""
-        r = self.robot
-        palm = r.links[f"{side}_gripper_link"]
-        ls = pb.getLinkState(r.body, palm, physicsClientId=self.scene.client)
-        bp, bq = pb.getBasePositionAndOrientation(body, physicsClientId=self.scene.client)
-        inv_p, inv_q = pb.invertTransform(ls[4], ls[5])
-        rel_p, rel_q = pb.multiplyTransforms(inv_p, inv_q, bp, bq)
-        return pb.createConstraint(r.body, palm, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_q,
-                                   physicsClientId=self.scene.client)
 
     def _let_go(self, side, constraint, transit: float):
         """Open the hand, rise straight up to the `transit` height (m), go home."""

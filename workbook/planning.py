@@ -26,6 +26,8 @@ import pybullet as pb
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from .classifier import UNKNOWN
+from .fragments import JOINED, find_fragments
 from .robot import Robot
 from .robot_model import ARMS
 from .scene import drop_box_body, table_body
@@ -100,6 +102,23 @@ def perception_map(result, voxel: float = VOXEL, target: int | None = None, fine
         if tree is not None and k != target and np.isfinite(tree.query(cluster.points, distance_upper_bound=near)[0]).any():
             sizes[f"cluster:{k}"] = fine
     return clouds, origins, sizes
+
+
+def target_pieces(clusters, target: int, label) -> tuple:
+    """(the object's cluster, the fragments joined to it: cluster indices)
+    for cluster `target` of `clusters`, as recognition joins them (see
+    `workbook.fragments`): a small cluster beside a larger one is a piece of
+    that object when it has its label or is unknown; a piece with another
+    object's label is not joined and stays an obstacle (matter the hand must
+    not touch). When `target` is itself a piece, its object is the target.
+    Which clusters are pieces depends on their sizes and gaps alone, so
+    `label` (clusters -> labels) is called only when the target has some."""
+    root, fate = find_fragments(clusters, [UNKNOWN] * len(clusters), UNKNOWN)
+    target = int(root[target])
+    if not any(root[k] == target and fate[k] is not None for k in range(len(clusters))):
+        return target, ()
+    root, fate = find_fragments(clusters, label(clusters), UNKNOWN)
+    return target, tuple(k for k in range(len(clusters)) if k != target and root[k] == target and fate[k] == JOINED)
 
 
 @dataclass
@@ -271,6 +290,10 @@ class Planner:
             if not self.free(side, a + s * (b - a), ignore, margin):
                 return False
         return True
+
+    def path_free(self, side: str, path, ignore=(), margin: float | None = None) -> bool:
+        """True if every segment of the joint path `path` (a list of (7,)) is free (see `segment_free`)."""
+        return all(self.segment_free(side, a, b, ignore, margin) for a, b in zip(path[:-1], path[1:]))
 
     # -- planning -------------------------------------------------------------------------------
     def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = RRT_ITERATIONS,

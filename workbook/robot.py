@@ -160,6 +160,17 @@ class Robot:
         state = pb.getLinkState(self.body, link, computeForwardKinematics=True, physicsClientId=self.client)
         return np.array(state[4]), np.array(state[5])
 
+    def attach(self, side: str, body: int) -> int:
+        """The optional grasp assist: fix `body` to the gripper of `side` where
+        it is (like the original's grasp plugin); returns the constraint's id."""
+        palm = self.links[f"{side}_gripper_link"]
+        ls = pb.getLinkState(self.body, palm, physicsClientId=self.client)
+        bp, bq = pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
+        inv_p, inv_q = pb.invertTransform(ls[4], ls[5])
+        rel_p, rel_q = pb.multiplyTransforms(inv_p, inv_q, bp, bq)
+        return pb.createConstraint(self.body, palm, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_q,
+                                   physicsClientId=self.client)
+
     def tool_pose(self, side: str):
         """(position, quaternion) of the tool centre point between the finger pads."""
         return self.link_pose(self.tool_link(side))

@@ -91,9 +91,13 @@ def disturbed(scene, resting: set, ups: dict, picked, params: PickParams = PickP
 
 def _pick_watched(scene, picker: Picker, entry, box, true_name, attempts: int):
     """One request picked with at most `attempts` attempts, its neighbours
-    watched (see `disturbed`): the PickResult, with `disturbed` filled in."""
+    watched (see `disturbed`), judged once the physics has settled (see
+    `settle`: a counted number of steps, so that an object still sliding
+    off the table when the arm is home is seen off it): the PickResult,
+    with `disturbed` filled in."""
     resting, ups = set(on_tables(scene, picker.params)), _ups(scene)
     r = picker.pick_and_place(entry, box, judge=true_name, attempts=attempts)
+    settle(scene, picker.params)
     r.disturbed = disturbed(scene, resting, ups, true_name, picker.params)
     return r
 
@@ -164,7 +168,7 @@ def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: 
     rec, truth = (recognise_tables if looked_around else recognise_view)(scene, classifier, seed)
     requests = plan_requests(rec, pick_list, world.boxes, world.test_scene_num)
     out_file, entries = _request_entries(requests, world, out_dir)
-    picker = Picker(scene, seed=seed, assist=assist, params=params)
+    picker = Picker(scene, seed=seed, assist=assist, params=params, classifier=classifier)
     try:
         rows, order = _execute_requests(scene, picker, entries, rec, truth, pick_list, progress)
     finally:
