@@ -32,6 +32,7 @@ from .survey import object_tables, table_params, turn_base
 from .transforms import make_transform
 
 NEIGHBOUR_REACH = 0.3   # metres: clusters whose centroid is this near the target's are checked against each grasp
+RISE_JUMP = 0.5         # rad: a rise (a few cm of straight tool line) moving a joint more than this in a step jumped
 
 
 @dataclass(frozen=True)
@@ -210,10 +211,6 @@ class Picker:
         return min(self.tables.values(), key=lambda t: (not t.contains_xy(p[:2]),
                                                        np.hypot(p[0] - t.centre[0], p[1] - t.centre[1])))
 
-    def _labels(self, clusters) -> list:
-        self.classifier = self.classifier or default_classifier()
-        return self.classifier.label(clusters)[0]
-
     def _move(self, side, waypoints):
         self.robot.execute(self.scene, side, waypoints)
 
@@ -233,7 +230,8 @@ class Picker:
         target = int(np.argmin(d))
         if d[target] > 0.08:
             return PickPlan(perception, target, failure=Failure(FailureKind.MOVED))
-        target, pieces = target_pieces(perception.clusters, target, self._labels)
+        target, pieces = target_pieces(perception.clusters, target,
+                                       lambda cs: (self.classifier or default_classifier()).label(cs)[0])
         box_obj = object_box(np.concatenate([perception.clusters[k].points for k in (target, *pieces)]),
                              self.params.grasp.top_slice)
         table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
@@ -336,16 +334,18 @@ class Picker:
         if not touched or not self.robot.holding(side):
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.SLIPPED if touched else FailureKind.CLOSED_ON_NOTHING)
-        # from here on, plan and check with the object in hand, against the map and the furniture
+        # from here on, plan and check with the object in hand; a rise whose IK jumped (near a joint limit, the arm
+        # swings the object through its neighbours) only if free: else the carry starts at the lift's top
         T_tool = make_transform(grasp.rotation, grasp.position)
         T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
                                box_obj.centre)
         self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
-        # the rise only if free (near a joint limit its IK can jump, swinging the object through a neighbour)
-        free = self.planner.path_free(side, [plan["lift"][-1]] + plan["rise"], planned.mine, self.params.close_margin)
-        rise = plan["rise"] if free else []
-        self._move(side, [plan["lift"][-1]] + rise)
-        q_top = ([plan["lift"][-1]] + rise)[-1]
+        path = [plan["lift"][-1]] + plan["rise"]
+        if max(np.abs(np.subtract(b, a)).max() for a, b in zip(path, path[1:] or path)) > RISE_JUMP \
+                and not self.planner.path_free(side, path, planned.mine):
+            path = path[:1]
+        self._move(side, path)
+        q_top, rise = path[-1], path[1:]
         carry, lower = self._release_path(side, request, box, planned, q_top)
         self.planner.hold(None)
         if carry is None:
