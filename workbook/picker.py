@@ -123,8 +123,7 @@ class PickResult:
 
 def inside_box(position, box) -> bool:
     """Whether a point (3,) m (world frame) lies within a drop box's walls, below its rim."""
-    x, y, z = box.position
-    sx, sy, sz = box.size
+    (x, y, z), (sx, sy, sz) = box.position, box.size
     p = np.asarray(position, float)
     return bool(abs(p[0] - x) < sx / 2 - box.wall and abs(p[1] - y) < sy / 2 - box.wall
                 and z - sz - 0.01 <= p[2] <= z + 0.02)
@@ -150,10 +149,8 @@ class PickPlan:
     transit: float | None = None
     failure: Failure | None = None
 
-    @property
-    def mine(self) -> tuple:
-        """The collision map's entries of the object picked (the fingers may touch them, nothing else)."""
-        return tuple(f"cluster:{k}" for k in (self.target, *self.pieces))
+    mine = property(lambda self: tuple(f"cluster:{k}" for k in (self.target, *self.pieces)),
+                    doc="The collision map's entries of the object picked (the fingers may touch them, nothing else).")
 
 
 class Picker:
@@ -334,16 +331,12 @@ class Picker:
         if not touched or not self.robot.holding(side):
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.SLIPPED if touched else FailureKind.CLOSED_ON_NOTHING)
-        # from here on, plan and check with the object in hand; a rise whose IK jumped (near a joint limit, the arm
-        # swings the object through its neighbours) only if free: else the carry starts at the lift's top
+        # from here on, plan and check with the object in hand
         T_tool = make_transform(grasp.rotation, grasp.position)
         T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
                                box_obj.centre)
         self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
-        path = [plan["lift"][-1]] + plan["rise"]
-        if max(np.abs(np.subtract(b, a)).max() for a, b in zip(path, path[1:] or path)) > RISE_JUMP \
-                and not self.planner.path_free(side, path, planned.mine):
-            path = path[:1]
+        path = self._unjumped(side, [plan["lift"][-1]] + plan["rise"], planned.mine)   # else carry from the lift's top
         self._move(side, path)
         q_top, rise = path[-1], path[1:]
         carry, lower = self._release_path(side, request, box, planned, q_top)
@@ -377,6 +370,12 @@ class Picker:
                 break
         return carry, lower
 
+    def _unjumped(self, side, path: list, ignore=()) -> list:
+        """`path`, a tool line's IK configurations (unchecked), or its start alone if a joint moves more than RISE_JUMP
+        in a step (near a joint limit the IK jumped: the arm would swing through the neighbours) and it is not free."""
+        jumped = max(np.abs(np.subtract(b, a)).max() for a, b in zip(path, path[1:] or path)) > RISE_JUMP
+        return path[:1] if jumped and not self.planner.path_free(side, path, ignore) else path
+
     def _let_go(self, side, constraint, transit: float):
         """Open the hand, rise straight up to the `transit` height (m), go home."""
         if constraint is not None:
@@ -388,10 +387,11 @@ class Picker:
         p, quat = self.robot.tool_pose(side)
         here = Grasp("", p, np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), 0.0)
         up = here.moved([0, 0, max(0.0, transit - p[2])])
-        rise = self.motions.line(side, here, up, q, steps=2) if up.position[2] > p[2] + 1e-3 else []
-        start = (rise or [q])[-1]
-        if rise:
-            self._move(side, [q] + rise)
+        line = (self.motions.line(side, here, up, q, steps=2) or []) if up.position[2] > p[2] + 1e-3 else []
+        rise = self._unjumped(side, [q] + line)
+        start = rise[-1]
+        if len(rise) > 1:
+            self._move(side, rise)
         iterations = self.params.plan_iterations
         back = (self.planner.plan(side, start, HOME[side], max_iterations=iterations)
                 or self.planner.plan(side, start, HOME[side], max_iterations=iterations,
