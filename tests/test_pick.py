@@ -486,8 +486,8 @@ def test_a_neighbour_still_rolling_off_the_table_when_the_pick_ends_is_that_pick
 def test_the_rise_after_a_lift_never_swings_the_held_object_through_a_neighbour():
     # close clutter scene 21 (series 0): the snacks' top grasp ends its lift with the right shoulder at its limit;
     # the rise's IK jumps 4.45 rad to another arm configuration, and the unchecked joint path between them swung
-    # the snacks through the biscuits, off the table. A rise that jumps is now checked with the snacks in hand and
-    # left out when it is not free (the carry, planned with the object in hand, starts from the lift's top).
+    # the snacks through the biscuits, off the table. A rise that jumps is now left out (the carry, planned and
+    # checked with the object in hand, starts from the lift's top).
     records = {r["object"]: r for r in clutter_pick_scene(21, 0, family="close")}
     assert not any(r["knocked_off"] for r in records.values())
     assert records["snacks"]["placed"] and records["snacks"]["disturbed"] == []

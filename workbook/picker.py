@@ -331,12 +331,11 @@ class Picker:
         if not touched or not self.robot.holding(side):
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.SLIPPED if touched else FailureKind.CLOSED_ON_NOTHING)
-        # from here on, plan and check with the object in hand
         T_tool = make_transform(grasp.rotation, grasp.position)
         T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
                                box_obj.centre)
         self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
-        path = self._unjumped(side, [plan["lift"][-1]] + plan["rise"], planned.mine)   # else carry from the lift's top
+        path = self._unjumped([plan["lift"][-1]] + plan["rise"])      # jumped: carry from the lift's top (object held)
         self._move(side, path)
         q_top, rise = path[-1], path[1:]
         carry, lower = self._release_path(side, request, box, planned, q_top)
@@ -370,11 +369,12 @@ class Picker:
                 break
         return carry, lower
 
-    def _unjumped(self, side, path: list, ignore=()) -> list:
-        """`path`, a tool line's IK configurations (unchecked), or its start alone if a joint moves more than RISE_JUMP
-        in a step (near a joint limit the IK jumped: the arm would swing through the neighbours) and it is not free."""
+    @staticmethod
+    def _unjumped(path: list) -> list:
+        """`path` (a short tool line by IK), or its start alone if a joint moves more than RISE_JUMP in a step: the IK
+        jumped (a joint limit) and the arm would swing the held object round, through the neighbours."""
         jumped = max(np.abs(np.subtract(b, a)).max() for a, b in zip(path, path[1:] or path)) > RISE_JUMP
-        return path[:1] if jumped and not self.planner.path_free(side, path, ignore) else path
+        return path[:1] if jumped else path
 
     def _let_go(self, side, constraint, transit: float):
         """Open the hand, rise straight up to the `transit` height (m), go home."""
@@ -388,7 +388,7 @@ class Picker:
         here = Grasp("", p, np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), 0.0)
         up = here.moved([0, 0, max(0.0, transit - p[2])])
         line = (self.motions.line(side, here, up, q, steps=2) or []) if up.position[2] > p[2] + 1e-3 else []
-        rise = self._unjumped(side, [q] + line)
+        rise = self._unjumped([q] + line)
         start = rise[-1]
         if len(rise) > 1:
             self._move(side, rise)

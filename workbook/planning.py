@@ -291,10 +291,6 @@ class Planner:
                 return False
         return True
 
-    def path_free(self, side: str, path, ignore=(), margin: float | None = None) -> bool:
-        """True if every segment of the joint path `path` (a list of (7,)) is free (see `segment_free`)."""
-        return all(self.segment_free(side, a, b, ignore, margin) for a, b in zip(path[:-1], path[1:]))
-
     # -- planning -------------------------------------------------------------------------------
     def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = RRT_ITERATIONS,
              margin: float | None = None) -> list | None:
