@@ -74,7 +74,8 @@ def _ups(scene) -> dict:
 
 def disturbed(scene, resting: set, ups: dict, picked, params: PickParams = PickParams()) -> list:
     """What a pick did to the neighbours of `picked` (the true name of the
-    object it was for), judged from the physics right after it: failures
+    object it was for), judged from the physics after it (once settled, see
+    `_pick_watched`): failures
     (`failures.Failure`) for the objects that rested on a table before it
     (`resting`, see `on_tables`) and now rest on none and lie in no box
     (KNOCKED_NEIGHBOUR), then for those still on it whose own up axis
