@@ -25,13 +25,14 @@ from .grasps import (Grasp, GraspParams, ObjectBox, check_at_least, clutter_cand
                      object_box)
 from .motions import ArmMotions
 from .perception import perceive
-from .planning import Held, Planner, perception_map
-from .recognition import place_slot
+from .planning import Held, Planner, perception_map, target_pieces
+from .recognition import default_classifier, place_slot
 from .robot import HOME, PenetrationMonitor
 from .survey import object_tables, table_params, turn_base
 from .transforms import make_transform
 
 NEIGHBOUR_REACH = 0.3   # metres: clusters whose centroid is this near the target's are checked against each grasp
+RISE_JUMP = 0.5         # rad: a rise (a few cm of straight tool line) moving a joint more than this in a step jumped
 
 
 @dataclass(frozen=True)
@@ -122,8 +123,7 @@ class PickResult:
 
 def inside_box(position, box) -> bool:
     """Whether a point (3,) m (world frame) lies within a drop box's walls, below its rim."""
-    x, y, z = box.position
-    sx, sy, sz = box.size
+    (x, y, z), (sx, sy, sz) = box.position, box.size
     p = np.asarray(position, float)
     return bool(abs(p[0] - x) < sx / 2 - box.wall and abs(p[1] - y) < sy / 2 - box.wall
                 and z - sz - 0.01 <= p[2] <= z + 0.02)
@@ -135,10 +135,12 @@ class PickPlan:
     cluster's index, centroid (3,) and box, the chosen Grasp, the
     configurations of the pick (`plan`: descend, above, approach, lift,
     rise), the `path` to above the object and the `transit` height (m) the
-    tool keeps between table and box; `failure` (a Failure) says why not."""
+    tool keeps between table and box; `failure` (a Failure) says why not;
+    `pieces` the target's fragments (see `planning.target_pieces`)."""
 
     perception: object
     target: int | None = None
+    pieces: tuple = ()
     centroid: np.ndarray | None = None
     box: ObjectBox | None = None
     grasp: Grasp | None = None
@@ -147,21 +149,26 @@ class PickPlan:
     transit: float | None = None
     failure: Failure | None = None
 
+    mine = property(lambda self: tuple(f"cluster:{k}" for k in (self.target, *self.pieces)),
+                    doc="The collision map's entries of the object picked (the fingers may touch them, nothing else).")
+
 
 class Picker:
     """Executes pick-and-place requests in `scene` with its PR2: `params`
     (PickParams) shape the picks, `perception` (a PerceptionParams, default
     the pipeline's) the views, `seed` the planner's and IK's random draws;
-    `assist` fixes a caught object to the hand (off: friction alone holds it)."""
+    `assist` fixes a caught object to the hand (off: friction alone holds it);
+    `classifier` (default recognition's) tells fragments (`target_pieces`)."""
 
     def __init__(self, scene, *, seed: int = 0, assist: bool = False, params: PickParams = PickParams(),
-                 perception=None):
+                 perception=None, classifier=None):
         if scene.robot is None:
             raise WorkbookError("the scene has no robot: build it with build_scene(..., robot=True)")
         if not isinstance(params, PickParams):
             raise WorkbookError(f"expected a PickParams, got {type(params).__name__}", field="params")
         self.scene, self.robot = scene, scene.robot
         self.seed, self.assist, self.params, self.perception = seed, assist, params, perception
+        self.classifier = classifier
         self.planner = Planner(scene.world, base_yaw=self.robot.base_yaw(), seed=seed)
         self.rng = np.random.default_rng(seed)
         self.motions = ArmMotions(self.planner, self.rng, params)   # shares the picker's random generator
@@ -201,7 +208,6 @@ class Picker:
         return min(self.tables.values(), key=lambda t: (not t.contains_xy(p[:2]),
                                                        np.hypot(p[0] - t.centre[0], p[1] - t.centre[1])))
 
-
     def _move(self, side, waypoints):
         self.robot.execute(self.scene, side, waypoints)
 
@@ -221,22 +227,24 @@ class Picker:
         target = int(np.argmin(d))
         if d[target] > 0.08:
             return PickPlan(perception, target, failure=Failure(FailureKind.MOVED))
-        box_obj = object_box(perception.clusters[target].points, self.params.grasp.top_slice)
+        target, pieces = target_pieces(perception.clusters, target,
+                                       lambda cs: (self.classifier or default_classifier()).label(cs)[0])
+        box_obj = object_box(np.concatenate([perception.clusters[k].points for k in (target, *pieces)]),
+                             self.params.grasp.top_slice)
         table_z = float(np.median(perception.table.points[:, 2])) if perception.table is not None else box_obj.bottom
         transit = max(self.params.transit_z, table_z + self.params.transit_above_table)
         self.planner.sync(self.robot)
         self.planner.set_map(*perception_map(perception, self.planner.voxel, target=target))
         self.planner.hold(None)
-        mine = (f"cluster:{target}",)   # the fingers may touch the object being picked, nothing else
         shoulder = self.robot.link_pose(self.robot.links[f"{side}_shoulder_pan_link"])[0]
-        out = PickPlan(perception, target, perception.centroids[target], box_obj, transit=transit)
+        out = PickPlan(perception, target, pieces, perception.centroids[target], box_obj, transit=transit)
         reasons = []
-        grasps, made = self.candidates(perception, target, box_obj, table_z, shoulder)
+        grasps, made = self.candidates(perception, target, box_obj, table_z, shoulder, pieces)
         if made and not grasps:
             reasons.append("every grasp: fingers or palm against a neighbour")
         for grasp in grasps:
             self.planner.robot.set_fingers(side, self.params.grasp.opening(grasp.width))   # the hand pre-shaped
-            plan, reason = self.motions.plan_grasp(side, grasp, transit, ignore=mine)
+            plan, reason = self.motions.plan_grasp(side, grasp, transit, ignore=out.mine)
             if plan is not None:
                 out.grasp, out.plan = grasp, plan
                 break
@@ -252,17 +260,17 @@ class Picker:
             out.failure = Failure(FailureKind.NO_PATH_TO_OBJECT)
         return out
 
-    def candidates(self, perception, target: int, box_obj: ObjectBox, table_z: float, shoulder) -> list:
+    def candidates(self, perception, target: int, box_obj: ObjectBox, table_z: float, shoulder, pieces=()) -> list:
         """The grasps worth planning for cluster `target`, best first, at most
         `params.max_grasps` (a count), and how many there were before the
-        check: `grasp_candidates`, then
-        `clutter_candidates`, each kept only if its fingers and palm, swept
-        in from the pre-grasp, stay clear of the other clusters' points
-        (`grasp_clear`). Units: metres, world frame."""
+        check: `grasp_candidates`, then `clutter_candidates`, each kept only
+        if its fingers and palm, swept in from the pre-grasp, stay clear of
+        the other clusters' points (`grasp_clear`) but for the target's
+        `pieces` (cluster indices). Units: metres, world frame."""
         g = self.params.grasp
         centre = perception.centroids[target]
-        others = [c.points for k, c in enumerate(perception.clusters)
-                  if k != target and np.linalg.norm(perception.centroids[k] - centre) < NEIGHBOUR_REACH]
+        others = [c.points for k, c in enumerate(perception.clusters) if k != target and k not in pieces
+                  and np.linalg.norm(perception.centroids[k] - centre) < NEIGHBOUR_REACH]
         points = np.concatenate(others) if others else np.zeros((0, 3))
         all_grasps = grasp_candidates(box_obj, table_z, shoulder, g) + clutter_candidates(box_obj, table_z, shoulder, g)
         free = [grasp for grasp in all_grasps
@@ -318,22 +326,22 @@ class Picker:
         constraint = None
         if self.assist and touched:
             objects = sorted(touched - set(self.scene.static.values()))   # never the table or a box
-            constraint = self._attach(side, objects[0]) if objects else None
+            constraint = self.robot.attach(side, objects[0]) if objects else None
         self._move(side, [plan["approach"][-1]] + plan["lift"])
         if not touched or not self.robot.holding(side):
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.SLIPPED if touched else FailureKind.CLOSED_ON_NOTHING)
-        self._move(side, [plan["lift"][-1]] + plan["rise"])
-        # carry: plan with the object in hand, against the map and the furniture
         T_tool = make_transform(grasp.rotation, grasp.position)
         T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
                                box_obj.centre)
         self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
-        q_top = ([plan["lift"][-1]] + plan["rise"])[-1]
+        path = self._unjumped([plan["lift"][-1]] + plan["rise"])      # jumped: carry from the lift's top (object held)
+        self._move(side, path)
+        q_top, rise = path[-1], path[1:]
         carry, lower = self._release_path(side, request, box, planned, q_top)
         self.planner.hold(None)
         if carry is None:
-            back = [q_top] + (plan["rise"][::-1] + [plan["lift"][-1]])[1:] + plan["lift"][::-1][1:] + [plan["approach"][-1]]
+            back = [q_top] + (rise[::-1] + [plan["lift"][-1]])[1:] + plan["lift"][::-1][1:] + [plan["approach"][-1]]
             self._move(side, back)   # put it back down where it was
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.NO_PATH_TO_BOX)
@@ -354,24 +362,19 @@ class Picker:
         searches, carry, lower = 0, None, None
         for place in places:
             carry, lower, n = self.motions.plan_release(side, planned.grasp, planned.box, place, q_top,
-                                                        planned.transit, ignore=(f"cluster:{planned.target}",),
+                                                        planned.transit, ignore=planned.mine,
                                                         max_searches=self.params.release_searches - searches)
             searches += n
             if carry is not None or searches >= self.params.release_searches:
                 break
         return carry, lower
 
-    def _attach(self, side, body):
-        """The optional grasp assist: fix the object to the gripper (like the
-        original's grasp plugin). Off unless Picker(assist=True)."""
-        r = self.robot
-        palm = r.links[f"{side}_gripper_link"]
-        ls = pb.getLinkState(r.body, palm, physicsClientId=self.scene.client)
-        bp, bq = pb.getBasePositionAndOrientation(body, physicsClientId=self.scene.client)
-        inv_p, inv_q = pb.invertTransform(ls[4], ls[5])
-        rel_p, rel_q = pb.multiplyTransforms(inv_p, inv_q, bp, bq)
-        return pb.createConstraint(r.body, palm, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_p, [0, 0, 0], rel_q,
-                                   physicsClientId=self.scene.client)
+    @staticmethod
+    def _unjumped(path: list) -> list:
+        """`path` (a short tool line by IK), or its start alone if a joint moves more than RISE_JUMP in a step: the IK
+        jumped (a joint limit) and the arm would swing the held object round, through the neighbours."""
+        jumped = max(np.abs(np.subtract(b, a)).max() for a, b in zip(path, path[1:] or path)) > RISE_JUMP
+        return path[:1] if jumped else path
 
     def _let_go(self, side, constraint, transit: float):
         """Open the hand, rise straight up to the `transit` height (m), go home."""
@@ -384,10 +387,11 @@ class Picker:
         p, quat = self.robot.tool_pose(side)
         here = Grasp("", p, np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), 0.0)
         up = here.moved([0, 0, max(0.0, transit - p[2])])
-        rise = self.motions.line(side, here, up, q, steps=2) if up.position[2] > p[2] + 1e-3 else []
-        start = (rise or [q])[-1]
-        if rise:
-            self._move(side, [q] + rise)
+        line = (self.motions.line(side, here, up, q, steps=2) or []) if up.position[2] > p[2] + 1e-3 else []
+        rise = self._unjumped([q] + line)
+        start = rise[-1]
+        if len(rise) > 1:
+            self._move(side, rise)
         iterations = self.params.plan_iterations
         back = (self.planner.plan(side, start, HOME[side], max_iterations=iterations)
                 or self.planner.plan(side, start, HOME[side], max_iterations=iterations,
