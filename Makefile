@@ -23,10 +23,11 @@ test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest tests notebooks --nbval-lax
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),
-# in full mode; the retraining test is skipped in quick mode.
+# in full mode; the retraining test and the close clutter family's pick-and-place slice are skipped in quick mode.
 test-full: setup
 	env -u WORKBOOK_QUICK $(PY) -m pytest tests/test_notebook_execution.py \
-	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file
+	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file \
+	  tests/test_pick.py::test_pick_and_place_on_the_first_eight_close_clutter_scenes_places_85_percent_and_knocks_no_neighbour_off
 
 # JupyterLab refuses to run as root unless told; a learner's container often is root.
 lab: setup

@@ -352,26 +352,32 @@ def test_one_physical_object_satisfies_one_request_only():
 
 
 @pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on six clutter scenes takes minutes")
-def test_pick_and_place_on_the_first_six_clutter_scenes_puts_35_of_the_36_pickable_objects_in_the_right_box():
-    # 33 of 35 before issue 16; with the edge-aware segmentation, fragments joined and the clutter grasps
-    # (measured with `run --clutter 6 --family spread`): 38 of 40 recognised, 36 pickable, 35 placed; one pick
-    # toppled a neighbour (reported as that pick's failure), none knocked one off
+def test_pick_and_place_on_the_first_six_clutter_scenes_puts_36_of_the_38_pickable_objects_in_the_right_box():
+    # 33 of 35 before issue 16; 35 of 36 with the edge-aware segmentation, fragments joined and the clutter
+    # grasps; with the seam test all 40 objects are recognised, 38 pickable, 36 placed (measured with
+    # `run --clutter 6 --family spread`). The glue of scene 0 leaves the table during its own two attempts (the
+    # second finds it no longer where it was seen; no other pick moved it): no pick knocks a neighbour off
     summary = run_clutter_picks(6, seed=0, workers=2)
-    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (40, 38, 36)
-    assert summary["placed"] >= 35
-    assert summary["picks_knocking_a_neighbour_off"] == 0 and summary["knocked_off"] == 0
+    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (40, 40, 38)
+    assert summary["placed"] >= 36
+    assert summary["picks_knocking_a_neighbour_off"] == 0 and summary["knocked_off"] == 1
+    assert all(r["failure"] for r in summary["records"] if r["knocked_off"])
     assert all(r["scene"] in range(6) for r in summary["records"])
 
 
-@pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on four close clutter scenes takes minutes")
-def test_pick_and_place_on_the_first_four_close_clutter_scenes_puts_18_of_the_21_pickable_objects_in_the_right_box():
-    # the CI slice of the close family (main before issue 16: 11 of 17, 64.7%; the 50-scene figure is
-    # `run --clutter 50 --family close`); no neighbour knocked off or toppled
-    summary = run_clutter_picks(4, seed=0, workers=2, family="close")
+@pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on eight close clutter scenes takes minutes")
+def test_pick_and_place_on_the_first_eight_close_clutter_scenes_places_85_percent_and_knocks_no_neighbour_off():
+    # The CI slice of the close family (`make test-full`; the 50-scene figure is `run --clutter 50 --family
+    # close`: 206 of 238, 86.6%). Measured: 56 of the 59 objects recognised, 49 of them pickable, 46 placed
+    # (93.9%), no neighbour knocked off or toppled. Asserted: the perception's counts exactly, and the issue's
+    # figures for the physics (at least 85% placed, no neighbour knocked off the table).
+    summary = run_clutter_picks(8, seed=0, workers=2, family="close")
+    print({k: summary[k] for k in ("objects", "recognised", "pickable", "placed", "knocked_off")})
     assert summary["family"] == "close" and all(r["family"] == "close" for r in summary["records"])
-    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (31, 24, 21)
-    assert summary["placed"] >= 18 and summary["placed"] / summary["pickable"] >= 0.85
-    assert summary["picks_knocking_a_neighbour_off"] == 0 and summary["knocked_off"] == 0
+    assert (summary["objects"], summary["recognised"], summary["pickable"]) == (59, 56, 49)
+    assert summary["placed"] / summary["pickable"] >= 0.85
+    assert summary["picks_knocking_a_neighbour_off"] == 0
+    assert all(r["failure"] for r in summary["records"] if r["knocked_off"])   # off the table only at its own pick
 
 
 # -- parameters and failures as data --------------------------------------------------------------
