@@ -3,7 +3,8 @@
 #               the PR2 perceives, recognises and sorts worlds 1-3 (writes out/)
 #   make test   set up and run the unit tests and every notebook (quick mode)
 #   make test-full  every notebook in full mode (WORKBOOK_QUICK unset), as a learner's
-#               Run All, and the tests that only run in full mode (.ci/run runs both)
+#               Run All, the retraining test and the close clutter pick slice (.ci/run runs both;
+#               the other full-mode tests, minutes each, are run by hand)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)

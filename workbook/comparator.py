@@ -33,7 +33,8 @@ through, and one pair is enough to join two objects. `Comparator.seams`
 takes those few back where the colour changes: the pairs that keep their
 colour make regions, and a colour edge holds two regions together only if
 at least `seam_pairs` (3) pairs across it were joined. A printed stripe is
-held along its whole length; a contact leaks one to three.
+held along its whole length; most contacts leak one or two (a contact that
+leaks three or more stays one segment).
 
 The joined pairs make a graph; its connected components (SciPy's csgraph)
 are the segments. The tests cut some pairs inside an object too (sensor
@@ -181,9 +182,10 @@ class Comparator:
         at least `seam_pairs` of them join the two. A printed stripe on one
         face is joined to the face along its whole length, tens of pairs;
         a contact between two objects leaks a few (measured on 50 close
-        clutter scenes: 1 to 3 pairs in 19 of 21 contacts between two
-        objects of at least 40 points, while half the pattern edges inside
-        one object had 15 or more). A piece the cuts would leave with fewer
+        clutter scenes, contacts between two regions of at least 40 points:
+        1 or 2 pairs in 16 of 21, 3 in three, 11 and 19 in two; half the
+        pattern edges inside one object had 15 or more). Contacts that leak
+        `seam_pairs` or more stay joined. A piece the cuts would leave with fewer
         than SEAM_PIECE points is a printed patch, not an object, and stays
         with one neighbour. 0 turns the test off. lab (N, 3) CIE Lab; i, j
         (M,) the pairs of an organised cloud (image neighbours), as for

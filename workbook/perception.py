@@ -84,7 +84,7 @@ class PerceptionParams:
     segment_min_points: raw points (count); a smaller segment joins the one it touches.
     segment_seam_pairs: joined pairs (count) across a colour edge that keep
         two regions one segment (fewer: the line where two objects touch;
-        0: no such test; comparator.Comparator.seams).
+        0: no such test; comparator.Comparator.seams; organised clouds only).
     seed: RANSAC's random seed.
     """
 
