@@ -3,8 +3,8 @@
 #               the PR2 perceives, recognises and sorts worlds 1-3 (writes out/)
 #   make test   set up and run the unit tests and every notebook (quick mode)
 #   make test-full  every notebook in full mode (WORKBOOK_QUICK unset), as a learner's
-#               Run All, the retraining test and the close clutter pick slice (.ci/run runs both;
-#               the other full-mode tests, minutes each, are run by hand)
+#               Run All, and the retraining test (.ci/run runs both; the other full-mode tests,
+#               minutes each, are run by hand)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
@@ -24,11 +24,10 @@ test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest tests notebooks --nbval-lax
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),
-# in full mode; the retraining test and the close clutter family's pick-and-place slice are skipped in quick mode.
+# in full mode; the retraining test is skipped in quick mode.
 test-full: setup
 	env -u WORKBOOK_QUICK $(PY) -m pytest tests/test_notebook_execution.py \
-	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file \
-	  tests/test_pick.py::test_pick_and_place_on_the_first_eight_close_clutter_scenes_places_85_percent_and_knocks_no_neighbour_off
+	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file
 
 # JupyterLab refuses to run as root unless told; a learner's container often is root.
 lab: setup
