@@ -6,6 +6,7 @@ import shutil
 
 import numpy as np
 import pytest
+from conftest import digest
 
 from workbook import quick
 from workbook.capture import CaptureConfig, capture, load_capture
@@ -104,7 +105,7 @@ def test_retraining_with_the_same_seed_gives_the_same_scores_and_bytes(small_cap
     path, card = small_model
     again = train(out, tmp_path / "again.skops", Cs=(0.1, 10.0), k=3, sizes=(3, 6))
     assert again["cv"] == card["cv"] and again["grid"] == card["grid"]
-    assert (tmp_path / "again.skops").read_bytes() == path.read_bytes()
+    assert digest(tmp_path / "again.skops") == digest(path)
 
 
 def test_training_reads_the_capture_once(small_capture, tmp_path, monkeypatch):
@@ -188,10 +189,12 @@ def test_retraining_the_default_model_reproduces_its_card_and_file(tmp_path):
                        seed=card["capture"]["seed"], progress=False)
     assert manifest["data_hash"] == card["capture"]["data_hash"]
     again = train(tmp_path, tmp_path / "again.skops", seed=card["model"]["seed"])
+    assert again["capture"]["feature_hash"] == card["capture"]["feature_hash"], (
+        "the same capture gives other features than the default model was trained on: if the features' code "
+        "changed on purpose, retrain it (python -m workbook capture, then python -m workbook train)")
     assert again["cv"] == card["cv"] and again["grid"] == card["grid"]
-    assert (tmp_path / "again.skops").read_bytes() == (resource_dir("models") / "default.skops").read_bytes()
-    assert ((tmp_path / "again.novelty.npz").read_bytes()
-            == (resource_dir("models") / "default.novelty.npz").read_bytes())
+    assert digest(tmp_path / "again.skops") == digest(resource_dir("models") / "default.skops")
+    assert digest(tmp_path / "again.novelty.npz") == digest(resource_dir("models") / "default.novelty.npz")
     assert {**again["novelty"], "file": None} == {**card["novelty"], "file": None}   # the file is named after the model
 
 

@@ -5,6 +5,7 @@ import sys
 import textwrap
 
 import pytest
+from conftest import digest
 
 from workbook.cli import main
 
@@ -90,4 +91,4 @@ def test_same_seed_same_files_byte_for_byte(tmp_path):
         assert main(["perceive", "--world", "1", "--seed", "2", "--out", str(tmp_path / run_dir),
                      "--cloud", str(tmp_path / run_dir / "w1.pcd")]) == 0
     for name in ("perceive_world1.png", "w1.pcd"):
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+        assert digest(tmp_path / "a" / name) == digest(tmp_path / "b" / name), name

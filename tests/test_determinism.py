@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import pytest
+from conftest import digest
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs os.sched_setaffinity (Linux)")
 
@@ -48,4 +49,4 @@ def test_world_1_runs_the_same_on_a_core_shared_with_a_busy_process(tmp_path):
         busy.wait()
     assert idle["total"]["placed_correctly"] == idle["total"]["requested"] == 3
     assert _without(loaded, TIMING | PATHS) == _without(idle, TIMING | PATHS)
-    assert (tmp_path / "busy" / "output_1.yaml").read_bytes() == (tmp_path / "idle" / "output_1.yaml").read_bytes()
+    assert digest(tmp_path / "busy" / "output_1.yaml") == digest(tmp_path / "idle" / "output_1.yaml")

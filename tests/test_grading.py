@@ -11,6 +11,7 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from conftest import digest
 
 from workbook.cli import main
 from workbook.exercises import EXERCISES
@@ -154,7 +155,7 @@ def test_grade_notebooks_grades_a_class(tmp_path):
     import psutil
     running = set(psutil.Process().children(recursive=True))
     sub = _class_folder(tmp_path)
-    before = {p.name: p.read_bytes() for p in sub.iterdir()}
+    before = {p.name: digest(p) for p in sub.iterdir()}
     scores = tmp_path / "scores.csv"
     status, out = _run(["grade-notebooks", str(sub), "--csv", str(scores), "--json", "--jobs", "2",
                         "--cell-timeout", str(CELL_TIMEOUT), "--notebook-timeout", str(NOTEBOOK_TIMEOUT)])
@@ -189,7 +190,7 @@ def test_grade_notebooks_grades_a_class(tmp_path):
     assert broken["passed"] == "False" and broken["status"].startswith("unreadable notebook")
 
     # The submissions are as they were, and no kernel is left running.
-    assert {p.name: p.read_bytes() for p in sub.iterdir()} == before
+    assert {p.name: digest(p) for p in sub.iterdir()} == before
     assert set(psutil.Process().children(recursive=True)) <= running
 
 

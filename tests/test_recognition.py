@@ -7,6 +7,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from conftest import digest
 import yaml
 
 from workbook import recognition
@@ -64,7 +65,7 @@ def test_the_same_seed_gives_the_same_file_byte_for_byte(tmp_path):
                                "--out", str(tmp_path / run), "--json"], capture_output=True, text=True)
         assert proc.returncode == 0, proc.stderr
         paths.append(tmp_path / run / "output_2.yaml")
-    assert paths[0].read_bytes() == paths[1].read_bytes()
+    assert digest(paths[0]) == digest(paths[1])
 
 
 def test_successive_objects_get_their_own_place_slots():
