@@ -1,10 +1,11 @@
 # Tabletop Perception Workbook
 #   make demo   set up (venv, pinned packages, system library) and run the main job:
 #               the PR2 perceives, recognises and sorts worlds 1-3 (writes out/)
-#   make test   set up and run the unit tests and every notebook (quick mode)
+#   make test   set up and run the unit tests and every notebook (quick mode), on TEST_JOBS
+#               processes (pytest-xdist; default 2, the reference machine's cores)
 #   make test-full  every notebook in full mode (WORKBOOK_QUICK unset), as a learner's
-#               Run All, and the retraining test (.ci/run runs both; the other full-mode tests,
-#               minutes each, are run by hand)
+#               Run All, and the retraining test (.ci/run runs both; the other full-mode
+#               tests, minutes each, are run by hand)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
@@ -20,13 +21,18 @@ STAMP  := $(VENV)/.installed
 demo: setup
 	$(PY) -m workbook run --world all
 
+TEST_JOBS ?= 2
+
+# --dist loadscope keeps each notebook's cells (and each test module) on one process, in order,
+# as nbval needs. The notebooks run unattended under nbclient in make test-full, in full mode.
 test: setup
-	WORKBOOK_QUICK=1 $(PY) -m pytest tests notebooks --nbval-lax
+	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests notebooks --nbval-lax \
+	  --ignore=tests/test_notebook_execution.py
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),
-# in full mode; the retraining test is skipped in quick mode.
+# in full mode, one notebook per process; the retraining test is skipped in quick mode.
 test-full: setup
-	env -u WORKBOOK_QUICK $(PY) -m pytest tests/test_notebook_execution.py \
+	env -u WORKBOOK_QUICK $(PY) -m pytest -n $(TEST_JOBS) --dist load tests/test_notebook_execution.py \
 	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file
 
 # JupyterLab refuses to run as root unless told; a learner's container often is root.

@@ -6,9 +6,10 @@ of costing the learner the whole timeout (notebook 01's lighting slider did:
 except in the cells tagged raises-exception (the graders of exercise stubs),
 and the cells marked `# NBVAL_CHECK_OUTPUT` must print what is committed.
 
-In quick mode (`make test`) each notebook runs with small sizes; `make
-test-full` runs this file with WORKBOOK_QUICK unset: every notebook in full
-mode, as a learner's Run All does.
+`make test-full` runs this file with WORKBOOK_QUICK unset: every notebook
+in full mode, as a learner's Run All does. `make test` leaves it out (nbval
+runs the same notebooks there, in quick mode); with WORKBOOK_QUICK=1 it
+runs them with small sizes.
 
 Why a cell could hang: nbclient imitates an ipywidgets Output widget by
 sending each output it captures back to the kernel on the shell channel,
