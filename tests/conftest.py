@@ -12,7 +12,7 @@ def digest(path: Path) -> str:
     """A file's SHA-256, with its size: what a test compares when it asks for
     the same file byte for byte. Comparing the bytes themselves is as strict,
     but when they differ pytest explains the failure with difflib, and with
-    the CI variable set it does so in full: for two 100 kB model files that
+    the CI variable set it does so in full: for two 600 kB model files that
     differed, that ran past CI's 90 minutes inside one assert."""
     data = Path(path).read_bytes()
     return f"{hashlib.sha256(data).hexdigest()} ({len(data)} bytes)"
