@@ -6,7 +6,6 @@ import sys
 import numpy as np
 import pytest
 
-from workbook import quick
 from workbook.cli_args import CLUTTER_FAMILIES
 from workbook.clutter import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
                               pick_pose_accuracy, run_clutter)
@@ -47,15 +46,12 @@ def test_the_close_family_labels_95_percent_of_its_well_visible_objects_with_the
     # Issue 16's figure, all 50 scenes of the close family (`clutter --scenes 50 --family close`; about
     # 40 s on two cores). Euclidean clustering labelled 74.0% right, the edge-aware segmentation 92.1%
     # (its misses: pairs 0.2-3.3 mm apart, one segment); with its seam test 261 of 265 (98.5%).
-    # Quick mode (CI) runs the first 10 scenes (61 of 61 right, all 61 within 2 cm); full mode all 50.
-    scenes = 10 if quick() else 50
-    records = run_clutter(scenes, seed=0, family="close")
+    records = run_clutter(50, seed=0, family="close")
     well_visible = accuracy_by_visibility(records)[-1]
-    expected = {10: ((61, 61), (61, 61)), 50: ((261, 265), (256, 261))}[scenes]
-    assert (well_visible["correct"], well_visible["objects"]) == expected[0], well_visible
+    assert (well_visible["correct"], well_visible["objects"]) == (261, 265), well_visible
     assert well_visible["accuracy"] >= 0.95
     pick = pick_pose_accuracy(records)
-    assert (pick["within"], pick["objects"]) == expected[1]
+    assert (pick["within"], pick["objects"]) == (256, 261)
     assert pick["share"] >= 0.95
 
 
