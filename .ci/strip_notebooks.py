@@ -48,7 +48,7 @@ def main(argv=None):
             from nbclient import NotebookClient
             os.environ["WORKBOOK_QUICK"] = "1"
             # A short per-cell timeout: nbclient can wait out its timeout on an Output widget (nbclient #312);
-            # the notebooks use none (workbook.plots.live), and tests/test_notebook_execution.py checks it.
+            # the notebooks use none (workbook.view.live), and tests/test_notebook_execution.py checks it.
             NotebookClient(nb, timeout=120, allow_errors=True, resources={"metadata": {"path": str(path.parent)}}).execute()
         nbformat.write(strip(nb), path)
         print(f"stripped {path}")

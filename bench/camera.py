@@ -3,7 +3,7 @@
 Run side by side in one process, median milliseconds over repeats:
 
 * render: PyBullet's TinyRenderer (colour, depth, segmentation) plus noise;
-* cloud: `workbook.camera.frame_to_cloud` (vectorised NumPy) against a
+* cloud: `workbook.sim.frame_to_cloud` (vectorised NumPy) against a
   baseline that back-projects pixel by pixel in a Python loop, as a
   first attempt often does. The ratio is printed.
 
@@ -20,8 +20,7 @@ import time
 import numpy as np
 
 from workbook import quick
-from workbook.camera import Camera, Intrinsics, frame_to_cloud
-from workbook.scene import build_scene
+from workbook.sim import Camera, Intrinsics, frame_to_cloud, build_scene
 
 
 def loop_cloud(frame):

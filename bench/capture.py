@@ -38,8 +38,8 @@ from pathlib import Path
 from PIL import Image
 
 from workbook import quick
-from workbook.capture import capture
-from workbook.importer import import_models
+from workbook.learning import capture
+from workbook.jobs import import_models
 
 OUT = "out/bench/capture"
 BIG_TEXTURE = 2048   # pixels a side of the hand-written entries' textures

@@ -2,7 +2,7 @@
 
 On the clusters of world 3, in one process, median milliseconds per cluster:
 
-* ours: `workbook.features.cluster_features` with the normals given (the
+* ours: `workbook.perception.cluster_features` with the normals given (the
   histograms and the box, vectorised);
 * baseline: the write-ups' way, a Python loop over the points converting each
   colour to HSV with matplotlib's rgb_to_hsv, one point at a time, and
@@ -26,10 +26,8 @@ import numpy as np
 from matplotlib.colors import rgb_to_hsv
 
 from workbook import quick
-from workbook.camera import Camera, frame_to_cloud
-from workbook.features import FeatureConfig, cluster_features, estimate_normals, view_frame_normals
-from workbook.perception import perceive
-from workbook.scene import build_scene
+from workbook.sim import Camera, frame_to_cloud, build_scene
+from workbook.perception import FeatureConfig, cluster_features, estimate_normals, view_frame_normals, perceive
 
 
 def loop_features(colors, normals, config: FeatureConfig):

@@ -27,10 +27,8 @@ import platform
 import statistics
 
 from workbook import quick
-from workbook.camera import Camera, frame_to_cloud
-from workbook.perception import PerceptionParams, perceive
-from workbook.scene import build_scene
-from workbook.writeup_order import perceive_writeup
+from workbook.sim import Camera, frame_to_cloud, build_scene
+from workbook.perception import PerceptionParams, perceive, perceive_writeup
 
 STAGE_NAMES = ("input", "pass_through", "ransac", "outlier", "voxel", "cluster")
 

@@ -31,12 +31,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from features import loop_features  # noqa: E402  (the baseline's per-point histograms)
 
 from workbook import quick  # noqa: E402
-from workbook.camera import Camera, frame_to_cloud  # noqa: E402
-from workbook.classifier import DEFAULT_MODEL, UNKNOWN, colour_part, load_model  # noqa: E402
-from workbook.features import FeatureConfig, estimate_normals, extents, view_frame_normals  # noqa: E402
-from workbook.writeup_order import perceive_writeup  # noqa: E402
+from workbook.sim import Camera, frame_to_cloud  # noqa: E402
+from workbook.base import DEFAULT_MODEL
+from workbook.learning import UNKNOWN, colour_part, load_model  # noqa: E402
+from workbook.perception import FeatureConfig, estimate_normals, extents, view_frame_normals  # noqa: E402
+from workbook.perception import perceive_writeup  # noqa: E402
 from workbook.recognition import recognize  # noqa: E402
-from workbook.scene import build_scene  # noqa: E402
+from workbook.sim import build_scene  # noqa: E402
 
 
 def baseline(cloud, classifier, config):

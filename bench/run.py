@@ -7,7 +7,7 @@
 2. Side by side in one process, alternating: one collision check of an arm
    configuration against the collision map of world 3,
    * ours: voxels merged into runs along x, 16 boxes to a compound body,
-     with a bounding-box broad phase (`workbook.planning.Planner`);
+     with a bounding-box broad phase (`workbook.manipulation.Planner`);
    * baseline: one PyBullet body per voxel, every body asked for its
      closest points (the plain way to put a voxel map into PyBullet).
    Prints the median microseconds per check and the ratio.
@@ -31,10 +31,9 @@ import numpy as np
 import pybullet as pb
 
 from workbook import quick
-from workbook.picker import Picker
-from workbook.planning import perception_map
-from workbook.scene import build_scene
-from workbook.sorting import run_world
+from workbook.manipulation import Picker, perception_map
+from workbook.sim import build_scene
+from workbook.jobs import run_world
 
 BUDGET_S = 180.0
 

@@ -18,9 +18,9 @@ import tempfile
 import time
 
 from workbook import quick
-from workbook.capture import capture
-from workbook.clutter import run_clutter
-from workbook.scaleout import Backend
+from workbook.learning import capture
+from workbook.jobs import run_clutter
+from workbook.base import Backend
 
 
 def main(argv=None):

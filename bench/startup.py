@@ -3,8 +3,8 @@
 Side by side in one process, alternating, each in a fresh interpreter:
 
 * ours: `python -m workbook ... --help` as it is, answered from
-  `workbook.cli_args` before the commands' modules load;
-* baseline: the same help after importing `workbook.cli_commands` first,
+  `workbook.cli` before the commands' modules load;
+* baseline: the same help after importing `workbook.cli` first,
   that is, what every command pays to start and what `--help` cost when the
   command modules were imported at the top of `workbook.cli`.
 
@@ -27,7 +27,7 @@ from pathlib import Path
 from workbook import quick
 
 ROOT = Path(__file__).resolve().parents[1]
-EAGER = "import sys, runpy, workbook.cli_commands; sys.argv[0] = 'workbook'; runpy.run_module('workbook', run_name='__main__')"
+EAGER = "import sys, runpy, workbook.cli; sys.argv[0] = 'workbook'; runpy.run_module('workbook', run_name='__main__')"
 
 
 def timed(argv: list) -> tuple:

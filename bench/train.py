@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from workbook.training import train
+from workbook.learning import train
 
 
 def main(argv=None):

@@ -3,7 +3,7 @@
 Side by side in one process, alternating, on the same map (4 000 voxels of
 2 cm: a table top and a cluster), to a fresh meshcat server:
 
-* ours: `workbook.viewer_robot.show_voxels`, every cube in one merged triangle
+* ours: `workbook.view.show_voxels`, every cube in one merged triangle
   mesh, one message to the server;
 * baseline: one meshcat box per voxel (a set_object and a set_transform
   each), the plain way to draw them.
@@ -26,8 +26,7 @@ import time
 import numpy as np
 
 from workbook import quick
-from workbook.viewer import start_viewer
-from workbook.viewer_robot import show_voxels
+from workbook.view import start_viewer, show_voxels
 
 
 def the_map(voxels: int, size: float = 0.02) -> dict:

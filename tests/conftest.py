@@ -21,8 +21,7 @@ def digest(path: Path) -> str:
 @pytest.fixture(scope="session")
 def world3():
     """World 3 built once, its torso-camera frame (noise seed 0) and cloud."""
-    from workbook.camera import Camera, frame_to_cloud
-    from workbook.scene import build_scene
+    from workbook.sim import Camera, frame_to_cloud, build_scene
     scene = build_scene(3)
     frame = Camera.from_scene(scene).render(seed=0)
     cloud = frame_to_cloud(frame)

@@ -158,7 +158,7 @@ def _scan_geometry(spec, rng) -> trimesh.Trimesh:
 
 def _scan_uv(mesh: trimesh.Trimesh, spec) -> trimesh.Trimesh:
     """`mesh` with each face's own vertices (unmerged) and texture
-    coordinates in workbook.textures' layout: the sides wrap the top three
+    coordinates in workbook.world' layout: the sides wrap the top three
     quarters of the image (u round the shape, v up it), the top and bottom
     faces take the left and right halves of the bottom quarter."""
     mesh = mesh.copy()
@@ -180,7 +180,7 @@ def _scan_photo(spec, rng) -> Image.Image:
     catalogue texture, upsampled, softly blurred, with uneven light and grain."""
     from PIL import ImageFilter
 
-    from workbook.textures import texture_image as packaging
+    from workbook.world import texture_image as packaging
     image = Image.fromarray(packaging(spec.texture)).resize((SCAN_TEXTURE, SCAN_TEXTURE), Image.BICUBIC)
     pixels = np.asarray(image.filter(ImageFilter.GaussianBlur(2)), float)
     shade = np.linspace(0.9, 1.05, SCAN_TEXTURE)[None, :, None] * rng.uniform(0.95, 1.05)
@@ -197,7 +197,7 @@ def scan_folders(root: Path, seed: int = 0, names=None) -> list:
     underside) and its photographic texture (under materials/textures for
     half of them, named ../materials/textures/... by the DAE, beside the DAE
     for the others). Returns the folders, in catalogue order."""
-    from workbook.catalogue import load_catalogue
+    from workbook.world import load_catalogue
 
     catalogue = load_catalogue()
     folders = []

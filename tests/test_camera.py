@@ -3,10 +3,9 @@ import numpy as np
 import pytest
 import pybullet as pb
 
-from workbook.camera import (NO_NOISE, Camera, Intrinsics, Lighting, NoiseModel, depth_to_points,
-                             frame_to_cloud, look_at)
-from workbook.cloud import NOISE, load_cloud
-from workbook.errors import WorkbookError
+from workbook.sim import NO_NOISE, Camera, Intrinsics, Lighting, NoiseModel, depth_to_points, frame_to_cloud, look_at
+from workbook.geometry import NOISE, load_cloud
+from workbook.base import WorkbookError
 
 
 def test_depth_to_points_follows_the_pinhole_model():

@@ -9,15 +9,11 @@ import pytest
 from conftest import digest
 
 from workbook import quick
-from workbook.capture import CaptureConfig, capture, load_capture
-from workbook.catalogue import load_catalogue
-from workbook.card import card_path
-from workbook.classifier import load_model
-from workbook.errors import WorkbookError
-from workbook.features import FeatureConfig, features_of
-from workbook.resources import resource_dir
-from workbook.teach import save_training_report
-from workbook.training import dataset_features, partial_features, partial_views, train
+from workbook.learning import (CaptureConfig, capture, load_capture, card_path, load_model, save_training_report,
+    dataset_features, partial_features, partial_views, train)
+from workbook.world import load_catalogue
+from workbook.base import WorkbookError, resource_dir
+from workbook.perception import FeatureConfig, features_of
 
 SMALL = dict(samples_per_object=6, seed=3)
 
@@ -111,7 +107,7 @@ def test_retraining_with_the_same_seed_gives_the_same_scores_and_bytes(small_cap
 def test_training_reads_the_capture_once(small_capture, tmp_path, monkeypatch):
     """The features, the partial views and the card's manifest come from one read of the capture
     (it read the folder three times: every chunk file loaded and checked again each time)."""
-    import workbook.training as training
+    from workbook.learning import _training as training
     out, _ = small_capture
     reads = []
     monkeypatch.setattr(training, "load_capture", lambda folder: reads.append(folder) or load_capture(folder))
@@ -161,10 +157,8 @@ def test_loading_refuses_corrupted_and_foreign_files(tmp_path, small_model):
 
 
 def test_the_default_model_labels_every_object_of_the_test_worlds():
-    from workbook.camera import Camera, frame_to_cloud
-    from workbook.features import GridNormals, features_of
-    from workbook.perception import match_clusters, perceive
-    from workbook.scene import build_scene
+    from workbook.sim import Camera, frame_to_cloud, build_scene
+    from workbook.perception import GridNormals, features_of, match_clusters, perceive
     classifier = load_model(resource_dir("models") / "default.skops")
     card = classifier.card
     # the README: linear SVC, C = 0.01, cross-validated at 1.0000 +/- 0.0000 on 4 000 views (the retraining
@@ -263,10 +257,9 @@ def test_the_default_model_calibrated_its_unknown_test_on_partial_views_too():
 
 
 def test_a_partly_hidden_glue_is_labelled_glue(tmp_path):
-    from workbook.camera import Camera, frame_to_cloud
+    from workbook.sim import Camera, frame_to_cloud, build_scene
     from workbook.perception import match_clusters
     from workbook.recognition import default_classifier, recognize
-    from workbook.scene import build_scene
     glue = "  - {name: glue, pose: [0.66, -0.02, 0.61, 0.0]}\n"
     snacks = "  - {name: snacks, pose: [0.5, 0.0, 0.61, 1.5708]}\n"    # in front of it, seen from the robot
     pixels = {}

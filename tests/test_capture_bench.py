@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from workbook.textures import MAX_TEXTURE_SIDE, camera_texture
+from workbook.world import MAX_TEXTURE_SIDE, camera_texture
 
 BENCH = Path(__file__).resolve().parent.parent / "bench" / "capture.py"
 

@@ -4,10 +4,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from workbook.catalogue import load_catalogue
-from workbook.errors import WorkbookError
-from workbook.textures import texture_image
-from workbook.worlds import load_boxes, load_pick_list, load_world
+from workbook.world import load_catalogue, texture_image, load_boxes, load_pick_list, load_world
+from workbook.base import WorkbookError
 
 REFERENCE_SIZES = {  # the reference figures' box extents (glue: see the catalogue's note)
     "biscuits": (0.19, 0.06, 0.15), "book": (0.13, 0.02, 0.206), "eraser": (0.135, 0.06, 0.05),
@@ -109,7 +107,7 @@ def test_other_bad_fields_are_named(tmp_path, change, field):
 
 
 def test_unknown_object_in_a_world_names_the_world_file_and_line(tmp_path):
-    from workbook.scene import build_scene
+    from workbook.sim import build_scene
     cat = write(tmp_path, "cat.yaml", GOOD_OBJECT)
     world = write(tmp_path, "w.yaml", """\
         name: mine
@@ -125,7 +123,7 @@ def test_unknown_object_in_a_world_names_the_world_file_and_line(tmp_path):
 
 
 def test_a_users_own_catalogue_and_world_build(tmp_path):
-    from workbook.scene import build_scene
+    from workbook.sim import build_scene
     cat = write(tmp_path, "cat.yaml", GOOD_OBJECT)
     world = write(tmp_path, "w.yaml", """\
         name: mine

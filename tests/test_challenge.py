@@ -6,15 +6,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from workbook.card import novelty_path
-from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, nearest_reference
-from workbook.errors import WorkbookError
-from workbook.features import FeatureConfig
-from workbook.sorting import run_scene
-from workbook.recognition import default_classifier
-from workbook.scene import build_scene
-from workbook.survey import LOOK_YAWS, fuse, look_around, object_tables, perceive_tables, table_params
-from workbook.worlds import load_world
+from workbook.learning import novelty_path, UNKNOWN, fit_novelty, load_model, nearest_reference
+from workbook.base import DEFAULT_MODEL, WorkbookError
+from workbook.perception import FeatureConfig
+from workbook.jobs import run_scene
+from workbook.recognition import (default_classifier, LOOK_YAWS, fuse, look_around, object_tables, perceive_tables,
+    table_params)
+from workbook.sim import build_scene
+from workbook.world import load_world
 
 
 def majority(cluster):
@@ -109,9 +108,8 @@ def test_nearest_reference_is_the_smallest_distance_to_a_reference_of_the_same_l
 
 
 def test_a_known_object_in_strange_colours_is_unknown():
-    from workbook.camera import Camera, frame_to_cloud
-    from workbook.features import GridNormals
-    from workbook.perception import perceive
+    from workbook.sim import Camera, frame_to_cloud
+    from workbook.perception import GridNormals, perceive
     with build_scene(1) as scene:
         cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
     clusters = perceive(cloud, normals=GridNormals()).clusters

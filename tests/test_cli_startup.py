@@ -1,5 +1,5 @@
 """The command line answers `--help` and usage errors from its argument table
-alone (workbook.cli_args), before the modules that run the commands load
+alone (workbook.cli), before the modules that run the commands load
 Open3D, scikit-learn and Matplotlib; and that table and the commands agree.
 (The time it saves is measured by bench/startup.py, not here.)"""
 from __future__ import annotations
@@ -13,8 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from workbook.cli_args import build_parser
-from workbook.cli_commands import COMMANDS
+from workbook.cli import build_parser, COMMANDS
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("open3d", "sklearn", "matplotlib")

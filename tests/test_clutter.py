@@ -6,10 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-from workbook.cli_args import CLUTTER_FAMILIES
-from workbook.clutter import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
-                              pick_pose_accuracy, run_clutter)
-from workbook.errors import WorkbookError
+from workbook.cli import CLUTTER_FAMILIES
+from workbook.jobs import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
+    pick_pose_accuracy, run_clutter)
+from workbook.base import WorkbookError
 
 
 def test_a_scene_is_the_same_for_the_same_seed_and_holds_3_to_8_objects():

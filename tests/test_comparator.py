@@ -1,4 +1,4 @@
-"""The edge-aware comparator (workbook/comparator.py) on scenes that show what
+"""The edge-aware comparator (workbook/perception/_comparator.py) on scenes that show what
 it is for: two boxes 5 mm apart, which Euclidean clustering merges, and
 single objects with printed texture and box edges, which it must not cut."""
 
@@ -10,13 +10,11 @@ import pytest
 import yaml
 
 from workbook import quick
-from workbook.camera import Camera, frame_to_cloud
-from workbook.cloud import Cloud
-from workbook.clustering import euclidean_clusters, filter_sizes
-from workbook.comparator import Comparator, kdtree_segments, lab_colours, organised_segments
-from workbook.errors import WorkbookError
-from workbook.perception import PerceptionParams, match_clusters, perceive
-from workbook.scene import build_scene
+from workbook.sim import Camera, frame_to_cloud, build_scene
+from workbook.geometry import Cloud
+from workbook.perception import (euclidean_clusters, filter_sizes, Comparator, kdtree_segments, lab_colours,
+    organised_segments, PerceptionParams, match_clusters, perceive)
+from workbook.base import WorkbookError
 
 
 def pair_scene(tmp_path, a, b, gap, along=(0.0, 1.0), centre=(0.6, 0.0), yaws=(0.0, 0.0)):
@@ -217,13 +215,13 @@ def merges_and_fragments(cloud, result, min_points=200):
 
 
 def test_on_seeded_clutter_the_comparator_merges_and_fragments_no_more_than_euclidean_clustering():
-    """Scenes of the project's clutter series 0 (workbook.clutter: 3 to 8
+    """Scenes of the project's clutter series 0 (workbook.jobs: 3 to 8
     objects 2.5 cm apart, a quarter lying on a side, nearer ones hiding
     farther ones): over them, the comparator merges no more objects than grid
     clustering and fragments no more of them."""
-    from workbook.capture import chunk_scene
-    from workbook.catalogue import load_catalogue
-    from workbook.clutter import fill_clutter
+    from workbook.learning import chunk_scene
+    from workbook.world import load_catalogue
+    from workbook.jobs import fill_clutter
     catalogue = load_catalogue(None)
     totals = {"segment": np.zeros(2, dtype=int), "grid": np.zeros(2, dtype=int)}
     for index in range(4 if quick() else 12):
@@ -246,8 +244,8 @@ def test_a_floating_capture_view_is_the_same_cluster_with_the_comparator(name):
     (the capture itself uses grid clustering: capture.CAPTURE_PARAMS): with
     the features' normals (each cube's first raw point's) the comparator cut
     these two into fragments; it makes its own from the cloud's points."""
-    from workbook.capture import CaptureConfig, capture_view, chunk_scene
-    from workbook.catalogue import load_catalogue
+    from workbook.learning import CaptureConfig, capture_view, chunk_scene
+    from workbook.world import load_catalogue
     catalogue = load_catalogue(None)
     config = CaptureConfig(mode="floating").validate()
     with chunk_scene(None, "floating") as scene:
@@ -261,7 +259,7 @@ def test_the_ways_out_are_the_components_csgraph_finds(rng=np.random.default_rng
     """The growing rounds' one way out of each small component, joined
     without a graph (comparator._ways_out), give csgraph's components and
     numbering, chains, trees and cycles (ties) included."""
-    from workbook.comparator import _components, _ways_out
+    from workbook.perception._comparator import _components, _ways_out
     for trial in range(400):
         n = int(rng.integers(1, 30 if trial % 2 else 600))
         a = rng.permutation(n)[:int(rng.integers(0, n + 1))]

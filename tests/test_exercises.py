@@ -11,14 +11,13 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from workbook import exercises
-from workbook.camera import depth_to_points
-from workbook.classifier import fit_novelty, nearest_reference
-from workbook.stability import tilt_degrees
-from workbook.clustering import euclidean_clusters
-from workbook.exercises import EXERCISES, ExerciseFailed, solutions
-from workbook.features import normal_histogram
-from workbook.grasps import object_box
-from workbook.segmentation import fit_plane_ransac, plane_from_points, point_plane_distance
+from workbook.sim import depth_to_points, tilt_degrees
+from workbook.learning import fit_novelty, nearest_reference
+from workbook.perception import (euclidean_clusters, normal_histogram, fit_plane_ransac, plane_from_points,
+    point_plane_distance)
+from workbook.exercises import EXERCISES, solutions
+from workbook.exercises import ExerciseFailed
+from workbook.manipulation import object_box
 
 # Each exercise: (grader, [(wrong answer, mistake, part of the hint), ...]), filled in below.
 WRONG = collections.defaultdict(list)
@@ -841,7 +840,7 @@ def test_unfinished_stub_raises_not_implemented(exercise):
 def test_plane_grader_catches_stale_inliers_on_the_noisy_table():
     """The refit with the old mask only shows where many points lie near the
     threshold: the third, noisier table is there for it."""
-    from workbook.exercises.plane import _plane_case
+    from workbook.exercises._plane import _plane_case
     points, _, _ = _plane_case(2, 0.006)
     model, inliers = refit_with_old_mask(points, 0.01, 200, 2)
     assert (inliers != (point_plane_distance(points, model) < 0.01)).sum() > 0

@@ -4,10 +4,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from workbook.cloud import Cloud
-from workbook.errors import WorkbookError
-from workbook.features import (FeatureConfig, GridNormals, channel_histograms, cluster_features, colour_histogram,
-                               estimate_normals, extents, features_of, normal_histogram, rgb_to_hsv)
+from workbook.geometry import Cloud
+from workbook.base import WorkbookError
+from workbook.perception import (FeatureConfig, GridNormals, channel_histograms, cluster_features, colour_histogram,
+    estimate_normals, extents, features_of, normal_histogram, rgb_to_hsv)
 
 
 def test_channel_histograms_count_each_column_and_sum_to_one():
@@ -87,7 +87,7 @@ def test_feature_vector_has_the_configured_size_and_key(monkeypatch):
     assert set(changes) == set(config.as_dict()) - {"version"}
     keys = {replace(config, **{name: value}).key() for name, value in changes.items()}
     assert len(keys) == len(changes) and config.key() not in keys
-    import workbook.features as features
+    from workbook.perception import _features as features
     before = config.key()
     monkeypatch.setattr(features, "FEATURES_VERSION", features.FEATURES_VERSION + 1)   # new feature code
     assert config.key() != before

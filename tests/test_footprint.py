@@ -4,8 +4,7 @@ import pytest
 import trimesh
 
 from model_folders import scan_mesh
-from workbook.footprint import footprint
-from workbook.transforms import rpy_matrix
+from workbook.geometry import footprint, rpy_matrix
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.4, np.pi / 4, 2.2, -1.05])
@@ -39,8 +38,8 @@ def test_a_yawed_mesh_entry_measures_its_own_width_not_its_axis_aligned_box(tmp_
     keeps the narrow width of its own shape (0.05 m), where the x-extent of
     its axis-aligned box (the old rule) is nearly twice that."""
     from model_folders import BOX_TEXT, catalogue_text, write_obj
-    from workbook.catalogue import load_catalogue
-    from workbook.collision import shape_vertices
+    from workbook.world import load_catalogue
+    from workbook.sim import shape_vertices
     write_obj(tmp_path)
     (tmp_path / "c.yaml").write_text(catalogue_text("scan.obj", "material_0.png", BOX_TEXT))
     spec = load_catalogue(tmp_path / "c.yaml")["scan"]
@@ -60,8 +59,8 @@ def test_the_pick_experiment_measures_a_yawed_mesh_by_its_own_width(tmp_path):
     import pybullet as pb
 
     from model_folders import BOX_TEXT, catalogue_text, write_obj
-    from workbook.catalogue import load_catalogue
-    from workbook.clutter import true_grasp_axes
+    from workbook.world import load_catalogue
+    from workbook.jobs import true_grasp_axes
     write_obj(tmp_path)
     (tmp_path / "c.yaml").write_text(catalogue_text("scan.obj", "material_0.png", BOX_TEXT))
     spec = load_catalogue(tmp_path / "c.yaml")["scan"]

@@ -15,7 +15,8 @@ from conftest import digest
 
 from workbook.cli import main
 from workbook.exercises import EXERCISES
-from workbook.grading import _imports_only, solve_folder, solve_notebook
+from workbook.grading import solve_folder, solve_notebook
+from workbook.grading._grade import _imports_only
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT = 20, 120
@@ -49,7 +50,7 @@ def test_every_notebook_has_a_graded_exercise_with_nbgrader_metadata():
 
 def test_no_notebook_imports_the_reference_under_the_exercise_name():
     """`my_x = x` must not be within reach: the setup cells import the
-    package's function by module (workbook.camera.depth_to_points)."""
+    package's function by module (workbook.sim.depth_to_points)."""
     for name, reference in (("01_scene_and_camera.ipynb", "depth_to_points"), ("03_ransac.ipynb", "fit_plane_ransac"),
                             ("05_features.ipynb", "normal_histogram")):
         nb = _nb(name)

@@ -9,9 +9,9 @@ import pytest
 import trimesh
 
 from model_folders import SIZE, gazebo_folder, scan_mesh, texture_image, textured_dae
-from workbook.catalogue import load_catalogue
-from workbook.errors import WorkbookError
-from workbook.importer import import_models
+from workbook.world import load_catalogue
+from workbook.base import WorkbookError
+from workbook.jobs import import_models
 
 
 def cli(*args):
@@ -97,8 +97,8 @@ def test_a_dae_naming_a_missing_image_is_refused(tmp_path):
 
 
 def test_the_shipped_tea_tin_stands_with_its_sdf_box_and_tips_as_its_hull(tmp_path):
-    from workbook.catalogue import DATA_DIR
-    from workbook.stability import check_stands
+    from workbook.world import DATA_DIR
+    from workbook.sim import check_stands
     result = import_models([DATA_DIR / "models" / "tea_tin"], tmp_path / "cat.yaml")
     report = result["objects"][0]
     assert report["name"] == "tea_tin" and report["texture"] == [128, 128] and report["collision"] == "box from the SDF"
@@ -174,9 +174,9 @@ def test_a_dae_in_inches_is_scaled_and_a_config_naming_no_present_sdf_falls_back
 def test_the_sdf_inertial_pose_becomes_the_centre_of_mass_and_the_physics_uses_it(tmp_path):
     import pybullet as pb
 
-    from workbook.scene import build_scene
-    from workbook.viewer import object_node_transform
-    from workbook.worlds import Placement, load_world
+    from workbook.sim import build_scene
+    from workbook.view import object_node_transform
+    from workbook.world import Placement, load_world
     folder = gazebo_folder(tmp_path, "tin", "dae")
     sdf = folder / "model.sdf"
     sdf.write_text(sdf.read_text().replace("<inertial>", "<inertial><pose>0.02 -0.01 0.03 0 0 0.5</pose>"))
@@ -311,7 +311,7 @@ def test_a_model_naming_files_outside_its_folders_is_refused_in_one_line_and_not
 
 
 def test_a_mesh_with_too_many_faces_is_refused_before_anything_is_written(tmp_path, monkeypatch):
-    import workbook.importer as importer
+    from workbook.jobs import _importer as importer
     folder = gazebo_folder(tmp_path, "tin", "dae")
     monkeypatch.setattr(importer, "MAX_FACES", len(scan_mesh().faces) - 1)
     with pytest.raises(WorkbookError, match="faces, more than .* simplify the mesh") as caught:
@@ -322,7 +322,7 @@ def test_a_mesh_with_too_many_faces_is_refused_before_anything_is_written(tmp_pa
 def test_a_catalogue_refused_when_it_is_loaded_leaves_nothing_beside_the_output(tmp_path, monkeypatch):
     # The converted files and the catalogue are checked (loaded, settled) in a scratch folder and moved into
     # place only then: a refusal at that point (here: a catalogue check that fails) leaves nothing behind.
-    import workbook.importer as importer
+    from workbook.jobs import _importer as importer
     folder = gazebo_folder(tmp_path, "tin", "dae")
     out = tmp_path / "out"
     out.mkdir()

@@ -28,7 +28,7 @@ import pytest
 
 from model_folders import scan_folders
 from workbook import quick
-from workbook.catalogue import load_catalogue
+from workbook.world import load_catalogue
 
 SAMPLES = 100   # views per object: 800 in all (the default model has 4 000)
 

@@ -18,7 +18,7 @@ already arrived, the send swallows the socket's wake-up, and the client
 sleeps until its timeout, then takes the reply without an error. So the test
 checks the cause, which does not depend on timing: nothing but execute
 requests goes to the kernel on the shell channel. The notebooks' sliders use
-`workbook.plots.live`, which needs no Output widget."""
+`workbook.view.live`, which needs no Output widget."""
 from pathlib import Path
 
 import pytest
@@ -72,7 +72,7 @@ def test_the_notebook_runs_unattended_start_to_finish(path):
 
 def test_live_calls_the_function_now_and_on_every_change_without_an_output_widget():
     import ipywidgets as widgets
-    from workbook.plots import figure_png, live
+    from workbook.view import figure_png, live
     import matplotlib.pyplot as plt
     image = widgets.Image(format="png")
     calls = []

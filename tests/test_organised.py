@@ -6,14 +6,10 @@ import numpy as np
 import open3d as o3d
 import pytest
 
-from workbook.cloud import Cloud
-from workbook.clustering import filter_sizes, grid_clusters
-from workbook.errors import WorkbookError
-from workbook.filters import statistical_outlier, voxel_grid
-from workbook.organised import ImageNeighbours, grid_normals, grid_outlier, is_organised
-from workbook.features import FeatureConfig, GridNormals
-from workbook.perception import PerceptionParams
-from workbook.writeup_order import perceive_in_order
+from workbook.geometry import Cloud
+from workbook.perception import (filter_sizes, grid_clusters, statistical_outlier, voxel_grid, ImageNeighbours,
+    grid_normals, grid_outlier, is_organised, FeatureConfig, GridNormals, PerceptionParams, perceive_in_order)
+from workbook.base import WorkbookError
 
 H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
 

@@ -4,14 +4,11 @@ pipeline on the three test worlds."""
 import numpy as np
 import pytest
 
-from workbook.cloud import Cloud
-from workbook.clustering import centroids, dbscan_clusters, euclidean_clusters
-from workbook.errors import WorkbookError
-from workbook.filters import crop, pass_through, statistical_outlier, voxel_grid
-from workbook.features import GridNormals
-from workbook.perception import PerceptionParams, match_clusters, perceive
-from workbook.segmentation import fit_plane_ransac, point_plane_distance, ransac_plane
-from workbook.writeup_order import WRITEUP_ORDER, perceive_writeup
+from workbook.geometry import Cloud
+from workbook.perception import (centroids, dbscan_clusters, euclidean_clusters, crop, pass_through,
+    statistical_outlier, voxel_grid, GridNormals, PerceptionParams, match_clusters, perceive, fit_plane_ransac,
+    point_plane_distance, ransac_plane, WRITEUP_ORDER, perceive_writeup)
+from workbook.base import WorkbookError
 
 
 def cloud_of(points, labels=None):
@@ -96,7 +93,7 @@ def test_ransac_is_deterministic_for_a_seed():
 
 @pytest.mark.parametrize("ours", ["loop", "vectorised"])
 def test_our_ransac_agrees_with_open3d(ours):
-    from workbook.segmentation import open3d_plane
+    from workbook.perception import open3d_plane
     plane, outliers = plane_with_outliers(np.random.default_rng(3))
     points = np.concatenate([plane, outliers])
     if ours == "loop":
@@ -118,7 +115,7 @@ def test_a_cloud_with_no_plane_is_an_error_naming_the_parameter():
 
 
 def test_all_finite_sees_nan_and_infinity_but_not_an_overflowing_sum():
-    from workbook.cloud import all_finite
+    from workbook.geometry import all_finite
     assert all_finite(np.ones((4, 3))) and all_finite(np.full((4, 3), 1e308))
     assert not all_finite(np.array([[0.0, np.nan, 1.0]])) and not all_finite(np.array([[np.inf, 0.0, 0.0]]))
 
@@ -183,8 +180,7 @@ def test_bad_input_names_the_parameter(call, field):
 
 @pytest.fixture(scope="module")
 def world_clouds():
-    from workbook.camera import Camera, frame_to_cloud
-    from workbook.scene import build_scene
+    from workbook.sim import Camera, frame_to_cloud, build_scene
     clouds = {}
     for world in (1, 2, 3):
         with build_scene(world) as scene:
@@ -224,7 +220,7 @@ def test_stages_record_point_counts_and_times(world_clouds, monkeypatch):
     none counted twice: on a clock that moves 1 ms at every reading, they add
     up to the clock's whole advance, in whole milliseconds."""
     import types
-    import workbook.perception as perception
+    from workbook.perception import _pipeline as perception
     readings = []
 
     def clock():
@@ -242,8 +238,7 @@ def test_stages_record_point_counts_and_times(world_clouds, monkeypatch):
 
 
 def test_nothing_on_the_table_is_an_empty_result_with_a_warning(tmp_path):
-    from workbook.camera import Camera, frame_to_cloud
-    from workbook.scene import build_scene
+    from workbook.sim import Camera, frame_to_cloud, build_scene
     world = tmp_path / "empty.yaml"
     world.write_text("name: empty\ntest_scene_num: 0\nobjects: []\n")
     with build_scene(world) as scene:
@@ -268,7 +263,7 @@ def test_perceive_tables_returns_one_perception_result_of_new_clusters():
     from types import SimpleNamespace
 
     from workbook.perception import PerceptionResult
-    from workbook.survey import perceive_tables
+    from workbook.recognition import perceive_tables
     rng = np.random.default_rng(11)
     table = SimpleNamespace(yaw=0.0, size=(0.6, 0.6), centre=(0.7, 0.0), height=0.7, contains_xy=lambda xy: True)
     world = SimpleNamespace(tables={"main": table}, boxes=[])

@@ -9,18 +9,14 @@ import pybullet as pb
 import pytest
 
 from workbook import quick
-from workbook.clutter import clutter_pick_scene, run_clutter_picks
-from workbook.errors import WorkbookError
-from workbook.failures import Failure, FailureKind
-from workbook import picker as picker_module
-from workbook import sorting as sorting_module
-from workbook.grasps import GraspParams, clutter_candidates, grasp_candidates, grasp_clear, object_box
-from workbook.picker import Picker, PickParams, PickPlan, PickResult, inside_box
-from workbook.planning import Planner, target_pieces, voxelize
-from workbook.robot import FINGER_FRICTION, HOME
-from workbook.scene import build_scene
-from workbook.sorting import judge_run, knocked_off, on_tables, run_scene, run_world
-from workbook.worlds import PickItem, PickList, Placement, load_world
+from workbook.jobs import (clutter_pick_scene, run_clutter_picks, _sorting as sorting_module, judge_run, knocked_off,
+    on_tables, run_scene, run_world)
+from workbook.base import WorkbookError
+from workbook.manipulation import (Failure, FailureKind, _picker as picker_module, GraspParams, clutter_candidates,
+    grasp_candidates, grasp_clear, object_box, Picker, PickParams, PickPlan, PickResult, inside_box, Planner,
+    target_pieces, voxelize)
+from workbook.sim import FINGER_FRICTION, HOME, build_scene
+from workbook.world import PickItem, PickList, Placement, load_world
 
 
 def box_points(centre, size, yaw, n=4000, seed=0):
@@ -199,7 +195,7 @@ def test_friction_grasps_by_default_and_the_assist_only_when_asked(monkeypatch):
 # -- faults ------------------------------------------------------------------------------------
 
 def test_an_unreachable_object_is_retried_then_reported_and_the_run_finishes(monkeypatch):
-    from workbook.robot import Robot
+    from workbook.sim import Robot
     monkeypatch.setattr(Robot, "ik", lambda self, *a, **k: None)
     with build_scene(1) as scene:
         report = run_scene(scene, params=PickParams(max_attempts=2))
@@ -211,7 +207,7 @@ def test_an_unreachable_object_is_retried_then_reported_and_the_run_finishes(mon
 
 
 def test_a_grasp_that_slips_is_retried_then_reported(monkeypatch):
-    from workbook.robot import Robot
+    from workbook.sim import Robot
     monkeypatch.setattr(Robot, "holding", lambda self, side, min_opening=0.0: False)   # the hand feels nothing
     with build_scene(1) as scene:
         report = run_scene(scene, params=PickParams(max_attempts=2))
@@ -274,7 +270,7 @@ def test_run_cli_json_and_bad_input(tmp_path):
 
 def _scene_with(objects, settle=2.0):
     """World 1's furniture (no robot) with `objects`: a list of (name, pose x, y, z, yaw, roll, pitch)."""
-    from workbook.worlds import Placement
+    from workbook.world import Placement
     world = load_world(1)
     world.objects = [Placement(name, tuple(pose)) for name, pose in objects]
     return build_scene(world, settle=settle, robot=False)

@@ -10,10 +10,9 @@ import pytest
 from PIL import Image
 
 from model_folders import SIZE, catalogue_text, write_obj
-from workbook.catalogue import load_catalogue
-from workbook.errors import WorkbookError
-from workbook.fingerprint import catalogue_hash
-from workbook.stability import MAX_TILT_DEGREES, check_stands, settle_alone
+from workbook.world import load_catalogue, catalogue_hash
+from workbook.base import WorkbookError
+from workbook.sim import MAX_TILT_DEGREES, check_stands, settle_alone
 
 BOX = "{box: {size: [%g, %g, %g]}}" % SIZE
 
@@ -136,7 +135,7 @@ def test_the_box_fitted_to_a_turned_mesh_has_the_mesh_size_and_turn_and_stands(t
     import trimesh
 
     from model_folders import scan_mesh
-    from workbook.collision import fitted_box
+    from workbook.sim import fitted_box
     mesh = scan_mesh()
     mesh.apply_transform(trimesh.transformations.rotation_matrix(yaw, (0, 0, 1)))
     write_obj(tmp_path, mesh=mesh)

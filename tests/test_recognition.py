@@ -10,19 +10,13 @@ import pytest
 from conftest import digest
 import yaml
 
-from workbook import recognition
-from workbook.camera import Camera, frame_to_cloud
-from workbook.card import card_path, novelty_path
-from workbook.catalogue import load_catalogue
-from workbook.classifier import DEFAULT_MODEL, UNKNOWN, fit_novelty, load_model, make_model, save_model
-from workbook.errors import WorkbookError
-from workbook.features import FeatureConfig, GridNormals
-from workbook.fragments import DROPPED, JOINED, FragmentRule, find_fragments
-from workbook.perception import PerceptionParams, match_clusters, perceive
-from workbook.recognition import (default_classifier, grade, load_requests, place_slot, plan_requests, recognize,
-                                  write_requests)
-from workbook.scene import build_scene
-from workbook.worlds import load_boxes, load_pick_list, load_world
+from workbook.recognition import (_recognise as recognition, DROPPED, JOINED, FragmentRule, find_fragments,
+    default_classifier, grade, load_requests, place_slot, plan_requests, recognize, write_requests)
+from workbook.sim import Camera, frame_to_cloud, build_scene
+from workbook.learning import card_path, novelty_path, UNKNOWN, fit_novelty, load_model, make_model, save_model
+from workbook.world import load_catalogue, load_boxes, load_pick_list, load_world
+from workbook.base import DEFAULT_MODEL, WorkbookError
+from workbook.perception import FeatureConfig, GridNormals, PerceptionParams, match_clusters, perceive
 
 
 @pytest.fixture(scope="module")
@@ -214,7 +208,7 @@ def test_a_two_class_classifier_labels_every_cluster():
     """With two classes the SVM gives one decision value per row, shape (K,):
     each of K clusters must still get its own label (a catalogue of two
     imported objects met this: three clusters came back as one)."""
-    from workbook.classifier import Classifier
+    from workbook.learning import Classifier
     rng = np.random.default_rng(0)
     X = np.vstack([rng.normal(0.0, 0.1, (20, 4)), rng.normal(1.0, 0.1, (20, 4))])
     y = np.repeat([0, 1], 20)

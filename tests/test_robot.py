@@ -5,12 +5,12 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from workbook.robot import HOME, IK_ANGLE_TOL, IK_POSITION_TOL, SPEED_FRACTION, Robot, quat_angle
-from workbook.robot_model import URDF_PATH, make_urdf
-from workbook.scene import TIME_STEP, build_scene
+from workbook.sim import (HOME, IK_ANGLE_TOL, IK_POSITION_TOL, SPEED_FRACTION, Robot, quat_angle, TIME_STEP,
+    build_scene)
+from workbook.world import URDF_PATH, make_urdf
 
 # The reference figures (shared/reference/original-project-figures.md), written out here
-# independently of workbook/robot_model.py: joint -> (origin from parent, axis, lower, upper), s = +1 left.
+# independently of workbook/world/_robot_model.py: joint -> (origin from parent, axis, lower, upper), s = +1 left.
 Q = math.pi / 4
 
 
@@ -40,7 +40,7 @@ def _info(robot, joint):
 
 
 def test_the_committed_urdf_is_the_one_robot_model_generates():
-    assert URDF_PATH.read_text() == make_urdf(), "run: python -m workbook.robot_model"
+    assert URDF_PATH.read_text() == make_urdf(), "run: python -m workbook.world._robot_model"
 
 
 def _origin(robot, child, parent):

@@ -14,9 +14,8 @@ import psutil
 import pytest
 
 from workbook import quick
-from workbook.capture import CaptureConfig, capture
-from workbook.errors import WorkbookError
-from workbook.scaleout import SCHEDULER_ENV, Backend
+from workbook.learning import CaptureConfig, capture
+from workbook.base import WorkbookError, SCHEDULER_ENV, Backend
 
 # Quick mode: 4 views of each object in chunks of 2 (16 tasks); full mode: 8 views (32 tasks).
 CONFIG = CaptureConfig(samples_per_object=4 if quick() else 8, chunk=2, seed=5)

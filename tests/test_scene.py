@@ -5,9 +5,8 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from workbook.camera import NO_NOISE, Camera, frame_to_cloud
-from workbook.scene import build_scene
-from workbook.worlds import load_world
+from workbook.sim import NO_NOISE, Camera, frame_to_cloud, build_scene
+from workbook.world import load_world
 
 
 @pytest.mark.parametrize("world, count", [(1, 3), (2, 5), (3, 8)])

@@ -3,7 +3,7 @@ import tracemalloc
 
 import numpy as np
 
-from workbook.segmentation import fit_plane_ransac
+from workbook.perception import fit_plane_ransac
 
 
 def test_loop_ransac_refits_without_an_n_by_n_matrix():

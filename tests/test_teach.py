@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from workbook import teach
-from workbook.classifier import cross_validate, make_model
-from workbook.cloud import Cloud
-from workbook.features import FeatureConfig, features_of
+from workbook import learning as teach
+from workbook.learning import cross_validate, make_model
+from workbook.geometry import Cloud
+from workbook.perception import FeatureConfig, features_of
 
 NAMES = ["red", "green", "blue", "green2"]   # green2 is green's look-alike: the same colours and faces
 HUES = {"red": (0.9, 0.1, 0.1), "green": (0.1, 0.8, 0.2), "blue": (0.1, 0.2, 0.9), "green2": (0.1, 0.8, 0.2)}
@@ -113,7 +113,7 @@ def test_teaching_set_captures_floating_views_of_every_object(tmp_path):
 
 
 def test_plot_scores_draws_one_bar_per_choice_at_its_value():
-    from workbook.plots import plot_scores
+    from workbook.view import plot_scores
     fig = plot_scores({"HSV": 0.9, "RGB": 0.6}, title="t")
     ax = fig.axes[0]
     assert [p.get_width() for p in ax.patches] == [0.9, 0.6]

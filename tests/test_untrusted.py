@@ -25,12 +25,10 @@ import numpy as np
 import pytest
 import yaml
 
-from workbook.catalogue import DATA_DIR, DEFAULT_CATALOGUE
-from workbook.card import card_path, model_binding, novelty_path
-from workbook.classifier import DEFAULT_MODEL, load_model
+from workbook.world import DATA_DIR
+from workbook.base import DEFAULT_CATALOGUE, DEFAULT_MODEL, WorkbookError, load_yaml
+from workbook.learning import card_path, model_binding, novelty_path, load_model
 from workbook.cli import build_parser, main
-from workbook.errors import WorkbookError
-from workbook.yamlio import load_yaml
 
 ROOT = DATA_DIR.parent
 TIMEOUT = 240   # seconds a subprocess may take before the test calls it a hang
@@ -180,7 +178,7 @@ def test_a_skops_file_holding_a_trusted_non_model_is_refused_not_replaced(tmp_pa
 
 def test_a_fitted_model_of_the_wrong_size_is_refused(tmp_path):
     import skops.io as sio
-    from workbook.classifier import make_model
+    from workbook.learning import make_model
     rng = np.random.default_rng(0)
     card = json.loads(card_path(DEFAULT_MODEL).read_text())
     card.pop("novelty")
@@ -257,7 +255,7 @@ def novelty_cases():
 @pytest.mark.parametrize("name, arrays, needle", list(novelty_cases()), ids=[c[0] for c in novelty_cases()])
 def test_a_bad_novelty_file_is_refused(tmp_path, name, arrays, needle):
     import hashlib
-    from workbook.card import write_npz
+    from workbook.learning import write_npz
     model = copy_default_model(tmp_path)
     npath = novelty_path(model)
     write_npz(arrays, str(npath))
@@ -278,7 +276,7 @@ def test_a_huge_model_file_is_refused_without_reading_it(tmp_path):
 
 
 def test_a_cloud_header_that_claims_more_than_the_file_holds_is_refused(tmp_path):
-    from workbook.cloud import Cloud, load_cloud
+    from workbook.geometry import Cloud, load_cloud
     cloud = Cloud(np.random.default_rng(0).random((50, 3)), np.full((50, 3), 0.5))
     for suffix, old, new in ((".pcd", b"POINTS 50", b"POINTS 1000000"), (".ply", b"vertex 50", b"vertex 1000000")):
         data = cloud.save(tmp_path / f"ok{suffix}").read_bytes()
@@ -324,7 +322,7 @@ def test_bad_yaml_is_one_line_with_the_file_and_line(tmp_path, capfd, name, text
 
 
 def test_exponent_floats_are_numbers():
-    from workbook.yamlio import parse_yaml
+    from workbook.base import parse_yaml
     assert parse_yaml("a: -2e-05\nb: 1E5\nc: 1.5e+3\nd: 7\ne: 1.0\nf: '1e5'\n", "x.yaml") == \
         {"a": -2e-05, "b": 1e5, "c": 1500.0, "d": 7, "e": 1.0, "f": "1e5"}
 
@@ -450,7 +448,7 @@ def test_bad_catalogues_are_refused_naming_file_line_and_field(tmp_path, capfd):
 
 def test_a_good_mesh_catalogue_still_loads(tmp_path):
     from PIL import Image
-    from workbook.catalogue import load_catalogue
+    from workbook.world import load_catalogue
     Image.new("RGB", (8, 8), (200, 10, 10)).save(tmp_path / "ok.png")
     data = mesh_catalogue(tmp_path, CUBE, "ok.obj")
     data["objects"]["thing"]["texture_image"] = "ok.png"
@@ -596,7 +594,7 @@ def test_bad_requests_are_refused_by_grade(tmp_path, capfd):
         assert_refused(rc, out, err, [path, needle])
     good = tmp_path / "good.yaml"
     good.write_text(yaml.safe_dump(base))
-    from workbook.catalogue import load_catalogue
+    from workbook.world import load_catalogue
     from workbook.recognition import load_requests
     assert [r["object_name"] for r in load_requests(good, load_catalogue(), 1)] == ["soap"]
 
@@ -676,7 +674,7 @@ def test_an_out_folder_on_a_read_only_file_system_is_refused(capfd):
 
 @pytest.fixture(scope="module")
 def tiny_capture(tmp_path_factory):
-    from workbook.capture import capture
+    from workbook.learning import capture
     out = tmp_path_factory.mktemp("capture")
     capture(out, samples_per_object=2, seed=0, workers=1, progress=False)
     return out
@@ -723,7 +721,7 @@ def test_corrupt_capture_folders_are_refused_by_train(tmp_path, capfd, tiny_capt
 
 
 def test_a_temporary_file_a_killed_chunk_write_left_is_not_read(tmp_path, tiny_capture):
-    from workbook.capture import chunk_files, load_capture
+    from workbook.learning import chunk_files, load_capture
     before = load_capture(tiny_capture)
     d = tmp_path / "cap"
     shutil.copytree(tiny_capture, d)
@@ -750,7 +748,7 @@ def test_capture_checks_its_arguments_before_writing(tmp_path, capfd):
 # --- one place for errors --------------------------------------------------------------------
 
 def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
-    import workbook.cli_commands as commands
+    from workbook.cli import _dispatch as commands
 
     def broken(args):
         raise RuntimeError("something\nbroke")
@@ -766,7 +764,7 @@ def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
 
 
 def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, capfd):
-    import workbook.cli_commands as commands
+    from workbook.cli import _dispatch as commands
 
     def noisy(args):
         os.write(1, b"WARNING from C\n")
@@ -781,7 +779,7 @@ def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, cap
 
 
 def test_a_value_that_is_not_json_is_never_printed_as_json(monkeypatch, capfd):
-    import workbook.cli_commands as commands
+    from workbook.cli import _dispatch as commands
     monkeypatch.setitem(commands.COMMANDS, "catalogue", lambda args: {"x": float("nan")})
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
@@ -861,7 +859,7 @@ def test_odd_model_files_are_refused(tmp_path, capfd):
 
 
 def test_a_world_named_after_its_file_gets_a_plain_name(tmp_path):
-    from workbook.worlds import load_world
+    from workbook.world import load_world
     world = yaml.safe_load((DATA_DIR / "worlds" / "world1.yaml").read_text())
     world.pop("name")
     path = tmp_path / "..my world!.yaml"

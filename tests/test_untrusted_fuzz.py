@@ -17,16 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
-from workbook.catalogue import DATA_DIR, DEFAULT_CATALOGUE, load_catalogue
-from workbook.card import card_path, model_binding, novelty_path, write_npz
-from workbook.classifier import DEFAULT_MODEL, load_model
-from workbook.errors import WorkbookError
+from workbook.world import DATA_DIR, load_catalogue, load_pick_list, load_world
+from workbook.base import DEFAULT_CATALOGUE, DEFAULT_MODEL, WorkbookError, load_yaml
+from workbook.learning import card_path, model_binding, novelty_path, write_npz, load_model
 from workbook.recognition import load_requests
-from workbook.worlds import load_pick_list, load_world
-from workbook.yamlio import load_yaml
 
 FUZZ = settings(max_examples=40, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])

@@ -10,12 +10,10 @@ import pybullet as pb
 import pytest
 from conftest import headless_chromium
 
-from workbook.errors import WorkbookError
-from workbook.palette import cluster_colour
-from workbook.viewer import (CAMERA_FOV_DEG, framing, scene_paths, show_cloud, show_clusters, show_labels, show_points,
-                             show_scene, start_viewer)
-from workbook.viewer_robot import (Recorder, robot_link_transforms, robot_visuals, show_grasp, show_object_box,
-                                   show_robot, show_voxels, update_robot, voxel_mesh)
+from workbook.base import WorkbookError
+from workbook.view import (cluster_colour, CAMERA_FOV_DEG, framing, scene_paths, show_cloud, show_clusters,
+    show_labels, show_points, show_scene, start_viewer, Recorder, robot_link_transforms, robot_visuals, show_grasp,
+    show_object_box, show_robot, show_voxels, update_robot, voxel_mesh)
 
 MAGENTA, CYAN = (1.0, 0.0, 1.0), (0.0, 1.0, 1.0)
 
@@ -74,7 +72,7 @@ def test_headless_chromium_shows_the_cloud_in_its_colours(vis, tmp_path):
 
 @pytest.fixture(scope="module")
 def world1():
-    from workbook.scene import build_scene
+    from workbook.sim import build_scene
     scene = build_scene(1)
     yield scene
     scene.close()
@@ -161,7 +159,7 @@ def test_show_robot_sends_each_link_frame_and_the_gripper_closes_around_the_tool
         tool, quat = robot.tool_pose(side)
         np.testing.assert_allclose((pads[0] + pads[1]) / 2, tool, atol=1e-4)
         closing = _pose(tool, quat)[:3, 1]
-        from workbook.robot_model import FINGER_PAD
+        from workbook.world import FINGER_PAD
         assert abs(abs(np.dot(pads[0] - pads[1], closing)) - (robot.gripper_opening(side) + FINGER_PAD[1])) < 1e-4
 
 
@@ -278,8 +276,8 @@ def test_show_voxels_sends_one_geometry_for_thousands_of_voxels(vis):
 
 
 def test_show_grasp_puts_the_pads_either_side_of_the_grasp_point(vis):
-    from workbook.grasps import Grasp, ObjectBox
-    from workbook.robot_model import FINGER_PAD
+    from workbook.manipulation import Grasp, ObjectBox
+    from workbook.world import FINGER_PAD
     R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])          # approach down, close along y
     grasp = Grasp("top", np.array([0.5, 0.1, 0.7]), R, 0.06)
     show_grasp(vis, grasp, path="test/grasp")

@@ -6,10 +6,10 @@ import re
 import numpy as np
 import pytest
 
-from workbook.camera import Intrinsics, camera_pose
-from workbook.survey import object_tables, table_params
-from workbook.viewer import camera_frustum, show_camera, show_pass_through, start_viewer
-from workbook.worlds import load_world
+from workbook.sim import Intrinsics, camera_pose
+from workbook.recognition import object_tables, table_params
+from workbook.view import camera_frustum, show_camera, show_pass_through, start_viewer
+from workbook.world import load_world
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_plot_novelty_draws_each_distance_against_the_threshold():
     import matplotlib.pyplot as plt
     from matplotlib.colors import to_rgba
 
-    from workbook.plots_recognition import plot_novelty
+    from workbook.view import plot_novelty
     names = ["soap", "duck", "mug"]
     distance, confidence = [0.8, 4.4, 2.7], [0.67, 0.86, 0.64]
     fig = plot_novelty(names, distance, 1.93, confidence=confidence, known=[True, False, False])
@@ -123,8 +123,8 @@ def test_plot_novelty_draws_each_distance_against_the_threshold():
 def test_plot_normal_histograms_puts_each_component_on_its_value_axis():
     import matplotlib.pyplot as plt
 
-    from workbook.features import normal_histogram
-    from workbook.plots_recognition import plot_normal_histograms
+    from workbook.perception import normal_histogram
+    from workbook.view import plot_normal_histograms
     facing = np.tile([-1.0, 0.0, 0.0], (50, 1))                      # a face turned to a camera on -x
     histograms = {"front": normal_histogram(facing, 8), "side": normal_histogram(facing[:, [1, 0, 2]], 8),
                   "third": normal_histogram(facing, 8)}

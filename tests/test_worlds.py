@@ -8,12 +8,10 @@ import textwrap
 import pytest
 import yaml
 
-from workbook.camera import Camera, frame_to_cloud
-from workbook.errors import WorkbookError
+from workbook.sim import Camera, frame_to_cloud, build_scene
+from workbook.base import WorkbookError, object_of
 from workbook.recognition import grade, load_requests, plan_requests, recognize, write_requests
-from workbook.scene import build_scene
-from workbook.fields import object_of
-from workbook.worlds import load_pick_list, load_world
+from workbook.world import load_pick_list, load_world
 
 TWO_SOAPS = textwrap.dedent("""\
     name: two_soaps

@@ -1,12 +1,10 @@
 """Tabletop Perception Workbook: the package behind the notebooks.
 
-Data flows one way, one module per stage:
-
-    worlds / catalogue -> scene -> camera -> cloud -> (filters -> clusters ->
-    features -> classifier -> requests -> robot, in later lessons)
-
-and a module imports only from its own layer or a lower one (the README's
-Layout section draws the layers; tests/test_layers.py enforces them).
+One subpackage per layer, lowest first: base, geometry, world, sim, view,
+perception, learning, recognition, manipulation, jobs, exercises, grading,
+cli. A subpackage imports only from those below it, and everything outside a
+subpackage uses the names its `__init__` exports (tests/test_layers.py
+checks both; docs/layout.md draws the layers).
 
 `quick()` tells whether the quick mode for tests is on (WORKBOOK_QUICK=1).
 """
@@ -27,7 +25,10 @@ def quick() -> bool:
     return os.environ.get("WORKBOOK_QUICK", "").strip().lower() in ("1", "true", "yes", "on")
 
 
-from .errors import WorkbookError, quiet_import  # noqa: E402
+from . import _moved  # noqa: E402
+from .base import WorkbookError, quiet_import  # noqa: E402
+
+_moved.install()
 
 # PyBullet prints a build-time banner on stderr when first imported. Import it
 # here, quietly, before any module of the package imports it (in a command and

@@ -1,0 +1,43 @@
+"""What runs each command of the command line, once `cli_args` has parsed
+and checked its arguments: the command's function, a user's catalogue
+checked to stand, stdout kept for the JSON alone.
+
+Importing this module loads the whole workbook (Open3D, scikit-learn,
+Matplotlib, PyBullet); `cli` imports it only when a command is to run.
+"""
+from __future__ import annotations
+
+import json
+
+from . import _perception as cli_perception, _recognition as cli_recognition, _run as cli_run
+from ..world import load_catalogue
+from ._common import jsonable, quiet_stdout
+from ..jobs import cmd_import_models
+from ..sim import check_stands
+
+# Each command's name (as cli_args declares it) and the function that runs it:
+# args (argparse.Namespace) -> a JSON-able dict.
+COMMANDS = {
+    "catalogue": cli_perception.cmd_catalogue,
+    "perceive": cli_perception.cmd_perceive,
+    "capture": cli_perception.cmd_capture,
+    "train": cli_perception.cmd_train,
+    "recognize": cli_recognition.cmd_recognize,
+    "grade": cli_recognition.cmd_grade,
+    "clutter": cli_recognition.cmd_clutter,
+    "run": cli_run.cmd_run,
+    "import-models": cmd_import_models,
+    "grade-notebooks": cli_run.cmd_grade_notebooks,
+}
+
+
+def execute(args, as_json: bool):
+    """Run the command `args.command` with its parsed arguments; return the
+    JSON text of its result when `as_json`, else None. A `--catalogue FILE`
+    is first checked to stand (cached by the catalogue's hash). Raises
+    WorkbookError on bad input."""
+    if getattr(args, "catalogue", None):
+        check_stands(load_catalogue(args.catalogue))
+    with quiet_stdout(as_json):
+        result = COMMANDS[args.command](args)
+    return json.dumps(result, indent=2, default=jsonable, allow_nan=False) if as_json else None

@@ -1,0 +1,105 @@
+"""The CLI's main job and its teaching tool: run (the PR2 sorts the worlds) and
+grade-notebooks (a class's submitted notebooks, issue 18)."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..world import load_catalogue, load_world, world_pick_list
+from ..base import DEFAULT_MODEL, WorkbookError, atomic_write_text
+from ..learning import load_model
+from ..jobs import run_clutter_picks, cmd_import_models, run_world
+from ._common import backend, jsonable, table
+from ..grading import grade_notebooks, rows_to_csv
+from ..manipulation import PickParams
+from ..recognition import card_matches_catalogue
+
+
+def cmd_run(args) -> dict:
+    catalogue = load_catalogue(args.catalogue)
+    classifier = load_model(args.model or DEFAULT_MODEL)
+    card_matches_catalogue(classifier.card, catalogue)
+    if args.attempts < 1:
+        raise WorkbookError(f"expected at least 1, got {args.attempts}", field="--attempts")
+    if args.seed < 0:
+        raise WorkbookError(f"expected a seed >= 0, got {args.seed}", field="--seed")
+    if args.workers == 0:
+        raise WorkbookError("expected a number of processes, or -1 for one per core, not 0", field="--workers")
+    if not args.clutter and (args.scheduler or args.local_cluster is not None):
+        raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
+                            else "--local-cluster")
+    if not args.clutter and args.family != "spread":
+        raise WorkbookError("only run --clutter N takes a clutter family", field="--family")
+    if args.pick_list is not None and (args.clutter or args.world == "all"):
+        raise WorkbookError("a pick list is for one world: give --world too (not all, not --clutter)",
+                            field="--pick-list")
+    t0 = time.perf_counter()
+    if args.clutter:
+        summary = run_clutter_picks(args.clutter, args.seed, catalogue=args.catalogue, model_path=args.model,
+                                    assist=args.assist, progress=not args.json, workers=args.workers,
+                                    backend=backend(args), family=args.family)
+        if not args.json:
+            print(f"{args.clutter} {args.family} clutter scenes of series {args.seed}: {summary['placed']} of "
+                  f"{summary['pickable']} recognised objects within reach placed in the right box "
+                  f"({summary['rate']:.1%}); {summary['recognised']} of {summary['objects']} recognised; "
+                  f"{summary['knocked_off']} knocked off the table; {summary['picks_knocking_a_neighbour_off']} picks "
+                  f"knocked a neighbour off, {summary['picks_toppling_a_neighbour']} toppled one; "
+                  f"{time.perf_counter() - t0:.0f} s")
+        return summary
+    worlds = ["1", "2", "3"] if args.world == "all" else [args.world]
+    # every world and its pick list checked before the first one runs
+    pick_lists = [world_pick_list(load_world(w), catalogue, args.pick_list) for w in worlds]
+    reports = [run_world(w, catalogue=catalogue, classifier=classifier, seed=args.seed, assist=args.assist,
+                         params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui,
+                         progress=not args.json, pick_list=p) for w, p in zip(worlds, pick_lists)]
+    total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
+             "requested": sum(r["requested"] for r in reports),
+             "knocked_off": sum(len(r["knocked_off"]) for r in reports),
+             "max_penetration_m": max(r["max_penetration_m"] for r in reports),
+             "seconds": round(time.perf_counter() - t0, 1)}
+    result = {"worlds": reports, "total": total, "assist": args.assist}
+    report_file = Path(args.out) / "run_report.json"
+    atomic_write_text(report_file, json.dumps(result, indent=2, default=jsonable) + "\n")
+    result["report"] = str(report_file)
+    if not args.json:
+        yes = {True: "yes", False: "NO", None: "-"}
+        for r in reports:
+            print(f"\n{r['world']}: {r['placed_correctly']} of {r['requested']} placed in the right box"
+                  f" ({r['seconds']:.0f} s); requests in {r['requests_file']}; snapshot {r['snapshot']}")
+            print(table([[row["object"], yes[row["label_correct"]], row["arm"], yes[row["placed"]],
+                          f"{row['seconds']:.1f}", row["attempts"], row["failure"] or ""] for row in r["rows"]],
+                        ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
+            if r["not_found"]:
+                print("not found: " + ", ".join(r["not_found"]))
+            unknown = [c["object"] or "?" for c in r["clusters"] if c["label"] == "unknown"]
+            if unknown:
+                print(f"{len(unknown)} clusters left alone as unknown (in truth: {', '.join(unknown)})")
+            if r["distractors_labelled"]:
+                print("distractors taken for catalogue objects: " + ", ".join(r["distractors_labelled"]))
+            if r["knocked_off"]:
+                print("knocked off the table: " + ", ".join(r["knocked_off"]))
+        print(f"\nall: {total['placed_correctly']} of {total['requested']} placed, {total['knocked_off']} knocked off, "
+              f"deepest penetration {100 * total['max_penetration_m']:.1f} cm, {total['seconds']:.0f} s"
+              + (" (grasp assist ON)" if args.assist else "") + f"; report in {report_file}")
+    return result
+
+
+def cmd_grade_notebooks(args) -> dict:
+    t0 = time.perf_counter()
+    done = (lambda name, rows: print(f"{name}: {sum(r['score'] for r in rows)} of {sum(r['points'] for r in rows)} "
+                                     f"points ({rows[0]['status']})", file=sys.stderr)) if not args.json else None
+    rows = grade_notebooks(args.folder, cell_timeout=args.cell_timeout, notebook_timeout=args.notebook_timeout,
+                           quick=not args.full, cells=args.cells, jobs=args.jobs, progress=done)
+    if args.csv:
+        atomic_write_text(Path(args.csv), rows_to_csv(rows))
+    result = {"folder": str(args.folder), "rows": rows, "csv": args.csv,
+              "notebooks": len({r["notebook"] for r in rows}), "seconds": round(time.perf_counter() - t0, 1)}
+    if not args.json:
+        print(table([[r["notebook"], r["exercise"] or "-", "yes" if r["passed"] else "NO", f"{r['score']}/{r['points']}",
+                      f"{r['seconds']:.1f}", r["status"], r["hint"]] for r in rows],
+                    ["notebook", "exercise", "passed", "points", "seconds", "status", "hint"]))
+        print(f"{result['notebooks']} notebooks graded in {result['seconds']:.0f} s"
+              + (f"; scores in {args.csv}" if args.csv else ""))
+    return result

@@ -1,0 +1,9 @@
+"""Grading a class: every exercise of every submitted notebook, each in its own process, kernel and scratch folder.
+
+The public names are imported from the private module below on first use.
+"""
+from .._lazy import attach
+
+__getattr__, __dir__, __all__ = attach(__name__, {
+    '_grade': ['COLUMNS', 'TIMEOUT_NAME', 'exercises_of', 'grade_notebooks', 'grade_one', 'rows_to_csv', 'solve_folder', 'solve_notebook'],
+})

@@ -1,0 +1,33 @@
+"""`python -m workbook.grading`: solved copies of the notebooks, and the child process that grades one."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ._grade import run_child, solve_folder
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m workbook.grading")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("child", help="(internal) execute and grade one notebook in the current folder")
+    p.add_argument("notebook")
+    p.add_argument("--cell-timeout", type=float, default=60.0)
+    p.add_argument("--cells", choices=("exercises", "all"), default="exercises")
+    p = sub.add_parser("solve", help="write solved copies of the notebooks (reference solutions in the stubs)")
+    p.add_argument("out", help="folder for the solved copies")
+    p.add_argument("notebooks", nargs="*", help="notebooks to solve (default: the committed ones)")
+    args = parser.parse_args(argv)
+    if args.command == "child":
+        report = run_child(Path(args.notebook), args.cell_timeout, args.cells)
+        sys.stdout.write("\n" + json.dumps(report) + "\n")
+        return 0
+    for path in solve_folder(args.out, [Path(n) for n in args.notebooks] or None):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,393 @@
+"""Training-set capture: many views of each catalogue object, segmented by
+the same pipeline as the test scenes.
+
+Choice (`mode="table"`, the default): each object **rests on the table**,
+at a random place within the camera's view, turned by a random yaw, standing
+upright or (with `lying_fraction`) lying on a random side, and settled by
+physics. The camera is the robot's torso camera with the same intrinsics and
+noise as the test worlds, and the light is random (`Lighting.random`).
+`mode="floating"` is the original's way: the object alone in mid-air in
+front of the sensor, in a uniformly random orientation, with no table (so
+the pipeline runs without RANSAC). Notebook 06 compares the two.
+
+Only the part of the image around the object is rendered (`Camera.render`
+with a window): the same pixels as a full frame, at a fraction of the cost.
+Each view goes through the perception stages (`writeup_order.perceive_in_order`), and the largest cluster (points,
+colours, normals and weights) is stored.
+
+Work is split into chunks of views of one object. Every view's randomness
+comes from its own seed, (seed, object, view), and every chunk simulates in
+a new PyBullet client, so a chunk's result does not depend on which worker
+ran it or when. Chunks are written atomically as
+compressed `.npz` files under `DIR/chunks/`; a capture that was killed
+resumes by skipping the chunks already there. Chunks run in parallel with
+joblib, or on a Dask cluster (`scaleout.Backend`: `--scheduler`,
+`--local-cluster`); a worker computes a chunk's arrays (`chunk_arrays`) and
+the caller writes them as each comes back.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import time
+import warnings
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+from scipy.spatial.transform import Rotation
+
+from ..sim import Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, object_body, object_shapes
+from ..world import MAX_OBJECTS, Catalogue, load_catalogue, catalogue_hash, Placement, load_world
+from ..base import (valid_name, WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write,
+    atomic_write_text, check_out_dir, checked_path, read_json, regular_file)
+from ..geometry import Cloud
+from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive_in_order
+
+CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
+# Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
+CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
+MAX_MANIFEST_BYTES = 1_000_000
+MAX_CHUNK_BYTES = 200_000_000        # one chunk file; a chunk of 25 views is about 1 MB
+MAX_CHUNK_UNPACKED = 1_000_000_000   # its arrays once decompressed
+CHUNK_ARRAYS = {"views": 1, "sizes": 1, "purity": 1, "viewpoints": 2, "missed": 1,
+                "points": 2, "colors": 2, "normals": 2, "weights": 1}   # name: dimensions
+_CHUNK_NAME = re.compile(r"[A-Za-z0-9_]{1,64}_[0-9]{4,}\.npz")
+
+
+@dataclass(frozen=True)
+class CaptureConfig:
+    """samples_per_object: views per object (count). seed: the capture's seed.
+    chunk: views per task (count). region_x, region_y: (low, high) metres,
+    where on the main table objects are put. torso: (low, high) metres, the
+    range of the torso joint per view (it lowers the camera up to 19 cm, as a
+    higher table or a nearer one would look: the challenge world's side
+    tables stand at two heights). lying_fraction: share of views with the
+    object lying on a side. settle: simulated seconds of physics."""
+
+    samples_per_object: int = 500
+    seed: int = 0
+    chunk: int = 25
+    region_x: tuple = (0.45, 0.82)
+    region_y: tuple = (-0.3, 0.3)
+    torso: tuple = (0.01, 0.2)
+    lying_fraction: float = 0.25
+    settle: float = 0.25
+    mode: str = "table"
+    # The normals stored with each cluster, made as FeatureConfig's fields of these names say
+    # (training reuses them when its features ask for the same).
+    normal_method: str = "grid"
+    normal_step: int = 2
+    normal_radius: float = 0.02
+    normal_max_nn: int = 30
+
+    def features(self):
+        """The FeatureConfig whose normals the capture stores."""
+        return FeatureConfig(normal_method=self.normal_method, normal_step=self.normal_step,
+                             normal_radius=self.normal_radius, normal_max_nn=self.normal_max_nn).validate()
+
+    def validate(self) -> "CaptureConfig":
+        if not (isinstance(self.samples_per_object, int) and self.samples_per_object >= 1):
+            raise WorkbookError(f"expected a whole number >= 1, got {self.samples_per_object!r}",
+                                field="samples_per_object")
+        if not (isinstance(self.chunk, int) and self.chunk >= 1):
+            raise WorkbookError(f"expected a whole number >= 1, got {self.chunk!r}", field="chunk")
+        if self.mode not in ("table", "floating"):
+            raise WorkbookError(f"expected table or floating, got {self.mode!r}", field="mode")
+        low, high = self.torso
+        if not 0.01 <= low <= high <= 0.2:
+            raise WorkbookError(f"expected 0.01 <= low <= high <= 0.2 (the torso joint's range, metres), got {self.torso}",
+                                field="torso")
+        if not 0.0 <= self.lying_fraction <= 1.0:
+            raise WorkbookError(f"expected a fraction in [0, 1], got {self.lying_fraction}", field="lying_fraction")
+        return self
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["version"] = CAPTURE_VERSION
+        return d
+
+
+# --- one chunk's scene ---------------------------------------------------------------------
+
+def chunk_scene(catalogue, mode: str = "table"):
+    """An empty tabletop (or, floating, an empty room) in a new PyBullet
+    client, for `catalogue` (a path or a loaded Catalogue). Each chunk gets
+    its own, so that its physics does not depend on what the worker
+    simulated before."""
+    world = load_world(1)
+    world.objects = []
+    world.name = "capture"
+    if mode == "floating":
+        world.tables = {}
+        world.boxes = []
+    return build_scene(world, catalogue, settle=0.0, robot=False)
+
+
+def random_pose(rng, spec, config, table_top):
+    """(position of the origin (3,) metres, world frame; quaternion (4,) x, y,
+    z, w) of a random resting pose of object `spec` on a table whose top is
+    at `table_top` metres: a random yaw, lying on a side with
+    `config.lying_fraction`, within `config.region_x` and `region_y`."""
+    yaw = rng.uniform(-np.pi, np.pi)
+    if rng.random() < config.lying_fraction:
+        roll, pitch = [(np.pi / 2, 0.0), (-np.pi / 2, 0.0), (0.0, np.pi / 2), (0.0, -np.pi / 2)][rng.integers(4)]
+    else:
+        roll, pitch = 0.0, 0.0
+    quat = pb.getQuaternionFromEuler([roll, pitch, yaw])
+    R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    # The shape's half extents along world z, to put its lowest point on the table.
+    shape_R = R @ np.array(pb.getMatrixFromQuaternion(pb.getQuaternionFromEuler([0, 0, spec.yaw]))).reshape(3, 3)
+    half_z = 0.5 * np.abs(shape_R[2]) @ np.array(spec.size)
+    centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), table_top + half_z + 0.002])
+    origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
+    return origin, quat
+
+
+def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
+    """One view: place the object, settle, render around it, segment.
+    Returns a dict of arrays (the largest cluster) or None if nothing was found."""
+    rng = np.random.default_rng(np.random.SeedSequence(seed_words))
+    features = config.features()
+    order = STAGES
+    if config.mode == "floating":
+        quat = Rotation.random(random_state=rng).as_quat()
+        centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), 0.8])
+        R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
+        order = ("pass_through", "voxel", "outlier")
+    else:
+        origin, quat = random_pose(rng, spec, config, scene.world.tables["main"].height)
+    rpy = pb.getEulerFromQuaternion(quat)
+    body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
+    try:
+        scene.adopt({spec.name: body}, {spec.name: spec})
+        if config.mode == "table":
+            scene.step(config.settle)
+        camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso) if config.mode == "table" else None)
+        corners = aabb_corners(scene, body)
+        window = camera.window_around(corners, margin=0.4)
+        frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
+        cloud = frame_to_cloud(frame)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                result = perceive_in_order(cloud, params or CAPTURE_PARAMS, order, GridNormals(features))
+            except WorkbookError:
+                return None
+        if not result.clusters:
+            return None
+        cluster = max(result.clusters, key=len)
+        purity = float(np.mean(cluster.labels == 0))
+        normals = cluster_normals(cluster, features)
+        return {"points": cluster.points.astype(np.float32), "colors": cluster.colors.astype(np.float32),
+                "normals": normals.astype(np.float32), "weights": cluster.weights.astype(np.float32),
+                "viewpoint": np.asarray(cluster.viewpoint, dtype=np.float32), "purity": purity}
+    finally:
+        pb.removeBody(body, physicsClientId=scene.client)
+
+
+def _chunk_path(out: Path, name: str, index: int) -> Path:
+    return out / "chunks" / f"{name}_{index:04d}.npz"
+
+
+def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig, out: str) -> str:
+    """Capture views [index*chunk, (index+1)*chunk) of object `name` into one file."""
+    path = _chunk_path(Path(out), name, index)
+    if not path.exists():
+        arrays = chunk_arrays(catalogue_path, name, obj_index, index, config)
+        atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
+    return str(path)
+
+
+def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) -> dict:
+    """The arrays of chunk `index` of object `name` (views [index*chunk,
+    (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
+    the task a worker runs. `catalogue_path` None is the built-in catalogue."""
+    exit_with_parent()
+    catalogue = load_catalogue(catalogue_path)   # once per chunk: its meshes and textures are read here once
+    spec = catalogue[name]
+    first = index * config.chunk
+    views = range(first, min(first + config.chunk, config.samples_per_object))
+    with chunk_scene(catalogue, config.mode) as scene:
+        shapes = object_shapes(scene.client, spec)
+        got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
+    kept = [(v, g) for v, g in zip(views, got) if g is not None]
+    arrays = {"views": np.array([v for v, _ in kept], dtype=np.int32),
+              "sizes": np.array([len(g["points"]) for _, g in kept], dtype=np.int32),
+              "purity": np.array([g["purity"] for _, g in kept], dtype=np.float32),
+              "viewpoints": np.array([g["viewpoint"] for _, g in kept], dtype=np.float32).reshape(-1, 3),
+              "missed": np.array([v for v, g in zip(views, got) if g is None], dtype=np.int32)}
+    for key in ("points", "colors", "normals", "weights"):
+        parts = [g[key] for _, g in kept]
+        arrays[key] = np.concatenate(parts) if parts else np.zeros((0, 3) if key != "weights" else 0, np.float32)
+    return arrays
+
+
+def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, workers: int = -1,
+            progress: bool = True, config: CaptureConfig | None = None, mode: str = "table",
+            overwrite: bool = False, backend=None) -> dict:
+    """Capture `samples_per_object` views of every catalogue object into `out`.
+
+    Resumes a killed capture (chunks already written are kept). A folder
+    holding a capture made with other settings is refused, or, with
+    `overwrite`, emptied first. The chunks run on `backend` (a
+    `scaleout.Backend`; default: `workers` joblib processes here) and are
+    written here as each comes back. Returns the manifest.
+    """
+    config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed, mode=mode)).validate()
+    if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
+        raise WorkbookError(f"expected a whole number >= 0, got {excerpt(config.seed)}", field="seed")
+    if isinstance(workers, bool) or not isinstance(workers, int) or not (workers == -1 or workers >= 1):
+        raise WorkbookError(f"expected a number of processes >= 1, or -1 for one per core, got {excerpt(workers)}",
+                            field="workers")
+    catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
+    backend = (backend or Backend(workers=workers)).validate()
+    out = check_out_dir(out, "out")
+    manifest_path = out / "capture.json"
+    identity = json.loads(json.dumps({"config": config.as_dict(), "catalogue": str(catalogue.path),
+                                      "catalogue_hash": catalogue_hash(catalogue), "objects": catalogue.names}))
+    stale = False
+    if manifest_path.exists() or manifest_path.is_symlink():
+        try:
+            old = read_manifest(manifest_path)
+        except WorkbookError as exc:
+            if not overwrite:
+                raise WorkbookError(f"{exc}; use another --out, delete it, or pass --overwrite") from None
+            stale = True
+        else:
+            stale = {k: old.get(k) for k in identity} != identity
+            if stale and not overwrite:
+                raise WorkbookError("this folder holds a capture with other settings; use another --out, "
+                                    "delete it, or pass --overwrite", file=manifest_path)
+    try:
+        (out / "chunks").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise WorkbookError(f"cannot create the capture folder ({exc.strerror})", file=out) from None
+    if stale:
+        for old_file in list((out / "chunks").glob("*.npz")) + list(out.glob("features-*.npz")):
+            old_file.unlink()
+    atomic_write_text(manifest_path, json.dumps({**identity, "complete": False}, indent=2))
+    n_chunks = -(-config.samples_per_object // config.chunk)
+    tasks = [(name, i, c) for i, name in enumerate(catalogue.names) for c in range(n_chunks)
+             if not _chunk_path(out, name, c).exists()]
+    t0 = time.perf_counter()
+    if tasks:
+        path = worker_path(catalogue.path)
+        with backend.session() as run:
+            for k, arrays in run(chunk_arrays, [(path, name, i, c, config) for name, i, c in tasks],
+                                 desc="capture", unit="chunk", progress=progress):
+                atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
+                             lambda tmp: np.savez_compressed(tmp, **arrays))
+    seconds = time.perf_counter() - t0
+    data = load_capture(out)
+    manifest = {**identity, "complete": True, "views": int(len(data["labels"])),
+                "missed": int(data["missed"]), "seconds_this_run": round(seconds, 2),
+                "chunks_this_run": len(tasks), "data_hash": data["hash"]}
+    atomic_write_text(manifest_path, json.dumps(manifest, indent=2))
+    return manifest
+
+
+def load_capture(out) -> dict:
+    """Every stored cluster of a capture folder: `clusters` (list of Clouds),
+    `labels` (K,) object indices, `names`, `missed` views, and `hash`.
+    Only files named as chunks are read: a hidden temporary file that a
+    write killed half-way left in chunks/ (`.name_0000.xyz.npz`) is not."""
+    out = checked_path(out, "capture folder")
+    manifest_path = out / "capture.json"
+    if not (manifest_path.exists() or manifest_path.is_symlink()):
+        raise WorkbookError("no capture here (capture.json is missing): run `python -m workbook capture` first",
+                            file=out)
+    manifest = read_manifest(manifest_path)
+    names = manifest["objects"]
+    clusters, labels, missed = [], [], 0
+    digest = hashlib.sha256()
+    for path in chunk_files(out, names):
+        name = path.stem.rsplit("_", 1)[0]
+        arrays = read_chunk(path)
+        digest.update(path.name.encode())
+        for key in ("views", "points", "colors", "normals", "weights"):   # all that training reads
+            digest.update(arrays[key].tobytes())
+        bounds = np.concatenate([[0], np.cumsum(arrays["sizes"])])
+        for k in range(len(arrays["sizes"])):
+            s = slice(bounds[k], bounds[k + 1])
+            clusters.append(Cloud(arrays["points"][s], arrays["colors"][s], weights=arrays["weights"][s],
+                                  viewpoint=arrays["viewpoints"][k], normals=arrays["normals"][s]))
+            labels.append(names.index(name))
+        missed += len(arrays["missed"])
+    return {"clusters": clusters, "labels": np.array(labels, dtype=np.int64), "names": names, "missed": missed,
+            "hash": digest.hexdigest()[:16], "manifest": manifest}
+
+
+def chunk_files(out: Path, names) -> list:
+    """The chunk files of capture folder `out` for objects `names`, sorted:
+    `chunks/<name>_<index>.npz` only (a temporary file, hidden, is left out)."""
+    files = (p for p in sorted((out / "chunks").glob("*.npz")) if _CHUNK_NAME.fullmatch(p.name))
+    return [p for p in files if p.stem.rsplit("_", 1)[0] in names]
+
+
+def read_manifest(path) -> dict:
+    """A capture's capture.json, checked: a JSON object with `objects` (a
+    list of different object names), `config` (with whole numbers `seed`
+    and `samples_per_object`), `catalogue` and `catalogue_hash` (strings)."""
+    path = Path(path)
+    manifest = read_json(path, "capture manifest", MAX_MANIFEST_BYTES)
+    if not isinstance(manifest, dict):
+        raise WorkbookError(f"expected a JSON object, got {excerpt(manifest)}", file=path)
+    objects = manifest.get("objects")
+    if (not isinstance(objects, list) or not 0 < len(objects) <= MAX_OBJECTS or not all(map(valid_name, objects))
+            or len(set(objects)) != len(objects)):
+        raise WorkbookError(f"expected a list of different object names, got {excerpt(objects)}", file=path,
+                            field="objects")
+    config = manifest.get("config")
+    if not isinstance(config, dict):
+        raise WorkbookError(f"expected a mapping, got {excerpt(config)}", file=path, field="config")
+    for key in ("seed", "samples_per_object"):
+        value = config.get(key)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise WorkbookError(f"expected a whole number >= 0, got {excerpt(value)}", file=path, field=f"config.{key}")
+    for key in ("catalogue", "catalogue_hash"):
+        if not isinstance(manifest.get(key), str):
+            raise WorkbookError(f"expected a string, got {excerpt(manifest.get(key))}", file=path, field=key)
+    return manifest
+
+
+def read_chunk(path) -> dict:
+    """The arrays of one capture chunk, checked: exactly CHUNK_ARRAYS (no
+    pickles), bounded once decompressed, of consistent lengths (`sizes`
+    adding up to the points), finite, and of the expected widths."""
+    path, _ = regular_file(path, "capture chunk", MAX_CHUNK_BYTES)
+    hint = "; delete it and capture again"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+            if sum(m.file_size for m in members) > MAX_CHUNK_UNPACKED:
+                raise WorkbookError(f"unpacks to more than {MAX_CHUNK_UNPACKED} bytes{hint}", file=path)
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in CHUNK_ARRAYS if k not in z.files]
+            if missing:
+                raise WorkbookError(f"an unreadable capture chunk: no array {missing[0]!r}{hint}", file=path)
+            arrays = {k: z[k] for k in CHUNK_ARRAYS}
+    except WorkbookError:
+        raise
+    except Exception as exc:  # zipfile and numpy raise many kinds on a corrupted file
+        raise WorkbookError(f"an unreadable capture chunk ({type(exc).__name__}){hint}", file=path) from None
+    for key, ndim in CHUNK_ARRAYS.items():
+        a = arrays[key]
+        if a.ndim != ndim or a.dtype.kind not in "iuf" or (ndim == 2 and a.shape[1] != 3):
+            raise WorkbookError(f"{key}: expected a {'(N, 3)' if ndim == 2 else '1-D'} numeric array, got "
+                                f"{a.dtype} {a.shape}{hint}", file=path)
+        if a.dtype.kind == "f" and not np.isfinite(a).all():
+            raise WorkbookError(f"{key}: holds NaN or infinite values{hint}", file=path)
+    sizes, n = arrays["sizes"], len(arrays["points"])
+    if sizes.dtype.kind not in "iu" or (sizes < 0).any() or int(sizes.sum()) != n:
+        raise WorkbookError(f"sizes: expected counts >= 0 adding up to the {n} points{hint}", file=path)
+    if any(len(arrays[k]) != n for k in ("colors", "normals", "weights")):
+        raise WorkbookError(f"points, colors, normals and weights: expected {n} rows each{hint}", file=path)
+    if any(len(arrays[k]) != len(sizes) for k in ("views", "purity", "viewpoints")):
+        raise WorkbookError(f"views, purity and viewpoints: expected one per stored view ({len(sizes)}){hint}",
+                            file=path)
+    return arrays

@@ -1,0 +1,372 @@
+"""Motion planning for the PR2: a collision map from the perceived cloud,
+collision checks of arm configurations, and RRT-Connect in joint space.
+
+The planner keeps its own PyBullet client (DIRECT) holding a copy of the
+robot, the known furniture (tables and drop boxes, from the world file) and
+the **collision map**: voxels occupied by the perceived cloud (table and
+objects), the object being picked left out. Configurations are checked by
+setting the copy's joints and asking PyBullet for the closest points within
+a safety margin; the simulation itself is never touched.
+
+    planner = Planner(world)
+    planner.set_map({"table": table_points, "soap": soap_points})
+    path = planner.plan("left", q_start, q_goal, ignore=("soap",))   # list of (7,) or None
+
+Every search is bounded by counts (RRT-Connect samples, shortcut tries), never
+by the wall clock, so the same seed plans the same path on any machine.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from ..learning import UNKNOWN
+from ..recognition import JOINED, find_fragments
+from ..sim import Robot, drop_box_body, table_body
+from ..world import ARMS
+from ..geometry import make_transform
+
+VOXEL = 0.02            # collision map voxel edge, metres
+FINE_VOXEL = 0.01       # the voxel edge of the target's close neighbours, metres (see perception_map)
+NEAR_TARGET = 0.05      # metres: a cluster this close to the target is a close neighbour
+COMPOUND_LIMIT = 16     # boxes per PyBullet compound shape (it keeps no more)
+MARGIN = 0.015          # clearance demanded from obstacles, metres
+CHECK_STEP = 0.02       # largest joint change between checked configurations on a path, rad (about 2 cm at the fingers)
+RRT_ITERATIONS = 2000   # default bound of one RRT-Connect search: random samples drawn
+SHORTCUT_TRIES = 30     # random shortcuts tried on a path RRT-Connect found
+SLOW_SEARCH = 5.0       # seconds after which a search is logged as slow (logged only: it never changes a result)
+log = logging.getLogger(__name__)
+# The shoulder links turn in place inside the torso: they are not checked against the robot's body.
+_SHOULDER_LINKS = ("shoulder_pan", "shoulder_lift")
+_BODY_LINKS = ("base_link", "torso_column", "torso_lift_link", "head_tilt_link")
+
+
+def voxelize(points: np.ndarray, size: float = VOXEL, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """(M, 3) centres of the voxels of edge `size` (m) that hold at least one of
+    the (N, 3) `points` (metres, world frame), on a grid with a corner at `origin`."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return np.zeros((0, 3))
+    origin = np.asarray(origin, float)
+    keys = np.unique(np.floor((points - origin) / size).astype(np.int64), axis=0)
+    return origin + (keys + 0.5) * size
+
+
+def voxel_runs(centres: np.ndarray, size: float = VOXEL):
+    """Merge voxels that follow each other along x into boxes: returns the
+    boxes' (K, 3) centres and (K, 3) half extents (metres). Vectorised:
+    sort by (z, y, x) and cut wherever the next voxel is not the x-neighbour."""
+    centres = np.asarray(centres, float).reshape(-1, 3)
+    if len(centres) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    origin = centres[0] - size / 2
+    keys = np.round((centres - origin) / size - 0.5).astype(np.int64)
+    keys = keys[np.lexsort((keys[:, 0], keys[:, 1], keys[:, 2]))]
+    new_run = np.ones(len(keys), dtype=bool)
+    new_run[1:] = ~((keys[1:, 1] == keys[:-1, 1]) & (keys[1:, 2] == keys[:-1, 2]) & (keys[1:, 0] == keys[:-1, 0] + 1))
+    starts = np.flatnonzero(new_run)
+    ends = np.r_[starts[1:], len(keys)] - 1
+    lo, hi = origin + keys[starts] * size, origin + (keys[ends] + 1) * size
+    return (lo + hi) / 2, (hi - lo) / 2
+
+
+def perception_map(result, voxel: float = VOXEL, target: int | None = None, fine: float = FINE_VOXEL,
+                   near: float = NEAR_TARGET):
+    """The collision map's input from a perception.PerceptionResult: ({'table':
+    its RANSAC inliers laid on the fitted plane, 'cluster:k': each cluster's
+    points}, {'table': a grid corner on the plane}, {'cluster:k': a voxel edge
+    of its own}) for `Planner.set_map`, so the table's voxels fill the layer
+    just under its surface. With a `target` cluster (the one being picked),
+    every cluster that comes within `near` m of it gets voxels of edge `fine`
+    (m), so that a neighbour a centimetre away does not fill the gap the
+    fingers go into; the others keep `voxel`. Points (N, 3) metres, world
+    frame; `voxel` the map's voxel edge (m)."""
+    clouds, origins, sizes = {}, {}, {}
+    if result.table is not None and len(result.table.points):
+        pts = result.table.points.copy()
+        a, b, c, d = result.plane
+        surface = -(a * pts[:, 0] + b * pts[:, 1] + d) / c       # the plane's height under each point
+        pts[:, 2] = surface - voxel / 2
+        clouds["table"] = pts
+        origins["table"] = (0.0, 0.0, float(np.median(surface)) - voxel)
+    tree = cKDTree(result.clusters[target].points) if target is not None else None
+    for k, cluster in enumerate(result.clusters):
+        clouds[f"cluster:{k}"] = cluster.points
+        if tree is not None and k != target and np.isfinite(tree.query(cluster.points, distance_upper_bound=near)[0]).any():
+            sizes[f"cluster:{k}"] = fine
+    return clouds, origins, sizes
+
+
+def target_pieces(clusters, target: int, label) -> tuple:
+    """(the object's cluster, the fragments joined to it: cluster indices)
+    for cluster `target` of `clusters`, as recognition joins them (see
+    `workbook.recognition`): a small cluster beside a larger one is a piece of
+    that object when it has its label or is unknown; a piece with another
+    object's label is not joined and stays an obstacle (matter the hand must
+    not touch). When `target` is itself a piece, its object is the target.
+    Which clusters are pieces depends on their sizes and gaps alone, so
+    `label` (clusters -> labels) is called only when the target has some."""
+    root, fate = find_fragments(clusters, [UNKNOWN] * len(clusters), UNKNOWN)
+    target = int(root[target])
+    if not any(root[k] == target and fate[k] is not None for k in range(len(clusters))):
+        return target, ()
+    root, fate = find_fragments(clusters, label(clusters), UNKNOWN)
+    return target, tuple(k for k in range(len(clusters)) if k != target and root[k] == target and fate[k] == JOINED)
+
+
+@dataclass
+class Held:
+    """An object in the hand, for collision checks: a box of `size` (3,) m at
+    `tool_from_object` (4, 4) from the tool frame."""
+
+    size: tuple
+    tool_from_object: np.ndarray
+
+
+class Planner:
+    """Collision checking and planning for one world (see the module docstring)."""
+
+    def __init__(self, world, *, base_yaw: float = 0.0, voxel: float = VOXEL, margin: float = MARGIN,
+                 seed: int = 0):
+        self.client = pb.connect(pb.DIRECT)
+        self.voxel, self.margin = voxel, margin
+        self.rng = np.random.default_rng(seed)
+        self.robot = Robot.load(self.client, base_yaw=base_yaw, torso=world.robot.torso_lift)
+        self.furniture = {f"table:{name}": table_body(self.client, t) for name, t in world.tables.items()}
+        self.furniture.update({f"box:{b.name}": drop_box_body(self.client, b) for b in world.boxes})
+        self.map_bodies: dict = {}      # name -> list of body ids
+        self.map_voxels: dict = {}      # name -> (M, 3) voxel centres, metres
+        self._aabbs: dict = {}          # static body id -> (lo (3,), hi (3,)), found on first use
+        self.arm_pairs = {side: self._arm_links(side) for side in ARMS}   # side -> (arm links, self-collision pairs)
+        self.held: Held | None = None
+        self._held_body = None
+        self.checks = 0
+        self.searches: list = []        # one (samples drawn, found) per RRT-Connect search, in order
+
+    def close(self):
+        if pb.isConnected(self.client):
+            pb.disconnect(self.client)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- the collision map ----------------------------------------------------------------------
+    def set_map(self, clouds: dict, origins: dict | None = None, sizes: dict | None = None):
+        """Replace the collision map: `clouds` maps a name (an object, or
+        'table') to its (N, 3) points (metres, world frame); `origins` may
+        give a name its own grid corner (3,) (the table's, so that its voxels
+        end at its surface, not up to a voxel above it), `sizes` a voxel edge
+        (m) of its own (default the planner's `voxel`). Each becomes
+        static bodies of occupied voxels, merged into boxes along x (see
+        `voxel_runs`) and packed 16 to a body, the most a PyBullet compound
+        shape holds (`createCollisionShapeArray` silently keeps only 16)."""
+        for bodies in self.map_bodies.values():
+            for body in bodies:
+                pb.removeBody(body, physicsClientId=self.client)
+                self._aabbs.pop(body, None)
+        self.map_bodies, self.map_voxels = {}, {}
+        for name, points in clouds.items():
+            size = (sizes or {}).get(name, self.voxel)
+            centres = voxelize(points, size, (origins or {}).get(name, (0.0, 0.0, 0.0)))
+            self.map_voxels[name] = centres
+            boxes_c, boxes_h = voxel_runs(centres, size)
+            bodies = []
+            for i in range(0, len(boxes_c), COMPOUND_LIMIT):
+                c, h = boxes_c[i:i + COMPOUND_LIMIT], boxes_h[i:i + COMPOUND_LIMIT]
+                col = pb.createCollisionShapeArray([pb.GEOM_BOX] * len(c), halfExtents=h.tolist(),
+                                                   collisionFramePositions=c.tolist(), physicsClientId=self.client)
+                bodies.append(pb.createMultiBody(0, col, physicsClientId=self.client))
+            self.map_bodies[name] = bodies
+
+    def hold(self, held: Held | None):
+        """Carry `held` in the hand for the checks that follow (None: nothing)."""
+        if self._held_body is not None:
+            pb.removeBody(self._held_body, physicsClientId=self.client)
+            self._held_body = None
+        self.held = held
+        if held is not None:
+            col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in held.size],
+                                          physicsClientId=self.client)
+            self._held_body = pb.createMultiBody(0, col, physicsClientId=self.client)
+
+    def sync(self, robot):
+        """Copy the base turn, torso, both arms and the fingers of the simulated `robot`."""
+        self.robot.reset(base_yaw=robot.base_yaw(), torso=robot.torso(),
+                         arms={side: robot.arm_configuration(side) for side in ARMS})
+        for side in ARMS:
+            self.robot.set_fingers(side, robot.gripper_opening(side))
+
+    # -- checks ---------------------------------------------------------------------------------
+    def _arm_links(self, side):
+        """(the links of arm `side`, the (arm link, body link) pairs checked for self-collision)."""
+        r = self.robot
+        arm = r.arm_links(side)
+        free = [r.links[f"{side}_{name}_link"] for name in _SHOULDER_LINKS]
+        other = "right" if side == "left" else "left"
+        # the moving arm against the robot's body and against the whole other arm (which waits where it is)
+        body = [r.links[name] for name in _BODY_LINKS] + r.arm_links(other)
+        return arm, [(a, b) for a in arm if a not in free for b in body]
+
+    def collisions(self, side: str, q, ignore=(), margin: float | None = None) -> list:
+        """Names of what the robot (and the held object) would touch, within
+        `margin` (m; default the planner's), with arm `side` at `q` (7,) rad:
+        furniture, map entries, 'self'. `ignore` lists map or furniture names
+        to leave out."""
+        margin = self.margin if margin is None else margin
+        r = self.robot
+        r.set_arm(side, q)
+        self.checks += 1
+        arm, self_pairs = self.arm_pairs[side]
+        obstacles = [(name, body) for name, body in self.furniture.items()]
+        obstacles += [(name, body) for name, bodies in self.map_bodies.items() for body in bodies]
+        hits = []
+        if self._held_body is not None:
+            p, quat = r.tool_pose(side)
+            T = make_transform(np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3), p) @ self.held.tool_from_object
+            pb.resetBasePositionAndOrientation(self._held_body, T[:3, 3].tolist(),
+                                               Rotation.from_matrix(T[:3, :3]).as_quat().tolist(),
+                                               physicsClientId=self.client)
+        arm_set = set(arm)
+        # broad phase: only obstacles whose bounding box comes within the margin of the arm's (and the held object's)
+        boxes = [pb.getAABB(r.body, link, physicsClientId=self.client) for link in arm]
+        if self._held_body is not None:
+            boxes.append(pb.getAABB(self._held_body, physicsClientId=self.client))
+        lo = np.min([b[0] for b in boxes], axis=0) - margin
+        hi = np.max([b[1] for b in boxes], axis=0) + margin
+        for name, body in obstacles:
+            if name in ignore or name in hits:
+                continue
+            b_lo, b_hi = self._aabb(body)
+            if np.any(b_lo > hi) or np.any(b_hi < lo):
+                continue
+            hit = any(c[3] in arm_set for c in pb.getClosestPoints(r.body, body, margin,
+                                                                   physicsClientId=self.client))
+            if not hit and self._held_body is not None:
+                hit = bool(pb.getClosestPoints(self._held_body, body, margin / 2, physicsClientId=self.client))
+            if hit:
+                hits.append(name)
+        if self._held_body is not None:
+            # the object in the hand against the robot itself, but for the hand holding it
+            hand = set(self._hand_links(side))
+            if any(c[4] not in hand for c in pb.getClosestPoints(self._held_body, r.body, margin / 2,
+                                                                 physicsClientId=self.client)):
+                hits.append("self")
+        if "self" not in hits and any(pb.getClosestPoints(r.body, r.body, 0.0, linkIndexA=a, linkIndexB=b,
+                                                          physicsClientId=self.client) for a, b in self_pairs):
+            hits.append("self")
+        return hits
+
+    def _hand_links(self, side):
+        r = self.robot
+        return [r.links[f"{side}_{name}_link"] for name in ("wrist_flex", "wrist_roll", "gripper", "left_finger",
+                                                             "right_finger", "tool")]
+
+    def _aabb(self, body):
+        """(lo (3,), hi (3,)) of a static body, cached."""
+        if body not in self._aabbs:
+            lo, hi = pb.getAABB(body, physicsClientId=self.client)
+            self._aabbs[body] = (np.array(lo), np.array(hi))
+        return self._aabbs[body]
+
+    def free(self, side: str, q, ignore=(), margin: float | None = None) -> bool:
+        return not self.collisions(side, q, ignore, margin)
+
+    def segment_free(self, side: str, a, b, ignore=(), margin: float | None = None) -> bool:
+        """True if every configuration on the straight joint path from `a` to
+        `b`, checked every CHECK_STEP rad, is collision-free."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / CHECK_STEP)))
+        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+            if not self.free(side, a + s * (b - a), ignore, margin):
+                return False
+        return True
+
+    # -- planning -------------------------------------------------------------------------------
+    def plan(self, side: str, start, goal, *, ignore=(), max_iterations: int = RRT_ITERATIONS,
+             margin: float | None = None) -> list | None:
+        """Waypoints [(7,), ...] from `start` to `goal` avoiding collisions
+        (within `margin`, default the planner's), or None. The straight joint
+        path if it is free; otherwise RRT-Connect in joint space, bounded by
+        `max_iterations` random samples (each grows one tree a step and the
+        other towards it), its path shortened by SHORTCUT_TRIES random
+        shortcuts. Counts, not time, bound it: the planner's seeded `rng`
+        gives the same path on any machine. `start` itself is not checked
+        (the robot is where it is); a colliding goal fails at once."""
+        start, goal = np.asarray(start, float), np.asarray(goal, float)
+        if not self.free(side, goal, ignore, margin):
+            return None
+        if self.segment_free(side, start, goal, ignore, margin):
+            return [start, goal]
+        t0 = time.perf_counter()     # for the log only
+        path, samples = self._rrt_connect(side, start, goal, ignore, max_iterations, margin)
+        self.searches.append((samples, path is not None))
+        seconds = time.perf_counter() - t0
+        if seconds > SLOW_SEARCH:
+            log.info("slow RRT-Connect search: %d samples in %.1f s (%s)", samples, seconds,
+                     "found" if path is not None else "no path")
+        return None if path is None else self._shortcut(side, path, ignore, margin)
+
+    def _rrt_connect(self, side, start, goal, ignore, max_iterations, margin=None):
+        """(path, samples drawn): a list of (7,) from `start` to `goal`, or None
+        after `max_iterations` samples."""
+        lo, hi = self.robot.lower[side], self.robot.upper[side]
+        step = 0.25
+        trees = [([start], [-1]), ([goal], [-1])]
+
+        def extend(tree, target):
+            nodes, parents = tree
+            i = int(np.abs(np.asarray(nodes) - target).max(axis=1).argmin())   # nearest, in the max norm
+            near = nodes[i]
+            d = target - near
+            dist = np.max(np.abs(d))
+            new = target if dist <= step else near + d * (step / dist)
+            if not self.segment_free(side, near, new, ignore, margin):
+                return None
+            nodes.append(new)
+            parents.append(i)
+            return len(nodes) - 1
+
+        def trace(tree, i):
+            nodes, parents = tree
+            out = []
+            while i != -1:
+                out.append(nodes[i])
+                i = parents[i]
+            return out
+
+        for it in range(max_iterations):
+            sample = self.rng.uniform(lo, hi)
+            a, b = trees[it % 2], trees[(it + 1) % 2]
+            ia = extend(a, sample)
+            if ia is None:
+                continue
+            # connect: grow the other tree towards the new node until it arrives or is blocked
+            target = a[0][ia]
+            while True:
+                ib = extend(b, target)
+                if ib is None:
+                    break
+                if np.max(np.abs(b[0][ib] - target)) < 1e-9:
+                    pa, pb_ = trace(a, ia), trace(b, ib)
+                    path = pa[::-1] + pb_[1:]
+                    return (path if it % 2 == 0 else path[::-1]), it + 1
+        return None, max_iterations
+
+    def _shortcut(self, side, path, ignore, margin=None, tries: int = SHORTCUT_TRIES):
+        path = list(path)
+        for _ in range(tries):
+            if len(path) <= 2:
+                break
+            i, j = sorted(self.rng.choice(len(path), size=2, replace=False))
+            if j - i > 1 and self.segment_free(side, path[i], path[j], ignore, margin):
+                path = path[:i + 1] + path[j:]
+        return path

@@ -1,0 +1,363 @@
+"""The perception pipeline: a raw cloud in, one cluster per object out.
+
+    result = perceive(cloud)                        # default PerceptionParams()
+    result = perceive(cloud, params, GridNormals(features))   # with the features' normals
+    result.clusters, result.centroids, result.stages
+
+`perceive` runs the stages as notebooks 02-04 teach them, one line each
+(stages.py): the pass-through, RANSAC's table taken away, then, on the
+objects' points only, the statistical outlier filter, clustering and the
+voxel grid, which keeps the clusters apart. The outlier filter and the
+clustering take each point's neighbours from the image grid
+(`outlier_method="grid"`, see organised.py), which a cloud straight from
+the camera gives for free; the clustering (`cluster_method="segment"`) is
+the edge-aware comparator of comparator.py, which joins two neighbours
+only if distance, surface and colour agree, so that objects 5 mm apart
+stay apart ('grid' is plain Euclidean clustering on the grid). What they
+find is passed from stage to stage in one `Neighbourhood`
+(neighbourhood.py). A cloud that is not organised (a file, a voxel grid's)
+gets the k-d tree versions (Open3D's outlier filter; the comparator with
+each point's nearest points, or Euclidean clustering, after the voxel grid,
+as PCL does it); a fused map of several views, with no viewpoint, gets
+Euclidean clustering.
+The features' normals are the features' own stage (features.GridNormals),
+run after the voxel grid when one is given. The write-ups' order, kept to be
+timed against, runs the same stages in another order (writeup_order.py).
+Each stage's output size and milliseconds are recorded in `result.stages`.
+"""
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..geometry import BACKGROUND, Cloud
+from ._clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes
+from ._comparator import Comparator, kdtree_segments
+from ..base import WorkbookError
+from ._neighbourhood import Neighbourhood, NormalsStage
+from ._plane import PlaneResult
+from ._stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
+
+CLUSTER_METHODS = ("segment", "grid", "euclidean", "dbscan")
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Every parameter of the pipeline, with its unit.
+
+    pass_x, pass_y, pass_z: (low, high) metres, world frame: the box kept by
+        the pass-through (the table top and what stands on it; y cuts the
+        drop boxes away, z the table's legs and the floor).
+    leaf: voxel grid cube side, metres.
+    outlier_method: where the statistical filter finds a point's neighbours:
+        'grid', the 4 pixels beside it, or 'kdtree', its `outlier_k` nearest
+        points (Open3D). The grid needs an organised cloud (a camera's,
+        before the voxel grid); on any other (a fused map, a file) 'grid'
+        uses the k-d tree.
+    outlier_k: neighbours the k-d tree filter looks at (count).
+    outlier_std: how many standard deviations above the mean neighbour
+        distance a point may be before it is dropped (unitless).
+    ransac_distance: metres a point may be from the table plane and still be
+        table. ransac_iterations: RANSAC samples (count).
+    cluster_method: 'segment' (the default: the edge-aware comparator of
+        comparator.py, two neighbours joined only if distance, surface and
+        colour agree; on the image grid before the voxel grid, on any other
+        cloud with a k-d tree after it), 'grid' (Euclidean clustering with neighbours from the
+        image grid, on the raw points just before the voxel grid, which then
+        keeps the clusters apart; on a cloud that is not organised there, it
+        is 'euclidean'), 'euclidean' (neighbours from a k-d tree, after the
+        voxel grid, as PCL does it) or 'dbscan'.
+    cluster_tolerance: metres between neighbours in one cluster (grid and
+        Euclidean).
+    cluster_min_size, cluster_max_size: points a cluster may hold after the
+        voxel grid (count; they depend on `leaf`).
+    dbscan_eps: metres; dbscan_min_points: count.
+    segment_gap: metres two neighbouring pixels may be apart in one segment
+        (or 1.5 times the pairs beside them on their image line).
+    segment_step: metres one point may stand in front of its neighbour's
+        tangent plane (cuts occlusion steps and creases, not convex edges).
+    segment_colour: CIE Lab Delta E (unitless; about 2.3 is just noticeable)
+        above which a change of colour cuts where the geometry hints at an edge.
+    segment_min_points: raw points (count); a smaller segment joins the one it touches.
+    segment_seam_pairs: joined pairs (count) across a colour edge that keep
+        two regions one segment (fewer: the line where two objects touch;
+        0: no such test; comparator.Comparator.seams; organised clouds only).
+    seed: RANSAC's random seed.
+    """
+
+    pass_x: tuple = (0.3, 1.0)
+    pass_y: tuple = (-0.5, 0.5)
+    pass_z: tuple = (0.6, 1.1)
+    leaf: float = 0.0075
+    outlier_method: str = "grid"
+    outlier_k: int = 8
+    outlier_std: float = 1.0
+    ransac_distance: float = 0.01
+    ransac_iterations: int = 50
+    cluster_method: str = "segment"
+    cluster_tolerance: float = 0.0125
+    cluster_min_size: int = 15
+    cluster_max_size: int = 5000
+    dbscan_eps: float = 0.0125
+    dbscan_min_points: int = 5
+    segment_gap: float = Comparator.gap              # the comparator's own defaults, one place for them
+    segment_step: float = Comparator.step
+    segment_colour: float = Comparator.colour
+    segment_min_points: int = Comparator.min_points
+    segment_seam_pairs: int = Comparator.seam_pairs
+    seed: int = 0
+
+    def validate(self) -> "PerceptionParams":
+        """These parameters, if every one is in range; else WorkbookError naming the field."""
+        for name in ("pass_x", "pass_y", "pass_z"):
+            low, high = getattr(self, name)
+            if not low <= high:
+                raise WorkbookError(f"expected (low, high) with low <= high, got {getattr(self, name)}", field=name)
+        for name in ("leaf", "outlier_std", "ransac_distance", "cluster_tolerance", "dbscan_eps", "segment_gap",
+                     "segment_step", "segment_colour"):
+            if not getattr(self, name) > 0:
+                raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=name)
+        for name in ("outlier_k", "ransac_iterations", "cluster_min_size", "cluster_max_size", "dbscan_min_points",
+                     "segment_min_points"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, np.integer)) and value >= 1):
+                raise WorkbookError(f"expected a whole number >= 1, got {value}", field=name)
+        if not (isinstance(self.segment_seam_pairs, (int, np.integer)) and self.segment_seam_pairs >= 0):
+            raise WorkbookError(f"expected a whole number >= 0, got {self.segment_seam_pairs}",
+                                field="segment_seam_pairs")
+        if self.cluster_min_size > self.cluster_max_size:
+            raise WorkbookError(f"the minimum cluster size ({self.cluster_min_size}) is above the maximum "
+                                f"({self.cluster_max_size})", field="cluster_min_size")
+        if self.outlier_method not in OUTLIER_METHODS:
+            raise WorkbookError(f"expected grid or kdtree, got {self.outlier_method!r}", field="outlier_method")
+        if self.cluster_method not in CLUSTER_METHODS:
+            raise WorkbookError(f"expected one of {', '.join(CLUSTER_METHODS)}, got {self.cluster_method!r}",
+                                field="cluster_method")
+        return self
+
+    def with_(self, **changes) -> "PerceptionParams":
+        """A validated copy with `changes` (field name -> value)."""
+        return replace(self, **changes).validate()
+
+    @property
+    def comparator(self) -> Comparator:
+        """The segmentation's comparator.Comparator with these thresholds."""
+        return Comparator(self.cluster_tolerance, self.segment_gap, self.segment_step, self.segment_colour,
+                          self.segment_min_points, self.segment_seam_pairs)
+
+    @property
+    def box(self) -> tuple:
+        """((x0, x1), (y0, y1), (z0, z1)) metres, world frame: the pass-through's box."""
+        return (self.pass_x, self.pass_y, self.pass_z)
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage's record: its `name`, the `points` it left (count) and its
+    milliseconds (logged only; nothing depends on them)."""
+
+    name: str
+    points: int
+    ms: float
+
+
+@dataclass(frozen=True, eq=False)
+class PerceptionResult:
+    """What recognition works on, from `perceive` (one table) or
+    `survey.perceive_tables` (a fused map, table by table). Metres, world frame.
+
+    clusters: K Clouds, one per object found (perceive: largest first;
+        perceive_tables: table by table).
+    centroids: (K, 3) each cluster's weighted mean point.
+    tables: K names of the table each cluster stands on (perceive_tables),
+        or K times None (perceive).
+    found_plane: segmentation.PlaneResult, RANSAC's table (None without
+        RANSAC, and for perceive_tables: see per_table).
+    objects: the cloud after every stage but clustering (N points; None for
+        perceive_tables), and labels (N,) its cluster of each point (-1: none).
+    stages: each stage's Stage record, in the order they ran.
+    params: the PerceptionParams used (perceive_tables: as given, before
+        each table's pass-through box).
+    per_table: table name -> that table's PerceptionResult (perceive_tables; else empty).
+    """
+
+    clusters: list
+    centroids: np.ndarray
+    tables: list
+    found_plane: PlaneResult | None = None
+    objects: Cloud | None = None
+    labels: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    stages: list = field(default_factory=list)
+    params: PerceptionParams | None = None
+    per_table: dict = field(default_factory=dict)
+
+    @property
+    def table(self) -> Cloud | None:
+        """RANSAC's inliers: the table's points (None without RANSAC)."""
+        return self.found_plane.inliers if self.found_plane is not None else None
+
+    @property
+    def plane(self) -> np.ndarray | None:
+        """(4,) the table plane (a, b, c, d), unit normal up (None without RANSAC)."""
+        return self.found_plane.model if self.found_plane is not None else None
+
+    @property
+    def total_ms(self) -> float:
+        """Milliseconds of every stage (and of every table's, for perceive_tables)."""
+        return float(sum(s.ms for s in self.stages) + sum(r.total_ms for r in self.per_table.values()))
+
+    def stage_table(self) -> list:
+        """The stages as rows {'stage', 'points', 'ms'} (for a report)."""
+        return [{"stage": s.name, "points": s.points, "ms": round(s.ms, 2)} for s in self.stages]
+
+
+class StageLog:
+    """The stages' records as they run: `log(name, work)` records the stage
+    that just returned `work` (its `count()` of points, and the time since
+    the last record); `log.hold(name, work)` keeps the time of a stage that
+    is recorded later (grid clustering, begun before the voxel grid). Every
+    moment between two records goes to one stage."""
+
+    def __init__(self):
+        self.stages = []
+        self._held = {}
+        self._last = time.perf_counter()
+
+    def _lap(self) -> float:
+        now = time.perf_counter()
+        ms, self._last = 1000 * (now - self._last), now
+        return ms
+
+    def __call__(self, name: str, work: Neighbourhood) -> Neighbourhood:
+        self.stages.append(Stage(name, work.count(), self._held.pop(name, 0.0) + self._lap()))
+        return work
+
+    def hold(self, name: str, work: Neighbourhood) -> Neighbourhood:
+        self._held[name] = self._held.get(name, 0.0) + self._lap()
+        return work
+
+
+def cluster_labels(points: np.ndarray, p: PerceptionParams) -> np.ndarray:
+    """(N,) cluster of each of (N, 3) points with the k-d tree method and
+    sizes of `p` ('grid', which needs the image, is 'euclidean' here;
+    'segment' is the comparator's k-d tree version, which needs the Cloud:
+    see cloud_labels)."""
+    if p.cluster_method in ("grid", "euclidean", "segment"):
+        return euclidean_clusters(points, p.cluster_tolerance, p.cluster_min_size, p.cluster_max_size)
+    return dbscan_clusters(points, p.dbscan_eps, p.dbscan_min_points, p.cluster_min_size, p.cluster_max_size)
+
+
+def cloud_labels(cloud: Cloud, p: PerceptionParams) -> np.ndarray:
+    """(N,) cluster of each point of a `cloud` off the image grid with the
+    k-d tree method and sizes of `p`: 'segment' is the comparator with
+    each point's nearest points as its neighbours
+    (comparator.kdtree_segments), the others as cluster_labels. A cloud
+    with no viewpoint (survey's fused map of several views) gets
+    'euclidean': on the challenge world's map the comparator cut the duck
+    (a distractor) at its beak, where colour and a concave crease meet, and
+    survey's tables keep their objects well apart."""
+    if p.cluster_method != "segment" or cloud.viewpoint is None:
+        return cluster_labels(cloud.points, p)
+    return filter_sizes(kdtree_segments(cloud, p.comparator), p.cluster_min_size, p.cluster_max_size)
+
+
+def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
+    """The K sub-clouds of `cloud` with labels 0..k-1 (in each, the points in
+    their order): one sort and one copy for all of them."""
+    if k == 0:
+        return []
+    clustered = np.flatnonzero(labels >= 0)
+    order = clustered[np.argsort(labels[clustered], kind="stable")]
+    together = cloud.select(order)
+    bounds = np.cumsum(np.bincount(labels[clustered], minlength=k))[:-1]
+    return [together.select(slice(a, b)) for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(order)])]
+
+
+def clusters_of(work: Neighbourhood, p: PerceptionParams, log: StageLog) -> PerceptionResult:
+    """The last stage, clustering finished after the voxel grid, where the
+    sizes are counted: grid clustering's components (join_neighbours) kept
+    if `p` allows their size, else the k-d tree methods on the points in
+    play; each cluster's cloud and centroid. Recorded as stage 'cluster'
+    (with the time grid clustering took before the voxel grid); warns when
+    nothing is found."""
+    objects = work.cloud
+    if work.components is not None:
+        labels = filter_sizes(work.components, p.cluster_min_size, p.cluster_max_size)
+    else:
+        labels = cloud_labels(objects, p)
+    k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
+    clusters = split_clusters(objects, labels, k)
+    cents = centroids(objects.points, labels, objects.weights)
+    log("cluster", work.but(labels=labels))
+    if k == 0:
+        warnings.warn("nothing found on the table: no clusters", stacklevel=3)
+    return PerceptionResult(clusters, cents, [None] * k, work.table, objects, labels, log.stages, p)
+
+
+def perceive(cloud: Cloud, params: PerceptionParams | None = None,
+             normals: NormalsStage | None = None) -> PerceptionResult:
+    """Run the pipeline on a world-frame `cloud`, stage by stage as notebooks
+    02-04 teach it (stages.py; what the stages pass on: neighbourhood.py).
+
+    `normals`: the features' normals stage (features.GridNormals(config)),
+    run after the voxel grid if it applies (an organised cloud there, with
+    a viewpoint); None: the clusters carry no normals (the features then
+    estimate Open3D's).
+
+    Raises WorkbookError for an empty or all-NaN cloud, bad parameters, or a
+    cloud with no plane; warns and returns no clusters when nothing stands on
+    the table.
+    """
+    p = (params or PerceptionParams()).validate()
+    log = StageLog()
+    work = log("input", start(cloud, p.box))
+    work = log("pass_through", crop_box(work, p.box))
+    work = log("ransac", remove_table(work, p.ransac_distance, p.ransac_iterations, p.seed))
+    work = log("outlier", drop_outliers(work, p.outlier_method, p.outlier_k, p.outlier_std))
+    work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
+    work = log("voxel", downsample(work, p.leaf))
+    if normals is not None and normals.applies(work):
+        work = log("normals", normals(work))
+    return clusters_of(work, p, log)
+
+
+@dataclass
+class ClusterMatch:
+    """How a cluster compares with the ground truth."""
+
+    index: int
+    points: int
+    centroid: np.ndarray
+    object: str | None
+    purity: float
+    table_fraction: float
+    centroid_error: float | None
+
+
+def majority_label(cluster: Cloud) -> int | None:
+    """The ground-truth label most of a cluster's points carry (None if all
+    are furniture or noise). Grading only."""
+    objects = cluster.labels[cluster.labels >= 0]
+    return int(np.bincount(objects).argmax()) if len(objects) else None
+
+
+def match_clusters(result: PerceptionResult, cloud: Cloud) -> list:
+    """For each cluster: the ground-truth object most of its points belong
+    to, that purity, its share of table (background) points, and the distance
+    from its centroid to the centroid of that object's visible points in the
+    raw `cloud` (metres). Grading only: uses the labels the pipeline ignores."""
+    out = []
+    for i, c in enumerate(result.clusters):
+        best = majority_label(c)
+        if best is not None:
+            name = cloud.names[best]
+            purity = float(np.mean(c.labels == best))
+            error = float(np.linalg.norm(result.centroids[i] - cloud.centre_of(name)))
+        else:
+            name, purity, error = None, 0.0, None
+        out.append(ClusterMatch(i, len(c), result.centroids[i], name, purity,
+                                float(np.mean(c.labels == BACKGROUND)), error))
+    return out
