@@ -54,8 +54,8 @@ def test_an_installed_layout_finds_its_data_inside_the_package(tmp_path):
     shutil.copytree(ROOT / "models", site / "workbook" / "models")
     empty = tmp_path / "empty"
     empty.mkdir()
-    code = ("import workbook; from workbook.world import DEFAULT_CATALOGUE, load_catalogue; "
-            "from workbook.learning import DEFAULT_MODEL, load_model; from workbook.world import load_world; "
+    code = ("import workbook; from workbook.base import DEFAULT_CATALOGUE, DEFAULT_MODEL; from workbook.world import load_catalogue; "
+            "from workbook.learning import load_model; from workbook.world import load_world; "
             "load_model(DEFAULT_MODEL); print(len(load_catalogue()), len(load_world(3).objects)); "
             "print(workbook.__file__); print(DEFAULT_CATALOGUE); print(DEFAULT_MODEL)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=empty,
