@@ -4,16 +4,32 @@ against the planner's collision map, the pick's descent, approach, lift and
 rise, and the carry into a drop box.
 
     motions = ArmMotions(planner, rng, params)        # params: picker.PickParams
-    plan, why = motions.plan_grasp("left", grasp, transit)
+    plan, why = motions.plan_grasp("left", grasp, transit)   # a GraspMotions, or None and the reason
 
 Every search stops on counts (IK starts, RRT-Connect samples), never on the clock.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ._grasps import Grasp, ObjectBox
 from ..geometry import rpy_matrix
+
+
+@dataclass(frozen=True)
+class GraspMotions:
+    """The arm configurations (each (7,)) of one pick, in the order they run:
+    `above` the object at the transit height, `descend` from there to the
+    pre-grasp, `approach` to the grasp, `lift` straight up, and `rise` back
+    to the transit height (empty when the lift already reaches it)."""
+
+    above: np.ndarray
+    descend: list
+    approach: list
+    lift: list
+    rise: list
 
 
 class ArmMotions:
@@ -87,8 +103,8 @@ class ArmMotions:
         rise = self.line(side, lifted, top, lift[-1], steps=2) if top.position[2] > lifted.position[2] + 1e-3 else []
         if rise is None:
             return None, "rise unreachable"
-        return {"descend": up[::-1][1:] + [q_pre], "above": up[-1], "approach": approach, "lift": lift,
-                "rise": rise}, None
+        return GraspMotions(above=up[-1], descend=up[::-1][1:] + [q_pre], approach=approach, lift=lift,
+                            rise=rise), None
 
     def plan_release(self, side, grasp: Grasp, box_obj: ObjectBox, place, start, transit: float, ignore=(),
                       max_searches: int | None = None):

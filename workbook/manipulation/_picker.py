@@ -23,9 +23,9 @@ from ..base import WorkbookError
 from ._failures import Failure, FailureKind
 from ._grasps import (Grasp, GraspParams, ObjectBox, check_at_least, clutter_candidates, grasp_candidates,
     grasp_clear, object_box)
-from ._motions import ArmMotions
+from ._motions import ArmMotions, GraspMotions
 from ..perception import perceive
-from ._planning import Held, Planner, perception_map, target_pieces
+from ._planning import RRT_ITERATIONS, Held, Planner, perception_map, target_pieces
 from ..recognition import default_classifier, place_slot, object_tables, table_params, turn_base
 from ..geometry import make_transform
 
@@ -69,7 +69,7 @@ class PickParams:
     max_attempts: int = 3
     transit_z: float = 0.95
     transit_above_table: float = 0.35
-    plan_iterations: int = 1000
+    plan_iterations: int = RRT_ITERATIONS
     ik_tries: int = 3
     release_searches: int = 4
     max_grasps: int = 16
@@ -130,11 +130,11 @@ def inside_box(position, box) -> bool:
 @dataclass
 class PickPlan:
     """What `Picker.plan_pick` found: the view's PerceptionResult, the target
-    cluster's index, centroid (3,) and box, the chosen Grasp, the
-    configurations of the pick (`plan`: descend, above, approach, lift,
-    rise), the `path` to above the object and the `transit` height (m) the
-    tool keeps between table and box; `failure` (a Failure) says why not;
-    `pieces` the target's fragments (see `planning.target_pieces`)."""
+    cluster's index, centroid (3,) and box, the chosen Grasp, the pick's
+    configurations (`plan`, a GraspMotions), the `path` to above the object
+    and the `transit` height (m) the tool keeps between table and box;
+    `failure` (a Failure) says why not; `pieces` the target's fragments (see
+    `planning.target_pieces`)."""
 
     perception: object
     target: int | None = None
@@ -142,7 +142,7 @@ class PickPlan:
     centroid: np.ndarray | None = None
     box: ObjectBox | None = None
     grasp: Grasp | None = None
-    plan: dict | None = None
+    plan: GraspMotions | None = None
     path: list | None = None
     transit: float | None = None
     failure: Failure | None = None
@@ -252,7 +252,7 @@ class Picker:
             out.failure = (Failure(FailureKind.NO_GRASP, "; ".join(dict.fromkeys(reasons))) if reasons
                            else Failure(FailureKind.TOO_WIDE))
             return out
-        out.path = self.planner.plan(side, self.robot.arm_configuration(side), out.plan["above"],
+        out.path = self.planner.plan(side, self.robot.arm_configuration(side), out.plan.above,
                                      max_iterations=self.params.plan_iterations)
         if out.path is None:
             out.failure = Failure(FailureKind.NO_PATH_TO_OBJECT)
@@ -318,14 +318,14 @@ class Picker:
         grasp, plan, box_obj = planned.grasp, planned.plan, planned.box
         self.robot.open_gripper(self.scene, side, self.params.grasp.opening(grasp.width))
         self._move(side, planned.path)
-        self._move(side, [plan["above"]] + plan["descend"])
-        self._move(side, [plan["descend"][-1]] + plan["approach"])
+        self._move(side, [plan.above] + plan.descend)
+        self._move(side, [plan.descend[-1]] + plan.approach)
         touched = self.robot.close_gripper(self.scene, side)
         constraint = None
         if self.assist and touched:
             objects = sorted(touched - set(self.scene.static.values()))   # never the table or a box
             constraint = self.robot.attach(side, objects[0]) if objects else None
-        self._move(side, [plan["approach"][-1]] + plan["lift"])
+        self._move(side, [plan.approach[-1]] + plan.lift)
         if not touched or not self.robot.holding(side):
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.SLIPPED if touched else FailureKind.CLOSED_ON_NOTHING)
@@ -333,13 +333,13 @@ class Picker:
         T_obj = make_transform(np.column_stack([[*box_obj.axes[0], 0], [*box_obj.axes[1], 0], [0, 0, 1]]),
                                box_obj.centre)
         self.planner.hold(Held(tuple(np.maximum(box_obj.extents, 0.01)), np.linalg.inv(T_tool) @ T_obj))
-        path = self._unjumped([plan["lift"][-1]] + plan["rise"])      # jumped: carry from the lift's top (object held)
+        path = self._unjumped([plan.lift[-1]] + plan.rise)      # jumped: carry from the lift's top (object held)
         self._move(side, path)
         q_top, rise = path[-1], path[1:]
         carry, lower = self._release_path(side, request, box, planned, q_top)
         self.planner.hold(None)
         if carry is None:
-            back = [q_top] + (rise[::-1] + [plan["lift"][-1]])[1:] + plan["lift"][::-1][1:] + [plan["approach"][-1]]
+            back = [q_top] + (rise[::-1] + [plan.lift[-1]])[1:] + plan.lift[::-1][1:] + [plan.approach[-1]]
             self._move(side, back)   # put it back down where it was
             self._let_go(side, constraint, planned.transit)
             return Failure(FailureKind.NO_PATH_TO_BOX)
