@@ -2,6 +2,7 @@
 it is for: two boxes 5 mm apart, which Euclidean clustering merges, and
 single objects with printed texture and box edges, which it must not cut."""
 
+import types
 import warnings
 
 import numpy as np
@@ -12,7 +13,7 @@ import yaml
 from workbook import quick
 from workbook.sim import Camera, frame_to_cloud, build_scene
 from workbook.geometry import Cloud
-from workbook.perception import (euclidean_clusters, filter_sizes, Comparator, kdtree_segments, lab_colours,
+from workbook.perception import (euclidean_clusters, merges_and_fragments, filter_sizes, Comparator, kdtree_segments, lab_colours,
     organised_segments, PerceptionParams, match_clusters, perceive)
 from workbook.base import WorkbookError
 
@@ -196,24 +197,6 @@ def test_the_comparator_on_a_cloud_of_no_points_is_empty(boxes_5mm_apart):
     assert organised_segments(cloud.select(np.zeros(0, dtype=int))).shape == (0,)
 
 
-def merges_and_fragments(cloud, result, min_points=200):
-    """On one perceived scene: (clusters holding two objects, each at least 10%;
-    objects of at least `min_points` visible points split over two clusters
-    or more, each of which it makes at least 10% of and is the majority of).
-    Grading only: the ground-truth labels."""
-    merged, owners = 0, {}
-    for cluster in result.clusters:
-        truth = cluster.labels[cluster.labels >= 0]
-        if not len(truth):
-            continue
-        share = np.bincount(truth, minlength=len(cloud.names)) / len(cluster)
-        merged += int((share >= 0.1).sum() > 1)
-        owners.setdefault(int(share.argmax()), []).append(len(cluster))
-    visible = np.bincount(cloud.labels[cloud.labels >= 0], minlength=len(cloud.names))
-    fragmented = sum(1 for k, sizes in owners.items() if len(sizes) > 1 and visible[k] >= min_points)
-    return merged, fragmented
-
-
 def test_on_seeded_clutter_the_comparator_merges_and_fragments_no_more_than_euclidean_clustering():
     """Scenes of the project's clutter series 0 (workbook.jobs: 3 to 8
     objects 2.5 cm apart, a quarter lying on a side, nearer ones hiding
@@ -232,7 +215,7 @@ def test_on_seeded_clutter_the_comparator_merges_and_fragments_no_more_than_eucl
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 result = perceive(cloud, PerceptionParams(cluster_method=method))
-            totals[method] += merges_and_fragments(cloud, result)
+            totals[method] += merges_and_fragments(result, cloud)
     print({k: v.tolist() for k, v in totals.items()})
     assert totals["segment"][0] <= totals["grid"][0] and totals["segment"][1] <= totals["grid"][1]
 
@@ -269,3 +252,28 @@ def test_the_ways_out_are_the_components_csgraph_finds(rng=np.random.default_rng
     ring = np.arange(7)
     np.testing.assert_array_equal(_ways_out(9, ring, np.roll(ring, -1)), [0] * 7 + [1, 2])   # a cycle of 7
     assert len(_ways_out(0, ring[:0], ring[:0])) == 0
+
+
+class _Labelled:
+    """A cluster or a cloud as merges_and_fragments reads it: ground-truth labels per point."""
+
+    def __init__(self, labels, names=("a", "b", "c")):
+        self.labels, self.names = np.asarray(labels), list(names)
+
+    def __len__(self):
+        return len(self.labels)
+
+
+def test_merges_and_fragments_counts_from_the_ground_truth():
+    a, b, c = 0, 1, 2
+    cloud = _Labelled([a] * 400 + [b] * 400 + [c] * 100 + [-1] * 50)
+    result = types.SimpleNamespace(clusters=[
+        _Labelled([a] * 180 + [b] * 20),      # a with a tenth of b: one merge
+        _Labelled([a] * 200),                  # a again: a is fragmented
+        _Labelled([b] * 380 + [a] * 10),       # b with a sliver of a (under 10%): no merge
+        _Labelled([c] * 50), _Labelled([c] * 50),   # c split, but under min_points visible: not counted
+        _Labelled([-1] * 50),                  # table only: ignored
+    ])
+    assert merges_and_fragments(result, cloud) == (1, 1)
+    assert merges_and_fragments(result, cloud, min_points=100) == (1, 2)
+    assert merges_and_fragments(result, cloud, share=0.02) == (2, 1)   # the sliver of a now counts as a merge

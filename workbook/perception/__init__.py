@@ -14,5 +14,6 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_pipeline': ['CLUSTER_METHODS', 'ClusterMatch', 'PerceptionParams', 'PerceptionResult', 'Stage', 'StageLog', 'cloud_labels', 'cluster_labels', 'clusters_of', 'majority_label', 'match_clusters', 'perceive', 'split_clusters'],
     '_plane': ['PlaneResult', 'fit_plane_ransac', 'open3d_plane', 'orient_up', 'plane_from_points', 'point_plane_distance', 'ransac_plane'],
     '_stages': ['OUTLIER_METHODS', 'crop_box', 'downsample', 'drop_outliers', 'join_neighbours', 'remove_table', 'start'],
+    '_truth': ['merges_and_fragments'],
     '_writeup_order': ['STAGES', 'WRITEUP_ORDER', 'check_order', 'perceive_in_order', 'perceive_writeup', 'writeup_params'],
 })
