@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -189,9 +190,13 @@ def analyse(package: Path = None) -> dict:
             report["public module name"].append(f"{where}: a module private to workbook.{own} starts with _")
         if own is not None and own not in LAYER_PLAN:
             report["not in a subpackage"].append(f"{where}: workbook.{own} is not in LAYER_PLAN")
-        doc = ast.get_docstring(tree)
-        if path.name != "__main__.py" and not doc:
+        doc = ast.get_docstring(tree) or ""
+        first = " ".join(doc.split("\n\n")[0].split())
+        if not first:
             report["module docstring"].append(f"{where}: no docstring saying the module's one job")
+        elif re.search(r"[.?!]\s+[A-Z]", first) or not first.endswith((".", ":")):
+            report["module docstring"].append(f"{where}: the docstring's first paragraph is not one sentence "
+                                              f"naming the module's job: {first[:80]!r}")
         if len(lines) > MAX_MODULE_LINES:
             report["module too long"].append(f"{where}: {len(lines)} lines (at most {MAX_MODULE_LINES})")
         for f in (n for n in ast.walk(tree) if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))):
@@ -355,6 +360,7 @@ def test_the_checker_catches_each_rule(tmp_path):
                               "def g():\n    import json\n    import meshcat\n    import tqdm  # optional\n"
                               "    from ..base import Error\n",
         "geometry/_nodoc.py": "x = 1\n",
+        "geometry/_two.py": '"""Reads clouds. Also writes them."""\n',
         "geometry/_long.py": long_function + "\n" * 400,
         "geometry/_a.py": '"""A."""\nfrom ._b import y\nx = 1\n',
         "geometry/_b.py": '"""B."""\nfrom ._a import x\ny = 1\n',
@@ -373,6 +379,7 @@ def test_the_checker_catches_each_rule(tmp_path):
     assert not any("tqdm" in m for m in report["third-party import in a function"])
     assert any("workbook.base inside a function" in m for m in report["workbook import in a function"])
     assert any("_nodoc.py" in m for m in report["module docstring"])
+    assert any("_two.py" in m and "not one sentence" in m for m in report["module docstring"])
     assert any("_long.py" in m for m in report["module too long"])
     assert any("f() is 91 lines" in m for m in report["function too long"])
     assert "geometry._a -> geometry._b -> geometry._a" in report["cycle"]

@@ -1,3 +1,4 @@
+"""`python -m workbook COMMAND`: the command line (see workbook.cli)."""
 from .cli import main
 
 raise SystemExit(main())

@@ -1,4 +1,4 @@
-"""Will each object stand? Settle it alone on the table and measure its tilt.
+"""Whether each object stands: settled alone on the table, its tilt measured.
 
 A scanned mesh that collides as its convex hull can rest on a rough
 underside and tip over; `settle_catalogue` drops each catalogue object,

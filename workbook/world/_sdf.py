@@ -2,6 +2,7 @@
 link's mass, its visual mesh, its collision geometry and its centre of mass,
 each checked, a problem refused in one line naming the file, the line and
 the field (the parser notes each element's line: `line_of`).
+
 Poses are SDF's (x y z roll pitch yaw, metres and radians, in the link's
 frame); `workbook.jobs` moves them into the object's frame (the centre
 of the mesh's footprint at its lowest point), given as `offset`.
