@@ -7,6 +7,10 @@
 #               Run All, and the retraining test (.ci/run runs both; the other full-mode
 #               tests, minutes each, are run by hand)
 #   make lab    open JupyterLab on the notebooks
+#   make docs   the site in out/site/ (Sphinx + MyST-NB): docs/ pages, the notebooks rendered
+#               from make test-full's full-mode runs in out/executed/ (executed here, in full
+#               mode, where missing), the API reference; warnings are errors, and every
+#               relative link of README.md, docs/ and the site must resolve (tests/test_docs.py)
 #   make bench  run the benchmarks in bench/
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
 #   make test-wheel  build the wheel, install it in a fresh venv, run it from an empty folder
@@ -16,7 +20,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-full lab lab-settings bench strip setup system-deps clean
+.PHONY: demo test test-full docs lab lab-settings bench strip setup system-deps clean
 
 demo: setup
 	$(PY) -m workbook run --world all
@@ -34,6 +38,14 @@ test: setup
 test-full: setup
 	env -u WORKBOOK_QUICK $(PY) -m pytest -n $(TEST_JOBS) --dist load tests/test_notebook_execution.py \
 	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file
+
+# sphinx-build runs from the repository's root (-c docs: the configuration) so that the pages and
+# the notebooks keep their relative links; -E reads every source again, since a notebook's
+# executed copy in out/executed/ is newer than the file Sphinx knows.
+docs: setup
+	rm -rf out/site
+	env -u WORKBOOK_QUICK $(VENV)/bin/sphinx-build -E -q -W --keep-going -c docs . out/site
+	WORKBOOK_DOCS_SITE=out/site $(PY) -m pytest -q tests/test_docs.py
 
 # JupyterLab refuses to run as root unless told; a learner's container often is root.
 lab: setup

@@ -9,7 +9,8 @@ and the cells marked `# NBVAL_CHECK_OUTPUT` must print what is committed.
 `make test-full` runs this file with WORKBOOK_QUICK unset: every notebook
 in full mode, as a learner's Run All does. `make test` leaves it out (nbval
 runs the same notebooks there, in quick mode); with WORKBOOK_QUICK=1 it
-runs them with small sizes.
+runs them with small sizes. In full mode each notebook that passes is saved,
+outputs and all, in out/executed/, which `make docs` renders.
 
 Why a cell could hang: nbclient imitates an ipywidgets Output widget by
 sending each output it captures back to the kernel on the shell channel,
@@ -26,6 +27,7 @@ import pytest
 from workbook import quick
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
+EXECUTED = Path(__file__).resolve().parent.parent / "out" / "executed"   # full-mode runs, for make docs
 CHECK = "# NBVAL_CHECK_OUTPUT"
 
 
@@ -62,12 +64,19 @@ def test_the_notebook_runs_unattended_start_to_finish(path):
         client.kc.shell_channel.send = recorded
 
     client.on_notebook_start = watch_the_shell_channel
+    if not quick():
+        (EXECUTED / path.name).unlink(missing_ok=True)   # a failed run leaves no stale copy behind
     client.execute()   # raises CellExecutionError on an error, CellTimeoutError if the kernel is stuck
     assert sent and set(sent) <= {"execute_request", "kernel_info_request"}, \
         f"{path.name}: the client sent {sorted(set(sent) - {'execute_request', 'kernel_info_request'})} " \
         "to the kernel on the shell channel (an Output widget?), which can leave it waiting for its timeout"
     for i, text in expected.items():
         assert printed(nb.cells[i]) == text, f"{path.name} cell {i} printed something else"
+    if not quick():
+        EXECUTED.mkdir(parents=True, exist_ok=True)
+        partial = EXECUTED / f".{path.name}.partial"
+        nbformat.write(nb, partial)
+        partial.replace(EXECUTED / path.name)
 
 
 def test_live_calls_the_function_now_and_on_every_change_without_an_output_widget():
