@@ -78,6 +78,8 @@ def site_broken_links(site: Path) -> list[str]:
     """Every relative href or src of a built site that reaches no file, or no id in it."""
     pages = {}
     for html in site.rglob("*.html"):
+        if "_static" in html.relative_to(site).parts:   # the theme's templates, not pages
+            continue
         refs = _Refs()
         refs.feed(html.read_text(encoding="utf-8", errors="replace"))
         pages[html.resolve()] = refs
