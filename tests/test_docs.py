@@ -126,6 +126,63 @@ def test_the_layout_page_draws_the_layers_in_the_order_the_layer_test_holds():
     assert [line.split()[0] for line in block.splitlines()[1:-1]] == LAYER_PLAN
 
 
+def code_spans(page: Path) -> list[str]:
+    return INLINE_CODE.findall(FENCE.sub("", page.read_text(encoding="utf-8")))
+
+
+@pytest.mark.parametrize("page", [README, *PAGES], ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_name_and_file_the_pages_cite_exists(page):
+    """`workbook.x.Name` must import and `tests/...`, `bench/...`, `data/...` (and the like) exist,
+    so that a page cannot go on naming what the code no longer has."""
+    import importlib
+    import warnings
+    warnings.simplefilter("ignore", FutureWarning)   # a page may cite an old path, which warns when imported
+    missing = []
+    for span in (s.strip("`") for s in code_spans(page)):
+        name = re.match(r"workbook(\.\w+)+", span)
+        if name and not span.startswith("workbook/"):
+            parts, obj = name.group(0).split("."), None
+            for cut in range(len(parts), 0, -1):   # the longest importable module, then attributes
+                try:
+                    obj = importlib.import_module(".".join(parts[:cut]))
+                except ImportError:
+                    continue
+                try:
+                    for attr in parts[cut:]:
+                        obj = getattr(obj, attr)
+                except AttributeError:
+                    obj = None
+                break
+            if obj is None:
+                missing.append(name.group(0))
+        path = re.match(r"(tests|bench|data|models|docs|workbook|notebooks|\.ci)/[\w./-]*", span)
+        if path and not any(c in span for c in "*<>N") and not (ROOT / path.group(0)).exists():
+            missing.append(path.group(0))
+    assert missing == [], f"{page.relative_to(ROOT)} cites what does not exist: {missing}"
+
+
+def test_the_command_line_page_gives_only_flags_the_commands_take():
+    import argparse
+    from workbook.cli import build_parser
+    commands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)).choices
+    text = (ROOT / "docs" / "command-line.md").read_text(encoding="utf-8")
+    wrong, seen = [], set()
+    for block in (m.group(0) for m in FENCE.finditer(text)):
+        command = None
+        for line in block.splitlines():
+            words = line.split()
+            if words[:3] == ["python", "-m", "workbook"] and len(words) > 3:
+                command = words[3]
+            if command is None:
+                continue
+            seen.add(command)
+            flags = set(commands[command]._option_string_actions)
+            wrong += [f"{command} {flag}" for flag in re.findall(r"(?<![\w-])--[a-z][a-z-]*", line)
+                      if flag not in flags]
+    assert seen == set(commands), f"commands without a line: {sorted(set(commands) - seen)}"
+    assert wrong == []
+
+
 def test_the_link_checkers_find_a_missing_file_and_a_missing_anchor(tmp_path):
     (tmp_path / "a.md").write_text("# Top\n\n## A part\n\n[ok](b.md#b-part) [self](#a-part) [gone](c.md) "
                                    "[no heading](b.md#nowhere) `[code](x.md)` [web](https://example.org)\n")
