@@ -34,15 +34,15 @@ FRAME_SEEDS = 28   # frames per world: with the main job's 19 calls, 103 frames 
 
 
 def record(folder: Path) -> int:
-    from workbook.perception import _pipeline
+    import workbook.perception as perception
     calls, family = [], ["run"]
-    original = _pipeline.perceive
+    original = perception.perceive
 
     def recording(cloud, params=None, normals=None):
         calls.append((family[0], cloud, params, normals))
         return original(cloud, params, normals)
 
-    _pipeline.perceive = recording               # before the modules that import it load it
+    perception.perceive = recording   # before the modules that import it load it (the package's own name wins)
     from workbook.cli import main as cli
     from workbook.jobs import run_clutter
     folder.mkdir(parents=True, exist_ok=True)

@@ -77,10 +77,10 @@ def test_two_objects_touching_are_two_segments_where_their_colours_meet(tmp_path
     with scene:
         cloud = camera_cloud(scene)
     assert gap == pytest.approx(0.001, abs=0.0003)
-    merged = match_clusters(perceive(cloud, PerceptionParams(segment_seam_pairs=0)), cloud)   # no seam test
+    merged = match_clusters(perceive(cloud, PerceptionParams().with_(segment_seam_pairs=0)), cloud)   # no seam test
     assert len(merged) == 1 and merged[0].purity < 0.8
     result = perceive(cloud)
-    assert result.params.segment_seam_pairs == Comparator.seam_pairs > 0
+    assert result.params.segment.seam_pairs == Comparator.seam_pairs > 0
     found = match_clusters(result, cloud)
     assert sorted(m.object for m in found) == sorted([a, b])
     assert min(m.purity for m in found) > 0.98 and max(m.centroid_error for m in found) <= 0.006
@@ -187,7 +187,7 @@ def test_bad_thresholds_name_their_field(change, field):
     assert err.value.field == field
     if field != "segment_tolerance":
         with pytest.raises(WorkbookError) as err:
-            PerceptionParams(**{field: change.popitem()[1]}).validate()
+            PerceptionParams().with_(**{field: change.popitem()[1]})
         assert err.value.field == field
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from workbook.geometry import Cloud
 from workbook.perception import (filter_sizes, grid_clusters, statistical_outlier, voxel_grid, ImageNeighbours,
-    grid_normals, grid_outlier, is_organised, FeatureConfig, GridNormals, PerceptionParams, perceive_in_order)
+    grid_normals, grid_outlier, is_organised, FeatureConfig, GridNormals, PerceptionParams, perceive)
 from workbook.base import WorkbookError
 
 H, W, F = 60, 80, 500.0  # image rows, columns, focal length in pixels (2 mm a pixel at 1 m)
@@ -138,7 +138,7 @@ def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_
     cloud = two_surfaces(rng)
     params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006,
                               outlier_method=outlier_method, cluster_min_size=5)
-    result = perceive_in_order(cloud, params, order, GridNormals())
+    result = perceive(cloud, params, GridNormals(), order)
     # step by step: every raw point's normal, then the voxel grid keeps each cube's first point's
     fine = cloud if "outlier" not in order else (
         grid_outlier(cloud, params.outlier_std) if outlier_method == "grid"
@@ -155,8 +155,7 @@ def test_normals_that_look_farther_than_the_pipeline_s_grid_get_a_wider_grid(rng
     normal_step of 3 needs a wider one, with the same dropped points."""
     cloud = two_surfaces(rng)
     params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.006, cluster_min_size=5)
-    result = perceive_in_order(cloud, params, ("pass_through", "outlier", "voxel"),
-                               GridNormals(FeatureConfig(normal_step=3)))
+    result = perceive(cloud, params, GridNormals(FeatureConfig(normal_step=3)), ("pass_through", "outlier", "voxel"))
     fine = grid_outlier(cloud, params.outlier_std)
     down, _ = voxel_grid(replace(fine, normals=grid_normals(fine, 3, 0.02)), params.leaf,
                          grid_clusters(fine, params.cluster_tolerance))
@@ -174,7 +173,7 @@ def test_perception_without_a_voxel_grid_gets_the_normals_and_clusters_of_the_fi
     cloud = two_surfaces(rng)
     params = PerceptionParams(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), cluster_min_size=5,
                               cluster_max_size=100000)
-    result = perceive_in_order(cloud, params, ("pass_through", "outlier"), GridNormals())
+    result = perceive(cloud, params, GridNormals(), ("pass_through", "outlier"))
     fine = grid_outlier(cloud, params.outlier_std)
     np.testing.assert_array_equal(result.objects.points, fine.points)
     np.testing.assert_array_equal(result.objects.normals, grid_normals(fine, 2, 0.02))
@@ -226,12 +225,12 @@ def test_the_grid_methods_fall_back_to_the_k_d_tree_on_a_cloud_that_is_not_organ
     flat = Cloud(cloud.points, cloud.colors)          # the same points, read from a file: no pixels
     box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.005, cluster_min_size=5)
     order = ("pass_through", "outlier", "voxel")
-    grid, tree = (perceive_in_order(c, PerceptionParams(**box), order, GridNormals()) for c in (cloud, flat))
+    grid, tree = (perceive(c, PerceptionParams(**box), GridNormals(), order) for c in (cloud, flat))
     assert [s.name for s in grid.stages if s.name != "normals"] == [s.name for s in tree.stages]
     assert grid.clusters[0].normals is not None and tree.clusters[0].normals is None   # no grid, no grid normals
     assert len(grid.clusters) == len(tree.clusters) == 2
-    by_tree = perceive_in_order(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"),
-                                order)
+    by_tree = perceive(flat, PerceptionParams(**box, outlier_method="kdtree", cluster_method="euclidean"),
+                       order=order)
     np.testing.assert_array_equal(tree.centroids, by_tree.centroids)
 
 
@@ -241,7 +240,7 @@ def test_an_organised_cloud_without_a_viewpoint_is_perceived_without_grid_normal
     cloud = camera_cloud(depth)
     cloud.viewpoint = None
     box = dict(pass_x=(-10, 10), pass_y=(-10, 10), pass_z=(-10, 10), leaf=0.005, cluster_min_size=5)
-    result = perceive_in_order(cloud, PerceptionParams(**box), ("pass_through", "outlier", "voxel"), GridNormals())
+    result = perceive(cloud, PerceptionParams(**box), GridNormals(), ("pass_through", "outlier", "voxel"))
     assert len(result.clusters) == 2 and result.clusters[0].normals is None
     assert "normals" not in [s.name for s in result.stages]
 

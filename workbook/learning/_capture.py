@@ -12,7 +12,7 @@ the pipeline runs without RANSAC). Notebook 06 compares the two.
 
 Only the part of the image around the object is rendered (`Camera.render`
 with a window): the same pixels as a full frame, at a fraction of the cost.
-Each view goes through the perception stages (`writeup_order.perceive_in_order`), and the largest cluster (points,
+Each view goes through the perception stages (`perception.perceive`, in the capture's order), and the largest cluster (points,
 colours, normals and weights) is stored.
 
 Work is split into chunks of views of one object. Every view's randomness
@@ -45,7 +45,7 @@ from ..world import MAX_OBJECTS, Catalogue, load_catalogue, catalogue_hash, Plac
 from ..base import (valid_name, WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write,
     atomic_write_text, check_out_dir, checked_path, read_json, regular_file)
 from ..geometry import Cloud
-from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive_in_order
+from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive
 
 CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
 # Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
@@ -175,7 +175,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                result = perceive_in_order(cloud, params or CAPTURE_PARAMS, order, GridNormals(features))
+                result = perceive(cloud, params or CAPTURE_PARAMS, GridNormals(features), order)
             except WorkbookError:
                 return None
         if not result.clusters:

@@ -22,14 +22,14 @@ as PCL does it); a fused map of several views, with no viewpoint, gets
 Euclidean clustering.
 The features' normals are the features' own stage (features.GridNormals),
 run after the voxel grid when one is given. The write-ups' order, kept to be
-timed against, runs the same stages in another order (writeup_order.py).
+timed against, is the same runner given another order (writeup_order.py).
 Each stage's output size and milliseconds are recorded in `result.stages`.
 """
 from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -42,6 +42,8 @@ from ._plane import PlaneResult
 from ._stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
 
 CLUSTER_METHODS = ("segment", "grid", "euclidean", "dbscan")
+SEGMENT_FIELDS = tuple(f.name for f in fields(Comparator) if f.name != "tolerance")   # PerceptionParams.segment's
+STAGES = ("pass_through", "ransac", "outlier", "voxel")   # perceive's order (clustering after them)
 
 
 @dataclass(frozen=True)
@@ -75,16 +77,11 @@ class PerceptionParams:
     cluster_min_size, cluster_max_size: points a cluster may hold after the
         voxel grid (count; they depend on `leaf`).
     dbscan_eps: metres; dbscan_min_points: count.
-    segment_gap: metres two neighbouring pixels may be apart in one segment
-        (or 1.5 times the pairs beside them on their image line).
-    segment_step: metres one point may stand in front of its neighbour's
-        tangent plane (cuts occlusion steps and creases, not convex edges).
-    segment_colour: CIE Lab Delta E (unitless; about 2.3 is just noticeable)
-        above which a change of colour cuts where the geometry hints at an edge.
-    segment_min_points: raw points (count); a smaller segment joins the one it touches.
-    segment_seam_pairs: joined pairs (count) across a colour edge that keep
-        two regions one segment (fewer: the line where two objects touch;
-        0: no such test; comparator.Comparator.seams; organised clouds only).
+    segment: the edge-aware comparator's thresholds (comparator.Comparator:
+        gap, step, colour, min_points, seam_pairs, defined there once), its
+        tolerance always `cluster_tolerance`. `with_` also takes them as
+        segment_gap, segment_step, segment_colour, segment_min_points and
+        segment_seam_pairs (0: no seam test; organised clouds only).
     seed: RANSAC's random seed.
     """
 
@@ -103,12 +100,12 @@ class PerceptionParams:
     cluster_max_size: int = 5000
     dbscan_eps: float = 0.0125
     dbscan_min_points: int = 5
-    segment_gap: float = Comparator.gap              # the comparator's own defaults, one place for them
-    segment_step: float = Comparator.step
-    segment_colour: float = Comparator.colour
-    segment_min_points: int = Comparator.min_points
-    segment_seam_pairs: int = Comparator.seam_pairs
+    segment: Comparator = Comparator()
     seed: int = 0
+
+    def __post_init__(self):
+        if isinstance(self.segment, Comparator) and self.segment.tolerance != self.cluster_tolerance:
+            object.__setattr__(self, "segment", replace(self.segment, tolerance=self.cluster_tolerance))
 
     def validate(self) -> "PerceptionParams":
         """These parameters, if every one is in range; else WorkbookError naming the field."""
@@ -116,18 +113,16 @@ class PerceptionParams:
             low, high = getattr(self, name)
             if not low <= high:
                 raise WorkbookError(f"expected (low, high) with low <= high, got {getattr(self, name)}", field=name)
-        for name in ("leaf", "outlier_std", "ransac_distance", "cluster_tolerance", "dbscan_eps", "segment_gap",
-                     "segment_step", "segment_colour"):
+        for name in ("leaf", "outlier_std", "ransac_distance", "cluster_tolerance", "dbscan_eps"):
             if not getattr(self, name) > 0:
                 raise WorkbookError(f"expected a positive number, got {getattr(self, name)}", field=name)
-        for name in ("outlier_k", "ransac_iterations", "cluster_min_size", "cluster_max_size", "dbscan_min_points",
-                     "segment_min_points"):
+        for name in ("outlier_k", "ransac_iterations", "cluster_min_size", "cluster_max_size", "dbscan_min_points"):
             value = getattr(self, name)
             if not (isinstance(value, (int, np.integer)) and value >= 1):
                 raise WorkbookError(f"expected a whole number >= 1, got {value}", field=name)
-        if not (isinstance(self.segment_seam_pairs, (int, np.integer)) and self.segment_seam_pairs >= 0):
-            raise WorkbookError(f"expected a whole number >= 0, got {self.segment_seam_pairs}",
-                                field="segment_seam_pairs")
+        if not isinstance(self.segment, Comparator):
+            raise WorkbookError(f"expected a Comparator, got {type(self.segment).__name__}", field="segment")
+        self.segment.validate()
         if self.cluster_min_size > self.cluster_max_size:
             raise WorkbookError(f"the minimum cluster size ({self.cluster_min_size}) is above the maximum "
                                 f"({self.cluster_max_size})", field="cluster_min_size")
@@ -139,14 +134,18 @@ class PerceptionParams:
         return self
 
     def with_(self, **changes) -> "PerceptionParams":
-        """A validated copy with `changes` (field name -> value)."""
+        """A validated copy with `changes` (field name -> value; segment_NAME
+        sets the comparator's NAME, e.g. segment_seam_pairs=0)."""
+        segment = {name[len("segment_"):]: changes.pop(name) for name in list(changes)
+                   if name.startswith("segment_") and name[len("segment_"):] in SEGMENT_FIELDS}
+        if segment:
+            changes["segment"] = replace(changes.get("segment", self.segment), **segment)
         return replace(self, **changes).validate()
 
     @property
     def comparator(self) -> Comparator:
-        """The segmentation's comparator.Comparator with these thresholds."""
-        return Comparator(self.cluster_tolerance, self.segment_gap, self.segment_step, self.segment_colour,
-                          self.segment_min_points, self.segment_seam_pairs)
+        """The segmentation's comparator.Comparator (`segment`, with the pipeline's tolerance)."""
+        return self.segment
 
     @property
     def box(self) -> tuple:
@@ -297,8 +296,16 @@ def clusters_of(work: Neighbourhood, p: PerceptionParams, log: StageLog) -> Perc
     return PerceptionResult(clusters, cents, [None] * k, work.table, objects, labels, log.stages, p)
 
 
+def check_order(order) -> tuple:
+    """`order` as a tuple, if it names distinct stages of STAGES; else WorkbookError."""
+    order = tuple(order)
+    if not order or len(set(order)) != len(order) or not set(order) <= set(STAGES):
+        raise WorkbookError(f"expected distinct stages among {', '.join(STAGES)}, got {order}", field="order")
+    return order
+
+
 def perceive(cloud: Cloud, params: PerceptionParams | None = None,
-             normals: NormalsStage | None = None) -> PerceptionResult:
+             normals: NormalsStage | None = None, order=STAGES) -> PerceptionResult:
     """Run the pipeline on a world-frame `cloud`, stage by stage as notebooks
     02-04 teach it (stages.py; what the stages pass on: neighbourhood.py).
 
@@ -307,21 +314,43 @@ def perceive(cloud: Cloud, params: PerceptionParams | None = None,
     a viewpoint); None: the clusters carry no normals (the features then
     estimate Open3D's).
 
-    Raises WorkbookError for an empty or all-NaN cloud, bad parameters, or a
-    cloud with no plane; warns and returns no clusters when nothing stands on
-    the table.
+    `order`: the stages, distinct names of STAGES, in the order they run
+    (default STAGES, the notebooks' order; leaving out "ransac" suits a
+    cloud with no table, like a floating capture; the write-ups' order:
+    writeup_order.WRITEUP_ORDER). Grid clustering begins just before the
+    voxel grid if that is the last stage (after the last stage if there is
+    none; elsewhere it is 'euclidean'), and the normals run right after the
+    voxel grid (after the last stage if there is none).
+
+    Raises WorkbookError for an empty or all-NaN cloud, bad parameters or
+    order, or a cloud with no plane; warns and returns no clusters when
+    nothing stands on the table.
     """
     p = (params or PerceptionParams()).validate()
+    order = check_order(order)
+    run = {"pass_through": lambda w: crop_box(w, p.box),
+           "ransac": lambda w: remove_table(w, p.ransac_distance, p.ransac_iterations, p.seed),
+           "outlier": lambda w: drop_outliers(w, p.outlier_method, p.outlier_k, p.outlier_std),
+           "voxel": lambda w: downsample(w, p.leaf)}
     log = StageLog()
-    work = log("input", start(cloud, p.box))
-    work = log("pass_through", crop_box(work, p.box))
-    work = log("ransac", remove_table(work, p.ransac_distance, p.ransac_iterations, p.seed))
-    work = log("outlier", drop_outliers(work, p.outlier_method, p.outlier_k, p.outlier_std))
-    work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
-    work = log("voxel", downsample(work, p.leaf))
-    if normals is not None and normals.applies(work):
-        work = log("normals", normals(work))
+    work = log("input", start(cloud, p.box if order[0] == "pass_through" else None))
+    for name in order:
+        if name == "voxel" == order[-1]:
+            work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
+        work = log(name, run[name](work))
+        if name == "voxel":
+            work = _with_normals(work, normals, log)
+    if "voxel" not in order:
+        work = log.hold("cluster", join_neighbours(work, p.cluster_method, p.cluster_tolerance, p.comparator))
+        work = _with_normals(work, normals, log)
     return clusters_of(work, p, log)
+
+
+def _with_normals(work: Neighbourhood, normals: NormalsStage | None, log: StageLog) -> Neighbourhood:
+    """`work` after the normals stage, recorded as 'normals', if it is given and applies."""
+    if normals is None or not normals.applies(work):
+        return work
+    return log("normals", normals(work))
 
 
 @dataclass
