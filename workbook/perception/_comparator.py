@@ -139,7 +139,7 @@ class Comparator:
             raise WorkbookError(f"expected a whole number >= 0, got {self.seam_pairs}", field="segment_seam_pairs")
         return self
 
-    def agree(self, points, normals, lab, i, j, d, spacing=None) -> np.ndarray:
+    def agree(self, points, normals, lab, i, j, d, spacing=None, change=None) -> np.ndarray:
         """(M,) True where the pair (i[m], j[m]) belongs together.
 
         points (N, 3) metres; normals (N, 3) unit; lab (N, 3) CIE Lab; i, j
@@ -147,7 +147,8 @@ class Comparator:
         `spacing` (M,) metres: how far apart neighbours are around each pair
         (line_spacing, or the nearest neighbours off the grid); a pair up to
         SPACING_RATIO times that passes the gap test too (a surface seen at a
-        grazing angle, a coarse voxel grid)."""
+        grazing angle, a coarse voxel grid). `change` (M,): each pair's squared
+        Lab distance, if known (colour_change)."""
         # A coordinate at a time on contiguous columns (as organised.py does): several times faster
         # than gathering (M, 3) rows.
         ahead_of_i, ahead_of_j = np.zeros(len(i)), np.zeros(len(i))
@@ -160,14 +161,11 @@ class Comparator:
         ok = (d <= self.tolerance) & (ahead <= self.step) & ((d <= self.gap) | (d <= beside))
         hint = ok & ((ahead > self.step / 2) | (d > np.where(beside > 0, beside, self.gap / 2)))
         ask = np.flatnonzero(hint)                  # colour only decides where the geometry hints at an edge
-        change = np.zeros(len(ask))
-        for c in _columns(lab):
-            step = c[j[ask]] - c[i[ask]]
-            change += step * step
+        change = colour_change(lab, i[ask], j[ask]) if change is None else change[ask]
         ok[ask[change > self.colour ** 2]] = False
         return ok
 
-    def seams(self, n: int, i, j, joined, lab) -> tuple:
+    def seams(self, n: int, i, j, joined, lab, change=None) -> tuple:
         """((M,) `joined` less the few pairs that leak across the line where
         two objects of different colours touch, (n,) the connected component
         of each point that those pairs make, or None where nothing changed).
@@ -190,13 +188,10 @@ class Comparator:
         with one neighbour. 0 turns the test off. lab (N, 3) CIE Lab; i, j
         (M,) the pairs of an organised cloud (image neighbours), as for
         `agree` (the k-d tree version does not use this test: see the
-        module doc)."""
+        module doc); `change` as for `agree`."""
         if self.seam_pairs == 0:
             return joined, None
-        change = np.zeros(len(i))
-        for c in _columns(lab):
-            step = c[j] - c[i]
-            change += step * step
+        change = colour_change(lab, i, j) if change is None else change
         edge = joined & (change > self.colour ** 2)
         if not edge.any():
             return joined, None
@@ -266,6 +261,15 @@ class Comparator:
         return group[comp]
 
 
+def colour_change(lab: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """(M,) the squared CIE Lab distance (Delta E squared) of each pair (i[m], j[m]) of (N, 3) `lab` colours."""
+    change = np.zeros(len(i))
+    for c in _columns(lab):
+        step = c[j] - c[i]
+        change += step * step
+    return change
+
+
 def _columns(values: np.ndarray) -> np.ndarray:
     """(3, N) contiguous columns of (N, 3) `values` (no copy if they are a transposed (3, N) array)."""
     return np.ascontiguousarray(np.asarray(values, dtype=float).T)
@@ -320,8 +324,9 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
     lab = lab_colours(cloud.colors)
     points = neighbours.columns.T              # cloud.points, as the contiguous columns agree reads
-    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours))
-    joined, comp = t.seams(n, i, j, joined, lab)
+    change = colour_change(lab, i, j) if t.seam_pairs else None   # both tests ask it of the pairs: once
+    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours), change=change)
+    joined, comp = t.seams(n, i, j, joined, lab, change)
     return t.segments(n, i, j, d, joined, comp=comp)
 
 

@@ -156,10 +156,13 @@ class ImageNeighbours:
         pixels beside it (inf if there is none)."""
         i, j, d = self.pairs
         nearest = np.full(len(self), np.inf)
-        # Each pair is i's neighbour on one side and j's on the other. fmin: a NaN distance leaves
-        # the other side's minimum alone.
-        np.fmin.at(nearest, i, d)
-        np.fmin.at(nearest, j, d)
+        # Each pair is i's neighbour on one side and j's on the other; along one direction a point is
+        # some pair's i at most once and some pair's j at most once, so a gather and a scatter per
+        # side do what np.fmin.at does, several times faster. fmin: a NaN distance leaves the other
+        # side's minimum alone.
+        for line in self.lines:
+            for end in (i[line], j[line]):
+                nearest[end] = np.fmin(nearest[end], d[line])
         return nearest
 
     def drop(self, keep: np.ndarray) -> "ImageNeighbours":
