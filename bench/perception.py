@@ -17,25 +17,80 @@ Prints the median milliseconds per stage and in total (cloud in, clusters
 and centroids out; rendering excluded), the ratio baseline / ours for each
 frame, and over the three frames together.
 
-    python bench/perception.py [--repeats N] [--json]
+Growth: `perceive` on world 3's frame rendered at 320x240, 640x480 and
+1280x960 (the same camera and field of view), each time against the
+640x480 frame's, in the same rounds.
+
+`--against DIR`: also time the same `perceive` of another checkout, in
+this process, alternating with ours (DIR holds a copy of that checkout's
+`workbook` package named `workbook_main`, for example
+`git archive main workbook | tar -x -C DIR && mv DIR/workbook DIR/workbook_main`),
+and print ours / theirs on each frame: how a change moved the time, with
+the machine's load the same for both.
+
+    python bench/perception.py [--repeats N] [--against DIR] [--json]
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import platform
 import statistics
+import sys
+import warnings
 
 from workbook import quick
-from workbook.sim import Camera, frame_to_cloud, build_scene
+from workbook.sim import Camera, Intrinsics, frame_to_cloud, build_scene
 from workbook.perception import PerceptionParams, perceive, perceive_writeup
 
 STAGE_NAMES = ("input", "pass_through", "ransac", "outlier", "voxel", "cluster")
+SIZES = ((320, 240), (640, 480), (1280, 960))   # growth: world 3's frame at these resolutions
+
+
+def median_ms(results) -> float:
+    return round(statistics.median(r.total_ms for r in results), 2)
+
+
+def growth(repeats: int, params) -> dict:
+    """Median ms of `perceive` on world 3's frame at each of SIZES, alternating, and each over 640x480's."""
+    clouds = {}
+    with build_scene(3) as scene:
+        for w, h in SIZES:
+            camera = Camera.from_scene(scene)
+            camera = Camera.from_scene(scene, intrinsics=Intrinsics(w, h, camera.intrinsics.hfov))
+            clouds[f"{w}x{h}"] = frame_to_cloud(camera.render(seed=0))
+    runs = {k: [] for k in clouds}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for _ in range(repeats):
+            for k, cloud in clouds.items():
+                runs[k].append(perceive(cloud, params))
+    ms = {k: median_ms(v) for k, v in runs.items()}
+    return {k: {"points": len(clouds[k]), "clusters": len(runs[k][0].clusters), "ms": ms[k],
+                "over_640x480": round(ms[k] / ms["640x480"], 2)} for k in clouds}
+
+
+def against(folder: str, clouds: dict, repeats: int) -> dict:
+    """Ours and another checkout's `perceive` (package `workbook_main` in `folder`), alternating, per frame."""
+    sys.path.insert(0, folder)
+    theirs = importlib.import_module("workbook_main.perception")
+    ours_p, theirs_p = PerceptionParams(), theirs.PerceptionParams()
+    out = {}
+    for world, cloud in clouds.items():
+        a, b = [], []
+        for _ in range(repeats):
+            a.append(perceive(cloud, ours_p))
+            b.append(theirs.perceive(cloud, theirs_p))
+        out[f"world{world}"] = {"ours_ms": median_ms(a), "theirs_ms": median_ms(b),
+                                "theirs_over_ours": round(median_ms(b) / median_ms(a), 2)}
+    return out
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
+    parser.add_argument("--against", metavar="DIR", help="also time the package workbook_main in DIR (see above)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     params = PerceptionParams()
@@ -66,7 +121,10 @@ def main(argv=None):
     total = {name: sum(r[name]["total_ms"] for r in results.values()) for name in ("ours", "baseline")}
     overall = round(total["baseline"] / total["ours"], 1)
     out = {"benchmark": "perception", "repeats": args.repeats, "machine": platform.machine(),
-           "python": platform.python_version(), "results": results, "overall_ratio": overall}
+           "python": platform.python_version(), "results": results, "overall_ratio": overall,
+           "growth": growth(args.repeats, params)}
+    if args.against:
+        out["against"] = against(args.against, clouds, args.repeats)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -81,6 +139,11 @@ def main(argv=None):
         print(f"{'':7} {'ratio':9} baseline / ours = {row['ratio']}x")
     print(f"all three frames: ours {total['ours']:.1f} ms, baseline {total['baseline']:.1f} ms, "
           f"ratio {overall}x; slowest frame of ours {max(r['ours']['total_ms'] for r in results.values()):.1f} ms")
+    print("growth, world 3: " + "; ".join(f"{k} ({g['points']} points) {g['ms']:.1f} ms, {g['over_640x480']}x 640x480"
+                                          for k, g in out["growth"].items()))
+    for world, row in out.get("against", {}).items():
+        print(f"{world}: ours {row['ours_ms']:.1f} ms, {args.against} {row['theirs_ms']:.1f} ms, "
+              f"theirs / ours {row['theirs_over_ours']}x")
     return 0
 
 

@@ -99,8 +99,13 @@ def lab_colours(rgb: np.ndarray) -> np.ndarray:
     taken at 8 bits a channel, as a camera gives them (a table lookup; at
     most 0.3 Delta E from the exact value). Equal distances in Lab look about
     equally different to a person; in RGB they do not (dark colours are crowded)."""
-    linear = _LINEAR[np.rint(np.clip(np.asarray(rgb, dtype=float), 0.0, 1.0) * 255).astype(np.intp)]
-    xyz = linear @ _SRGB_TO_XYZ.T / _WHITE
+    codes = np.rint(np.clip(np.asarray(rgb, dtype=float), 0.0, 1.0) * 255).astype(np.intp)
+    r, g, b = (_LINEAR[c] for c in np.ascontiguousarray(codes.T))
+    xyz = np.empty((len(codes), 3))
+    for k, (mr, mg, mb) in enumerate(_SRGB_TO_XYZ / _WHITE[:, None]):
+        # Written out a channel at a time, not a matrix product: BLAS runs that on every core,
+        # and on a busy machine its threads waited hundreds of milliseconds on a large frame.
+        xyz[:, k] = r * mr + g * mg + b * mb
     f = np.cbrt(xyz)
     dark = xyz <= 216 / 24389                        # near black the curve is a straight line (few points)
     f[dark] = (24389 / 27 * xyz[dark] + 16) / 116

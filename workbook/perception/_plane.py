@@ -56,7 +56,12 @@ def point_plane_distance(points: np.ndarray, model) -> np.ndarray:
 def _near_plane(points: np.ndarray, model: np.ndarray, distance: float) -> np.ndarray:
     """(N,) True for the points within `distance` metres of the plane `model`,
     whose normal (a, b, c) is a unit vector (as every plane ransac_plane makes)."""
-    residual = points @ model[:3]
+    x, y, z = (np.ascontiguousarray(points[:, k]) for k in range(3))
+    # A coordinate at a time, not a matrix product: BLAS runs that on every core, and on a busy
+    # machine its threads waited tens of milliseconds on a large frame.
+    residual = x * model[0]
+    residual += y * model[1]
+    residual += z * model[2]
     residual += model[3]
     return np.abs(residual, out=residual) <= distance
 
