@@ -10,7 +10,8 @@
      with a bounding-box broad phase (`workbook.manipulation.Planner`);
    * baseline: one PyBullet body per voxel, every body asked for its
      closest points (the plain way to put a voxel map into PyBullet).
-   Prints the median microseconds per check and the ratio.
+   Prints the mean microseconds of processor time per check (and of wall
+   time, which other processes on a shared machine inflate) and the ratio.
 
 Exits 1 if the two checks disagree on any configuration, or if the job
 does not place all 16 objects: a timing is only worth printing for the same
@@ -36,6 +37,10 @@ from workbook.sim import build_scene
 from workbook.jobs import run_world
 
 BUDGET_S = 180.0
+# The checks' clocks: this thread's processor time (PyBullet's DIRECT client computes in it), which the
+# other processes on a shared machine do not inflate, and the wall clock, which they do, the longer
+# check the more: a ratio of wall times went from 10x to 64x with the machine's load.
+CLOCKS = {"cpu": time.thread_time, "wall": time.perf_counter}
 
 
 def per_voxel_bodies(planner):
@@ -94,19 +99,20 @@ def main(argv=None):
             print(f"bench/run.py: ours and the baseline disagree on {len(qs) - agree} of {len(qs)} "
                   "collision checks", file=sys.stderr)
             return 1
-        ours_t, base_t = [], []
+        times = {clock: ([], []) for clock in CLOCKS}
         for q in qs:
-            t = time.perf_counter()
-            planner.free(side, q)
-            ours_t.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            baseline_check(planner, side, q, bodies)
-            base_t.append(time.perf_counter() - t)
+            for check, kept in ((lambda: planner.free(side, q), 0), (lambda: baseline_check(planner, side, q, bodies), 1)):
+                start = {clock: fn() for clock, fn in CLOCKS.items()}
+                check()
+                for clock, fn in CLOCKS.items():
+                    times[clock][kept].append(fn() - start[clock])
         picker.close()
-    ours, base = statistics.median(ours_t) * 1e6, statistics.median(base_t) * 1e6
+    (ours, base), (ours_wall, base_wall) = ((sum(t[0]) / len(qs) * 1e6, sum(t[1]) / len(qs) * 1e6)
+                                            for t in (times["cpu"], times["wall"]))
     out["collision_check"] = {"checks": args.checks, "voxels": int(sum(len(v) for v in planner.map_voxels.values())),
                               "agree": agree, "ours_us": round(ours, 1), "baseline_us": round(base, 1),
-                              "ratio": round(base / ours, 1)}
+                              "ratio": round(base / ours, 1), "ours_wall_us": round(ours_wall, 1),
+                              "baseline_wall_us": round(base_wall, 1), "wall_ratio": round(base_wall / ours_wall, 1)}
     failed = "job" in out and out["job"]["placed"] != out["job"]["requested"]
     if failed:   # the time of a job that did not do its work is no benchmark
         print(f"bench/run.py: the main job placed {out['job']['placed']} of {out['job']['requested']}",
@@ -120,8 +126,9 @@ def main(argv=None):
               f"(budget {BUDGET_S:.0f} s: {j['budget_ratio']:.1f}x inside it)")
     c = out["collision_check"]
     print(f"collision check, world 3 map of {c['voxels']} voxels, {c['checks']} random arm configurations "
-          f"({c['agree']} same answers): ours {c['ours_us']:.0f} us, one body per voxel {c['baseline_us']:.0f} us, "
-          f"ratio {c['ratio']:.1f}x")
+          f"({c['agree']} same answers), mean processor time: ours {c['ours_us']:.0f} us, one body per voxel "
+          f"{c['baseline_us']:.0f} us, ratio {c['ratio']:.1f}x (wall clock: {c['ours_wall_us']:.0f} and "
+          f"{c['baseline_wall_us']:.0f} us, {c['wall_ratio']:.1f}x)")
     return int(failed)
 
 

@@ -143,7 +143,9 @@ class Planner:
         self.map_bodies: dict = {}      # name -> list of body ids
         self.map_voxels: dict = {}      # name -> (M, 3) voxel centres, metres
         self._aabbs: dict = {}          # static body id -> (lo (3,), hi (3,)), found on first use
+        self._obstacle_table = None     # _obstacles(), made again after each set_map
         self.arm_pairs = {side: self._arm_links(side) for side in ARMS}   # side -> (arm links, self-collision pairs)
+        self.self_pairs_index = {side: self._pair_index(side) for side in ARMS}
         self.held: Held | None = None
         self._held_body = None
         self.checks = 0
@@ -174,6 +176,7 @@ class Planner:
                 pb.removeBody(body, physicsClientId=self.client)
                 self._aabbs.pop(body, None)
         self.map_bodies, self.map_voxels = {}, {}
+        self._obstacle_table = None
         for name, points in clouds.items():
             size = (sizes or {}).get(name, self.voxel)
             centres = voxelize(points, size, (origins or {}).get(name, (0.0, 0.0, 0.0)))
@@ -226,8 +229,6 @@ class Planner:
         r.set_arm(side, q)
         self.checks += 1
         arm, self_pairs = self.arm_pairs[side]
-        obstacles = [(name, body) for name, body in self.furniture.items()]
-        obstacles += [(name, body) for name, bodies in self.map_bodies.items() for body in bodies]
         hits = []
         if self._held_body is not None:
             p, quat = r.tool_pose(side)
@@ -236,17 +237,20 @@ class Planner:
                                                Rotation.from_matrix(T[:3, :3]).as_quat().tolist(),
                                                physicsClientId=self.client)
         arm_set = set(arm)
-        # broad phase: only obstacles whose bounding box comes within the margin of the arm's (and the held object's)
-        boxes = [pb.getAABB(r.body, link, physicsClientId=self.client) for link in arm]
+        # broad phase: only obstacles whose bounding box comes within the margin of the arm's (and the held
+        # object's), all of them tested at once
+        links, pair_index = self.self_pairs_index[side]
+        link_boxes = np.array([pb.getAABB(r.body, link, physicsClientId=self.client) for link in links])  # (L, 2, 3)
+        arm_boxes = link_boxes[:len(arm)]                   # the arm's links come first
+        lo, hi = arm_boxes[:, 0].min(axis=0), arm_boxes[:, 1].max(axis=0)
         if self._held_body is not None:
-            boxes.append(pb.getAABB(self._held_body, physicsClientId=self.client))
-        lo = np.min([b[0] for b in boxes], axis=0) - margin
-        hi = np.max([b[1] for b in boxes], axis=0) + margin
-        for name, body in obstacles:
+            held_lo, held_hi = pb.getAABB(self._held_body, physicsClientId=self.client)
+            lo, hi = np.minimum(lo, held_lo), np.maximum(hi, held_hi)
+        lo, hi = lo - margin, hi + margin
+        names, bodies, b_lo, b_hi = self._obstacles()
+        for k in np.flatnonzero(~((b_lo > hi).any(axis=1) | (b_hi < lo).any(axis=1))).tolist():
+            name, body = names[k], bodies[k]
             if name in ignore or name in hits:
-                continue
-            b_lo, b_hi = self._aabb(body)
-            if np.any(b_lo > hi) or np.any(b_hi < lo):
                 continue
             hit = any(c[3] in arm_set for c in pb.getClosestPoints(r.body, body, margin,
                                                                    physicsClientId=self.client))
@@ -260,10 +264,34 @@ class Planner:
             if any(c[4] not in hand for c in pb.getClosestPoints(self._held_body, r.body, margin / 2,
                                                                  physicsClientId=self.client)):
                 hits.append("self")
-        if "self" not in hits and any(pb.getClosestPoints(r.body, r.body, 0.0, linkIndexA=a, linkIndexB=b,
-                                                          physicsClientId=self.client) for a, b in self_pairs):
+        if "self" not in hits and self._self_touch(self_pairs, link_boxes, pair_index):
             hits.append("self")
         return hits
+
+    def _self_touch(self, pairs, link_boxes: np.ndarray, pair_index: np.ndarray) -> bool:
+        """True if some (arm link, body link) of `pairs` touch (closest points within 0 m), asked only of the
+        pairs whose PyBullet boxes (each link's shape and margin) overlap: links with boxes apart cannot touch.
+        `link_boxes` (L, 2, 3): each link's (lo, hi); `pair_index` (P, 2): the rows of each pair's links."""
+        a, b = link_boxes[pair_index[:, 0]], link_boxes[pair_index[:, 1]]
+        apart = ((a[:, 0] > b[:, 1]) | (b[:, 0] > a[:, 1])).any(axis=1)
+        return any(pb.getClosestPoints(self.robot.body, self.robot.body, 0.0, linkIndexA=pairs[k][0],
+                                       linkIndexB=pairs[k][1], physicsClientId=self.client)
+                   for k in np.flatnonzero(~apart).tolist())
+
+    def _pair_index(self, side) -> tuple:
+        """(arm `side`'s links, then its self-collision pairs' other links; (P, 2) each pair's rows in them)."""
+        arm, pairs = self.arm_pairs[side]
+        links = list(arm) + sorted({b for _, b in pairs} - set(arm))
+        row = {link: k for k, link in enumerate(links)}
+        return links, np.array([[row[a], row[b]] for a, b in pairs], dtype=np.intp).reshape(-1, 2)
+
+    def _obstacles(self) -> tuple:
+        """(names, bodies, lo (K, 3), hi (K, 3)): furniture and map bodies in checking order, boxed (once a map)."""
+        if self._obstacle_table is None:
+            pairs = [*self.furniture.items(), *((n, b) for n, bodies in self.map_bodies.items() for b in bodies)]
+            boxes = np.array([self._aabb(body) for _, body in pairs]).reshape(-1, 2, 3)
+            self._obstacle_table = ([n for n, _ in pairs], [b for _, b in pairs], boxes[:, 0], boxes[:, 1])
+        return self._obstacle_table
 
     def _hand_links(self, side):
         r = self.robot
