@@ -38,6 +38,7 @@ import json
 import platform
 import statistics
 import sys
+import time
 import warnings
 
 from workbook import quick
@@ -52,6 +53,14 @@ def median_ms(results) -> float:
     return round(statistics.median(r.total_ms for r in results), 2)
 
 
+def cpu_ms(fn, *args) -> tuple:
+    """(fn(*args), this thread's processor milliseconds for it: what other processes on a busy machine
+    inflate far less than the wall clock)."""
+    start = time.thread_time()
+    out = fn(*args)
+    return out, 1000 * (time.thread_time() - start)
+
+
 def growth(repeats: int, params) -> dict:
     """Median ms of `perceive` on world 3's frame at each of SIZES, alternating, and each over 640x480's."""
     clouds = {}
@@ -60,15 +69,19 @@ def growth(repeats: int, params) -> dict:
             camera = Camera.from_scene(scene)
             camera = Camera.from_scene(scene, intrinsics=Intrinsics(w, h, camera.intrinsics.hfov))
             clouds[f"{w}x{h}"] = frame_to_cloud(camera.render(seed=0))
-    runs = {k: [] for k in clouds}
+    runs, cpu = {k: [] for k in clouds}, {k: [] for k in clouds}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for _ in range(repeats):
             for k, cloud in clouds.items():
-                runs[k].append(perceive(cloud, params))
+                result, ms = cpu_ms(perceive, cloud, params)
+                runs[k].append(result)
+                cpu[k].append(ms)
     ms = {k: median_ms(v) for k, v in runs.items()}
+    cpu = {k: round(statistics.median(v), 2) for k, v in cpu.items()}
     return {k: {"points": len(clouds[k]), "clusters": len(runs[k][0].clusters), "ms": ms[k],
-                "over_640x480": round(ms[k] / ms["640x480"], 2)} for k in clouds}
+                "over_640x480": round(ms[k] / ms["640x480"], 2), "cpu_ms": cpu[k],
+                "cpu_over_640x480": round(cpu[k] / cpu["640x480"], 2)} for k in clouds}
 
 
 def against(folder: str, clouds: dict, repeats: int) -> dict:
@@ -78,12 +91,17 @@ def against(folder: str, clouds: dict, repeats: int) -> dict:
     ours_p, theirs_p = PerceptionParams(), theirs.PerceptionParams()
     out = {}
     for world, cloud in clouds.items():
-        a, b = [], []
+        a, b, ca, cb = [], [], [], []
         for _ in range(repeats):
-            a.append(perceive(cloud, ours_p))
-            b.append(theirs.perceive(cloud, theirs_p))
+            for results, cpus, fn, p in ((a, ca, perceive, ours_p), (b, cb, theirs.perceive, theirs_p)):
+                result, ms = cpu_ms(fn, cloud, p)
+                results.append(result)
+                cpus.append(ms)
+        ca, cb = statistics.median(ca), statistics.median(cb)
         out[f"world{world}"] = {"ours_ms": median_ms(a), "theirs_ms": median_ms(b),
-                                "theirs_over_ours": round(median_ms(b) / median_ms(a), 2)}
+                                "theirs_over_ours": round(median_ms(b) / median_ms(a), 2),
+                                "ours_cpu_ms": round(ca, 2), "theirs_cpu_ms": round(cb, 2),
+                                "cpu_theirs_over_ours": round(cb / ca, 2)}
     return out
 
 
@@ -139,11 +157,13 @@ def main(argv=None):
         print(f"{'':7} {'ratio':9} baseline / ours = {row['ratio']}x")
     print(f"all three frames: ours {total['ours']:.1f} ms, baseline {total['baseline']:.1f} ms, "
           f"ratio {overall}x; slowest frame of ours {max(r['ours']['total_ms'] for r in results.values()):.1f} ms")
-    print("growth, world 3: " + "; ".join(f"{k} ({g['points']} points) {g['ms']:.1f} ms, {g['over_640x480']}x 640x480"
+    print("growth, world 3: " + "; ".join(f"{k} ({g['points']} points) {g['ms']:.1f} ms, {g['over_640x480']}x "
+                                          f"640x480 (processor {g['cpu_ms']:.1f} ms, {g['cpu_over_640x480']}x)"
                                           for k, g in out["growth"].items()))
     for world, row in out.get("against", {}).items():
         print(f"{world}: ours {row['ours_ms']:.1f} ms, {args.against} {row['theirs_ms']:.1f} ms, "
-              f"theirs / ours {row['theirs_over_ours']}x")
+              f"theirs / ours {row['theirs_over_ours']}x (processor: {row['ours_cpu_ms']:.1f} and "
+              f"{row['theirs_cpu_ms']:.1f} ms, {row['cpu_theirs_over_ours']}x)")
     return 0
 
 
