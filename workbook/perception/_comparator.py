@@ -326,7 +326,7 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
         return np.zeros(0, dtype=np.int64)
     neighbours = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud, NORMAL_STEP))
     i, j, d = neighbours.pairs
-    normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=np.arange(n))
+    normals = grid_normals(cloud, NORMAL_STEP, t.tolerance, neighbours=neighbours, which=slice(None))
     lab = lab_colours(cloud.colors)
     points = neighbours.columns.T              # cloud.points, as the contiguous columns agree reads
     change = colour_change(lab, i, j) if t.seam_pairs else None   # both tests ask it of the pairs: once

@@ -211,7 +211,8 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     Returns (N, 3) for every point of `cloud`; with `neighbours` (made from
     `cloud` with pad >= step) that have dropped points, (M, 3) for the M
     kept points only, in order; with `which` (M,) indices into `cloud`, (M,
-    3) for those points (their neighbours still the kept points only)."""
+    3) for those points (their neighbours still the kept points only), and
+    with `which` slice(None), (N, 3) for every point."""
     if not (isinstance(step, (int, np.integer)) and step >= 1):
         raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
     if not radius > 0:
@@ -223,7 +224,9 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     neighbours.check(cloud, int(step))
     grid, p = neighbours.grid, neighbours.columns
     at = grid.at
-    if which is None and neighbours.kept is not None:
+    if isinstance(which, slice) and which == slice(None):
+        which = None                                      # every point, read in place (no copy)
+    elif which is None and neighbours.kept is not None:
         which = np.flatnonzero(neighbours.kept)
     if which is not None:
         which = np.asarray(which, dtype=np.int64)
