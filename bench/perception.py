@@ -61,14 +61,19 @@ def cpu_ms(fn, *args) -> tuple:
     return out, 1000 * (time.thread_time() - start)
 
 
-def growth(repeats: int, params) -> dict:
-    """Median ms of `perceive` on world 3's frame at each of SIZES, alternating, and each over 640x480's."""
+def growth_frames() -> dict:
+    """World 3's frame at each of SIZES ('WxH' -> Cloud): the same camera and field of view."""
     clouds = {}
     with build_scene(3) as scene:
+        hfov = Camera.from_scene(scene).intrinsics.hfov
         for w, h in SIZES:
-            camera = Camera.from_scene(scene)
-            camera = Camera.from_scene(scene, intrinsics=Intrinsics(w, h, camera.intrinsics.hfov))
+            camera = Camera.from_scene(scene, intrinsics=Intrinsics(w, h, hfov))
             clouds[f"{w}x{h}"] = frame_to_cloud(camera.render(seed=0))
+    return clouds
+
+
+def growth(clouds: dict, repeats: int, params) -> dict:
+    """Median ms of `perceive` on each of `clouds` (growth_frames), alternating, and each over 640x480's."""
     runs, cpu = {k: [] for k in clouds}, {k: [] for k in clouds}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -90,19 +95,28 @@ def against(folder: str, clouds: dict, repeats: int) -> dict:
     theirs = importlib.import_module("workbook_main.perception")
     ours_p, theirs_p = PerceptionParams(), theirs.PerceptionParams()
     out = {}
-    for world, cloud in clouds.items():
-        a, b, ca, cb = [], [], [], []
-        for _ in range(repeats):
-            for results, cpus, fn, p in ((a, ca, perceive, ours_p), (b, cb, theirs.perceive, theirs_p)):
-                result, ms = cpu_ms(fn, cloud, p)
-                results.append(result)
-                cpus.append(ms)
-        ca, cb = statistics.median(ca), statistics.median(cb)
-        out[f"world{world}"] = {"ours_ms": median_ms(a), "theirs_ms": median_ms(b),
-                                "theirs_over_ours": round(median_ms(b) / median_ms(a), 2),
-                                "ours_cpu_ms": round(ca, 2), "theirs_cpu_ms": round(cb, 2),
-                                "cpu_theirs_over_ours": round(cb / ca, 2)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for name, cloud in clouds.items():
+            out[name] = _side_by_side(cloud, repeats, (perceive, ours_p), (theirs.perceive, theirs_p))
+    for a, b in (("1280x960", "640x480"),):
+        if a in out and b in out:
+            out[f"{a}_over_{b}"] = {who: round(out[a][f"{who}_ms"] / out[b][f"{who}_ms"], 2) for who in ("ours", "theirs")}
     return out
+
+
+def _side_by_side(cloud, repeats: int, ours: tuple, theirs: tuple) -> dict:
+    """Median wall and processor ms of two (perceive, params) on `cloud`, alternating."""
+    a, b, ca, cb = [], [], [], []
+    for _ in range(repeats):
+        for results, cpus, (fn, p) in ((a, ca, ours), (b, cb, theirs)):
+            result, ms = cpu_ms(fn, cloud, p)
+            results.append(result)
+            cpus.append(ms)
+    ca, cb = statistics.median(ca), statistics.median(cb)
+    return {"ours_ms": median_ms(a), "theirs_ms": median_ms(b),
+            "theirs_over_ours": round(median_ms(b) / median_ms(a), 2),
+            "ours_cpu_ms": round(ca, 2), "theirs_cpu_ms": round(cb, 2), "cpu_theirs_over_ours": round(cb / ca, 2)}
 
 
 def main(argv=None):
@@ -140,9 +154,10 @@ def main(argv=None):
     overall = round(total["baseline"] / total["ours"], 1)
     out = {"benchmark": "perception", "repeats": args.repeats, "machine": platform.machine(),
            "python": platform.python_version(), "results": results, "overall_ratio": overall,
-           "growth": growth(args.repeats, params)}
+           "growth": growth(frames := growth_frames(), args.repeats, params)}
     if args.against:
-        out["against"] = against(args.against, clouds, args.repeats)
+        out["against"] = against(args.against, {**{f"world{w}": c for w, c in clouds.items()},
+                                                **{k: frames[k] for k in ("640x480", "1280x960")}}, args.repeats)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -161,6 +176,9 @@ def main(argv=None):
                                           f"640x480 (processor {g['cpu_ms']:.1f} ms, {g['cpu_over_640x480']}x)"
                                           for k, g in out["growth"].items()))
     for world, row in out.get("against", {}).items():
+        if "_over_" in world:
+            print(f"{world.replace('_over_', ' / ')}: ours {row['ours']}x, {args.against} {row['theirs']}x")
+            continue
         print(f"{world}: ours {row['ours_ms']:.1f} ms, {args.against} {row['theirs_ms']:.1f} ms, "
               f"theirs / ours {row['theirs_over_ours']}x (processor: {row['ours_cpu_ms']:.1f} and "
               f"{row['theirs_cpu_ms']:.1f} ms, {row['cpu_theirs_over_ours']}x)")
