@@ -156,10 +156,13 @@ class ImageNeighbours:
         pixels beside it (inf if there is none)."""
         i, j, d = self.pairs
         nearest = np.full(len(self), np.inf)
-        # Each pair is i's neighbour on one side and j's on the other. fmin: a NaN distance leaves
-        # the other side's minimum alone.
-        np.fmin.at(nearest, i, d)
-        np.fmin.at(nearest, j, d)
+        # Each pair is i's neighbour on one side and j's on the other; along one direction a point is
+        # some pair's i at most once and some pair's j at most once, so a gather and a scatter per
+        # side do what np.fmin.at does, several times faster. fmin: a NaN distance leaves the other
+        # side's minimum alone.
+        for line in self.lines:
+            for end in (i[line], j[line]):
+                nearest[end] = np.fmin(nearest[end], d[line])
         return nearest
 
     def drop(self, keep: np.ndarray) -> "ImageNeighbours":
@@ -208,7 +211,8 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     Returns (N, 3) for every point of `cloud`; with `neighbours` (made from
     `cloud` with pad >= step) that have dropped points, (M, 3) for the M
     kept points only, in order; with `which` (M,) indices into `cloud`, (M,
-    3) for those points (their neighbours still the kept points only)."""
+    3) for those points (their neighbours still the kept points only), and
+    with `which` slice(None), (N, 3) for every point."""
     if not (isinstance(step, (int, np.integer)) and step >= 1):
         raise WorkbookError(f"expected a whole number of pixels >= 1, got {step!r}", field="normal_step")
     if not radius > 0:
@@ -220,7 +224,9 @@ def grid_normals(cloud: Cloud, step: int = 2, radius: float = 0.02,
     neighbours.check(cloud, int(step))
     grid, p = neighbours.grid, neighbours.columns
     at = grid.at
-    if which is None and neighbours.kept is not None:
+    if isinstance(which, slice) and which == slice(None):
+        which = None                                      # every point, read in place (no copy)
+    elif which is None and neighbours.kept is not None:
         which = np.flatnonzero(neighbours.kept)
     if which is not None:
         which = np.asarray(which, dtype=np.int64)
