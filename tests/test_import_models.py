@@ -227,26 +227,106 @@ def test_a_bad_sdf_value_is_refused_with_its_line(tmp_path, old, new, marker, fi
     assert not (tmp_path / "out").exists()
 
 
-def test_a_centre_of_mass_outside_the_mesh_is_refused_in_one_line(tmp_path):
+def test_a_centre_of_mass_far_outside_the_mesh_moves_to_the_mesh_own_with_a_line_in_the_report(tmp_path):
     folder = gazebo_folder(tmp_path, "tin", "dae")
     sdf = folder / "model.sdf"
     sdf.write_text(sdf.read_text().replace("<inertial>", "<inertial><pose>0 0 0.5 0 0 0</pose>"))
     run = cli("import-models", folder, "--out", tmp_path / "out" / "cat.yaml", "--json")
-    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1
-    assert "centre of mass" in run.stderr and "link.inertial.pose" in run.stderr and not (tmp_path / "out").exists()
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)["objects"][0]
+    assert any(line.startswith("centre of mass: the SDF's [0.0, 0.0, 0.5] m") and "outside the mesh" in line
+               for line in report["adjustments"]), report["adjustments"]
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin"]
+    assert spec.centre_of_mass[2] == pytest.approx(report["centre_of_mass"][2]) and 0.04 < spec.centre_of_mass[2] < 0.08
 
 
-def test_an_sdf_drawn_by_a_primitive_is_refused_in_one_line_with_the_reason(tmp_path):
+@pytest.mark.parametrize("shape, geometry, size", [
+    ("box", "<box><size>0.05 0.06 0.07</size></box>", (0.05, 0.06, 0.07)),
+    ("cylinder", "<cylinder><radius>0.03</radius><length>0.1</length></cylinder>", (0.06, 0.06, 0.1)),
+    ("sphere", "<sphere><radius>0.0375</radius></sphere>", (0.075, 0.075, 0.075)),
+])
+def test_an_sdf_primitive_visual_becomes_the_catalogue_shape_that_stands_and_is_drawn(tmp_path, shape, geometry, size):
+    from workbook.sim import build_scene
+    from workbook.world import Placement, load_world
     folder = gazebo_folder(tmp_path, "tin", "dae")
     sdf = folder / "model.sdf"
     text = sdf.read_text()
     start, end = text.index("<visual"), text.index("</visual>") + len("</visual>")
-    sdf.write_text(text[:start] + "<visual name='v'><geometry><cylinder><radius>0.03</radius><length>0.1</length>"
-                   "</cylinder></geometry></visual>" + text[end:])
+    sdf.write_text(text[:start] + f"<visual name='v'><geometry>{geometry}</geometry><material><script>"
+                   "<name>Gazebo/Red</name></script></material></visual>" + text[end:])
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    assert report["shape"] == shape and report["stability"]["stands"] and "Gazebo/Red" in report["texture"]
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin"]
+    assert spec.shape == shape and spec.size == pytest.approx(size) and spec.texture.colours[0][0] > 0.7
+    assert not (tmp_path / "out" / "tin").exists()           # nothing to convert: the catalogue draws it
+    world = load_world(1)
+    world.objects = [Placement("tin", (0.6, 0.0, world.tables["main"].height + 0.001, 0.0, 0.0, 0.0))]
+    with build_scene(world, load_catalogue(tmp_path / "out" / "cat.yaml"), settle=0.5, robot=False) as scene:
+        import pybullet as pb
+        low, high = pb.getAABB(scene.bodies["tin"], physicsClientId=scene.client)
+        shape_data = pb.getVisualShapeData(scene.bodies["tin"], physicsClientId=scene.client)
+    assert np.asarray(high) - np.asarray(low) == pytest.approx(size, abs=0.003) and len(shape_data) == 1
+    assert low[2] == pytest.approx(world.tables["main"].height, abs=0.003)
+
+
+def test_gazebo_quirks_are_read_as_gazebo_reads_them_and_what_is_not_used_is_listed(tmp_path):
+    """A blank line and a byte-order mark before the declaration, a comment, a plugin, an unknown element and
+    SDF 1.9 poses (degrees, a quaternion): imported, the plugin and the unknown element listed as ignored."""
+    folder = gazebo_folder(tmp_path, "tin", "dae", pose="0.01 0 0.06 0 0 0.3")
+    sdf = folder / "model.sdf"
+    text = sdf.read_text().replace("version='1.6'", "version='1.9'").replace(
+        "<pose>0.01 0 0.06 0 0 0.3</pose>", f"<pose degrees='true'>0.01 0 0.06 0 0 {np.degrees(0.3)}</pose>")
+    text = text.replace("<link name='link'>", "<!-- a comment --><plugin name='grip' filename='libgrip.so'>"
+                        "<x>1</x></plugin><link name='link'><velocity_decay><linear>0</linear></velocity_decay>")
+    sdf.write_bytes(b"\xef\xbb\xbf\n\n  " + text.encode())
+    (folder / "model.config").write_text("\n" + (folder / "model.config").read_text())
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    assert "model.plugin grip (libgrip.so)" in report["ignored"] and "link.velocity_decay" in report["ignored"]
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin"]
+    assert spec.collision.kind == "box" and spec.collision.pose[5] == pytest.approx(0.3, abs=1e-6)
+    sdf.write_text(sdf.read_text().replace("<pose degrees='true'>0.01 0 0.06 0 0 17.188733853924695</pose>",
+                                           "<pose rotation_format='quat_xyzw'>0.01 0 0.06 0 0 0.149438 0.988771</pose>"))
+    import_models([folder], tmp_path / "out2" / "cat.yaml")
+    assert load_catalogue(tmp_path / "out2" / "cat.yaml")["tin"].collision.pose[5] == pytest.approx(0.3, abs=1e-5)
+    sdf.write_text("\n\n" + text.replace("</link></model>", "</link></model"))   # broken: line 3 after 2 blank
+    run = cli("import-models", folder, "--out", tmp_path / "out3" / "cat.yaml")
+    assert run.returncode == 2 and f"{sdf}:3:" in run.stderr and len(run.stderr.strip().splitlines()) == 1
+
+
+def test_a_centre_of_mass_at_the_base_is_used_as_given_when_the_object_stands(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    sdf = folder / "model.sdf"
+    # the link origin 1.5 mm below the mesh's lowest point, as the original exercise's SDFs put it
+    sdf.write_text(sdf.read_text().replace("<inertial>", "<inertial><pose>0 0 -0.0135 0 0 0</pose>"))
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    assert report["centre_of_mass"][2] == pytest.approx(-0.0015, abs=1e-4) and report["stability"]["stands"]
+    assert report["adjustments"] == [] and report["collision"] == "box from the SDF"
+
+
+def test_an_sdf_box_that_tips_with_its_centre_of_mass_is_replaced_until_the_object_stands(tmp_path):
+    """The SDF's box is a thin slab under one side and the centre of mass sits at the mesh's edge across it:
+    the import moves the centre of mass to the mesh's own, then tries the fitted box, and says so."""
+    folder = gazebo_folder(tmp_path, "tin", "dae", pose="0.03 0 0.06 0 0 0")
+    sdf = folder / "model.sdf"
+    text = sdf.read_text().replace(f"<size>{SIZE[0]} {SIZE[1]} {SIZE[2]}</size>", "<size>0.01 0.05 0.12</size>")
+    sdf.write_text(text.replace("<inertial>", "<inertial><pose>-0.035 0 0.0 0 0 0</pose>"))
+    report = import_models([folder], tmp_path / "out" / "cat.yaml")["objects"][0]
+    assert report["stability"]["stands"] and report["stability"]["tilt_degrees"] < 1.0
+    assert report["tries"][0]["tilt_degrees"] > 5 and len(report["tries"]) >= 2
+    lines = report["adjustments"]
+    assert lines[0].startswith("centre of mass: the mesh's own centre of mass, since the SDF's lies at its edge")
+    assert any(line.startswith("collision: box fitted to the mesh") for line in lines), lines
+    spec = load_catalogue(tmp_path / "out" / "cat.yaml")["tin"]
+    assert spec.collision.size == pytest.approx(spec.size, abs=0.002)
+
+
+def test_still_refused_in_one_line_a_mesh_with_no_faces(tmp_path):
+    folder = gazebo_folder(tmp_path, "tin", "obj", texture="mtl")
+    (folder / "meshes" / "tin.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
     run = cli("import-models", folder, "--out", tmp_path / "out" / "cat.yaml", "--json")
-    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1
-    assert "the visual is an SDF <cylinder>, not a mesh" in run.stderr and "shape: box or cylinder" in run.stderr
-    assert "link.visual.geometry" in run.stderr and not (tmp_path / "out").exists()
+    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "tin.obj" in run.stderr and ("no faces" in run.stderr or "cannot read" in run.stderr)
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_texture_the_dae_names_is_found_in_materials_textures_and_refused_if_nowhere(tmp_path):
@@ -311,9 +391,9 @@ def test_a_model_naming_files_outside_its_folders_is_refused_in_one_line_and_not
 
 
 def test_a_mesh_with_too_many_faces_is_refused_before_anything_is_written(tmp_path, monkeypatch):
-    from workbook.jobs import _importer as importer
+    from workbook.jobs import _mesh_files
     folder = gazebo_folder(tmp_path, "tin", "dae")
-    monkeypatch.setattr(importer, "MAX_FACES", len(scan_mesh().faces) - 1)
+    monkeypatch.setattr(_mesh_files, "MAX_FACES", len(scan_mesh().faces) - 1)
     with pytest.raises(WorkbookError, match="faces, more than .* simplify the mesh") as caught:
         import_models([folder], tmp_path / "out" / "cat.yaml")
     assert "tin.dae" in str(caught.value) and not (tmp_path / "out").exists()

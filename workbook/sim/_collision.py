@@ -49,7 +49,7 @@ def shape_vertices(spec: ObjectSpec) -> np.ndarray:
     the footprint centre on the surface, z up, the shape's `yaw` applied), for
     `workbook.geometry.footprint`: a mesh's own vertices (scaled, turned by
     `rpy`, offset as the catalogue places it), a box's 8 corners, 64 points
-    around each rim of a cylinder. Read once per spec; read-only."""
+    around each rim of a cylinder, 256 points over a sphere. Read once per spec; read-only."""
     R_yaw = rpy_matrix(0.0, 0.0, spec.yaw)
     if spec.shape == "mesh":
         with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
@@ -58,6 +58,11 @@ def shape_vertices(spec: ObjectSpec) -> np.ndarray:
     elif spec.shape == "box":
         corners = np.array(np.meshgrid([-0.5, 0.5], [-0.5, 0.5], [0.0, 1.0], indexing="ij")).reshape(3, -1).T
         local = corners * np.asarray(spec.size)
+    elif spec.shape == "sphere":
+        k = np.arange(256) + 0.5                                   # a Fibonacci lattice: 256 points spread evenly
+        z, angle = 1.0 - 2.0 * k / 256, np.pi * (1.0 + 5 ** 0.5) * k
+        unit = np.column_stack([np.sqrt(1.0 - z ** 2) * np.cos(angle), np.sqrt(1.0 - z ** 2) * np.sin(angle), z])
+        local = unit * spec.size[0] / 2 + [0.0, 0.0, spec.size[0] / 2]
     else:
         angles = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
         rim = np.column_stack([np.cos(angles), np.sin(angles)]) * spec.size[0] / 2

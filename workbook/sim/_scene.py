@@ -185,6 +185,9 @@ def object_shapes(client, spec: ObjectSpec):
             col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[s / 2 for s in spec.size],
                                           collisionFramePosition=[0, 0, h / 2],
                                           collisionFrameOrientation=shape_quat, physicsClientId=client)
+        elif spec.shape == "sphere":
+            col = pb.createCollisionShape(pb.GEOM_SPHERE, radius=spec.size[0] / 2, collisionFramePosition=[0, 0, h / 2],
+                                          physicsClientId=client)
         else:
             col = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=spec.size[0] / 2, height=h,
                                           collisionFramePosition=[0, 0, h / 2],

@@ -236,6 +236,8 @@ def show_scene(vis, scene, path: str = "scene", opacity: float = 1.0):
         material = g.MeshLambertMaterial(color=hex_colour(colour), opacity=opacity)
         if spec.shape == "cylinder":
             geometry = g.Cylinder(spec.height, spec.size[0] / 2)
+        elif spec.shape == "sphere":
+            geometry = g.Sphere(spec.size[0] / 2)
         else:
             geometry = g.Box(list(spec.size))
         vis[f"{path}/objects/{name}"].set_object(geometry, material)

@@ -4,8 +4,8 @@ A catalogue is a YAML file (the built-in one is `data/catalogue.yaml`) with a
 `palettes` section (named lists of colours, so objects can share one) and an
 `objects` section. Each object is one of
 
-* a primitive recipe: ``shape: box`` or ``shape: cylinder`` with ``size``
-  (x, y, z extents in metres; a cylinder's x and y are its diameter), ``mass``
+* a primitive recipe: ``shape: box``, ``shape: cylinder`` or ``shape: sphere`` with ``size``
+  (x, y, z extents in metres; a cylinder's x and y are its diameter, a sphere's three its diameter), ``mass``
   (kg), ``friction`` and a ``texture`` recipe (palette, pattern, seed) that
   `workbook.world` turns into an image, deterministically; or
 * a mesh: ``shape: mesh`` with ``mesh`` (an OBJ file), optional
@@ -39,7 +39,8 @@ from ..geometry import rpy_matrix
 
 DATA_DIR = resource_dir("data")
 
-SHAPES = ("box", "cylinder", "mesh")
+SHAPES = ("box", "cylinder", "sphere", "mesh")
+PRIMITIVES = ("box", "cylinder", "sphere")
 PATTERNS = ("stripes", "bands", "dots", "checks", "label", "waves")
 
 
@@ -140,6 +141,7 @@ MAX_SEED = 2 ** 32 - 1
 MAX_MESH_BYTES = 50_000_000
 MAX_IMAGE_BYTES = 20_000_000
 MAX_IMAGE_SIDE = 8192    # pixels
+COM_MARGIN = 0.01        # metres a centre of mass may lie outside the mesh's bounding box
 MESH_SUFFIXES = (".obj",)
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -298,11 +300,14 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
     mass = parse_number(ctx, obj, "mass", where, positive=True, high=MAX_MASS)
     friction = parse_number(ctx, obj, "friction", where, default=0.8, positive=True, high=MAX_FRICTION)
     yaw = parse_number(ctx, obj, "yaw", where, default=0.0, low=-MAX_ANGLE, high=MAX_ANGLE)
-    if shape in ("box", "cylinder"):
+    if shape in PRIMITIVES:
         size = parse_vector(ctx, obj, "size", where, positive=True, high=MAX_EXTENT)
         if shape == "cylinder" and abs(size[0] - size[1]) > 1e-9:
             ctx.fail(obj, "size", f"{where}.size",
                      f"a cylinder's x and y extents are its diameter and must be equal, got {list(size)}")
+        if shape == "sphere" and max(size) - min(size) > 1e-9:
+            ctx.fail(obj, "size", f"{where}.size",
+                     f"a sphere's x, y and z extents are its diameter and must be equal, got {list(size)}")
         texture = _parse_texture(ctx, obj, where, palettes, base)
         return ObjectSpec(name=name, shape=shape, size=size, mass=mass, friction=friction,
                           yaw=yaw, texture=texture)
@@ -330,15 +335,18 @@ def _parse_object(ctx, name, obj, palettes, base) -> ObjectSpec:
 
 def _parse_centre_of_mass(ctx, obj, where, size):
     """A mesh entry's optional `centre_of_mass` (x, y, z metres, object frame
-    before yaw), which must lie within the mesh's bounding box."""
+    before yaw), which must lie within the mesh's bounding box grown by
+    COM_MARGIN (a Gazebo model's link origin, a millimetre or two below its
+    mesh, is often its centre of mass)."""
     if "centre_of_mass" not in obj:
         return None
     com = parse_vector(ctx, obj, "centre_of_mass", where, low=-MAX_EXTENT, high=MAX_EXTENT)
-    half = np.asarray(size) / 2
-    if np.any(np.abs(com[:2]) > half[:2] + 1e-9) or not -1e-9 <= com[2] <= size[2] + 1e-9:
+    half = np.asarray(size) / 2 + COM_MARGIN
+    if np.any(np.abs(com[:2]) > half[:2] + 1e-9) or not -COM_MARGIN - 1e-9 <= com[2] <= size[2] + COM_MARGIN + 1e-9:
         ctx.fail(obj, "centre_of_mass", f"{where}.centre_of_mass",
-                 f"expected a point inside the mesh's bounding box (x, y within +/-{half[0]:.4g}, +/-{half[1]:.4g} "
-                 f"m, z in [0, {size[2]:.4g}] m), got {list(com)}")
+                 f"expected a point inside the mesh's bounding box, grown by {COM_MARGIN * 1000:g} mm (x, y within "
+                 f"+/-{half[0]:.4g}, +/-{half[1]:.4g} m, z in [{-COM_MARGIN:g}, {size[2] + COM_MARGIN:.4g}] m), "
+                 f"got {list(com)}")
     return com
 
 

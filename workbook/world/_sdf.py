@@ -1,13 +1,18 @@
-"""Reading a Gazebo model folder's SDF: which SDF (model.config), the first
-link's mass, its visual mesh, its collision geometry and its centre of mass,
-each checked, a problem refused in one line naming the file, the line and
-the field (the parser notes each element's line: `line_of`).
-Poses are SDF's (x y z roll pitch yaw, metres and radians, in the link's
-frame); `workbook.jobs` moves them into the object's frame (the centre
-of the mesh's footprint at its lowest point), given as `offset`.
+"""Reading a Gazebo model folder's SDF as Gazebo's parser reads it: which
+SDF (model.config), the first link's mass, visuals, collision geometry and
+centre of mass, each checked, a problem refused in one line naming the file,
+the line and the field (the parser notes each element's line: `line_of`).
+
+Like Gazebo's parser it accepts whitespace, blank lines or a byte-order mark
+before the XML declaration, SDF 1.4 to 1.9 (a 1.9 `<pose>` in degrees or as a
+quaternion), comments, and elements it does not use (`ignored` lists them,
+plugins included, for the import report). Poses are SDF's (x y z roll pitch
+yaw, metres and radians, in the link's frame); `workbook.jobs` moves them into
+the object's frame (the centre of the mesh's footprint at its lowest point).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +24,9 @@ from ..base import WorkbookError, regular_file
 from ..geometry import make_transform, rpy_matrix
 
 MAX_XML_BYTES = 5_000_000
+GEOMETRIES = ("box", "cylinder", "sphere", "mesh")
+_READ = {"model": {"link", "pose", "static", "name"}, "link": {"inertial", "visual", "collision", "pose"},
+         "visual": {"geometry", "pose", "material"}, "collision": {"geometry", "pose"}}
 
 
 def inside(path: Path, root: Path, file, field: str, line: int | None = None) -> Path:
@@ -39,14 +47,16 @@ class _Element(StdElementTree.Element):
 
 
 class _LineParser(ElementTree.DefusedXMLParser):
-    """defusedxml's parser (no entities, no external references), noting each element's line."""
+    """defusedxml's parser (no entities, no external references), noting each
+    element's line, `skipped` lines (blank lines before the declaration) added."""
 
-    def __init__(self):
+    def __init__(self, skipped: int = 0):
         super().__init__(target=StdElementTree.TreeBuilder(element_factory=_Element))
+        self.skipped = skipped
 
     def _start(self, tag, attr_list):
         element = super()._start(tag, attr_list)
-        element.line = self.parser.CurrentLineNumber
+        element.line = self.parser.CurrentLineNumber + self.skipped
         return element
 
 
@@ -56,16 +66,21 @@ def line_of(element) -> int | None:
 
 
 def read_xml(path: Path, what: str):
-    """The root element of an untrusted XML file (an SDF, a model.config), parsed
-    by defusedxml within MAX_XML_BYTES, each element with its `line`; anything
-    else is a one-line WorkbookError (with the line where the parser stopped)."""
+    """The root element of an untrusted XML file (an SDF, a model.config, a
+    world), parsed by defusedxml within MAX_XML_BYTES, each element with its
+    `line` in the file; a byte-order mark and whitespace before the XML
+    declaration are skipped, as Gazebo's parser skips them; anything else
+    is a one-line WorkbookError (with the line where the parser stopped)."""
     regular_file(path, what, MAX_XML_BYTES)
-    parser = _LineParser()
+    data = path.read_bytes()
+    body = data.removeprefix(b"\xef\xbb\xbf").lstrip(b" \t\r\n")
+    parser = _LineParser(skipped=data[:len(data) - len(body)].count(b"\n"))
     try:
-        parser.feed(path.read_bytes())
+        parser.feed(body)
         return parser.close()
     except StdElementTree.ParseError as exc:
-        raise WorkbookError(f"not a readable {what} (ParseError)", file=path, line=exc.position[0]) from None
+        raise WorkbookError(f"not a readable {what} (ParseError)", file=path,
+                            line=exc.position[0] + parser.skipped) from None
     except Exception as exc:  # defusedxml refusing entities or external references
         raise WorkbookError(f"not a readable {what} ({type(exc).__name__})", file=path,
                             line=getattr(getattr(parser, "parser", None), "CurrentLineNumber", None)) from None
@@ -85,30 +100,48 @@ def floats(element, n, where, path, parent=None):
     return values
 
 
+def pose_matrix(pose, path, where) -> np.ndarray:
+    """(4, 4) transform of a <pose> element: x y z roll pitch yaw (radians,
+    or degrees with SDF 1.9's degrees="true"), or x y z and a quaternion
+    x y z w with rotation_format="quat_xyzw"."""
+    if (pose.get("rotation_format") or "").strip() == "quat_xyzw":
+        x, y, z, *quat = floats(pose, 7, where, path)
+        if np.linalg.norm(quat) < 1e-9:
+            raise WorkbookError("expected a quaternion that is not zero", file=path, field=where, line=line_of(pose))
+        return make_transform(Rotation.from_quat(quat).as_matrix(), [x, y, z])
+    x, y, z, *angles = floats(pose, 6, where, path)
+    if (pose.get("degrees") or "").strip().lower() in ("true", "1"):
+        angles = np.radians(angles)
+    return make_transform(rpy_matrix(*angles), [x, y, z])
+
+
 def element_pose(element, path, where) -> np.ndarray:
-    """(4, 4) transform of an SDF element's <pose> (x y z roll pitch yaw), identity if none."""
+    """(4, 4) transform of an SDF element's <pose>, identity if none."""
     pose = element.find("pose") if element is not None else None
-    if pose is None:
-        return np.eye(4)
-    x, y, z, r, p, yw = floats(pose, 6, f"{where}.pose", path)
-    return make_transform(rpy_matrix(r, p, yw), [x, y, z])
+    return np.eye(4) if pose is None else pose_matrix(pose, path, f"{where}.pose")
 
 
-def resolve_uri(element, folder: Path, sdf: Path) -> Path:
-    """A mesh <uri> element's path: model://NAME/rest is the folder NAME beside `folder`; a plain path is
-    relative to `folder`; either way (and file://) it must lie inside the folder that holds `folder` (`inside`)."""
+def resolve_uri(element, folder: Path, sdf: Path, field: str = "visual.geometry.mesh.uri", roots=()) -> Path:
+    """A <uri> element's file: model://NAME/rest is the folder NAME beside `folder` (or in one of `roots`,
+    the model paths of a world); a plain path is relative to `folder`; either way (and file://) it must lie
+    inside the folder that holds `folder` or one of `roots` (`inside`)."""
     uri = (element.text or "").strip()
+    bases = [folder.parent, *map(Path, roots)]
     if uri.startswith("model://"):
         name, _, rest = uri[len("model://"):].partition("/")
-        path = (folder.parent / name / rest) if name != folder.name else folder / rest
+        candidates = [folder / rest] if name == folder.name else []
+        candidates += [base / name / rest for base in bases]
+        path = next((p for p in candidates if p.is_file()), candidates[0])
     elif uri.startswith("file://"):
         path = Path(uri[len("file://"):])
     else:
         path = folder / uri
     if not path.is_file():
-        raise WorkbookError(f"the mesh {uri!r} is not there ({path})", file=sdf, field="visual.geometry.mesh.uri",
-                            line=line_of(element))
-    return inside(path, folder.parent, sdf, "visual.geometry.mesh.uri", line_of(element))
+        raise WorkbookError(f"the file {uri!r} is not there ({path})", file=sdf, field=field, line=line_of(element))
+    for base in bases:
+        if Path(path).resolve().is_relative_to(base.resolve()):
+            return Path(path).resolve()
+    return inside(path, bases[0], sdf, field, line_of(element))
 
 
 def newest_sdf(config_root, folder: Path, config: Path) -> Path | None:
@@ -145,60 +178,123 @@ def sdf_link(folder: Path):
     return sdf, root.find(".//model"), link
 
 
+@dataclass(frozen=True)
+class Geometry:
+    """An SDF <geometry>: `kind` box, cylinder, sphere or mesh; `size` (3,)
+    extents in metres for a primitive (a cylinder's or sphere's x, y:
+    its diameter), None for a mesh; `pose` (4, 4) its element's pose in the
+    link frame; `element` the <box>/<cylinder>/<sphere>/<mesh> element."""
+
+    kind: str
+    size: tuple | None
+    pose: np.ndarray
+    element: object
+
+
+def geometry_of(element, sdf: Path, where: str) -> Geometry | None:
+    """The geometry of a <visual> or <collision> `element`, None if it has
+    none of box, cylinder, sphere or mesh (e.g. a plane, a heightmap)."""
+    geometry = element.find("geometry") if element is not None else None
+    shape = next((g for g in geometry if g.tag in GEOMETRIES), None) if geometry is not None else None
+    if shape is None:
+        return None
+    field = f"{where}.{shape.tag}"
+    if shape.tag == "box":
+        size = floats(shape.find("size"), 3, f"{field}.size", sdf, shape)
+    elif shape.tag == "mesh":
+        size = None
+    else:
+        radius = floats(shape.find("radius"), 1, f"{field}.radius", sdf, shape)[0]
+        length = floats(shape.find("length"), 1, f"{field}.length", sdf, shape)[0] if shape.tag == "cylinder" else 2 * radius
+        size = [2 * radius, 2 * radius, length]
+    if size is not None and not all(0 < s <= 10 for s in size):
+        raise WorkbookError(f"expected sizes in (0, 10] metres, got {size}", file=sdf, field=field, line=line_of(shape))
+    return Geometry(shape.tag, tuple(size) if size else None, element_pose(element, sdf, where), shape)
+
+
 def link_collision(link, sdf: Path, offset: np.ndarray) -> tuple:
     """(catalogue `collision` value, what the report says) from the link's
     first <collision>: a box or cylinder moved into the object's frame
     (`offset`: the object's origin in the link frame), else 'hull'."""
-    element = link.find("collision")
-    geometry = element.find("geometry") if element is not None else None
+    geometry = geometry_of(link.find("collision"), sdf, "collision")
     if geometry is None:
         return "hull", "hull (the SDF gives no collision)"
-    T = element_pose(element, sdf, "collision")
-    box, cylinder = geometry.find("box"), geometry.find("cylinder")
-    if box is not None:
-        kind, size = "box", floats(box.find("size"), 3, "collision.box.size", sdf, box)
-    elif cylinder is not None:
-        radius = floats(cylinder.find("radius"), 1, "collision.cylinder.radius", sdf, cylinder)[0]
-        length = floats(cylinder.find("length"), 1, "collision.cylinder.length", sdf, cylinder)[0]
-        kind, size = "cylinder", [2 * radius, 2 * radius, length]
-    else:
-        return "hull", f"hull (the SDF's collision is a {geometry[0].tag if len(geometry) else 'nothing'})"
-    position = T[:3, 3] - offset
-    rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz")
+    if geometry.kind not in ("box", "cylinder"):
+        return "hull", f"hull (the SDF's collision is a {geometry.kind})"
+    position = geometry.pose[:3, 3] - offset
+    rpy = Rotation.from_matrix(geometry.pose[:3, :3]).as_euler("xyz")
     pose = [round(float(v), 6) for v in (*position, *rpy)]
-    return {kind: {"size": [round(float(v), 6) for v in size], "pose": pose}}, f"{kind} from the SDF"
+    return ({geometry.kind: {"size": [round(float(v), 6) for v in geometry.size], "pose": pose}},
+            f"{geometry.kind} from the SDF")
 
 
-def mesh_visual(link, sdf: Path):
-    """The link's first <visual> with a <mesh><uri>; a link drawn only by SDF
-    primitives (box, cylinder, sphere) is refused, saying what to write instead."""
+def link_visuals(link, sdf: Path) -> list:
+    """[(visual element, Geometry)] of the link's visuals that have a box,
+    cylinder, sphere or mesh; refused if there is none."""
     visuals = link.findall("visual")
-    visual = next((v for v in visuals if v.find("geometry/mesh/uri") is not None), None)
-    if visual is not None:
-        return visual
-    geometries = [v.find("geometry") for v in visuals]
-    shapes = [shape for g in geometries if g is not None for shape in g]
-    if shapes:
-        raise WorkbookError(f"the visual is an SDF <{shapes[0].tag}>, not a mesh: import-models converts textured "
-                            f"meshes; write a catalogue entry with shape: box or cylinder and a texture recipe instead",
-                            file=sdf, field="link.visual.geometry", line=line_of(shapes[0]))
-    raise WorkbookError("expected a <visual> with a <mesh><uri>", file=sdf, field="link.visual",
-                        line=line_of(visuals[0] if visuals else link))
+    found = [(v, g) for i, v in enumerate(visuals) if (g := geometry_of(v, sdf, f"link.visual[{i}]")) is not None]
+    if not found:
+        raise WorkbookError("expected a <visual> with a <mesh>, <box>, <cylinder> or <sphere>", file=sdf,
+                            field="link.visual", line=line_of(visuals[0] if visuals else link))
+    return found
 
 
-def centre_of_mass(link, sdf: Path, offset: np.ndarray, vertices: np.ndarray):
-    """The link's <inertial><pose> position (its centre of mass) in the
-    object's frame (`offset`: the object's origin in the link frame), as a
-    list of 3 metres, or None if the SDF gives none. Its rotation only turns
-    the inertia tensor, which the workbook leaves to PyBullet. A centre of
-    mass outside the mesh's bounding box is refused."""
+def centre_of_mass(link, sdf: Path):
+    """(3,) the link's <inertial><pose> position (its centre of mass) in the
+    link frame, or None if the SDF gives none. Its rotation only turns the
+    inertia tensor, which the workbook leaves to PyBullet."""
     inertial = link.find("inertial")
     if inertial is None or inertial.find("pose") is None:
         return None
-    com = element_pose(inertial, sdf, "link.inertial")[:3, 3]
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    if np.any(com < lo - 1e-6) or np.any(com > hi + 1e-6):
-        raise WorkbookError(f"the centre of mass {com.round(4).tolist()} m lies outside the mesh (from "
-                            f"{lo.round(4).tolist()} to {hi.round(4).tolist()} m, link frame)",
-                            file=sdf, field="link.inertial.pose", line=line_of(inertial.find("pose")))
-    return [round(float(v), 6) for v in com - offset]
+    return element_pose(inertial, sdf, "link.inertial")[:3, 3]
+
+
+def is_static(model) -> bool:
+    """True if a <model> says <static>true</static> (Gazebo never moves it)."""
+    element = model.find("static") if model is not None else None
+    return element is not None and (element.text or "").strip().lower() in ("true", "1")
+
+
+def ignored(model, link) -> list:
+    """What the import does not use, as 'model.plugin gripper (libgrip.so)'
+    or 'link.velocity_decay' lines, in file order: plugins, links after the
+    first, and the elements of the model, its first link and that link's
+    visuals and collisions that the import does not read."""
+    lines = []
+    for parent, where in ((model, "model"), (link, "link")):
+        if parent is None:
+            continue
+        for child in parent:
+            if child.tag == "plugin":
+                lines.append(f"{where}.plugin {child.get('name', '?')} ({child.get('filename', '?')})")
+            elif child.tag == "link" and child is not link:
+                lines.append(f"model.link {child.get('name', '?')} (only the first link is read)")
+            elif isinstance(child.tag, str) and child.tag not in _READ[where]:
+                lines.append(f"{where}.{child.tag}")
+        if where == "link":
+            for kind in ("visual", "collision"):
+                lines += [f"link.{kind}.{c.tag}" for e in parent.findall(kind) for c in e if c.tag not in _READ[kind]]
+    return list(dict.fromkeys(lines))
+
+
+# The colours of the Gazebo material scripts' common names (gazebo.material), RGB in [0, 1].
+GAZEBO_COLOURS = {"Red": (0.8, 0.05, 0.05), "Green": (0.05, 0.7, 0.1), "Blue": (0.05, 0.1, 0.8),
+                  "Yellow": (0.9, 0.85, 0.05), "Orange": (0.95, 0.5, 0.05), "Purple": (0.5, 0.1, 0.6),
+                  "Turquoise": (0.1, 0.7, 0.7), "White": (0.95, 0.95, 0.95), "Grey": (0.5, 0.5, 0.5),
+                  "DarkGrey": (0.25, 0.25, 0.25), "Black": (0.05, 0.05, 0.05), "Wood": (0.6, 0.4, 0.2)}
+
+
+def visual_colour(visual, sdf: Path):
+    """(RGB in [0, 1], where it came from) of a <visual>'s <material>: its
+    <diffuse>, else a Gazebo/NAME script of a known colour; None if neither."""
+    material = visual.find("material")
+    if material is None:
+        return None
+    diffuse = material.find("diffuse")
+    if diffuse is not None:
+        values = (diffuse.text or "").split()
+        rgb = floats(diffuse, len(values) if len(values) in (3, 4) else 4, "visual.material.diffuse", sdf)[:3]
+        return tuple(float(np.clip(v, 0, 1)) for v in rgb), "material.diffuse"
+    name = (material.findtext("script/name") or "").strip()
+    colour = GAZEBO_COLOURS.get(name.removeprefix("Gazebo/").removesuffix("Transparent"))
+    return (colour, f"material script {name}") if colour else None
