@@ -147,3 +147,36 @@ def test_the_box_fitted_to_a_turned_mesh_has_the_mesh_size_and_turn_and_stands(t
     assert abs(turn) < 0.02 and box["pose"][2] == pytest.approx(height / 2, abs=1e-3)
     (tmp_path / "box.yaml").write_text(catalogue_text("scan.obj", "material_0.png", json.dumps({"box": box})))
     assert check_stands(load_catalogue(tmp_path / "box.yaml"))["scan"].tilt < 1.0
+
+
+REAL_MODELS = Path(__file__).parent / "data" / "real_models"
+GRIPPABLE = ("beer", "bowl", "coke_can", "drill", "cricket_ball", "hammer", "plastic_cup", "wood_cube_5cm")
+
+
+def test_every_gazebo_database_folder_imports_as_it_is_objects_standing_and_furniture_said(tmp_path):
+    """Issue 30: the eleven database folders, unedited, in one import: the eight objects stand (the drill
+    and the hammer with a box the import fitted, saying why), the tables are named tables and the trash can
+    is refused with its reason; the catalogue then passes every command's stand check."""
+    folders = sorted(p for p in REAL_MODELS.iterdir() if p.is_dir())
+    assert len(folders) == 11
+    run = cli("import-models", *folders, "--out", tmp_path / "out" / "catalogue.yaml", "--json")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    objects = {r["name"]: r for r in result["objects"]}
+    assert sorted(objects) == sorted(GRIPPABLE)
+    assert all(r["stability"]["stands"] and r["stability"]["tilt_degrees"] < 1.0 for r in objects.values())
+    assert {n: objects[n]["shape"] for n in ("beer", "cricket_ball", "wood_cube_5cm")} == {
+        "beer": "cylinder", "cricket_ball": "sphere", "wood_cube_5cm": "box"}
+    for name in ("drill", "hammer"):   # their hulls tip: a fitted box, and the report says so
+        assert any(line.startswith("collision: box fitted to the mesh") for line in objects[name]["adjustments"])
+    assert "link.velocity_decay" in objects["cricket_ball"]["ignored"]
+    furniture = {f["name"]: f for f in result["furniture"]}
+    assert {n: f["kind"] for n, f in furniture.items()} == {
+        "table": "table", "cafe_table": "table", "first_2015_trash_can": "refused"}
+    assert furniture["cafe_table"]["top"] == pytest.approx(0.775, abs=1e-3)
+    assert "not static" in furniture["first_2015_trash_can"]["reason"]
+    catalogue = load_catalogue(tmp_path / "out" / "catalogue.yaml")
+    assert catalogue["cricket_ball"].shape == "sphere" and catalogue["coke_can"].texture_image is not None
+    assert all(s.stands for s in check_stands(catalogue).values())
+    text = cli("catalogue", "--catalogue", tmp_path / "out" / "catalogue.yaml")
+    assert text.returncode == 0, text.stderr
