@@ -48,6 +48,7 @@ OUTPUTS = {
     "recognize": (("out", "folder"),),
     "clutter": (("png", (".png",)),),
     "run": (("out", "folder"),),
+    "import-world": (("out", "folder"),),
 }
 
 
@@ -160,6 +161,15 @@ def _run_commands(sub, common) -> None:
     p.add_argument("sources", nargs="+", help="Gazebo model folders (model.config, model.sdf) or OBJ/GLB/STL/DAE files")
     p.add_argument("--out", default="out/catalogue.yaml", help="catalogue to write; meshes go beside it")
     p.add_argument("--size", type=float, default=None, help="largest extent (m) of a plain mesh file")
+    p = sub.add_parser("import-world", parents=[common],
+                       help="a Gazebo world file into a catalogue and a world YAML (tables, drop boxes, objects)")
+    p.add_argument("world_file", metavar="WORLD", help="a Gazebo .world (or .sdf) file")
+    p.add_argument("--models", nargs="+", metavar="DIR", default=[],
+                   help="folders holding the model folders model:// names (GAZEBO_MODEL_PATH is searched after)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for catalogue.yaml, world.yaml and meshes")
+    p.add_argument("--dropbox", metavar="FILE", default=None,
+                   help="the original exercise's dropbox.yaml (default: the workbook's two boxes)")
+    p.add_argument("--pick-list", metavar="FILE", default=None, help="a pick list to check and copy beside")
     p = sub.add_parser("grade-notebooks", parents=[common],
                        help="run and grade every exercise of a folder of submitted notebooks, one kernel each")
     p.add_argument("folder", metavar="DIR", help="folder of submitted notebooks (*.ipynb)")

@@ -12,7 +12,7 @@ import json
 from . import _perception as cli_perception, _recognition as cli_recognition, _run as cli_run
 from ..world import load_catalogue
 from ._common import jsonable, quiet_stdout
-from ..jobs import cmd_import_models
+from ..jobs import cmd_import_models, cmd_import_world
 from ..sim import check_stands
 
 # Each command's name (as cli_args declares it) and the function that runs it:
@@ -27,6 +27,7 @@ COMMANDS = {
     "clutter": cli_recognition.cmd_clutter,
     "run": cli_run.cmd_run,
     "import-models": cmd_import_models,
+    "import-world": cmd_import_world,
     "grade-notebooks": cli_run.cmd_grade_notebooks,
 }
 

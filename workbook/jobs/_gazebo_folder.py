@@ -30,14 +30,21 @@ FLAT_TOP_AREA = 0.04      # m^2: a table's top is a box or cylinder collision at
 def read_gazebo_folder(folder: Path):
     """One Gazebo model folder, read and converted in memory: an `Imported` object or a `Furniture`."""
     sdf, model, link = sdf_link(folder)
-    name = plain_name(model.get("name", folder.name) if model is not None else folder.name)
+    return read_model(folder, sdf, model, link)
+
+
+def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None):
+    """A <model> element (`link` its first link) of the file `sdf`, its relative and model:// URIs resolved
+    against `folder` (and the model folders under `roots`): an `Imported` object or a `Furniture`, named
+    `name` (default: the model's own name)."""
+    name = plain_name(name or (model.get("name", folder.name) if model is not None else folder.name))
     mass = _mass(link, sdf)
     visuals = link_visuals(link, sdf)
     chosen = next((pair for pair in visuals if pair[1].kind == "mesh"), visuals[0])
     skipped = ignored(model, link) + [f"link.visual {v.get('name', '?')} (a {g.kind}; only one visual is drawn)"
                                       for v, g in visuals if v is not chosen[0]]
     if chosen[1].kind == "mesh":
-        mesh, image = _visual_mesh(folder, sdf, *chosen)
+        mesh, image = _visual_mesh(folder, sdf, *chosen, roots)
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     else:
         lo, hi = _primitive_bounds([g for _, g in visuals])
@@ -60,13 +67,13 @@ def _mass(link, sdf: Path) -> float:
     return mass
 
 
-def _visual_mesh(folder: Path, sdf: Path, visual, geometry) -> tuple:
+def _visual_mesh(folder: Path, sdf: Path, visual, geometry, roots=()) -> tuple:
     """(trimesh.Trimesh in the link frame, its image or None) of a <mesh> visual: its file, `<scale>` and pose."""
     uri = geometry.element.find("uri")
     if uri is None:
         raise WorkbookError("expected a <uri> in the <mesh>", file=sdf, field="visual.geometry.mesh.uri",
                             line=line_of(geometry.element))
-    mesh, image = read_mesh(resolve_uri(uri, folder, sdf), folder)
+    mesh, image = read_mesh(resolve_uri(uri, folder, sdf, roots=roots), folder)
     scale_element = geometry.element.find("scale")
     scale = floats(scale_element, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
     mesh.apply_transform(geometry.pose @ np.diag([*scale, 1.0]))
@@ -78,6 +85,7 @@ def _mesh_object(name, folder: Path, sdf: Path, link, mesh, image, mass: float) 
     offset = object_offset(mesh.vertices)
     collision, said = link_collision(link, sdf, offset)
     item = converted(name, mesh, image, mass, collision, {"collision": said, "centre_of_mass": None}, folder)
+    item.origin = tuple(float(v) for v in offset)
     own, how = mesh_centre_of_mass(mesh)
     item.mesh_com = [round(float(v), 6) for v in own - offset]
     given = centre_of_mass(link, sdf)
@@ -120,7 +128,8 @@ def _primitive_object(name, folder: Path, sdf: Path, link, visual, geometry, mas
     report = {"name": name, "source": str(folder), "shape": geometry.kind, "faces": None, "extents": size,
               "texture": said, "mass": mass, "collision": f"the {geometry.kind} itself", "centre_of_mass": None,
               "adjustments": []}
-    item = Imported(name, entry, None, None, report, sdf_collision=geometry.kind)
+    item = Imported(name, entry, None, None, report, sdf_collision=geometry.kind,
+                    origin=tuple(float(v) for v in geometry.pose[:3, 3] - [0.0, 0.0, size[2] / 2]))
     collision = geometry_of(link.find("collision"), sdf, "collision")
     if collision is not None and (collision.kind != geometry.kind or not np.allclose(collision.size or 0, size)):
         item.adjust(f"collision: the SDF's is a {collision.kind} {list(collision.size or [])}; the catalogue's "
@@ -183,10 +192,11 @@ def _furniture(name, folder: Path, sdf: Path, model, link, lo, hi, skipped) -> F
     extent = float((hi - lo).max())
     top = table_top(link, sdf)
     if is_static(model) and top is not None and top[0] >= element_pose(link, sdf, "link")[2, 3] + hi[2] - 0.03:
-        height, size, _ = top
+        height, size, centre = top
         return Furniture(name, str(folder), "table", f"static, with a flat top {height:.3f} m high, {size[0]:.2f} x "
                          f"{size[1]:.2f} m: a table, not an object (import-world places it as one)",
-                         round(float(height), 4), tuple(round(float(s), 4) for s in size), skipped)
+                         round(float(height), 4), tuple(round(float(s), 4) for s in size), skipped,
+                         tuple(round(float(c), 4) for c in centre))
     why = "it is not static" if not is_static(model) else "it has no flat top"
     return Furniture(name, str(folder), "refused", f"{extent:.2f} m across, more than the {MAX_OBJECT_EXTENT:g} m "
                      f"an object the PR2 picks may be, and not a table ({why})", ignored=skipped)

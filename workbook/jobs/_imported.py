@@ -27,7 +27,8 @@ class Imported:
     (`report`, with its list of `adjustments`), and what the physics check
     may change: the SDF's own collision (`sdf_collision`), whether the
     centre of mass given lies outside or at the edge of the mesh
-    (`com_at_edge`) and the mesh's own centre of mass (`mesh_com`)."""
+    (`com_at_edge`) and the mesh's own centre of mass (`mesh_com`);
+    `origin` is the object's origin (its footprint centre) in the link frame."""
 
     name: str
     entry: dict
@@ -37,6 +38,7 @@ class Imported:
     sdf_collision: object = "hull"
     com_at_edge: bool = False
     mesh_com: list | None = None
+    origin: tuple = (0.0, 0.0, 0.0)
 
     @property
     def mesh(self) -> bool:
@@ -50,7 +52,8 @@ class Imported:
 @dataclass(frozen=True)
 class Furniture:
     """A model too large to be picked: a `table` (static, with a flat top
-    `top` metres high, `size` x, y metres) or refused, with the `reason`."""
+    `top` metres high above the model's origin, `size` x, y metres) or
+    refused, with the `reason`."""
 
     name: str
     source: str
@@ -59,6 +62,7 @@ class Furniture:
     top: float | None = None
     size: tuple | None = None
     ignored: list = field(default_factory=list)
+    centre: tuple | None = None   # (x, y) of the top's middle in the model frame
 
     def as_dict(self) -> dict:
         return {"name": self.name, "source": self.source, "kind": self.kind, "reason": self.reason,

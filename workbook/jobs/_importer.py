@@ -59,6 +59,15 @@ def import_models(sources, out, size: float | None = None) -> dict:
     if not imported:
         raise WorkbookError("no object to import: " + "; ".join(f"{f['name']}: {f['reason']}" for f in furniture),
                             field="sources")
+    return {"catalogue": str(out), "objects": write_imported(imported, out), "furniture": furniture}
+
+
+def write_imported(imported: list, out: Path, extra=None) -> list:
+    """Write the objects `imported` as the catalogue `out` (their files in a
+    folder each beside it), each settled and adjusted (`settle_imported`),
+    built in a scratch folder and moved into place only once all stand;
+    `extra` (path -> text) are more files to write beside `out` then.
+    Returns each object's report."""
     names = [item.name for item in imported]
     if len(set(names)) != len(names):
         twice = next(n for n in names if names.count(n) > 1)
@@ -75,7 +84,9 @@ def import_models(sources, out, size: float | None = None) -> dict:
             for f in sorted((Path(scratch) / item.name).iterdir()):
                 os.replace(f, out.parent / item.name / f.name)
         os.replace(Path(scratch) / out.name, out)
-    return {"catalogue": str(out), "objects": result, "furniture": furniture}
+    for path, text in (extra or {}).items():
+        atomic_write_text(path, text)
+    return result
 
 
 def _build_and_settle(out: Path, imported: list) -> list:
