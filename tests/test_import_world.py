@@ -35,7 +35,8 @@ def test_a_gazebo_world_maps_its_table_objects_state_poses_and_drop_boxes(tmp_pa
     assert placed["wood_cube_5cm"] == pytest.approx([0.62, 0.0, 0.61, 0.4], abs=1e-4)   # <state> wins over <include>
     assert placed["coke_can"][:2] == pytest.approx([0.55, -0.2], abs=0.01)          # the mesh's footprint centre
     assert placed["plastic_cup"][2] == 0.61   # inline, its link pose applied: 7.7 mm into the top, put on it
-    assert any(n.startswith("plastic_cup: its origin 0.602 main's top") for n in result["placement_notes"])
+    assert any(n.startswith("plastic_cup: its origin 0.602") and n.endswith("put on main's top at 0.61 m")
+               for n in result["placement_notes"])
     assert result["tables"] == {"main": {"centre": [0.6, 0.0], "size": [0.55, 1.0], "height": 0.61, "yaw": 0.0}}
     assert result["boxes"] == ["left", "right"]
     not_used = " | ".join(result["not_used"])
