@@ -81,3 +81,27 @@ def test_the_imported_world_runs_end_to_end_every_object_recognised_and_placed(t
     total = json.loads(ran.stdout)["total"]
     print("placed", total["placed_correctly"], "of", total["requested"])
     assert total["requested"] == 3 and total["placed_correctly"] == 3 and total["knocked_off"] == 0
+
+
+def _open_box(name: str, y: float) -> str:
+    """An inline static model: a 0.4 x 0.3 x 0.3 m box open at the top, its floor at 0.305 m, at (0, y)."""
+    panels = [("0.4 0.3 0.01", "0 0 0.005"), ("0.01 0.3 0.3", "0.195 0 0.15"), ("0.01 0.3 0.3", "-0.195 0 0.15"),
+              ("0.4 0.01 0.3", "0 0.145 0.15"), ("0.4 0.01 0.3", "0 -0.145 0.15")]
+    collisions = "".join(f"<collision name='p{i}'><pose>{pose} 0 0 0</pose><geometry><box><size>{size}</size></box>"
+                         f"</geometry></collision><visual name='p{i}'><pose>{pose} 0 0 0</pose><geometry><box><size>"
+                         f"{size}</size></box></geometry></visual>" for i, (size, pose) in enumerate(panels))
+    return (f"<model name='{name}'><static>true</static><pose>0 {y} 0.305 0 0 0</pose><link name='link'>"
+            f"{collisions}</link></model>")
+
+
+def test_without_a_dropbox_yaml_static_open_containers_become_the_drop_boxes(tmp_path):
+    world = tmp_path / "boxes.world"
+    world.write_text(WORLD.read_text().replace("<state world_name", _open_box("bin_a", 0.71)
+                                               + _open_box("bin_b", -0.71) + "<state world_name"))
+    run = cli("import-world", world, "--models", MODELS, "--out", tmp_path / "w", "--json")
+    assert run.returncode == 0, run.stderr
+    loaded = load_world(tmp_path / "w" / "world.yaml")
+    boxes = {b.name: b for b in loaded.boxes}
+    assert sorted(boxes) == ["bin_a", "bin_b"] and boxes["bin_a"].arm == "left" and boxes["bin_b"].group == "green"
+    assert boxes["bin_a"].position == pytest.approx((0.0, 0.71, 0.605)) and boxes["bin_b"].size == pytest.approx(
+        (0.4, 0.3, 0.3))

@@ -48,6 +48,12 @@ def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None):
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     else:
         lo, hi = _primitive_bounds([g for _, g in visuals])
+    container = open_container(link, sdf) if is_static(model) else None
+    if container is not None:
+        centre, top, size = container
+        return Furniture(name, str(folder), "container", f"static, open at the top {top:.3f} m high, {size[0]:.2f} x "
+                         f"{size[1]:.2f} x {size[2]:.2f} m: a drop box", round(top, 4),
+                         tuple(round(float(v), 4) for v in size), skipped, tuple(round(float(c), 4) for c in centre))
     if (hi - lo).max() > MAX_OBJECT_EXTENT and (chosen[1].kind != "mesh" or (hi - lo).max() <= MAX_EXTENT):
         return _furniture(name, folder, sdf, model, link, lo, hi, skipped)
     if chosen[1].kind == "mesh":
@@ -185,6 +191,31 @@ def table_top(link, sdf: Path):
         if found:
             return max(found)
     return None
+
+
+def open_container(link, sdf: Path):
+    """((x, y) centre, top height, (3,) size) in the model frame of a model whose box collisions make an open
+    box: a floor (the lowest box, covering most of the footprint) and at least four thin walls up to its top;
+    None otherwise."""
+    link_T = element_pose(link, sdf, "link")
+    boxes = []
+    for i, element in enumerate(link.findall("collision")):
+        g = geometry_of(element, sdf, f"link.collision[{i}]")
+        if g is None or g.kind != "box":
+            return None
+        T = link_T @ g.pose
+        half = np.abs(T[:3, :3]) @ np.asarray(g.size) / 2
+        boxes.append((T[:3, 3] - half, T[:3, 3] + half))
+    if len(boxes) < 5:
+        return None
+    lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+    size = hi - lo
+    floor = [b for b in boxes if b[1][2] < lo[2] + 0.3 * size[2]
+             and np.prod(b[1][:2] - b[0][:2]) >= 0.5 * size[0] * size[1]]
+    walls = [b for b in boxes if b[1][2] > hi[2] - 0.01 and min(b[1][:2] - b[0][:2]) <= 0.15 * min(size[:2])]
+    if not floor or len(walls) < 4:
+        return None
+    return tuple((lo[:2] + hi[:2]) / 2), float(hi[2]), tuple(size)
 
 
 def _furniture(name, folder: Path, sdf: Path, model, link, lo, hi, skipped) -> Furniture:

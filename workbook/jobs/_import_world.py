@@ -10,7 +10,8 @@ loads a saved world), else its own. Objects go into the catalogue, placed at
 their pose; a static table whose flat top is at a height the PR2 reaches
 (TABLE_HEIGHTS) becomes a table; drop boxes come from the original
 exercise's dropbox.yaml (`dropbox:` a list of name, group, position) when it
-is given, else from static open containers. The world frame is taken as the
+is given, else from static open containers (left of the robot: the left
+arm's, group red; right: the right arm's, green). The world frame is taken as the
 workbook's: the robot at the origin facing +x. Lights, the ground plane and
 anything else are listed in the report as not used.
 """
@@ -144,6 +145,19 @@ def _box_yaml(box) -> dict:
             "size": list(box.size), "wall": box.wall}
 
 
+def _container_boxes(containers: list) -> list:
+    """World YAML boxes of the world's open containers: the one on the robot's left is the left arm's (group
+    red, as the exercise's pick lists have it), on its right the right arm's (green); at most those two."""
+    boxes = []
+    for arm, group, side in (("left", "red", 1), ("right", "green", -1)):
+        found = [c for c in containers if side * c["position"][1] > 0]
+        if found:
+            c = max(found, key=lambda c: side * c["position"][1])
+            boxes.append({"name": c["name"], "arm": arm, "group": group, "colour": GROUP_COLOURS[group],
+                          "position": c["position"], "size": c["size"], "wall": 0.01})
+    return boxes
+
+
 def read_dropbox(path: Path) -> list:
     """The original exercise's dropbox.yaml (`dropbox:` list of name, group, position) as world YAML boxes."""
     ctx = FileContext(path)
@@ -172,7 +186,7 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     check_out_file(out / "world.yaml", "out", (".yaml",))
     root = read_xml(path, "Gazebo world")
     entries = _entries(root, path, _model_dirs(models))
-    objects, tables, placements, unused, read = {}, {}, [], [], {}
+    objects, tables, placements, unused, read, containers = {}, {}, [], [], {}, []
     for name, T, folder, sdf, model, link, line, as_name in entries:
         if T is None:
             unused.append(f"{name} (line {line}): not a model the workbook places")
@@ -182,6 +196,11 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
             read[key] = read_model(folder, sdf, model, link, roots=_model_dirs(models), name=as_name)
         item = read[key]
         if isinstance(item, Furniture):
+            if item.kind == "container":
+                opening = T @ [*item.centre, item.top, 1.0]
+                containers.append({"name": name, "position": [round(float(v), 4) for v in opening[:3]],
+                                   "size": list(item.size)})
+                continue
             if item.kind == "table":
                 height = T[2, 3] + item.top
                 if TABLE_HEIGHTS[0] <= height <= TABLE_HEIGHTS[1]:
@@ -203,7 +222,14 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     if not tables:
         raise WorkbookError("the world has no static table with a flat top at a height the PR2 reaches "
                             f"({TABLE_HEIGHTS[0]:g} to {TABLE_HEIGHTS[1]:g} m)", file=path, field="world.model")
-    boxes = read_dropbox(Path(dropbox)) if dropbox else [_box_yaml(b) for b in load_boxes()]
+    if dropbox:
+        boxes = read_dropbox(Path(dropbox))
+        unused += [f"{c['name']}: an open container; dropbox.yaml gives the drop boxes" for c in containers]
+    elif containers:
+        boxes = _container_boxes(containers)
+    else:
+        boxes = [_box_yaml(b) for b in load_boxes()]
+        unused.append("no dropbox.yaml and no open container: the workbook's own two drop boxes")
     main = max(tables, key=lambda n: tables[n]["size"][0] * tables[n]["size"][1])
     tables = {("main" if n == main else n): t for n, t in tables.items()}
     notes = _onto_tables(placements, tables)
