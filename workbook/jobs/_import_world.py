@@ -24,12 +24,11 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from ..world import element_pose, line_of, load_boxes, read_xml
+from ..world import element_pose, line_of, load_boxes, load_catalogue, load_pick_list, read_xml, sdf_link
 from ..base import WorkbookError, FileContext, check_out_file, load_yaml, parse_mapping, parse_vector, valid_name
 from ._gazebo_folder import read_model
 from ._imported import Furniture
 from ._importer import write_imported
-from ..world import sdf_link
 
 TABLE_HEIGHTS = (0.4, 0.9)   # metres: table tops the workbook's PR2 picks from (its own main table is at 0.61 m)
 BOX_SIZE = (0.4, 0.3, 0.3)   # metres: a drop box dropbox.yaml places (it gives only the opening's position)
@@ -245,7 +244,6 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     result = {"catalogue": str(out / "catalogue.yaml"), "world": str(out / "world.yaml"), "objects": reports,
               "placed": placements, "tables": tables, "boxes": [b["name"] for b in boxes], "not_used": unused, "placement_notes": notes}
     if pick_list is not None:
-        from ..world import load_catalogue, load_pick_list
         load_pick_list(Path(pick_list), load_catalogue(out / "catalogue.yaml"), groups=[b["group"] for b in boxes])
         (out / "pick_list.yaml").write_bytes(Path(pick_list).read_bytes())
         result["pick_list"] = str(out / "pick_list.yaml")
