@@ -95,7 +95,7 @@ def test_missing_mesh_file_names_the_field(tmp_path):
 
 
 @pytest.mark.parametrize("change, field", [
-    (("shape: box", "shape: sphere"), "objects.cube.shape"),
+    (("shape: box", "shape: cone"), "objects.cube.shape"),
     (("pattern: dots", "pattern: plaid"), "objects.cube.texture.pattern"),
     (("mass: 0.1", "mass: heavy"), "objects.cube.mass"),
     (('"#ff0000"', '"red"'), "objects.cube.texture.palette"),

@@ -379,7 +379,7 @@ def bad_catalogues(tmp_path):
         ("a 100 m box", mutate(base, ["objects", "soap", "size"], [100.0, 0.1, 0.1]), "soap.size"),
         ("no mass", mutate(base, ["objects", "soap", "mass"], DELETE), "soap.mass"),
         ("shape a list", mutate(base, ["objects", "soap", "shape"], ["box"]), "soap.shape"),
-        ("unknown shape", mutate(base, ["objects", "soap", "shape"], "sphere"), "soap.shape"),
+        ("unknown shape", mutate(base, ["objects", "soap", "shape"], "cone"), "soap.shape"),
         ("texture a string", mutate(base, ["objects", "soap", "texture"], "x"), "soap.texture"),
         ("texture seed -1", mutate(base, ["objects", "soap", "texture", "seed"], -1), "soap.texture.seed"),
         ("texture seed huge", mutate(base, ["objects", "soap", "texture", "seed"], HUGE), "soap.texture.seed"),
