@@ -414,3 +414,20 @@ def test_a_catalogue_refused_when_it_is_loaded_leaves_nothing_beside_the_output(
     with pytest.raises(WorkbookError, match="a check that fails"):
         import_models([folder], out / "cat.yaml")
     assert sorted(p.name for p in out.iterdir()) == ["mine.txt"]
+
+
+def test_an_object_that_tips_however_it_is_set_up_is_refused_saying_what_each_try_did(tmp_path, monkeypatch):
+    # The physics stubbed to tip every try by 30 degrees: the import runs the whole list (the SDF's box, the
+    # fitted box, the hull) and then refuses in one line naming each try and what to write; nothing is written.
+    from workbook.jobs import _import_physics
+    from workbook.sim import Settled
+    tipping = lambda catalogue, name, *a: Settled(name, 30.0, 0.01, False)   # noqa: E731
+    monkeypatch.setattr(_import_physics, "settle_alone", tipping)
+    monkeypatch.setattr(_import_physics, "settle_catalogue", lambda c, *a: {s.name: tipping(c, s.name) for s in c})
+    folder = gazebo_folder(tmp_path, "tin", "dae")
+    with pytest.raises(WorkbookError) as caught:
+        import_models([folder], tmp_path / "out" / "cat.yaml")
+    message = str(caught.value)
+    assert "tin does not stand however the import sets it up (box tips 30.0 deg; box tips 30.0 deg; hull tips" in message
+    assert "collision: {box: {size: [x, y, z]}}" in message and len(message.splitlines()) == 1
+    assert not (tmp_path / "out" / "cat.yaml").exists() and not (tmp_path / "out" / "tin").exists()
