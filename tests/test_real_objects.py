@@ -12,6 +12,7 @@ from PIL import Image
 from model_folders import SIZE, catalogue_text, write_obj
 from workbook.world import load_catalogue, catalogue_hash
 from workbook.base import WorkbookError
+from workbook import quick
 from workbook.sim import MAX_TILT_DEGREES, check_stands, settle_alone
 
 BOX = "{box: {size: [%g, %g, %g]}}" % SIZE
@@ -180,3 +181,20 @@ def test_every_gazebo_database_folder_imports_as_it_is_objects_standing_and_furn
     assert all(s.stands for s in check_stands(catalogue).values())
     text = cli("catalogue", "--catalogue", tmp_path / "out" / "catalogue.yaml")
     assert text.returncode == 0, text.stderr
+
+
+@pytest.mark.skipif(quick(), reason="full mode only: the import, a capture of 8 x 60 views and training take ~1 min")
+def test_the_eight_database_objects_are_captured_and_trained_to_a_cross_validated_accuracy(tmp_path):
+    folders = [REAL_MODELS / n for n in ("beer", "bowl", "coke_can", "cordless_drill", "cricket_ball", "hammer",
+                                         "plastic_cup", "wood_cube_5cm")]
+    catalogue = tmp_path / "catalogue.yaml"
+    assert cli("import-models", *folders, "--out", catalogue, "--json").returncode == 0
+    captured = cli("capture", "--catalogue", catalogue, "--samples-per-object", 60, "--out", tmp_path / "cap", "--json")
+    assert captured.returncode == 0, captured.stderr
+    assert json.loads(captured.stdout)["missed"] == 0
+    trained = cli("train", "--catalogue", catalogue, "--data", tmp_path / "cap", "--out", tmp_path / "m.skops",
+                  "--report", tmp_path / "train", "--json")
+    assert trained.returncode == 0, trained.stderr
+    cv = json.loads(trained.stdout)["cv"]
+    print(f"CV {cv['mean']:.4f} +/- {cv['std']:.4f}")   # 0.975 +/- 0.008 when written (60 views per object)
+    assert cv["mean"] >= 0.95
