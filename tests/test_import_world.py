@@ -105,3 +105,13 @@ def test_without_a_dropbox_yaml_static_open_containers_become_the_drop_boxes(tmp
     assert sorted(boxes) == ["bin_a", "bin_b"] and boxes["bin_a"].arm == "left" and boxes["bin_b"].group == "green"
     assert boxes["bin_a"].position == pytest.approx((0.0, 0.71, 0.605)) and boxes["bin_b"].size == pytest.approx(
         (0.4, 0.3, 0.3))
+
+
+def test_an_inline_model_naming_a_mesh_outside_the_world_folder_is_refused(tmp_path):
+    (tmp_path / "w1").mkdir()
+    (tmp_path / "secret.dae").write_bytes((MODELS / "plastic_cup" / "meshes" / "plastic_cup.dae").read_bytes())
+    bad = tmp_path / "w1" / "bad.world"
+    bad.write_text(WORLD.read_text().replace("model://plastic_cup/meshes/plastic_cup.dae", "../secret.dae"))
+    run = cli("import-world", bad, "--models", MODELS, "--out", tmp_path / "w", "--json")
+    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "refusing a file outside" in run.stderr and str(bad) in run.stderr

@@ -33,10 +33,11 @@ def read_gazebo_folder(folder: Path):
     return read_model(folder, sdf, model, link)
 
 
-def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None):
+def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None, root=None):
     """A <model> element (`link` its first link) of the file `sdf`, its relative and model:// URIs resolved
     against `folder` (and the model folders under `roots`): an `Imported` object or a `Furniture`, named
-    `name` (default: the model's own name)."""
+    `name` (default: the model's own name); every file it names must lie under `root` (default: the folder
+    holding `folder`) or `roots`."""
     name = plain_name(name or (model.get("name", folder.name) if model is not None else folder.name))
     mass = _mass(link, sdf)
     visuals = link_visuals(link, sdf)
@@ -44,7 +45,7 @@ def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None):
     skipped = ignored(model, link) + [f"link.visual {v.get('name', '?')} (a {g.kind}; only one visual is drawn)"
                                       for v, g in visuals if v is not chosen[0]]
     if chosen[1].kind == "mesh":
-        mesh, image = _visual_mesh(folder, sdf, *chosen, roots)
+        mesh, image = _visual_mesh(folder, sdf, *chosen, roots, root)
         lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
     else:
         lo, hi = _primitive_bounds([g for _, g in visuals])
@@ -73,13 +74,13 @@ def _mass(link, sdf: Path) -> float:
     return mass
 
 
-def _visual_mesh(folder: Path, sdf: Path, visual, geometry, roots=()) -> tuple:
+def _visual_mesh(folder: Path, sdf: Path, visual, geometry, roots=(), root=None) -> tuple:
     """(trimesh.Trimesh in the link frame, its image or None) of a <mesh> visual: its file, `<scale>` and pose."""
     uri = geometry.element.find("uri")
     if uri is None:
         raise WorkbookError("expected a <uri> in the <mesh>", file=sdf, field="visual.geometry.mesh.uri",
                             line=line_of(geometry.element))
-    mesh, image = read_mesh(resolve_uri(uri, folder, sdf, roots=roots), folder)
+    mesh, image = read_mesh(resolve_uri(uri, folder, sdf, roots=roots, root=root), folder)
     scale_element = geometry.element.find("scale")
     scale = floats(scale_element, 3, "visual.mesh.scale", sdf) if scale_element is not None else [1, 1, 1]
     mesh.apply_transform(geometry.pose @ np.diag([*scale, 1.0]))

@@ -192,7 +192,8 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
             continue
         key = str(folder) if sdf != path or as_name else f"{path}:{line}"
         if key not in read:
-            read[key] = read_model(folder, sdf, model, link, roots=_model_dirs(models), name=as_name)
+            read[key] = read_model(folder, sdf, model, link, roots=_model_dirs(models), name=as_name,
+                                   root=path.parent if sdf == path and not as_name else None)
         item = read[key]
         if isinstance(item, Furniture):
             if item.kind == "container":

@@ -121,12 +121,13 @@ def element_pose(element, path, where) -> np.ndarray:
     return np.eye(4) if pose is None else pose_matrix(pose, path, f"{where}.pose")
 
 
-def resolve_uri(element, folder: Path, sdf: Path, field: str = "visual.geometry.mesh.uri", roots=()) -> Path:
+def resolve_uri(element, folder: Path, sdf: Path, field: str = "visual.geometry.mesh.uri", roots=(),
+                root: Path | None = None) -> Path:
     """A <uri> element's file: model://NAME/rest is the folder NAME beside `folder` (or in one of `roots`,
     the model paths of a world); a plain path is relative to `folder`; either way (and file://) it must lie
-    inside the folder that holds `folder` or one of `roots` (`inside`)."""
+    inside `root` (default: the folder that holds `folder`) or one of `roots` (`inside`)."""
     uri = (element.text or "").strip()
-    bases = [folder.parent, *map(Path, roots)]
+    bases = [Path(root) if root is not None else folder.parent, *map(Path, roots)]
     if uri.startswith("model://"):
         name, _, rest = uri[len("model://"):].partition("/")
         candidates = [folder / rest] if name == folder.name else []
