@@ -115,3 +115,11 @@ def test_an_inline_model_naming_a_mesh_outside_the_world_folder_is_refused(tmp_p
     run = cli("import-world", bad, "--models", MODELS, "--out", tmp_path / "w", "--json")
     assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1, run.stderr
     assert "refusing a file outside" in run.stderr and str(bad) in run.stderr
+
+
+def test_a_pick_list_naming_an_object_the_world_lacks_is_refused_before_anything_is_written(tmp_path):
+    picks = tmp_path / "pick_list.yaml"
+    picks.write_text("test_scene_num: 3\nobject_list:\n  - {name: biscuits, group: red}\n")
+    run = cli("import-world", WORLD, "--models", MODELS, "--pick-list", picks, "--out", tmp_path / "w", "--json")
+    assert run.returncode == 2 and run.stdout == "" and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert f"{picks}: object_list: the pick list names 'biscuits'" in run.stderr and not (tmp_path / "w").exists()

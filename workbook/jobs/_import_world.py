@@ -24,11 +24,11 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from ..world import element_pose, line_of, load_boxes, load_catalogue, load_pick_list, read_xml, sdf_link
+from ..world import element_pose, line_of, load_boxes, load_pick_list, read_xml, sdf_link
 from ..base import WorkbookError, FileContext, check_out_file, load_yaml, parse_mapping, parse_vector, valid_name
 from ._gazebo_folder import read_model
 from ._imported import Furniture
-from ._importer import write_imported
+from ._importer import print_object, write_imported
 
 TABLE_HEIGHTS = (0.4, 0.9)   # metres: table tops the workbook's PR2 picks from (its own main table is at 0.61 m)
 BOX_SIZE = (0.4, 0.3, 0.3)   # metres: a drop box dropbox.yaml places (it gives only the opening's position)
@@ -233,9 +233,13 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     main = max(tables, key=lambda n: tables[n]["size"][0] * tables[n]["size"][1])
     tables = {("main" if n == main else n): t for n, t in tables.items()}
     notes = _onto_tables(placements, tables)
-    scene_num = 0
-    if pick_list is not None:
-        scene_num = load_yaml(Path(pick_list)).get("test_scene_num", 0)
+    picks = load_pick_list(Path(pick_list), groups=[b["group"] for b in boxes]) if pick_list is not None else None
+    if picks is not None:
+        unknown = [i.name for i in picks.items if i.name not in objects]
+        if unknown:
+            raise WorkbookError(f"the pick list names {unknown[0]!r}, which the world does not place (it places "
+                                f"{', '.join(objects)})", file=picks.path, field="object_list")
+    scene_num = picks.test_scene_num if picks is not None else 0
     world_yaml = {"name": path.stem, "test_scene_num": scene_num, "tables": tables, "boxes": boxes,
                   "objects": placements}
     out.mkdir(parents=True, exist_ok=True)
@@ -244,8 +248,7 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     (out / "world.yaml").write_text(header + yaml.safe_dump(world_yaml, sort_keys=False, default_flow_style=None))
     result = {"catalogue": str(out / "catalogue.yaml"), "world": str(out / "world.yaml"), "objects": reports,
               "placed": placements, "tables": tables, "boxes": [b["name"] for b in boxes], "not_used": unused, "placement_notes": notes}
-    if pick_list is not None:
-        load_pick_list(Path(pick_list), load_catalogue(out / "catalogue.yaml"), groups=[b["group"] for b in boxes])
+    if picks is not None:
         (out / "pick_list.yaml").write_bytes(Path(pick_list).read_bytes())
         result["pick_list"] = str(out / "pick_list.yaml")
     return result
@@ -255,6 +258,8 @@ def cmd_import_world(args) -> dict:
     """The `import-world` command: import, then print what was mapped and what was not used."""
     result = import_world(args.world_file, args.models, args.out, args.dropbox, args.pick_list)
     if not args.json:
+        for r in result["objects"]:
+            print_object(r)
         for p in result["placed"]:
             print(f"object {p['name']} at {p['pose']}")
         for name, t in result["tables"].items():

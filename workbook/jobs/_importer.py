@@ -116,14 +116,14 @@ def cmd_import_models(args) -> dict:
     result = import_models(args.sources, args.out, args.size)
     if not args.json:
         for r in result["objects"]:
-            _print_object(r)
+            print_object(r)
         for f in result["furniture"]:
             print(f"{f['name']}: {'a table' if f['kind'] == 'table' else 'not imported'}: {f['reason']}")
         print(f"wrote {result['catalogue']}")
     return result
 
 
-def _print_object(r: dict):
+def print_object(r: dict):
     """The text report of one imported object: what it is, how it settled, every adjustment and what was ignored."""
     if r["shape"] == "mesh":
         texture = "x".join(map(str, r["texture"])) + " px texture" if r["texture"] else "no texture"
