@@ -180,7 +180,8 @@ def _primitive_texture(name, folder: Path, sdf: Path, visual) -> tuple:
 
 def table_top(link, sdf: Path):
     """(top height m, (x, y) size m, (x, y) centre m) of a model's flat top, in its model frame: of its box
-    and cylinder collisions (else visuals), the highest one at least FLAT_TOP_AREA large seen from above; None if none."""
+    and cylinder collisions (else visuals), the highest one at least FLAT_TOP_AREA large seen from above;
+    None if none."""
     link_T = element_pose(link, sdf, "link")
     for kind in ("collision", "visual"):
         found = []

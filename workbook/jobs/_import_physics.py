@@ -96,7 +96,8 @@ def settle_imported(out, imported: list, write) -> list:
 def _keep_the_best(item, tries: list, settled: dict):
     """Put back the entry that tilted least among `tries`, or refuse if even it tips past MAX_TILT_DEGREES."""
     best, entry = min(tries, key=lambda t: t[0].tilt)
-    said = "; ".join(f"{_kind(e['collision'])}{' with the mesh centre of mass' if e.get('centre_of_mass') == item.mesh_com and item.mesh_com else ''} "
+    moved = lambda e: item.mesh_com and e.get("centre_of_mass") == item.mesh_com   # noqa: E731
+    said = "; ".join(f"{_kind(e['collision'])}{' with the mesh centre of mass' if moved(e) else ''} "
                      f"tips {s.tilt:.1f} deg" for s, e in tries)
     if best.tilt > MAX_TILT_DEGREES:
         raise WorkbookError(f"{item.name} does not stand however the import sets it up ({said}); write its "

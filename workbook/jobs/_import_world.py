@@ -48,7 +48,7 @@ def _model_dirs(models) -> list:
 
 
 def _find_model(name: str, dirs: list, world: Path, element):
-    folder = next((d / name for d in dirs if (d / name / "model.sdf").is_file() or (d / name / "model.config").is_file()),
+    folder = next((d / name for d in dirs if any((d / name / f).is_file() for f in ("model.sdf", "model.config"))),
                   None)
     if folder is None:
         raise WorkbookError(f"model://{name} is in none of the model folders ({', '.join(map(str, dirs)) or 'none'}): "
@@ -89,7 +89,8 @@ def _entries(root, path: Path, dirs: list) -> list:
             if name in _NOT_MODELS or link is None:
                 found.append([name, None, None, path, element, None, line_of(element), None])
                 continue
-            uri = next((u.text.strip() for u in element.iter("uri") if (u.text or "").strip().startswith("model://")), "")
+            uris = [(u.text or "").strip() for u in element.iter("uri")]
+            uri = next((u for u in uris if u.startswith("model://")), "")
             base = uri[len("model://"):].split("/")[0]
             folder = _find_model(base, dirs, path, element) if base else path.parent
             found.append([name, element_pose(element, path, "model"), folder, path, element, link, line_of(element),
@@ -247,7 +248,8 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     header = f"# Written by `python -m workbook import-world {path.name}`: tables, drop boxes and objects.\n"
     (out / "world.yaml").write_text(header + yaml.safe_dump(world_yaml, sort_keys=False, default_flow_style=None))
     result = {"catalogue": str(out / "catalogue.yaml"), "world": str(out / "world.yaml"), "objects": reports,
-              "placed": placements, "tables": tables, "boxes": [b["name"] for b in boxes], "not_used": unused, "placement_notes": notes}
+              "placed": placements, "tables": tables, "boxes": [b["name"] for b in boxes], "not_used": unused,
+              "placement_notes": notes}
     if picks is not None:
         (out / "pick_list.yaml").write_bytes(Path(pick_list).read_bytes())
         result["pick_list"] = str(out / "pick_list.yaml")

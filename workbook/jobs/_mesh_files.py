@@ -78,7 +78,8 @@ def read_mesh(path: Path, folder: Path | None) -> tuple:
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise WorkbookError(f"expected a mesh ending in {', '.join(MESH_SUFFIXES)}", file=path)
     try:
-        referenced = [_find_texture(p, folder) for p in _referenced_images(path, folder.parent if folder else path.parent)]
+        root = folder.parent if folder else path.parent
+        referenced = [_find_texture(p, folder) for p in _referenced_images(path, root)]
         mesh = trimesh.load(path, force="mesh", process=False)
         if path.suffix.lower() == ".dae" and mesh.units not in (None, "meters"):
             mesh.convert_units("meters")   # the DAE's <unit meter=...>: trimesh records it, Gazebo applies it

@@ -206,7 +206,9 @@ def geometry_of(element, sdf: Path, where: str) -> Geometry | None:
         size = None
     else:
         radius = floats(shape.find("radius"), 1, f"{field}.radius", sdf, shape)[0]
-        length = floats(shape.find("length"), 1, f"{field}.length", sdf, shape)[0] if shape.tag == "cylinder" else 2 * radius
+        length = 2 * radius
+        if shape.tag == "cylinder":
+            length = floats(shape.find("length"), 1, f"{field}.length", sdf, shape)[0]
         size = [2 * radius, 2 * radius, length]
     if size is not None and not all(0 < s <= 10 for s in size):
         raise WorkbookError(f"expected sizes in (0, 10] metres, got {size}", file=sdf, field=field, line=line_of(shape))
