@@ -63,6 +63,11 @@ class WorkbookError(ValueError):
         super().__init__(text)
 
 
+class WorkbookWarning(UserWarning):
+    """Something the user should know that is not an error: the CLI prints
+    each one as a line `warning: ...` on stderr (and lists it in --json)."""
+
+
 def quiet_import(module: str):
     """Import `module` with what it prints at the file-descriptor level while
     loading dropped (PyBullet prints a build-time banner on stderr), so that

@@ -31,13 +31,16 @@ COMMANDS = {
 }
 
 
-def execute(args, as_json: bool):
+def execute(args, as_json: bool, warned=()):
     """Run the command `args.command` with its parsed arguments; return the
-    JSON text of its result when `as_json`, else None. A `--catalogue FILE`
-    is first checked to stand (cached by the catalogue's hash). Raises
-    WorkbookError on bad input."""
+    JSON text of its result when `as_json`, else None, with the list
+    `warned` (the warnings said so far, see cli_common.user_warnings) as
+    its "warnings" when there are any. A `--catalogue FILE` is first checked
+    to stand (cached by the catalogue's hash). Raises WorkbookError on bad input."""
     if getattr(args, "catalogue", None):
         check_stands(load_catalogue(args.catalogue))
     with quiet_stdout(as_json):
         result = COMMANDS[args.command](args)
+    if warned and isinstance(result, dict):
+        result = {**result, "warnings": list(warned)}
     return json.dumps(result, indent=2, default=jsonable, allow_nan=False) if as_json else None

@@ -10,4 +10,5 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_classifier': ['C_VALUES', 'Classifier', 'DEFAULT_C', 'DEFAULT_KERNEL', 'KERNELS', 'NOVELTY_QUANTILE', 'NOVELTY_REFERENCE', 'NoveltyTest', 'PARTIAL_FRACTION', 'UNKNOWN', 'colour_part', 'cross_validate', 'fit_novelty', 'folds', 'load_model', 'make_model', 'nearest_reference', 'save_model'],
     '_teach': ['LOOK_ALIKES', 'TEACHING_CONFIG', 'columns', 'compare', 'confused_pairs', 'difference', 'features', 'look_alike_errors', 'off_diagonal', 'parts', 'save_training_report', 'score', 'teaching_set'],
     '_training': ['confusion', 'data_hash', 'dataset_features', 'learning_curve', 'library_versions', 'normalised_confusion', 'partial_features', 'partial_views', 'study', 'subset_per_class', 'train'],
+    '_versions': ['KNOWN_COMPATIBLE', 'RUNNING', 'check_versions'],
 })

@@ -27,6 +27,7 @@ from sklearn.svm import SVC, LinearSVC
 from ..base import (valid_name, WorkbookError, excerpt, atomic_write, atomic_write_text, checked_path, read_bytes,
     read_json, regular_file)
 from ..perception import FeatureConfig
+from ._versions import check_versions
 
 CARD_SUFFIX = ".card.json"
 
@@ -327,6 +328,7 @@ def read_model_files(path, config: FeatureConfig) -> tuple:
             f"the model was trained with other features ({_describe(card['features'])}) than these "
             f"({_describe({**config.as_dict(), 'key': config.key()})}); retrain it with "
             f"`python -m workbook train --out {path}`", file=path)
+    check_versions(card, cpath, path)
     try:
         model = sio.loads(model_bytes, trusted=list(TRUSTED_TYPES))
     except Exception as exc:  # skops raises many kinds on a corrupted archive

@@ -36,7 +36,7 @@ import numpy as np
 from ..geometry import BACKGROUND, Cloud
 from ._clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes
 from ._comparator import Comparator, kdtree_segments
-from ..base import WorkbookError
+from ..base import WorkbookError, WorkbookWarning
 from ._neighbourhood import Neighbourhood, NormalsStage
 from ._plane import PlaneResult
 from ._stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
@@ -69,7 +69,9 @@ class PerceptionParams:
         image grid, on the raw points just before the voxel grid, which then
         keeps the clusters apart; on a cloud that is not organised there, it
         is 'euclidean'), 'euclidean' (neighbours from a k-d tree, after the
-        voxel grid, as PCL does it) or 'dbscan'.
+        voxel grid, as PCL does it) or 'dbscan'. What ran is what a
+        result's `params` names (see method_that_ran); where it is not
+        what was asked, the result's `asked_method` says so.
     cluster_tolerance: metres between neighbours in one cluster (grid and
         Euclidean).
     cluster_min_size, cluster_max_size: points a cluster may hold after the
@@ -182,6 +184,9 @@ class PerceptionResult:
     params: the PerceptionParams used (perceive_tables: as given, before
         each table's pass-through box).
     per_table: table name -> that table's PerceptionResult (perceive_tables; else empty).
+    asked_method: the cluster_method asked for, when the cloud could not
+        take it and `params.cluster_method` (the one that ran) is another
+        (see method_that_ran); else None.
     """
 
     clusters: list
@@ -193,6 +198,7 @@ class PerceptionResult:
     stages: list = field(default_factory=list)
     params: PerceptionParams | None = None
     per_table: dict = field(default_factory=dict)
+    asked_method: str | None = None
 
     @property
     def table(self) -> Cloud | None:
@@ -276,25 +282,51 @@ def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
     return [together.select(slice(a, b)) for a, b in zip(np.r_[0, bounds], np.r_[bounds, len(order)])]
 
 
+def method_that_ran(asked: str, on_grid: bool, viewpoint: bool) -> str:
+    """The cluster method that runs when `asked` is asked for, on a cloud
+    whose components were found on the image grid (`on_grid`, stages.
+    join_neighbours) and that has a `viewpoint` or not: 'grid' off the grid
+    is 'euclidean'; 'segment' needs the viewpoint (its normals face the
+    camera), without it 'grid' on the grid and 'euclidean' off it."""
+    if asked == "segment" and not viewpoint:
+        return "grid" if on_grid else "euclidean"
+    if asked == "grid" and not on_grid:
+        return "euclidean"
+    return asked
+
+
 def clusters_of(work: Neighbourhood, p: PerceptionParams, log: StageLog) -> PerceptionResult:
     """The last stage, clustering finished after the voxel grid, where the
     sizes are counted: grid clustering's components (join_neighbours) kept
     if `p` allows their size, else the k-d tree methods on the points in
     play; each cluster's cloud and centroid. Recorded as stage 'cluster'
-    (with the time grid clustering took before the voxel grid); warns when
-    nothing is found."""
+    (with the time grid clustering took before the voxel grid). The
+    result's params name the method that ran (method_that_ran): when it is
+    not the one asked for, `asked_method` keeps that and, for an explicit
+    'grid', a WorkbookWarning says so (the default 'segment' on a fused map
+    with no viewpoint, survey's usual case, is Euclidean by design and is
+    only reported). Warns when nothing is found."""
     objects = work.cloud
     if work.components is not None:
         labels = filter_sizes(work.components, p.cluster_min_size, p.cluster_max_size)
     else:
         labels = cloud_labels(objects, p)
+    ran = method_that_ran(p.cluster_method, work.components is not None, objects.viewpoint is not None)
+    asked = None
+    if ran != p.cluster_method:
+        asked, p = p.cluster_method, replace(p, cluster_method=ran)
+        if asked == "grid":
+            warnings.warn(WorkbookWarning("cluster_method 'grid' needs an organised cloud (a camera's, before the "
+                                          "voxel grid) and this one is not: Euclidean clustering ran instead"),
+                          stacklevel=3)
     k = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
     clusters = split_clusters(objects, labels, k)
     cents = centroids(objects.points, labels, objects.weights)
     log("cluster", work.but(labels=labels))
     if k == 0:
-        warnings.warn("nothing found on the table: no clusters", stacklevel=3)
-    return PerceptionResult(clusters, cents, [None] * k, work.table, objects, labels, log.stages, p)
+        warnings.warn(WorkbookWarning("nothing found on the table: no clusters"), stacklevel=3)
+    return PerceptionResult(clusters, cents, [None] * k, work.table, objects, labels, log.stages, p,
+                            asked_method=asked)
 
 
 def perceive(cloud: Cloud, params: PerceptionParams | None = None,
