@@ -46,17 +46,17 @@ def test_every_parsed_command_has_a_function_and_every_function_a_parser():
     assert set(subcommands()) == set(COMMANDS)
 
 
-@pytest.mark.parametrize("argv", [
-    ["--help"],
-    ["run", "--help"],
-    ["capture", "--help"],
-    ["run", "--seed", "x"],                       # not a number: argparse's usage error
-    ["clutter", "--scenes", "0"],                 # out of range: check_args
-    ["nonsense"],                                 # no such command
-], ids=" ".join)
-def test_help_and_usage_errors_answer_without_the_heavy_libraries(argv):
+@pytest.mark.parametrize("argv, rc", [
+    (["--help"], 0),
+    (["run", "--help"], 0),
+    (["capture", "--help"], 0),
+    (["run", "--seed", "x"], 2),                  # not a number: argparse's usage error
+    (["clutter", "--scenes", "0"], 2),            # out of range: check_args
+    (["nonsense"], 2),                            # no such command
+], ids=lambda v: " ".join(v) if isinstance(v, list) else f"exit {v}")
+def test_help_and_usage_errors_answer_without_the_heavy_libraries(argv, rc):
     got = probe(*argv)
-    assert got["rc"] in (0, 2), got
+    assert got["rc"] == rc, got
     assert got["loaded"] == [], f"{' '.join(argv)} loaded {got['loaded']}"
 
 
