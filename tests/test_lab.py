@@ -8,6 +8,7 @@ opens, no cell fails (other than the graders of unsolved exercises, tagged
 slider, and the meshcat view is framed on the cloud. Only the processes the
 test started (the server, in its own session, and its kernels) are stopped.
 """
+import json
 import os
 import shutil
 import signal
@@ -107,20 +108,32 @@ def _run_all(browser, base: str, name: str) -> dict:
         "const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
         "return !!(w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel"
         " && w.sessionContext.session.kernel.status === 'idle');"), 90, f"{name}'s kernel")
-    time.sleep(2)   # JupyterLab shows a build or news dialog shortly after it opens, if it is going to
-    assert not browser.find_elements("css selector", ".jp-Dialog"), \
-        f"a dialog opened with {name}: {[d.text for d in browser.find_elements('css selector', '.jp-Dialog')]}"
+    _no_dialog_to_come(browser, base, name)
     browser.execute_script("window.jupyterapp.commands.execute('notebook:run-all-cells');")
 
     def finished():
         state = browser.execute_script(OUTPUTS_JS)
         done = state["status"] == "idle" and all(c["count"] is not None for c in state["cells"])
         return state if done else None
-    _wait(finished, 420, f"Run All of {name}", every=1.0)
-    time.sleep(1)
-    state = browser.execute_script(OUTPUTS_JS)
+    state = _wait(finished, 420, f"Run All of {name}", every=1.0)
     assert all(c["count"] is not None for c in state["cells"]), "Run All stopped early"
     return state
+
+
+def _no_dialog_to_come(browser, base: str, name: str):
+    """No dialog is open once JupyterLab has restored its layout, and none is
+    to come: the one JupyterLab opens by itself after start-up ("Build
+    Recommended") follows the server's build status, asked here, rather than
+    waited for with a clock. Each wait is for a condition, with a bound."""
+    browser.set_script_timeout(90)   # the bound on the promise below
+    browser.execute_async_script("const done = arguments[arguments.length - 1];"
+                                 "window.jupyterapp.restored.then(() => done(true));")
+    config = browser.execute_script("return JSON.parse(document.getElementById('jupyter-config-data').textContent);")
+    if config.get("buildAvailable") and config.get("buildCheck"):
+        build = json.loads(urllib.request.urlopen(f"{base}/lab/api/build?token={TOKEN}", timeout=30).read())
+        assert build["status"] not in ("needed", "building"), f"JupyterLab asks for a build with {name}: {build}"
+    assert not browser.find_elements("css selector", ".jp-Dialog"), \
+        f"a dialog opened with {name}: {[d.text for d in browser.find_elements('css selector', '.jp-Dialog')]}"
 
 
 def _check_outputs(state: dict, name: str):
@@ -182,12 +195,11 @@ def _check_framing(browser, tmp_path: Path, name: str):
     shot = tmp_path / f"{name}.png"
 
     def framed():
-        time.sleep(1)
         frame.screenshot(str(shot))
         share, width, height = _content(shot)
         return share >= 0.04 and max(width, height) >= 0.5
     try:
-        _wait(framed, 40, "the cloud in the meshcat view")
+        _wait(framed, 40, "the cloud in the meshcat view", every=1.0)
     except pytest.fail.Exception:
         share, width, height = _content(shot)
         pytest.fail(f"{name}: the meshcat view's content covers {share:.1%} of the frame (need 4%) and spans "

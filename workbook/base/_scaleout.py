@@ -49,6 +49,8 @@ from ._resources import DEFAULT_CATALOGUE, DEFAULT_MODEL
 
 SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT = 10  # seconds to wait for a scheduler to answer before refusing its address
+WORKER_CHECKS = 40    # times a scheduler is asked for its workers before one without any is refused
+CHECK_PAUSE = 0.25    # seconds between two asks: it spaces them; the count of answers decides
 
 
 @dataclass(frozen=True)
@@ -97,12 +99,10 @@ class Backend:
             raise WorkbookError(f"expected a whole number of worker processes >= 1, got {self.local_cluster!r}",
                                 field="--local-cluster")
         if self.kind == "scheduler":
-            with self._client() as client:
-                try:   # a scheduler without workers would take the tasks and never run them
-                    client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
-                except TimeoutError:
-                    raise WorkbookError(f"the Dask scheduler at {self.scheduler!r} has no workers "
-                                        f"(none joined within {CONNECT_TIMEOUT} s)", field=self.source) from None
+            with self._client() as client:   # a scheduler without workers would take the tasks and never run them
+                if not has_a_worker(client):
+                    raise WorkbookError(f"the Dask scheduler at {self.scheduler!r} has no workers (none had "
+                                        f"joined when it had been asked {WORKER_CHECKS} times)", field=self.source)
         return self
 
     @contextmanager
@@ -156,6 +156,19 @@ class Backend:
         jobs = (delayed(_indexed)(fn, i, args) for i, args in enumerate(tasks))
         results = Parallel(n_jobs=self.workers, return_as="generator_unordered")(jobs)
         yield from tqdm(results, total=len(tasks), desc=desc, unit=unit, disable=not progress)
+
+
+def has_a_worker(client, checks: int = WORKER_CHECKS, pause: float = CHECK_PAUSE) -> bool:
+    """Whether the scheduler of `client` has a worker, asking it (its own
+    count, `n_workers`) up to `checks` times, `pause` seconds apart: on a
+    loaded machine each answer comes later, so a worker joining slowly gets
+    the same number of chances, where a clock would have refused it."""
+    for check in range(checks):
+        if client.scheduler_info(n_workers=1).get("n_workers", 0) > 0:
+            return True
+        if check + 1 < checks:
+            time.sleep(pause)
+    return False
 
 
 def worker_path(path) -> str | None:

@@ -151,7 +151,11 @@ def run_child(path: Path, cell_timeout: float, cells: str) -> dict:
         k = EXERCISES.index(e)
         nb.cells.append(nbformat.v4.new_code_cell(
             f"from workbook.exercises import EXERCISES as _EXERCISES\n_EXERCISES[{k}].grade({e.function})"))
-    client = NotebookClient(nb, timeout=cell_timeout, interrupt_on_timeout=True, allow_errors=True,
+    # The per-cell limit is the exercises' own: the setup cell (its imports load Open3D, scikit-learn and
+    # PyBullet, slower on a loaded machine) has none; the notebook's total limit still bounds it.
+    setup = nb.cells[code[0]] if code and not any(code[0] in ids for ids in solution_at.values()) else None
+    client = NotebookClient(nb, timeout=cell_timeout, timeout_func=lambda cell: None if cell is setup else cell_timeout,
+                            interrupt_on_timeout=True, allow_errors=True,
                             kernel_name="python3", resources={"metadata": {"path": str(path.parent)}},
                             error_on_timeout={"ename": TIMEOUT_NAME,
                                               "evalue": f"timed out after {cell_timeout:g} s (an endless loop?)",
