@@ -28,31 +28,56 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-def test_the_spread_series_0_labels_268_of_its_273_well_visible_objects_not_worse_than_the_96_percent_before():
-    scenes = 50  # the README's series 0; about 10 s on two cores, so quick mode runs it too
-    records = run_clutter(scenes, seed=0)
+# The README's clutter figures (series 0, 50 scenes each) and the tolerance they are asserted with: other
+# processors take other floating-point paths in the libraries (README, "Scaling out"), which can move an
+# object or two across a threshold, so each rate may differ from the README's by RATE_TOLERANCE (1.5
+# percentage points, about 4 of the 270 objects) and each count of objects by COUNT_TOLERANCE of it (2%).
+SPREAD = {"correct": 268, "objects": 273, "within_2cm": 264}   # 98.2% labelled; 98.5% of those within 2 cm
+CLOSE = {"correct": 261, "objects": 265, "within_2cm": 256}    # 98.5% labelled; 98.1% of those within 2 cm
+RATE_TOLERANCE = 0.015
+COUNT_TOLERANCE = 0.02
+
+
+def assert_readme_figures(records, readme):
+    """The records' accuracy (objects at least half visible, labelled right) and pick-pose share
+    (of those, within 2 cm) at the README's figures, within the stated tolerances."""
     well_visible = accuracy_by_visibility(records)[-1]
     assert well_visible["summary"] and well_visible["from"] == 0.5   # at least half visible
-    # 262 of 273 (96.0%) with Euclidean clustering; 265 (97.1%) with the edge-aware segmentation (s16);
-    # 268 (98.2%) with its seam test (Comparator.seams)
-    assert (well_visible["correct"], well_visible["objects"]) == (268, 273), well_visible
-    assert well_visible["accuracy"] >= 0.960
-    assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
+    assert well_visible["objects"] == pytest.approx(readme["objects"], rel=COUNT_TOLERANCE), well_visible
+    assert well_visible["accuracy"] == pytest.approx(readme["correct"] / readme["objects"], abs=RATE_TOLERANCE), \
+        well_visible
     pick = pick_pose_accuracy(records)
-    assert (pick["within"], pick["objects"]) == (264, 268)
+    assert pick["objects"] == well_visible["correct"]
+    assert pick["share"] == pytest.approx(readme["within_2cm"] / readme["correct"], abs=RATE_TOLERANCE), pick
 
 
-def test_the_close_family_labels_95_percent_of_its_well_visible_objects_with_their_pick_pose_within_2_cm():
+def test_the_spread_series_0_labels_98_2_percent_of_its_well_visible_objects_and_98_5_percent_of_pick_poses_within_2_cm():
+    # the README's series 0; about 10 s on two cores, so quick mode runs it too. 96.0% with Euclidean
+    # clustering; 97.1% with the edge-aware segmentation (s16); 98.2% with its seam test (Comparator.seams)
+    records = run_clutter(50, seed=0)
+    assert_readme_figures(records, SPREAD)
+    assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
+
+
+def test_the_close_family_labels_98_5_percent_of_its_well_visible_objects_and_98_1_percent_of_pick_poses_within_2_cm():
     # Issue 16's figure, all 50 scenes of the close family (`clutter --scenes 50 --family close`; about
     # 40 s on two cores). Euclidean clustering labelled 74.0% right, the edge-aware segmentation 92.1%
     # (its misses: pairs 0.2-3.3 mm apart, one segment); with its seam test 261 of 265 (98.5%).
-    records = run_clutter(50, seed=0, family="close")
-    well_visible = accuracy_by_visibility(records)[-1]
-    assert (well_visible["correct"], well_visible["objects"]) == (261, 265), well_visible
-    assert well_visible["accuracy"] >= 0.95
-    pick = pick_pose_accuracy(records)
-    assert (pick["within"], pick["objects"]) == (256, 261)
-    assert pick["share"] >= 0.95
+    assert_readme_figures(run_clutter(50, seed=0, family="close"), CLOSE)
+
+
+def test_the_readme_figures_check_fails_on_a_rate_outside_the_tolerance():
+    """The check above can fail: records with 5 of the spread family's 268 right ones wrong (1.8
+    points below) are refused, and 3 wrong (1.1 points) pass."""
+    def records(wrong):
+        right = [{"visible": 1.0, "correct": True, "pick_error": 0.0}] * (SPREAD["within_2cm"] - wrong)
+        far = [{"visible": 1.0, "correct": True, "pick_error": 0.05}] * (SPREAD["correct"] - SPREAD["within_2cm"])
+        missed = [{"visible": 1.0, "correct": False, "pick_error": None}] * (SPREAD["objects"] - SPREAD["correct"] + wrong)
+        return right + far + missed
+    assert_readme_figures(records(0), SPREAD)
+    assert_readme_figures(records(3), SPREAD)
+    with pytest.raises(AssertionError):
+        assert_readme_figures(records(5), SPREAD)
 
 
 def test_clutter_cli(tmp_path):
@@ -96,3 +121,30 @@ def test_clutter_refuses_an_unknown_family_and_the_cli_reports_the_family(tmp_pa
 
 def test_the_command_lines_families_are_the_clutter_series_families():
     assert CLUTTER_FAMILIES == FAMILIES == ("spread", "close")
+
+
+def test_the_pickable_objects_are_decided_from_the_scene_before_any_pick():
+    """run --clutter's denominator: which objects could be picked is decided from the scene as built,
+    before any pick (jobs.pickable_objects), so it is the same whichever method then picks. Checked:
+    on a scene built afresh and never picked, pickable_objects gives the records' pickable of a run with
+    grasp assist on, and leaves the robot's joints exactly as they were, so the picks run on the same physics."""
+    import pybullet as pb
+    from workbook.jobs import clutter_pick_scene, fill_clutter, pickable_objects
+    from workbook.manipulation import PickParams
+    from workbook.sim import build_scene
+    from workbook.world import load_catalogue, load_world
+    catalogue, world = load_catalogue(), load_world(1)
+    world.objects, world.name = [], "clutter3"
+    with build_scene(world, catalogue, settle=0.0) as scene:
+        placed, _ = fill_clutter(scene, catalogue, 3, 0, "close")
+        groups = {b.arm: b.group for b in world.boxes}
+        poses = {n: scene.object_pose(n) for n in placed}
+        boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}
+        sides = {n: "left" if poses[n][0][1] > 0 else "right" for n in placed}
+        joints = list(range(pb.getNumJoints(scene.robot.body, physicsClientId=scene.client)))
+        before = pb.getJointStates(scene.robot.body, joints, physicsClientId=scene.client)
+        fresh = pickable_objects(scene, sides, poses, boxes, PickParams())
+        assert pb.getJointStates(scene.robot.body, joints, physicsClientId=scene.client) == before
+    assert groups and set(fresh) == set(placed) and any(fresh.values())
+    picked = {r["object"]: r["pickable"] for r in clutter_pick_scene(3, 0, assist=True, family="close")}
+    assert picked == fresh

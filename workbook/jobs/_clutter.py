@@ -257,6 +257,36 @@ def true_grasp_axes(spec, quaternion):
     return float(size[i]), axis / max(np.linalg.norm(axis), 1e-9)
 
 
+def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickParams) -> dict:
+    """name -> whether the object could be picked as it lies, decided from
+    the scene alone before any pick (so every method compared, with or
+    without grasp assist, is judged on the same objects): narrow enough for
+    the open gripper, and a top grasp at its true place (`poses`: name ->
+    (position, quaternion); `boxes`: name -> its AABB) within the reach of
+    its arm (`sides`: name -> 'left' or 'right'), one way round or the
+    other. The IK is bounded by its own counts and draws its random starts
+    from a generator seeded 0; the robot's joints (positions and
+    velocities) are put back as they were, so the picks that follow run
+    on the same physics."""
+    robot = scene.robot
+    joints = [j for side in ("left", "right") for j in robot.arm_indices(side)]
+    saved = pb.getJointStates(robot.body, joints, physicsClientId=scene.client)
+    out = {}
+    try:
+        for name, side in sides.items():
+            origin, quat = poses[name]
+            width, closing = true_grasp_axes(scene.specs[name], quat)
+            lo, hi = boxes[name]
+            target = [origin[0], origin[1], max(hi[2] - params.grasp.depth, lo[2] + params.grasp.finger_clearance)]
+            reach = any(robot.ik(side, target, Grasp("top", None, tool_frame([0, 0, -1], sign * closing), width).quaternion,
+                                 rng=np.random.default_rng(0)) is not None for sign in (1.0, -1.0))
+            out[name] = bool(reach and width <= params.grasp.max_opening)
+    finally:
+        for j, state in zip(joints, saved):
+            pb.resetJointState(robot.body, j, state[0], state[1], physicsClientId=scene.client)
+    return out
+
+
 def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=None, assist: bool = False,
                        params: PickParams = PickParams(), family: str = "spread") -> list:
     """Scene `index` of the clutter series `seed` (the same scenes as
@@ -265,7 +295,8 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
     per placed object: whether it was recognised, whether it can be picked
     (narrow enough for the open gripper as it lies, and a top grasp at its
     true place within the named arm's reach) and whether it was placed in
-    the right box, judged from the physics."""
+    the right box, judged from the physics. Whether it can be picked is
+    decided before the picks (pickable_objects)."""
     catalogue = load_catalogue(catalogue_path)
     classifier = load_model(model_path or DEFAULT_MODEL)
     world = load_world(1)
@@ -277,25 +308,17 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}   # before the run
         items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
         pick_list = PickList(world.test_scene_num, items, path=None)
+        sides = {item.name: "left" if item.group == groups["left"] else "right" for item in items}
+        pickable = pickable_objects(scene, sides, poses, boxes, params)   # before any pick: the same for every method
         report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed * 1000 + index,
                            assist=assist, params=params)
         rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
         named = {r["object"]: r for r in report["rows"]}        # the request naming each object, labelled right or not
         records = []
         for item in items:
-            origin, quat = poses[item.name]
-            side = "left" if item.group == groups["left"] else "right"
-            width, closing = true_grasp_axes(scene.specs[item.name], quat)
-            lo, hi = boxes[item.name]
-            # within reach: a top grasp at its true place has an IK solution, one way round or the other
-            target = [origin[0], origin[1], max(hi[2] - params.grasp.depth, lo[2] + params.grasp.finger_clearance)]
-            # (bounded by the IK's own counts; each call draws its random starts from a generator seeded 0)
-            reach = any(scene.robot.ik(side, target, Grasp("top", None, tool_frame([0, 0, -1], sign * closing),
-                                                           width).quaternion, rng=np.random.default_rng(0)) is not None
-                        for sign in (1.0, -1.0))
             row = rows.get(item.name)
             records.append({"scene": index, "family": family, "object": item.name, "recognised": row is not None,
-                            "pickable": bool(reach and width <= params.grasp.max_opening), "placed": bool(row and row["placed"]),
+                            "pickable": pickable[item.name], "placed": bool(row and row["placed"]),
                             "failure": row["failure"] if row else None,
                             "knocked_off": item.name in report["knocked_off"],
                             # what the pick requested by this name did to its neighbours (sorting.disturbed)
