@@ -40,15 +40,22 @@ def test_tilted_plane_lands_flat_so_the_principal_point_is_right(flat_floor, up)
     assert np.abs(cloud.points[:, 2]).max() < 3e-4
 
 
-def test_depth_noise_grows_with_distance_as_the_model_says(flat_floor):
-    noise = NoiseModel(speckle=0.0, colour_sigma=0.0)
+def readme_depth_sigma(z: float) -> float:
+    """The README's depth noise (metres) at depth `z` m: sigma = 1 mm + 1.9 mm/m^2 (z - 0.4 m)^2."""
+    return 0.001 + 0.0019 * (z - 0.4) ** 2
+
+
+def test_depth_noise_grows_with_distance_as_the_readme_says(flat_floor):
+    """The measured spread of depth on a flat floor at 1 m and 3 m is the README's sigma (within 10%:
+    a standard deviation over the 30 000 pixels of a 200 x 150 frame), not only the code's own model."""
+    noise = NoiseModel(speckle=0.0, colour_sigma=0.0)   # the default depth noise alone
     measured = {}
     for distance in (1.0, 3.0):
         cam = Camera(flat_floor, look_at([0, 0, distance], [0, 0, 0], up=(1, 0, 0)), Intrinsics(200, 150, 0.5),
                      0.1, 5.0)
         depth = cam.render(noise=noise, seed=1).depth
         measured[distance] = np.nanstd(depth - distance)
-        assert measured[distance] == pytest.approx(noise.sigma(distance), rel=0.1)
+        assert measured[distance] == pytest.approx(readme_depth_sigma(distance), rel=0.1)
     assert measured[3.0] > 3 * measured[1.0]
 
 

@@ -34,11 +34,34 @@ def test_capture_stores_one_cluster_per_view_of_every_object(small_capture):
     assert all(c.normals.shape == c.points.shape for c in data["clusters"])
 
 
+def reference_features(cluster, normals, config=FeatureConfig()):
+    """One cluster's features as the module doc of workbook.perception._features defines them, computed
+    with other code: matplotlib's HSV and NumPy's histograms of the colours, the normals turned into the
+    view frame by SciPy's rotation (+x from the camera to the centroid) and histogrammed, and the
+    principal-axis extents from an SVD of the centred points (sorted, longest first)."""
+    from matplotlib.colors import rgb_to_hsv
+    from scipy.spatial.transform import Rotation
+    assert (config.colour_space, config.normal_frame, config.extents) == ("hsv", "view", True)
+    n = len(cluster)
+    hsv = rgb_to_hsv(np.clip(cluster.colors, 0.0, 1.0))
+    colour = [np.histogram(hsv[:, a], config.colour_bins, config.colour_range)[0] / n for a in range(3)]
+    centre = cluster.points.mean(axis=0)
+    bearing = np.arctan2(*(centre - cluster.viewpoint)[[1, 0]])
+    turned = Rotation.from_euler("z", -bearing).apply(np.asarray(normals, float))
+    normal = [np.histogram(turned[:, a], config.normal_bins, config.normal_range)[0] / n for a in range(3)]
+    centred = cluster.points - centre
+    axes = np.linalg.svd(centred, full_matrices=False)[2]
+    sides = np.sort(np.ptp(centred @ axes.T, axis=0))[::-1]
+    return np.concatenate(colour + normal + [sides])
+
+
 def test_training_reuses_the_captured_grid_normals_and_refuses_other_grid_settings(small_capture):
     out, _ = small_capture
     data = load_capture(out)
     X, *_ = dataset_features(out, cache=False)
-    np.testing.assert_allclose(X, features_of(data["clusters"]))          # the stored normals, as perception made them
+    # against a reference computed here another way, from each stored cluster and its stored normals
+    reference = np.stack([reference_features(c, c.normals) for c in data["clusters"]])
+    np.testing.assert_allclose(X, reference, rtol=0, atol=1e-9)          # the stored normals, as perception made them
     pca, *_ = dataset_features(out, FeatureConfig(normal_method="pca"), cache=False)   # Open3D's, from the points
     assert pca.shape == X.shape and not np.allclose(pca, X)
     with pytest.raises(WorkbookError, match="capture again"):

@@ -22,7 +22,8 @@ def test_perceive_json_reports_every_object_and_writes_the_png(tmp_path):
     assert all(n > 300 for n in result["visible_objects"].values())
     assert sorted(c["object"] for c in result["clusters"]) == ["biscuits", "soap", "soap2"]
     for c in result["clusters"]:
-        assert c["purity"] > 0.99 and c["centroid_error_m"] <= 0.006 and len(c["centroid"]) == 3 and c["points"] > 0
+        # the README: purity over 99%, centroids within 5.5 mm (to its tenth of a millimetre) with the defaults
+        assert c["purity"] > 0.99 and c["centroid_error_m"] < 0.00555 and len(c["centroid"]) == 3 and c["points"] > 0
     assert [s["stage"] for s in result["stages"]] == ["input", "pass_through", "ransac", "outlier", "voxel", "normals", "cluster"]
     assert result["noise_points"] > 0 and result["points"] > 10_000
     assert (tmp_path / "perceive_world1.png").stat().st_size > 10_000

@@ -198,7 +198,14 @@ def test_each_world_gives_one_clean_cluster_per_object(world_clouds, world, expe
     assert len({m.object for m in matches}) == expected          # each a distinct object
     assert min(m.purity for m in matches) > 0.99                  # the README: purity over 99%
     assert sum(m.table_fraction * m.points for m in matches) == 0  # no table points
-    assert max(m.centroid_error for m in matches) <= 0.006        # within 6 mm of the visible points' centre
+    # the README: centroids within 6 mm of the centre of each object's visible points, and with the default
+    # method 5.5 mm at most (given to a tenth of a millimetre: below 5.55 mm), world 3's sticky notes
+    worst = max(matches, key=lambda m: m.centroid_error)
+    assert worst.centroid_error <= 0.006
+    if method == PerceptionParams().cluster_method:
+        assert worst.centroid_error < 0.00555, worst
+        if world == 3:
+            assert worst.object == "sticky_notes", worst
 
 
 def test_the_writeup_order_finds_the_same_clusters(world_clouds):

@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pybullet as pb
 import pytest
+from scipy.spatial.transform import Rotation
 
-from workbook.sim import (HOME, IK_ANGLE_TOL, IK_POSITION_TOL, SPEED_FRACTION, Robot, quat_angle, TIME_STEP,
-    build_scene)
+from workbook.sim import HOME, SPEED_FRACTION, Robot, TIME_STEP, build_scene
 from workbook.world import URDF_PATH, make_urdf
 
 # The reference figures (shared/reference/original-project-figures.md), written out here
@@ -117,7 +117,9 @@ def test_ik_reaches_poses_the_arm_can_reach_within_5_mm_and_3_degrees(robot):
             assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
             robot.set_arm(side, q)
             p, r = robot.tool_pose(side)
-            assert np.linalg.norm(p - position) <= IK_POSITION_TOL and quat_angle(r, quaternion) <= IK_ANGLE_TOL
+            # the README's figure (within 5 mm and 3 degrees), the angle by SciPy's rotations
+            angle = (Rotation.from_quat(r) * Rotation.from_quat(quaternion).inv()).magnitude()
+            assert np.linalg.norm(p - position) <= 0.005 and angle <= np.radians(3.0)
             np.testing.assert_allclose(robot.arm_configuration(side), q)
             robot.set_arm(side, HOME[side])
 
