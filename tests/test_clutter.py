@@ -9,6 +9,7 @@ import pytest
 from workbook.cli import CLUTTER_FAMILIES
 from workbook.jobs import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
     pick_pose_accuracy, run_clutter)
+from workbook import quick
 from workbook.base import WorkbookError
 
 
@@ -148,3 +149,35 @@ def test_the_pickable_objects_are_decided_from_the_scene_before_any_pick():
     assert groups and set(fresh) == set(placed) and any(fresh.values())
     picked = {r["object"]: r["pickable"] for r in clutter_pick_scene(3, 0, assist=True, family="close")}
     assert picked == fresh
+
+
+def _same_records_on_every_backend(job, scenes: int, **kwargs) -> dict:
+    """`job` (run_clutter or run_clutter_picks) on the same `scenes` with 1 joblib process, 2 joblib
+    processes and a Dask LocalCluster of 2 workers (each finishing its scenes in its own order, which the
+    job puts back in scene order): backend name -> its result."""
+    from workbook.base import Backend
+    backends = {"1 worker": Backend(workers=1), "2 workers": Backend(workers=2), "local cluster 2": Backend(local_cluster=2)}
+    return {name: job(scenes, seed=0, backend=b, **kwargs) for name, b in backends.items()}
+
+
+def test_clutter_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster():
+    """Issue 28: the records of a series do not depend on where its scenes ran (no state shared across the
+    tasks of a worker: each scene builds its own PyBullet client and draws from its own seeds)."""
+    runs = _same_records_on_every_backend(run_clutter, 6 if quick() else 20, family="close")
+    first = runs["1 worker"]
+    assert len({r["scene"] for r in first}) == (6 if quick() else 20)
+    for name, records in runs.items():
+        assert records == first, name
+
+
+def test_pick_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster():
+    """run --clutter's records (placed, failures, what each pick did to its neighbours; they hold no
+    timing) on the same scenes are identical whichever backend ran them: the path where a 50-scene run
+    once differed in 8 scenes (README). Two close scenes in quick mode, six in full mode."""
+    from workbook.jobs import run_clutter_picks
+    scenes = 2 if quick() else 6
+    runs = _same_records_on_every_backend(run_clutter_picks, scenes, family="close")
+    first = runs["1 worker"]
+    assert len({r["scene"] for r in first["records"]}) == scenes
+    for name, summary in runs.items():
+        assert summary == first, name
