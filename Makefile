@@ -8,6 +8,9 @@
 #               tests, minutes each, are run by hand)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
+#   make evaluate  run the evaluations the README quotes (full mode, about 1.5 h on 2 cores)
+#               and write their figures, the commit, the machine and the date to
+#               out/evaluation/report.json (.ci/evaluate.py)
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
 #   make test-wheel  build the wheel, install it in a fresh venv, run it from an empty folder
 
@@ -16,7 +19,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-full lab lab-settings bench strip setup system-deps clean
+.PHONY: demo test test-full lab lab-settings bench evaluate strip setup system-deps clean
 
 demo: setup
 	$(PY) -m workbook run --world all
@@ -50,6 +53,9 @@ bench: setup
 	$(PY) bench/train.py
 	$(PY) bench/run.py
 	$(PY) bench/scaleout.py
+
+evaluate: setup
+	$(PY) .ci/evaluate.py --out out/evaluation
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute

@@ -1,0 +1,156 @@
+"""`make evaluate`: run the evaluations whose figures the README quotes and
+write them, with the commit, the machine and the date, to one report file.
+
+    python .ci/evaluate.py [--out out/evaluation] [--only NAME ...]
+
+Each evaluation is a command a user can type (`python -m workbook ... --json`),
+run one after another in its own process (the machine is shared: the
+commands' own workers are the parallelism). The report, `report.json` in
+--out, holds for each evaluation the command, its figures (`figures`, the
+numbers the README states) and its seconds; its header holds the commit
+(and whether the tree was clean), the processor, the core count, the
+pinned libraries' versions and the UTC date. The whole run takes about an
+hour and a half on the 2-core reference machine; a failed command is
+recorded with its exit status and last error line, and the others still run.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SEEDS = (0, 1, 2)
+
+
+def well_visible(out: dict) -> dict:
+    """`clutter`'s figures: objects at least half visible, labelled right, and pick poses within 2 cm."""
+    row = next(r for r in out["rows"] if r.get("summary"))
+    pick = out["pick_pose"]
+    return {"objects": row["objects"], "correct": row["correct"], "accuracy": row["accuracy"],
+            "pick_within_2cm": pick["within"], "pick_objects": pick["objects"], "pick_share": pick["share"]}
+
+
+def picks(out: dict) -> dict:
+    """`run --clutter`'s figures: placed of the recognised and pickable, and what the picks disturbed."""
+    keys = ("objects", "recognised", "pickable", "placed", "rate", "knocked_off", "picks_knocking_a_neighbour_off",
+            "picks_toppling_a_neighbour")
+    return {k: out[k] for k in keys}
+
+
+def worlds(out: dict) -> dict:
+    """`run --world`'s figures: each world's placed of requested and knocked off, and the totals."""
+    per = {r["world"]: {"placed": r["placed_correctly"], "requested": r["requested"],
+                        "knocked_off": len(r["knocked_off"]), "not_found": len(r["not_found"])} for r in out["worlds"]}
+    total = out["total"]
+    return {"worlds": per, "placed": total["placed_correctly"], "requested": total["requested"],
+            "knocked_off": total["knocked_off"], "max_penetration_m": total["max_penetration_m"]}
+
+
+def evaluations(out: Path) -> dict:
+    """name -> (workbook command line, the function that takes its figures from its JSON)."""
+    steps = {}
+    for family in ("spread", "close"):
+        steps[f"recognition_{family}_50"] = (["clutter", "--scenes", "50", "--family", family,
+                                              "--png", str(out / f"clutter_{family}.png")], well_visible)
+        steps[f"pick_and_place_{family}_50"] = (["run", "--clutter", "50", "--family", family,
+                                                 "--out", str(out / f"picks_{family}")], picks)
+    steps["challenge"] = (["run", "--world", "challenge", "--out", str(out / "challenge")], worlds)
+    for seed in SEEDS:
+        steps[f"worlds_1_3_seed_{seed}"] = (["run", "--world", "all", "--seed", str(seed),
+                                             "--out", str(out / f"worlds_seed{seed}")], worlds)
+    return steps
+
+
+def imported_scans(out: Path, env: dict) -> dict:
+    """The imported scans end to end (tests/test_import_scans.py's path): scan-like model folders
+    imported, captured (100 views an object), trained, and run in worlds 1-3."""
+    scans = out / "scans"
+    subprocess.run([sys.executable, str(ROOT / "tests" / "model_folders.py"), str(scans / "models")], check=True,
+                   env=env, cwd=ROOT)
+    catalogue = scans / "catalogue.yaml"
+    figures = {}
+    for args in (["import-models", *map(str, sorted((scans / "models").iterdir())), "--out", str(catalogue)],
+                 ["capture", "--catalogue", str(catalogue), "--samples-per-object", "100", "--out",
+                  str(scans / "capture")],
+                 ["train", "--catalogue", str(catalogue), "--data", str(scans / "capture"), "--out",
+                  str(scans / "model.skops"), "--report", str(scans / "train")],
+                 ["run", "--world", "all", "--catalogue", str(catalogue), "--model", str(scans / "model.skops"),
+                  "--out", str(scans / "run")]):
+        result = workbook(args, env)
+        if args[0] == "train":
+            figures["cv_accuracy"] = result["cv"]["mean"]
+        if args[0] == "run":
+            figures.update(worlds(result))
+    return figures
+
+
+def workbook(args, env: dict) -> dict:
+    """Run `python -m workbook ARGS --json`; its JSON, or RuntimeError with its last error line."""
+    done = subprocess.run([sys.executable, "-m", "workbook", *args, "--json"], capture_output=True, text=True,
+                          env=env, cwd=ROOT)
+    if done.returncode != 0:
+        errors = [line for line in done.stderr.splitlines() if line.strip()]
+        raise RuntimeError(f"exit {done.returncode}: {errors[-1] if errors else 'no message'}")
+    return json.loads(done.stdout)
+
+
+def header() -> dict:
+    """The commit, the machine and the date the report is of."""
+    def git(*args):
+        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=ROOT).stdout.strip()
+    processor = platform.processor()
+    try:
+        processor = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                         if line.startswith("model name")) or processor
+    except (OSError, StopIteration):
+        pass
+    from importlib.metadata import version
+    return {"commit": git("rev-parse", "HEAD"), "clean": git("status", "--porcelain") == "",
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "machine": {"processor": processor, "cores": os.cpu_count(), "system": platform.platform(),
+                        "python": platform.python_version()},
+            "versions": {p: version(p) for p in ("numpy", "scipy", "scikit-learn", "skops", "open3d", "pybullet")}}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="run the README's evaluations; write one report")
+    parser.add_argument("--out", default=str(ROOT / "out" / "evaluation"), help="folder for the report and outputs")
+    parser.add_argument("--only", nargs="*", default=None, help="run only these evaluations (names as in the report)")
+    args = parser.parse_args(argv)
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env.pop("WORKBOOK_QUICK", None)   # the README's figures are full mode's
+    steps = {name: (lambda a=a, f=f: f(workbook(a, env)), ["python", "-m", "workbook", *a, "--json"])
+             for name, (a, f) in evaluations(out).items()}
+    steps["imported_scans_worlds_1_3"] = (lambda: imported_scans(out, env), ["(see imported_scans)"])
+    report = {**header(), "evaluations": {}}
+    for name, (run, command) in steps.items():
+        if args.only is not None and name not in args.only:
+            continue
+        print(f"{name}: {' '.join(command)}", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        try:
+            entry = {"figures": run()}
+        except (RuntimeError, subprocess.CalledProcessError, KeyError, ValueError) as exc:
+            entry = {"error": str(exc)}
+        entry.update(command=" ".join(command), seconds=round(time.perf_counter() - t0, 1))
+        report["evaluations"][name] = entry
+        with tempfile.NamedTemporaryFile("w", dir=out, delete=False, suffix=".tmp") as tmp:   # after each step
+            json.dump(report, tmp, indent=2)
+        os.replace(tmp.name, out / "report.json")
+        print(f"  {json.dumps(entry.get('figures', entry.get('error')))}", file=sys.stderr, flush=True)
+    print(out / "report.json")
+    return 1 if any("error" in e for e in report["evaluations"].values()) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
