@@ -8,7 +8,7 @@
 #               tests, minutes each, are run by hand)
 #   make lab    open JupyterLab on the notebooks
 #   make bench  run the benchmarks in bench/
-#   make evaluate  run the evaluations the README quotes (full mode, about 1.5 h on 2 cores)
+#   make evaluate  run the evaluations the README quotes (full mode; estimated under 1 h on 2 cores)
 #               and write their figures, the commit, the machine and the date to
 #               out/evaluation/report.json (.ci/evaluate.py)
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)

@@ -9,9 +9,11 @@ commands' own workers are the parallelism). The report, `report.json` in
 --out, holds for each evaluation the command, its figures (`figures`, the
 numbers the README states) and its seconds; its header holds the commit
 (and whether the tree was clean), the processor, the core count, the
-pinned libraries' versions and the UTC date. The whole run takes about an
-hour and a half on the 2-core reference machine; a failed command is
-recorded with its exit status and last error line, and the others still run.
+pinned libraries' versions and the UTC date. The whole run is estimated at
+under an hour on the 2-core reference machine (not yet timed end to end:
+the two 50-scene pick-and-place runs, about 20 minutes each, dominate); a
+failed command is recorded with its exit status and last error line, and
+the others still run.
 """
 from __future__ import annotations
 
