@@ -12,6 +12,9 @@
 #               mode, where missing), the API reference; warnings are errors, and every
 #               relative link of README.md, docs/ and the site must resolve (tests/test_docs.py)
 #   make bench  run the benchmarks in bench/
+#   make evaluate  run the evaluations the README quotes (full mode; estimated under 1 h on 2 cores)
+#               and write their figures, the commit, the machine and the date to
+#               out/evaluation/report.json (.ci/evaluate.py)
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
 #   make test-wheel  build the wheel, install it in a fresh venv, run it from an empty folder
 
@@ -20,7 +23,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-full docs lab lab-settings bench strip setup system-deps clean
+.PHONY: demo test test-full docs lab lab-settings bench evaluate strip setup system-deps clean
 
 demo: setup
 	$(PY) -m workbook run --world all
@@ -62,6 +65,9 @@ bench: setup
 	$(PY) bench/train.py
 	$(PY) bench/run.py
 	$(PY) bench/scaleout.py
+
+evaluate: setup
+	$(PY) .ci/evaluate.py --out out/evaluation
 
 strip: setup
 	$(PY) .ci/strip_notebooks.py --execute
