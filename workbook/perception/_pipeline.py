@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from ..geometry import BACKGROUND, Cloud
+from ..geometry import Cloud
 from ._clustering import centroids, dbscan_clusters, euclidean_clusters, filter_sizes
 from ._comparator import Comparator, kdtree_segments
 from ..base import WorkbookError, WorkbookWarning
@@ -383,42 +383,3 @@ def _with_normals(work: Neighbourhood, normals: NormalsStage | None, log: StageL
     if normals is None or not normals.applies(work):
         return work
     return log("normals", normals(work))
-
-
-@dataclass
-class ClusterMatch:
-    """How a cluster compares with the ground truth."""
-
-    index: int
-    points: int
-    centroid: np.ndarray
-    object: str | None
-    purity: float
-    table_fraction: float
-    centroid_error: float | None
-
-
-def majority_label(cluster: Cloud) -> int | None:
-    """The ground-truth label most of a cluster's points carry (None if all
-    are furniture or noise). Grading only."""
-    objects = cluster.labels[cluster.labels >= 0]
-    return int(np.bincount(objects).argmax()) if len(objects) else None
-
-
-def match_clusters(result: PerceptionResult, cloud: Cloud) -> list:
-    """For each cluster: the ground-truth object most of its points belong
-    to, that purity, its share of table (background) points, and the distance
-    from its centroid to the centroid of that object's visible points in the
-    raw `cloud` (metres). Grading only: uses the labels the pipeline ignores."""
-    out = []
-    for i, c in enumerate(result.clusters):
-        best = majority_label(c)
-        if best is not None:
-            name = cloud.names[best]
-            purity = float(np.mean(c.labels == best))
-            error = float(np.linalg.norm(result.centroids[i] - cloud.centre_of(name)))
-        else:
-            name, purity, error = None, 0.0, None
-        out.append(ClusterMatch(i, len(c), result.centroids[i], name, purity,
-                                float(np.mean(c.labels == BACKGROUND)), error))
-    return out
