@@ -5,5 +5,6 @@ The public names are imported from the private module below on first use.
 from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
+    '_release': ['release', 'stub_source', 'strip_solutions'],
     '_grade': ['COLUMNS', 'TIMEOUT_NAME', 'exercises_of', 'grade_notebooks', 'grade_one', 'rows_to_csv', 'solve_folder', 'solve_notebook'],
 })

@@ -1,4 +1,4 @@
-"""`python -m workbook.grading`: solved copies of the notebooks, and the child process that grades one."""
+"""`python -m workbook.grading`: solved copies of the notebooks, the learners' copy, and the child process that grades one."""
 from __future__ import annotations
 
 import argparse
@@ -19,7 +19,19 @@ def main(argv=None) -> int:
     p = sub.add_parser("solve", help="write solved copies of the notebooks (reference solutions in the stubs)")
     p.add_argument("out", help="folder for the solved copies")
     p.add_argument("notebooks", nargs="*", help="notebooks to solve (default: the committed ones)")
+    p = sub.add_parser("release", help="write the learners' copy: no reference solutions, and a note of what is left out")
+    p.add_argument("out", help="folder to create for the hand-out copy")
     args = parser.parse_args(argv)
+    if args.command == "release":
+        from ..base import WorkbookError
+        from ._release import release
+        try:
+            note = release(args.out)
+        except WorkbookError as exc:
+            print(f"python -m workbook.grading release: {exc}", file=sys.stderr)
+            return 2
+        print("\n".join(note) + f"\nwrote {args.out}")
+        return 0
     if args.command == "child":
         report = run_child(Path(args.notebook), args.cell_timeout, args.cells)
         sys.stdout.write("\n" + json.dumps(report) + "\n")

@@ -47,7 +47,6 @@ from pathlib import Path
 
 from ..base import WorkbookError
 from ..exercises import EXERCISES
-from ..exercises.solutions import solution_source
 
 COLUMNS = ("notebook", "exercise", "grade_id", "points", "passed", "score", "hint", "seconds", "status")
 TIMEOUT_NAME = "CellTimeoutError"
@@ -81,6 +80,7 @@ def exercises_of(nb, name: str = "") -> list:
 def solve_notebook(nb):
     """`nb` (an nbformat notebook) with each exercise's solution cell replaced
     by the reference solution's source. Returns the same object."""
+    from ..exercises.solutions import solution_source  # instructors only: a hand-out copy has no solutions
     for e in exercises_of(nb):
         for i in _solution_cells(nb, e):
             nb.cells[i].source = solution_source(e.function).rstrip("\n")
