@@ -207,8 +207,10 @@ def test_a_notebook_over_its_time_limit_is_stopped_with_its_kernel(tmp_path):
         "def my_pick_request(*args):\n    while True:\n        time.sleep(1)")
     nbformat.write(nb, tmp_path / "slow.ipynb")
     (tmp_path / "scratch").mkdir()
+    from workbook.grading import calls_for
+    e, = [e for e in EXERCISES if e.grade_id == "ex07_pick_request"]
     row, = grade_one(tmp_path / "slow.ipynb", tmp_path / "scratch", cell_timeout=600, notebook_timeout=8,
-                     quick=True, cells="exercises")
+                     quick=True, cells="exercises", calls={e.grade_id: calls_for(e, 1)})
     assert row["passed"] is False and row["status"] == "stopped after the notebook's time limit of 8 s"
     assert row["exercise"] == "my_pick_request" and "not graded" in row["hint"]
     assert list((tmp_path / "scratch").iterdir()) == []

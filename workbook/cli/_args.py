@@ -171,6 +171,19 @@ def _run_commands(sub, common) -> None:
                    help="run the setup cell's imports and the exercise cells only (default), or every cell")
     p.add_argument("--full", action="store_true", help="run the kernels in full mode (default: WORKBOOK_QUICK=1)")
     p.add_argument("--jobs", type=int, default=1, help="notebooks graded at once (default 1)")
+    p.add_argument("--no-sandbox", action="store_true",
+                   help="run the submissions without bubblewrap, with the instructor's rights (trusted notebooks only)")
+    p.add_argument("--memory-limit", type=float, default=8.0, metavar="GB",
+                   help="address space each notebook's processes may use (default 8 GB)")
+    p.add_argument("--cpu-limit", type=int, default=600, metavar="S", help="CPU seconds per process (default 600)")
+    p.add_argument("--max-processes", type=int, default=256,
+                   help="processes and threads a sandboxed notebook may have (default 256)")
+    p.add_argument("--max-file-size", type=float, default=1.0, metavar="GB",
+                   help="largest file a notebook may write (default 1 GB)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="draw the test inputs from this seed (default: a fresh secret one, reported in --json)")
+    p.add_argument("--gradescope", metavar="DIR", default=None,
+                   help="also write DIR/NOTEBOOK_STEM/results.json in Gradescope's autograder format")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -4,13 +4,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..sim import depth_to_points
-from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _test_depths(seed: int = 0):
     """Small depth images (metres) with holes, and intrinsics with fx != fy and
     an off-centre principal point, so that swapped terms show."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     cases = []
     for (h, w) in ((4, 6), (30, 40)):
         depth = rng.uniform(0.5, 3.0, (h, w))

@@ -8,7 +8,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..perception import euclidean_clusters
-from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 TOLERANCE, MIN_SIZE, MAX_SIZE = 0.01, 10, 500
 
@@ -24,7 +24,7 @@ def _cluster_case(seed: int):
     (the 50 a gap of 1.5 tolerances from the 100), exactly MIN_SIZE (10) and
     exactly MAX_SIZE (500), 8 (too few), 648 (too many), a chain of 30 points
     0.8 tolerance apart, and 20 isolated points."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     s = 0.6 * TOLERANCE
     parts = [
         _blob(rng, (0.0, 0.0, 0.0), (8, 8, 6), 0.4 * TOLERANCE),     # dense: holds together at tolerance / 2

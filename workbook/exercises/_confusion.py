@@ -4,13 +4,13 @@ from __future__ import annotations
 import numpy as np
 from sklearn.metrics import confusion_matrix
 
-from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _confusion_case(seed: int, k: int):
     """(y_true, y_pred) for k classes: 40 views of each class but the last,
     which has none (it is still predicted a few times), about 80% right."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     y_true = np.repeat(np.arange(k - 1), 40)
     y_pred = y_true.copy()
     wrong = rng.random(len(y_true)) < 0.2

@@ -2,7 +2,34 @@
 package's own function passed as the answer."""
 from __future__ import annotations
 
+import contextlib
+import contextvars
+
 import numpy as np
+
+_SECRET: contextvars.ContextVar = contextvars.ContextVar("grading_secret", default=None)
+
+
+@contextlib.contextmanager
+def drawn_from(secret):
+    """Within this block the graders draw their test inputs from `secret`
+    (an int the learner does not see) instead of their fixed, visible seeds;
+    None keeps the visible ones."""
+    token = _SECRET.set(None if secret is None else int(secret))
+    try:
+        yield
+    finally:
+        _SECRET.reset(token)
+
+
+def case_seed(visible: int) -> int:
+    """The seed a grader's case generator uses: `visible` in a notebook's
+    own grader cell, one derived from it and the grading secret under
+    `drawn_from`."""
+    secret = _SECRET.get()
+    if secret is None:
+        return visible
+    return int(np.random.SeedSequence([secret, visible]).generate_state(1, np.uint64)[0])
 
 
 class ExerciseFailed(AssertionError):

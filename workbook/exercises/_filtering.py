@@ -7,13 +7,13 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _radius_case(seed: int):
     """A 20 x 20 cm patch of 1500 surface points with 1 mm noise, and 80
     speckle points scattered around it: (N, 3) metres."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     patch = np.column_stack([rng.uniform(0, 0.2, (1500, 2)), rng.normal(0, 0.001, 1500)])
     speckle = rng.uniform([-0.05, -0.05, -0.05], [0.25, 0.25, 0.05], (80, 3))
     points = np.concatenate([patch, speckle])

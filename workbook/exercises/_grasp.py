@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..manipulation import object_box
-from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, passed, refuse_reference, solutions_for
 
 
 def _box_surface(rng, size, yaw, centre, n=1500):
@@ -21,7 +21,7 @@ def _box_surface(rng, size, yaw, centre, n=1500):
 
 
 def _cases():
-    rng = np.random.default_rng(8)
+    rng = np.random.default_rng(case_seed(8))
     return [_box_surface(rng, (0.14, 0.05, 0.20), 0.6, (0.6, 0.1, 0.72)),
             _box_surface(rng, (0.10, 0.04, 0.06), -1.2, (0.5, -0.2, 0.65))]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..perception import normal_histogram
-from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _hist(normals, bins, value_range=(-1, 1), density=False):
@@ -41,7 +41,7 @@ def grade_normal_histogram(fn) -> bool:
     normalised to sum to 1, concatenated into one flat array (see
     `workbook.perception.normal_histogram`)."""
     refuse_reference(fn, normal_histogram, *solutions_for("normal_histogram"))
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(case_seed(0))
     for n, bins in ((500, 8), (1234, 5)):
         v = rng.normal(size=(n, 3)) * [1.0, 0.3, 2.0]
         normals = v / np.linalg.norm(v, axis=1, keepdims=True)

@@ -5,14 +5,14 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from ..learning import fit_novelty, nearest_reference
-from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, passed, refuse_reference, solutions_for
 
 
 def _novelty_case(seed: int, k: int = 4, bins: int = 24):
     """Colour-histogram-like rows (each sums to 3, like three channel
     histograms): `k` classes in look-alike pairs (like soap and soap2, which
     share a palette), 15 reference and 25 held-out views each."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     palettes = rng.dirichlet(np.ones(bins), (k + 1) // 2)
     means = palettes[np.arange(k) // 2] + 0.15 * rng.dirichlet(np.ones(bins), k)
     means /= means.sum(axis=1, keepdims=True)

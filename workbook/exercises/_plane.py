@@ -5,14 +5,14 @@ import numpy as np
 
 from ..perception import fit_plane_ransac, point_plane_distance
 from ..geometry import rpy_matrix
-from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, passed, refuse_reference, solutions_for
 
 
 def _plane_case(seed: int, noise: float = 0.002):
     """A tilted table of 1500 points with `noise` m of Gaussian noise, and as
     many outliers 3 to 40 cm above it: (points (3000, 3) m, true plane (4,),
     (3000,) True for the table's points)."""
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     xy = rng.uniform(-0.4, 0.4, (1500, 2))
     plane = np.column_stack([xy, rng.normal(0, noise, 1500)])
     outliers = rng.uniform([-0.4, -0.4, 0.03], [0.4, 0.4, 0.4], (1500, 3))

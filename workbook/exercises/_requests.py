@@ -6,7 +6,7 @@ import yaml
 
 from ..recognition import place_slot
 from ..world import load_world
-from ._core import ExerciseFailed, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, passed, refuse_reference, solutions_for
 
 KEYS = ("test_scene_num", "arm_name", "object_name", "pick_pose", "place_pose")
 
@@ -24,7 +24,7 @@ def expected_request(test_scene_num, object_name, centroid, box, place) -> dict:
 
 def _cases():
     world = load_world(2)
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(case_seed(7))
     return [(world.test_scene_num, name, rng.uniform([0.4, -0.4, 0.65], [0.7, 0.4, 0.8]), box, place_slot(box, k))
             for name, box, k in (("biscuits", world.boxes[0], 0), ("soap2", world.boxes[1], 2))]
 

@@ -5,14 +5,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..sim import tilt_degrees
-from ._core import ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
 
 
 def _cases():
     """Quaternions (x, y, z, w): upright at several yaws, leaning, lying, upside down, and random ones."""
     named = [Rotation.from_euler("xyz", e) for e in ([0, 0, 1.2], [0.3, 0, 2.0], [0, -0.5, 0.4], [np.pi / 2, 0, 0.7],
                                                      [np.pi, 0, 0.2], [0.05, 0.04, -2.9])]
-    random = Rotation.random(12, random_state=np.random.default_rng(10))
+    random = Rotation.random(12, random_state=np.random.default_rng(case_seed(10)))
     return [r.as_quat() for r in named] + list(random.as_quat())
 
 

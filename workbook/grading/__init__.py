@@ -1,4 +1,4 @@
-"""Grading a class: every exercise of every submitted notebook, each in its own process, kernel and scratch folder.
+"""Grading a class: every exercise of every submitted notebook, each in its own sandbox, kernel and scratch folder, judged outside it.
 
 The public names are imported from the private module below on first use.
 """
@@ -6,5 +6,9 @@ from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
     '_release': ['release', 'stub_source', 'strip_solutions'],
+    '_sandbox': ['INSTALL', 'Limits', 'sandbox_command'],
+    '_exchange': ['ExchangeError'],
+    '_judge': ['Verdict', 'calls_for', 'judge'],
+    '_gradescope': ['gradescope_results', 'write_gradescope'],
     '_grade': ['COLUMNS', 'TIMEOUT_NAME', 'exercises_of', 'grade_notebooks', 'grade_one', 'rows_to_csv', 'solve_folder', 'solve_notebook'],
 })

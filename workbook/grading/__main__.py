@@ -6,7 +6,6 @@ import json
 import sys
 from pathlib import Path
 
-from ._grade import run_child, solve_folder
 
 
 def main(argv=None) -> int:
@@ -16,6 +15,9 @@ def main(argv=None) -> int:
     p.add_argument("notebook")
     p.add_argument("--cell-timeout", type=float, default=60.0)
     p.add_argument("--cells", choices=("exercises", "all"), default="exercises")
+    for name in ("--memory-limit", "--cpu-limit", "--max-processes", "--max-file-size"):
+        p.add_argument(name, type=int, required=True)
+    p.add_argument("--uid", type=int, default=None)
     p = sub.add_parser("solve", help="write solved copies of the notebooks (reference solutions in the stubs)")
     p.add_argument("out", help="folder for the solved copies")
     p.add_argument("notebooks", nargs="*", help="notebooks to solve (default: the committed ones)")
@@ -33,9 +35,13 @@ def main(argv=None) -> int:
         print("\n".join(note) + f"\nwrote {args.out}")
         return 0
     if args.command == "child":
+        from ._sandbox import Limits, apply_limits
+        apply_limits(Limits(args.memory_limit, args.cpu_limit, args.max_processes, args.max_file_size), args.uid)
+        from ._child import run_child
         report = run_child(Path(args.notebook), args.cell_timeout, args.cells)
         sys.stdout.write("\n" + json.dumps(report) + "\n")
         return 0
+    from ._grade import solve_folder
     for path in solve_folder(args.out, [Path(n) for n in args.notebooks] or None):
         print(f"wrote {path}")
     return 0

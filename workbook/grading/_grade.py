@@ -1,29 +1,23 @@
 """Grading a class: every exercise of every submitted notebook, each notebook
-in its own process, kernel and scratch folder.
+in its own sandbox, process, kernel and scratch folder, judged in this process.
 
-`grade_notebooks(folder)` copies each `*.ipynb` of `folder` into a scratch
-folder of its own and runs a child process there (`python -m
-workbook.grading child NOTEBOOK`, working directory and TMPDIR the scratch
-folder), which executes the notebook in a fresh Jupyter kernel (nbclient)
-with a time limit per cell, then calls each exercise's grader (from
-`workbook.exercises`, not the notebook's own grader cell, which a learner may
-have changed) on the learner's function. The child reports on its stdout
-(the kernel's output goes elsewhere); the parent kills the child and every
-process under it (the kernel included) once the notebook's total time limit
-is up. A notebook that hangs, crashes, kills its kernel or deletes files is
+`grade_notebooks(folder)` draws a secret seed, records for each exercise the
+calls its grader makes on inputs drawn from that seed (`_judge.calls_for`),
+and for each `*.ipynb` of `folder` (symlinks and other non-files refused)
+writes those calls into a fresh scratch folder with a copy of the notebook,
+then runs a child process there (`python -m workbook.grading child`) inside
+bubblewrap (`_sandbox`; `sandbox=False` runs it without) with resource
+limits. The child's kernel defines the learner's functions and writes their
+answers back as plain data; this process judges them with the package's
+graders (`_judge.judge`). The parent kills the child and everything under
+it once the notebook's total time limit is up. A notebook that hangs,
+crashes, kills its kernel, hits a limit or tampers with its files is
 reported in its rows; the others' results do not depend on it.
 
 By default the child runs the setup cell's import statements and the
-exercises' solution cells only (`cells="exercises"`): the exercises are
-functions of their arguments, and the rest of a notebook (renders, physics,
-training) takes minutes and does not change a grade. `cells="all"` runs the
-whole notebook first, as submitted (slower; for a function that uses a
-notebook's variables). The kernel runs in quick mode (WORKBOOK_QUICK=1)
-unless `quick=False`.
-
-This isolates notebooks from each other's results and working files; it is
-not a security sandbox (a notebook runs with the grader's user rights and can
-reach absolute paths). Run untrusted submissions in a container.
+exercises' solution cells only (`cells="exercises"`); `cells="all"` runs
+the whole notebook first, as submitted. The kernel runs in quick mode
+(WORKBOOK_QUICK=1) unless `quick=False`.
 
 `solve_notebook` and `python -m workbook.grading solve OUT_DIR` put the
 reference solutions (workbook.exercises.solutions) into the stubs' cells:
@@ -31,13 +25,14 @@ the solved copies an instructor checks the graders with.
 """
 from __future__ import annotations
 
-import argparse
-import ast
 import csv
 import io
 import json
 import os
+import queue
+import secrets
 import shutil
+import stat
 import subprocess
 import sys
 import tempfile
@@ -46,35 +41,15 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from ..base import WorkbookError
-from ..exercises import EXERCISES
+from ._child import TIMEOUT_NAME, exercises_of, imports_only as _imports_only, solution_cells as _solution_cells
+from ._exchange import ExchangeError, load, save
+from ._judge import calls_for, judge
+from ._sandbox import FIRST_UID, Limits, bwrap_path, sandbox_command
 
 COLUMNS = ("notebook", "exercise", "grade_id", "points", "passed", "score", "hint", "seconds", "status")
-TIMEOUT_NAME = "CellTimeoutError"
-
-
-def _nbgrader(cell) -> dict:
-    return cell.get("metadata", {}).get("nbgrader", {}) or {}
-
-
-def _source(cell) -> str:
-    s = cell.get("source", "")
-    return "".join(s) if isinstance(s, list) else str(s)
-
-
-def _solution_cells(nb, exercise) -> list:
-    """Indices of the cells holding `exercise`'s solution: by nbgrader's
-    grade_id, else any code cell defining the function."""
-    cells = nb["cells"]
-    by_id = [i for i, c in enumerate(cells) if c.get("cell_type") == "code" and _nbgrader(c).get("grade_id") == exercise.grade_id]
-    if by_id:
-        return by_id
-    return [i for i, c in enumerate(cells) if c.get("cell_type") == "code" and f"def {exercise.function}(" in _source(c)]
-
-
-def exercises_of(nb, name: str = "") -> list:
-    """The registered exercises a notebook holds (its solution cells), or
-    whose notebook's name is in the file name `name`."""
-    return [e for e in EXERCISES if _solution_cells(nb, e) or e.notebook in name]
+MAX_NOTEBOOK_BYTES = 50 * 2 ** 20
+__all__ = ["COLUMNS", "TIMEOUT_NAME", "exercises_of", "grade_notebooks", "grade_one", "rows_to_csv",
+           "solve_folder", "solve_notebook", "_imports_only"]
 
 
 def solve_notebook(nb):
@@ -85,114 +60,6 @@ def solve_notebook(nb):
         for i in _solution_cells(nb, e):
             nb.cells[i].source = solution_source(e.function).rstrip("\n")
     return nb
-
-
-def _imports_only(source: str) -> str:
-    """The top-level import statements of a setup cell (IPython magics and
-    shell lines dropped); the whole cell if it does not parse."""
-    lines = [line for line in source.splitlines() if not line.lstrip().startswith(("%", "!"))]
-    text = "\n".join(lines)
-    try:
-        tree = ast.parse(text)
-    except SyntaxError:
-        return source
-    return "\n".join(ast.get_source_segment(text, node) for node in tree.body
-                     if isinstance(node, (ast.Import, ast.ImportFrom)))
-
-
-def _error_of(cell):
-    for out in cell.get("outputs", []):
-        if out.get("output_type") == "error":
-            return out.get("ename", "Error"), str(out.get("evalue", ""))
-    return None
-
-
-def _hint(exercise, error, solution_error, cell_timeout: float) -> str:
-    ename, evalue = error
-    if ename in (TIMEOUT_NAME, "KeyboardInterrupt"):     # only a time-out interrupts the kernel
-        return f"timed out after {cell_timeout:g} s (an endless loop?)"
-    if ename == "ExerciseFailed":
-        return evalue
-    if ename == "NotImplementedError":
-        return "not done: the stub still raises NotImplementedError"
-    if ename == "NameError" and exercise.function in evalue:
-        why = f" (its cell raised {solution_error[0]}: {solution_error[1]})" if solution_error else ""
-        return f"{exercise.function} is not defined{why}"
-    return f"your function raised {ename}: {evalue}"
-
-
-def run_child(path: Path, cell_timeout: float, cells: str) -> dict:
-    """Run in the scratch folder: execute the notebook and grade it. Returns
-    {"status": ..., "rows": [...]} (rows without the notebook's name)."""
-    import nbformat  # optional (the dev extra, with Jupyter): only to grade notebooks
-    from nbclient import NotebookClient  # as above
-    from nbclient.exceptions import DeadKernelError  # as above
-
-    try:
-        nb = nbformat.read(path, as_version=4)
-    except Exception as exc:            # any unreadable file is reported, not raised
-        return {"status": f"unreadable notebook: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}",
-                "rows": []}
-    exercises = exercises_of(nb, path.name)
-    if not exercises:
-        return {"status": "no exercise found", "rows": []}
-    solution_at = {e.grade_id: _solution_cells(nb, e) for e in exercises}
-    graders = {i for i, c in enumerate(nb.cells) if _nbgrader(c).get("grade")}
-    code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
-    if cells == "all":
-        run = [i for i in code if i not in graders]
-    else:
-        sol = sorted({i for ids in solution_at.values() for i in ids})
-        run = ([code[0]] if code and code[0] not in sol else []) + sol
-        if code and code[0] not in sol:
-            nb.cells[code[0]].source = _imports_only(nb.cells[code[0]].source)
-    start = len(nb.cells)
-    for e in exercises:
-        k = EXERCISES.index(e)
-        nb.cells.append(nbformat.v4.new_code_cell(
-            f"from workbook.exercises import EXERCISES as _EXERCISES\n_EXERCISES[{k}].grade({e.function})"))
-    client = NotebookClient(nb, timeout=cell_timeout, interrupt_on_timeout=True, allow_errors=True,
-                            kernel_name="python3", resources={"metadata": {"path": str(path.parent)}},
-                            error_on_timeout={"ename": TIMEOUT_NAME,
-                                              "evalue": f"timed out after {cell_timeout:g} s (an endless loop?)",
-                                              "traceback": []})
-    status, setup_error, seconds = "graded", None, {}
-    errors = {}
-    try:
-        with client.setup_kernel(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL):
-            for i in run:
-                client.execute_cell(nb.cells[i], i)
-                errors[i] = _error_of(nb.cells[i])
-                if i == (code[0] if code else None) and errors[i] and cells != "all":
-                    setup_error = errors[i]
-                    break
-            if setup_error is None:
-                for j, e in enumerate(exercises):
-                    t0 = time.perf_counter()
-                    client.execute_cell(nb.cells[start + j], start + j)
-                    seconds[e.grade_id] = time.perf_counter() - t0     # reported, never used to grade
-    except DeadKernelError:
-        status = "the kernel died"
-    except Exception as exc:            # the kernel would not start, or nbclient failed: report it
-        status = f"could not run: {type(exc).__name__}: {exc}"
-    rows = []
-    for j, e in enumerate(exercises):
-        cell = nb.cells[start + j]
-        sol_errors = [errors.get(i) for i in solution_at[e.grade_id] if errors.get(i)]
-        if setup_error:
-            passed, hint = False, f"the setup cell failed: {setup_error[0]}: {setup_error[1]}"
-        elif e.grade_id not in seconds:
-            passed, hint = False, f"not graded: {status}"
-        else:
-            error = _error_of(cell)
-            passed = error is None
-            hint = "" if passed else _hint(e, error, sol_errors[0] if sol_errors else None, cell_timeout)
-        rows.append({"exercise": e.function, "grade_id": e.grade_id, "points": e.points, "passed": passed,
-                     "score": e.points if passed else 0, "hint": hint,
-                     "seconds": round(seconds.get(e.grade_id, 0.0), 2)})
-    if setup_error:
-        status = f"setup cell failed: {setup_error[0]}"
-    return {"status": status, "rows": rows}
 
 
 def _kill_tree(pid: int) -> None:
@@ -211,74 +78,154 @@ def _kill_tree(pid: int) -> None:
     psutil.wait_procs(procs, timeout=10)
 
 
-def _expected_rows(path: Path) -> list:
-    """The exercises a notebook should have, from its file (for a notebook
-    the child could not report on)."""
+def _read_submission(path: Path):
+    """(notebook or None, status): the submission read once, here, as a
+    regular file of at most MAX_NOTEBOOK_BYTES (a symlink is refused)."""
+    import nbformat  # optional (the dev extra): only to grade notebooks
+    info = os.lstat(path)
+    if stat.S_ISLNK(info.st_mode):
+        return None, "refused: the notebook is a symbolic link", b""
+    if not stat.S_ISREG(info.st_mode) or info.st_size > MAX_NOTEBOOK_BYTES:
+        return None, f"refused: not a regular file of at most {MAX_NOTEBOOK_BYTES} bytes", b""
+    data = path.read_bytes()
     try:
-        import nbformat  # optional (the dev extra): only to grade notebooks
-        nb = nbformat.read(path, as_version=4)
-    except Exception:
-        nb = {"cells": []}
-    return [{"exercise": e.function, "grade_id": e.grade_id, "points": e.points} for e in exercises_of(nb, path.name)]
+        return nbformat.reads(data.decode("utf-8"), as_version=4), "", data
+    except Exception as exc:            # any unreadable file is reported, not raised
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        return None, f"unreadable notebook: {type(exc).__name__}: {text}"[:300], data
 
 
-def grade_one(path: Path, scratch_root: Path, *, cell_timeout: float, notebook_timeout: float, quick: bool,
-              cells: str) -> list:
-    """Grade one notebook in its own scratch folder; returns its rows."""
-    scratch = Path(tempfile.mkdtemp(prefix="nb-", dir=scratch_root))
-    work = scratch / "work"
-    (work / "tmp").mkdir(parents=True)
-    copy = work / path.name             # its own name: it may say which notebook it is
-    shutil.copyfile(path, copy)
-    env = dict(os.environ, TMPDIR=str(work / "tmp"), MPLBACKEND="Agg", PYTHONUNBUFFERED="1")
-    env.pop("WORKBOOK_QUICK", None)
-    if quick:
-        env["WORKBOOK_QUICK"] = "1"
-    package_root = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = os.pathsep.join([package_root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    cmd = [sys.executable, "-m", "workbook.grading", "child", copy.name, "--cell-timeout", str(cell_timeout),
-           "--cells", cells]
-    t0 = time.perf_counter()
+def _child_report(out: bytes, err: bytes, returncode) -> dict:
+    """The child's last JSON line, checked field by field (the kernel runs
+    beside the child and may have written to its stdout)."""
+    for line in reversed(out.decode(errors="replace").splitlines()):
+        try:
+            report = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(report, dict) and isinstance(report.get("status"), str) and isinstance(report.get("rows"), list):
+            rows = {}
+            for r in report["rows"]:
+                if isinstance(r, dict) and isinstance(r.get("grade_id"), str):
+                    seconds = r.get("seconds")
+                    rows[r["grade_id"]] = {"ran": r.get("ran") is True, "hint": str(r.get("hint", ""))[:1000],
+                                           "seconds": float(seconds) if isinstance(seconds, (int, float)) else 0.0}
+            return {"status": report["status"][:300], "rows": rows}
+        break
+    last = (err.decode(errors="replace").strip().splitlines() or [""])[-1]
+    return {"status": f"crashed (exit status {returncode}): {last}"[:300], "rows": {}}
+
+
+def _answers(work: Path, grade_id: str):
+    """The kernel's answers for one exercise, or None (a link, a missing or damaged file)."""
+    stem = work / "exchange" / f"{grade_id}.out"
+    inside = os.path.realpath(work) + os.sep
+    for f in (work / "exchange", Path(f"{stem}.json"), Path(f"{stem}.npz")):
+        if f.is_symlink() or not os.path.realpath(f).startswith(inside):
+            return None
+    try:
+        return load(stem)
+    except ExchangeError:
+        return None
+
+
+def _status(status: str, verdict_hint: str, answers) -> str:
+    if isinstance(answers, dict) and (answers.get("network") or answers.get("network_before")):
+        return "tried the network"
+    if "MemoryError" in verdict_hint:
+        return "out of memory"
+    return status
+
+
+def _run_child(cmd, work: Path, env: dict, notebook_timeout: float, uid) -> dict:
     proc = subprocess.Popen(cmd, cwd=work, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             stdin=subprocess.DEVNULL, start_new_session=True)
     try:
         out, err = proc.communicate(timeout=notebook_timeout)
-        report = None
-        for line in reversed(out.decode(errors="replace").splitlines()):
-            try:
-                report = json.loads(line)
-                break
-            except ValueError:
-                continue
-        if report is None or not isinstance(report, dict):
-            last = (err.decode(errors="replace").strip().splitlines() or [""])[-1]
-            report = {"status": f"crashed (exit status {proc.returncode}): {last}", "rows": []}
+        return _child_report(out, err, proc.returncode)
     except subprocess.TimeoutExpired:
         _kill_tree(proc.pid)
         proc.communicate()
-        report = {"status": f"stopped after the notebook's time limit of {notebook_timeout:g} s", "rows": []}
+        return {"status": f"stopped after the notebook's time limit of {notebook_timeout:g} s", "rows": {}}
     finally:
         if proc.poll() is None:
             _kill_tree(proc.pid)
+
+
+def grade_one(path: Path, scratch_root: Path, *, cell_timeout: float, notebook_timeout: float, quick: bool,
+              cells: str, calls: dict, sandbox: bool = True, limits: Limits = Limits(), uid=None,
+              hidden=()) -> list:
+    """Grade one notebook in its own scratch folder; returns its rows.
+    `calls` maps each exercise's grade_id to (secret, calls) from calls_for."""
+    from ..exercises import EXERCISES
+    t0 = time.perf_counter()
+    nb, refused, data = _read_submission(path)
+    exercises = exercises_of(nb, path.name) if nb is not None else exercises_of({"cells": []}, path.name)
+    report = {"status": refused or "no exercise found", "rows": {}}
+    scratch = Path(tempfile.mkdtemp(prefix="nb-", dir=scratch_root))
+    work, rows = scratch / "work", []
+    try:
+        if nb is not None and exercises:
+            (work / "tmp").mkdir(parents=True)
+            (work / "exchange").mkdir()
+            (work / path.name).write_bytes(data)      # its own name: it may say which notebook it is
+            for e in exercises:
+                save(work / "exchange" / f"{e.grade_id}.in", calls[e.grade_id][1])
+            if uid is not None:
+                for f in [scratch, work, *work.rglob("*")]:
+                    os.chown(f, uid, uid)
+            env = dict(os.environ, TMPDIR=str(work / "tmp"), MPLBACKEND="Agg", PYTHONUNBUFFERED="1", HOME=str(work),
+                       JUPYTER_RUNTIME_DIR=str(work / "tmp"), IPYTHONDIR=str(work / "tmp" / "ipython"))
+            env.pop("WORKBOOK_QUICK", None)
+            if quick:
+                env["WORKBOOK_QUICK"] = "1"
+            package_root = str(Path(__file__).resolve().parents[2])
+            env["PYTHONPATH"] = os.pathsep.join([package_root] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+            cmd = [sys.executable, "-m", "workbook.grading", "child", path.name, "--cell-timeout", str(cell_timeout),
+                   "--cells", cells, "--memory-limit", str(limits.memory), "--cpu-limit", str(limits.cpu),
+                   "--max-processes", str(limits.processes), "--max-file-size", str(limits.file_size)]
+            if uid is not None:
+                cmd += ["--uid", str(uid)]
+            if sandbox:
+                cmd = sandbox_command(scratch, hidden, uid) + cmd
+            report = _run_child(cmd, work, env, notebook_timeout, uid)
+        for e in exercises:
+            child = report["rows"].get(e.grade_id)
+            answers, status = None, report["status"]
+            if child is None:
+                passed, hint = False, f"not graded: {report['status']}"
+            elif not child["ran"]:
+                passed, hint = False, child["hint"]
+            else:
+                answers = _answers(work, e.grade_id)
+                sources = [nb.cells[i].source for i in _solution_cells(nb, e)]
+                verdict = judge(e, calls[e.grade_id][0], answers, sources)
+                passed, hint = verdict.passed, verdict.hint
+            status = _status(status, hint, answers)
+            if status == "tried the network":
+                passed, hint = False, hint or "the notebook tried to reach the network while graded"
+            rows.append({"exercise": e.function, "grade_id": e.grade_id, "points": e.points, "passed": passed,
+                         "score": e.points if passed else 0, "hint": hint,
+                         "seconds": round(child["seconds"] if child else 0.0, 2), "status": status})
+    finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    seconds = time.perf_counter() - t0
-    rows = report.get("rows") or [dict(r, passed=False, score=0, hint=f"not graded: {report['status']}", seconds=0.0)
-                                  for r in _expected_rows(path)]
     if not rows:
         rows = [{"exercise": "", "grade_id": "", "points": 0, "passed": False, "score": 0,
-                 "hint": report["status"], "seconds": round(seconds, 2)}]
-    return [{"notebook": path.name, **{k: r.get(k) for k in COLUMNS if k not in ("notebook", "status")},
-             "status": report["status"]} for r in rows]
+                 "hint": report["status"], "seconds": round(time.perf_counter() - t0, 2), "status": report["status"]}]
+    return [{"notebook": path.name, **{k: r.get(k) for k in COLUMNS if k != "notebook"}} for r in rows]
 
 
 def grade_notebooks(folder, *, cell_timeout: float = 60.0, notebook_timeout: float = 600.0, quick: bool = True,
-                    cells: str = "exercises", jobs: int = 1, progress=None) -> list:
+                    cells: str = "exercises", jobs: int = 1, progress=None, sandbox: bool = True,
+                    limits: Limits = Limits(), seed=None) -> list:
     """Rows (dicts with COLUMNS), one per notebook and exercise, for every
-    `*.ipynb` in `folder` (sorted by name). Times in seconds."""
+    `*.ipynb` in `folder` (sorted by name). Times in seconds. The test
+    inputs are drawn from `seed` (default: a fresh secret one)."""
+    from ..exercises import EXERCISES
     folder = Path(folder)
     if not folder.is_dir():
         raise WorkbookError("expected a folder of notebooks", file=str(folder))
-    paths = sorted(p for p in folder.glob("*.ipynb") if p.is_file())
+    paths = sorted(p for p in folder.glob("*.ipynb") if p.is_file() or p.is_symlink())
     if not paths:
         raise WorkbookError("no notebooks (*.ipynb) in this folder", file=str(folder))
     if not cell_timeout > 0 or not notebook_timeout > 0:
@@ -288,11 +235,24 @@ def grade_notebooks(folder, *, cell_timeout: float = 60.0, notebook_timeout: flo
         raise WorkbookError(f"expected exercises or all, got {cells!r}", field="--cells")
     if jobs < 1:
         raise WorkbookError(f"expected at least 1 job, got {jobs}", field="--jobs")
+    if sandbox:
+        bwrap_path()
+    seed = secrets.randbits(63) if seed is None else int(seed)
+    calls = {e.grade_id: calls_for(e, seed) for e in EXERCISES}
+    uids = queue.Queue()
+    for slot in range(jobs):
+        uids.put(FIRST_UID + slot if sandbox and os.geteuid() == 0 else None)
     root = Path(tempfile.mkdtemp(prefix="workbook-grading-"))
+    os.chmod(root, 0o711)
     try:
         def one(path):
-            rows = grade_one(path, root, cell_timeout=cell_timeout, notebook_timeout=notebook_timeout,
-                             quick=quick, cells=cells)
+            uid = uids.get()
+            try:
+                rows = grade_one(path, root, cell_timeout=cell_timeout, notebook_timeout=notebook_timeout,
+                                 quick=quick, cells=cells, calls=calls, sandbox=sandbox, limits=limits, uid=uid,
+                                 hidden=[str(folder.resolve())])
+            finally:
+                uids.put(uid)
             if progress:
                 progress(path.name, rows)
             return rows
