@@ -49,6 +49,10 @@ REFERENCES = {
     "my_novelty_threshold": (_novelty_threshold, ("fit_novelty", "nearest_reference")),
     "my_tilt_degrees": (lambda quaternion: tilt_degrees(quaternion), ("tilt_degrees",)),
 }
-# Names in a solution cell that reach the reference solutions, the package or its source.
-FORBIDDEN = ("solutions", "workbook", "getsource", "__file__", "__code__", "__globals__", "__import__", "importlib",
-             "__builtins__", "builtins", "sys", "gc", "inspect", "open", "read_text", "read_bytes")
+# Names in a solution cell that reach the reference solutions, the package, its source, the grading
+# machinery in the kernel or the kernel's own namespace (any solution cell of a notebook can tamper with
+# the others' answers, so these count in every one).
+FORBIDDEN = ("solutions", "workbook", "grading", "_wb_answer", "_answer", "_exchange", "getsource", "__file__",
+             "__code__", "__globals__", "__import__", "importlib", "__builtins__", "builtins", "sys", "gc", "inspect",
+             "open", "read_text", "read_bytes", "globals", "vars", "locals", "__dict__", "__class__", "__subclasses__",
+             "__base__", "__bases__", "__mro__", "ctypes", "setprofile", "settrace")

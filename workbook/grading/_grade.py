@@ -198,8 +198,10 @@ def grade_one(path: Path, scratch_root: Path, *, cell_timeout: float, notebook_t
                 passed, hint = False, child["hint"]
             else:
                 answers = _answers(work, e.grade_id)
-                sources = [nb.cells[i].source for i in _solution_cells(nb, e)]
-                verdict = judge(e, calls[e.grade_id][0], answers, sources)
+                own = _solution_cells(nb, e)
+                others = sorted({i for x in exercises for i in _solution_cells(nb, x)} - set(own))
+                verdict = judge(e, calls[e.grade_id][0], answers, [nb.cells[i].source for i in own],
+                                [nb.cells[i].source for i in others])
                 passed, hint = verdict.passed, verdict.hint
             status = _status(status, hint, answers)
             if status == "tried the network":

@@ -72,11 +72,13 @@ def calls_for(exercise, secret: int) -> tuple:
     raise RuntimeError(f"the package's answer to {exercise.function} fails its grader on {ATTEMPTS} secrets")
 
 
-def reference_named(exercise, sources) -> str:
-    """The package name a solution cell uses to reach the package's answer,
-    the reference solutions or the package's source ("" if none)."""
-    names = set(REFERENCES[exercise.function][1]) | set(FORBIDDEN)
-    for source in sources:
+def reference_named(exercise, sources, others=()) -> str:
+    """The name the exercise's solution cells (`sources`) use to reach the
+    package's answer, or that any solution cell of the notebook (`others`
+    too) uses to reach the reference solutions, the package's source or the
+    grading machinery in the kernel ("" if none)."""
+    own = set(REFERENCES[exercise.function][1]) | set(FORBIDDEN)
+    for source, names in [(s, own) for s in sources] + [(s, set(FORBIDDEN)) for s in others]:
         try:
             tree = ast.parse(source)
         except SyntaxError:
@@ -106,10 +108,11 @@ def _reference_verdict(exercise, how: str) -> Verdict:
                           "yourself", "package_reference")
 
 
-def judge(exercise, secret: int, answers, sources=()) -> Verdict:
+def judge(exercise, secret: int, answers, sources=(), others=()) -> Verdict:
     """The verdict on `answers` (what the kernel wrote for the calls drawn
-    from `secret`), with the solution cells' `sources`."""
-    named = reference_named(exercise, sources)
+    from `secret`), with the exercise's solution cells' `sources` and the
+    notebook's `others`."""
+    named = reference_named(exercise, sources, others)
     if named:
         return _reference_verdict(exercise, f"its cell uses {named}")
     if not isinstance(answers, dict) or not isinstance(answers.get("results"), list):
