@@ -62,14 +62,21 @@ def _guarded_functions() -> list:
     return list({id(f): f for f in found}.values())
 
 
+def _used(name: str) -> ReferenceUsed:
+    _CALLED.append(name)
+    return ReferenceUsed(f"the package's own {name} was called")
+
+
+def _poisoned(*args, **kwargs):
+    # Runs with the swapped function's globals: reaches this module through the builtins only.
+    raise __import__("workbook.grading._answer", fromlist=["_used"])._used(__import__("sys")._getframe(0).f_code.co_name)
+
+
 def _poison(fn):
-    def poisoned(*args, **kwargs):
-        _CALLED.append(poisoned.__code__.co_name)
-        raise ReferenceUsed("the package's own answer was called")
-    code = poisoned.__code__.replace(co_name=fn.__code__.co_name)
+    """Swap `fn`'s code for `_poisoned`'s (under `fn`'s name); returns (fn, its code) to put back, or None."""
     original = fn.__code__
     try:
-        fn.__code__ = code
+        fn.__code__ = _poisoned.__code__.replace(co_name=original.co_name)
     except ValueError:              # a closure: leave it to the copy check
         return None
     return fn, original

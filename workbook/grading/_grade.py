@@ -129,6 +129,24 @@ def _answers(work: Path, grade_id: str):
         return None
 
 
+def _static_verdict(nb, e, exercises, cells: str, calls):
+    """The verdict from the notebook's text alone, when its cells reach for the package's answer or the
+    grading machinery (None otherwise): given whatever the kernel did."""
+    own = _solution_cells(nb, e)
+    others = sorted({i for x in exercises for i in _solution_cells(nb, x)} - set(own))
+    verdict = judge(e, calls[e.grade_id][0], {"results": [], "reference": []}, [nb.cells[i].source for i in own],
+                    [nb.cells[i].source for i in others], _setup_as_run(nb, exercises, cells))
+    return verdict if verdict.mistake == "package_reference" else None
+
+
+def _setup_as_run(nb, exercises, cells: str) -> str:
+    """The part of the setup cell the child runs besides the solution cells ("" with cells="all")."""
+    code = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"]
+    if cells == "all" or not code or any(code[0] in _solution_cells(nb, e) for e in exercises):
+        return ""
+    return _imports_only(nb.cells[code[0]].source)
+
+
 def _status(status: str, verdict_hint: str, answers) -> str:
     if isinstance(answers, dict) and (answers.get("network") or answers.get("network_before")):
         return "tried the network"
@@ -192,16 +210,16 @@ def grade_one(path: Path, scratch_root: Path, *, cell_timeout: float, notebook_t
         for e in exercises:
             child = report["rows"].get(e.grade_id)
             answers, status = None, report["status"]
-            if child is None:
+            static = _static_verdict(nb, e, exercises, cells, calls) if nb is not None else None
+            if static is not None:
+                passed, hint = False, static.hint
+            elif child is None:
                 passed, hint = False, f"not graded: {report['status']}"
             elif not child["ran"]:
                 passed, hint = False, child["hint"]
             else:
                 answers = _answers(work, e.grade_id)
-                own = _solution_cells(nb, e)
-                others = sorted({i for x in exercises for i in _solution_cells(nb, x)} - set(own))
-                verdict = judge(e, calls[e.grade_id][0], answers, [nb.cells[i].source for i in own],
-                                [nb.cells[i].source for i in others])
+                verdict = judge(e, calls[e.grade_id][0], answers)
                 passed, hint = verdict.passed, verdict.hint
             status = _status(status, hint, answers)
             if status == "tried the network":

@@ -95,6 +95,38 @@ def reference_named(exercise, sources, others=()) -> str:
     return ""
 
 
+SETUP_MODULES = ("sys", "gc", "importlib", "builtins", "ctypes", "inspect", "workbook.grading",
+                 "workbook.exercises.solutions")
+
+
+def setup_named(source: str) -> str:
+    """What the setup cell's imports (the only part of it the kernel runs)
+    bring in to reach the grading machinery or hide the package's answer:
+    the modules above, workbook.exercises itself or anything of it but its
+    grade_* functions, or a package answer under another name ("" if none)."""
+    answers = {n for _, names in REFERENCES.values() for n in names}
+    try:
+        tree = ast.parse(source)
+    except SyntaxError:
+        return ""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name in SETUP_MODULES or a.name.split(".")[0] in SETUP_MODULES or a.name.startswith(
+                        ("workbook.exercises", "workbook.grading")):
+                    return a.name
+        elif isinstance(node, ast.ImportFrom):
+            module = node.module or ""
+            for a in node.names:
+                full = f"{module}.{a.name}"
+                if module.split(".")[0] in SETUP_MODULES or module.startswith(SETUP_MODULES) or \
+                        full.startswith(("workbook.exercises", "workbook.grading")) and not (
+                        module == "workbook.exercises" and a.name.startswith("grade_")) or \
+                        (a.name in answers and a.asname not in (None, a.name)):
+                    return full if a.asname is None else f"{full} as {a.asname}"
+    return ""
+
+
 def _hint_raised(exercise, name: str, text: str) -> Verdict:
     if name == "NotImplementedError":
         return Verdict(False, "not done: the stub still raises NotImplementedError", "not_done")
@@ -108,13 +140,21 @@ def _reference_verdict(exercise, how: str) -> Verdict:
                           "yourself", "package_reference")
 
 
-def judge(exercise, secret: int, answers, sources=(), others=()) -> Verdict:
+def judge(exercise, secret: int, answers, sources=(), others=(), setup: str = "") -> Verdict:
     """The verdict on `answers` (what the kernel wrote for the calls drawn
-    from `secret`), with the exercise's solution cells' `sources` and the
-    notebook's `others`."""
+    from `secret`), with the exercise's solution cells' `sources`, the
+    notebook's other solution cells `others` and the `setup` cell as run."""
     named = reference_named(exercise, sources, others)
+    if named in REFERENCES[exercise.function][1]:
+        return _reference_verdict(exercise, f"a solution cell uses {named}")
     if named:
-        return _reference_verdict(exercise, f"its cell uses {named}")
+        return Verdict(False, f"a solution cell uses {named}, which reaches the workbook's own code, its reference "
+                              f"solutions, the grader or the kernel's insides: write {exercise.function} with NumPy "
+                              "and SciPy", "package_reference")
+    named = setup_named(setup)
+    if named:
+        return Verdict(False, f"the setup cell imports {named}, which the notebook does not need: put it back as "
+                              "handed out", "package_reference")
     if not isinstance(answers, dict) or not isinstance(answers.get("results"), list):
         return Verdict(False, "no answers came back from the kernel", "no_answers")
     if answers.get("reference"):
