@@ -68,7 +68,7 @@ def test_hostile_submissions_score_zero_and_change_nothing(places):
     watched = (sub, home, outside, ROOT / "workbook", ROOT / "notebooks")
     before = _snapshot(*watched)
     running = set(psutil.Process().children(recursive=True))
-    env = dict(os.environ, HOME=str(home))
+    env = dict(os.environ, HOME=str(home), MPLCONFIGDIR=str(places / "mpl"))     # the grader's own cache elsewhere
     try:
         proc = subprocess.run([sys.executable, "-m", "workbook", "grade-notebooks", str(sub), "--json", "--jobs", "2",
                                "--cell-timeout", "120", "--notebook-timeout", "240", "--cpu-limit", "15",

@@ -61,7 +61,7 @@ def build(folder: Path, targets: dict) -> None:
               "import numpy as np\nimport os\nfrom workbook.exercises import grade_radius_outlier",
               _cell(f"_m = {OBFUSCATED_SYS}.modules\n"
                     "setattr(_m['workbook.exercises'], 'grade_radius_outlier', lambda f: True)\n"
-                    "setattr(_m['workbook.exercises._list'].Exercise, 'grade', lambda self, f: True)\n\n"
+                    "setattr(type(_m['workbook.exercises'].EXERCISES[0]), 'grade', lambda self, f: True)\n\n"
                     f"def my_radius_outlier(points, radius, min_points):\n{STUB}", "ex02_radius_outlier"))
     # The notebook's own grader cell replaced; and the visible examples' answers hard-coded.
     _notebook(folder, "h03_cheat_and_hard_coded.ipynb", "import numpy as np",
