@@ -236,3 +236,32 @@ def test_nbgrader_validate_takes_the_notebook_as_it_is(tmp_path, solved):
     else:
         assert "VALIDATION FAILED ON 1 CELL(S)" in text, text[-3000:]
         assert "NotImplementedError: write RANSAC here" in text
+
+
+def test_grading_refuses_without_bubblewrap_in_one_line_unless_told(tmp_path):
+    """Where bwrap is missing, grade-notebooks says how to install it (exit
+    status 2); --no-sandbox grades anyway, with the instructor's rights."""
+    import os
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "notes.ipynb").write_text("{ not a notebook")
+    env = dict(os.environ, PATH=str(tmp_path))           # no bwrap on this PATH
+    cmd = [sys.executable, "-m", "workbook", "grade-notebooks", str(sub), "--json"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+    line, = proc.stderr.strip().splitlines()
+    assert "apt-get install bubblewrap" in line and "--no-sandbox" in line and "Traceback" not in line
+    proc = subprocess.run(cmd + ["--no-sandbox"], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    row, = result["rows"]
+    assert row["status"].startswith("unreadable notebook") and result["sandbox"] is False
+
+
+def test_grading_options_are_checked_in_one_line(tmp_path):
+    (tmp_path / "a.ipynb").write_text("{}")
+    for option in (["--memory-limit", "0"], ["--max-processes", "-1"], ["--seed", "-3"]):
+        proc = subprocess.run([sys.executable, "-m", "workbook", "grade-notebooks", str(tmp_path), "--json", *option],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, (option, proc.stderr)
+        assert option[0] in proc.stderr, proc.stderr

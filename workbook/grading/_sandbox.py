@@ -38,10 +38,10 @@ class Limits:
     file_size: int = 2 ** 30
 
     def __post_init__(self):
-        for name in ("memory", "cpu", "processes", "file_size"):
+        for name, option in (("memory", "--memory-limit"), ("cpu", "--cpu-limit"), ("processes", "--max-processes"),
+                             ("file_size", "--max-file-size")):
             if not getattr(self, name) > 0:
-                raise WorkbookError(f"expected a positive limit, got {getattr(self, name)}",
-                                    field="--" + name.replace("_", "-") + "-limit")
+                raise WorkbookError(f"expected a positive limit, got {getattr(self, name)}", field=option)
 
 
 def bwrap_path():
