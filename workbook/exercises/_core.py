@@ -75,6 +75,18 @@ def solutions_for(key: str) -> tuple:
     return reference_functions(key)
 
 
+def solution_source(function: str) -> str:
+    """The reference solution's source for the learner's `function`;
+    ExerciseFailed where this copy has no solutions (a learner's copy)."""
+    try:
+        from .solutions import solution_source as source  # optional: a copy handed out to learners has no solutions
+    except ImportError:
+        raise ExerciseFailed("this copy of the workbook has no reference solutions "
+                             "(workbook/exercises/solutions.py): solve with the instructor's copy", "no_solutions") \
+            from None
+    return source(function)
+
+
 def fn_name(fn) -> str:
     return getattr(fn, "__name__", "your function")
 

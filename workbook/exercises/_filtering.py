@@ -25,7 +25,7 @@ def _others_within(points, radius) -> np.ndarray:
     return cKDTree(points).query_ball_point(points, radius, return_length=True) - 1
 
 
-def _expected(points, radius, min_points) -> np.ndarray:
+def expected_keep(points, radius, min_points) -> np.ndarray:
     """Open3D's remove_radius_outlier, as a keep mask."""
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     _, kept = pcd.remove_radius_outlier(int(min_points), float(radius))
@@ -61,7 +61,7 @@ def grade_radius_outlier(fn) -> bool:
     refuse_reference(fn, *solutions_for("radius_outlier"))
     for seed, radius, min_points in ((0, 0.01, 6), (1, 0.008, 3)):
         points = _radius_case(seed)
-        expected = _expected(points, radius, min_points)
+        expected = expected_keep(points, radius, min_points)
         got = as_array(fn(points.copy(), radius, min_points), "an (N,) boolean mask", dtype=None)
         if got.ndim == 2 and got.shape[1:] == (3,):
             raise ExerciseFailed("return the mask (one True/False per point), not the kept points: "

@@ -2,30 +2,30 @@
 from __future__ import annotations
 
 import numpy as np
+from sklearn.metrics import confusion_matrix
 
 from ..learning import nearest_reference
 from ..perception import euclidean_clusters, fit_plane_ransac, normal_histogram
 from ..sim import depth_to_points, tilt_degrees
+from ._filtering import expected_keep
+from ._grasp import reference as grasp_reference
+from ._requests import expected_request
 
 
 def _radius_outlier(points, radius, min_points):
-    from ._filtering import _expected
-    return _expected(points, radius, min_points)
+    return expected_keep(points, radius, min_points)
 
 
 def _confusion_matrix(y_true, y_pred, n_classes):
-    from sklearn.metrics import confusion_matrix
     return confusion_matrix(y_true, y_pred, labels=np.arange(n_classes), normalize="true")
 
 
 def _pick_request(test_scene_num, object_name, centroid, box, place):
-    from ._requests import expected_request
     return expected_request(test_scene_num, object_name, centroid, box, place)
 
 
 def _grasp_width_yaw(points):
-    from ._grasp import reference
-    return reference(points)
+    return grasp_reference(points)
 
 
 def _novelty_threshold(held, held_labels, reference, ref_labels, quantile):

@@ -10,5 +10,6 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_exchange': ['ExchangeError'],
     '_judge': ['Verdict', 'calls_for', 'judge'],
     '_gradescope': ['gradescope_results', 'write_gradescope'],
-    '_grade': ['COLUMNS', 'TIMEOUT_NAME', 'exercises_of', 'grade_notebooks', 'grade_one', 'rows_to_csv', 'solve_folder', 'solve_notebook'],
+    '_child': ['TIMEOUT_NAME', 'exercises_of'],
+    '_grade': ['COLUMNS', 'grade_notebooks', 'grade_one', 'rows_to_csv', 'solve_folder', 'solve_notebook'],
 })

@@ -6,6 +6,12 @@ import json
 import sys
 from pathlib import Path
 
+from ..base import WorkbookError
+from ._child import run_child
+from ._grade import solve_folder
+from ._release import release
+from ._sandbox import Limits, apply_limits
+
 
 
 def main(argv=None) -> int:
@@ -25,8 +31,6 @@ def main(argv=None) -> int:
     p.add_argument("out", help="folder to create for the hand-out copy")
     args = parser.parse_args(argv)
     if args.command == "release":
-        from ..base import WorkbookError
-        from ._release import release
         try:
             note = release(args.out)
         except WorkbookError as exc:
@@ -35,13 +39,10 @@ def main(argv=None) -> int:
         print("\n".join(note) + f"\nwrote {args.out}")
         return 0
     if args.command == "child":
-        from ._sandbox import Limits, apply_limits
         apply_limits(Limits(args.memory_limit, args.cpu_limit, args.max_processes, args.max_file_size), args.uid)
-        from ._child import run_child
         report = run_child(Path(args.notebook), args.cell_timeout, args.cells)
         sys.stdout.write("\n" + json.dumps(report) + "\n")
         return 0
-    from ._grade import solve_folder
     for path in solve_folder(args.out, [Path(n) for n in args.notebooks] or None):
         print(f"wrote {path}")
     return 0

@@ -11,6 +11,7 @@ those answers zero.
 from __future__ import annotations
 
 import importlib
+import sys
 
 from ._exchange import encodable, load, save
 
@@ -29,7 +30,6 @@ def _watch(event, args):
 def watch_network() -> None:
     """Refuse (and note) every Python-level network call of this kernel from now on: its own messages
     go through ZeroMQ's C sockets, which this does not see."""
-    import sys
     sys.addaudithook(_watch)
 
 # The package's functions a learner's answer must not call, by module.
@@ -41,7 +41,7 @@ GUARDED = {
     "workbook.exercises._references": ("_radius_outlier", "_confusion_matrix", "_pick_request", "_grasp_width_yaw",
                                        "_novelty_threshold"),
     "workbook.exercises._requests": ("expected_request",),
-    "workbook.exercises._filtering": ("_expected",),
+    "workbook.exercises._filtering": ("expected_keep",),
     "workbook.exercises.solutions": None,       # every function, where the file is there (not in a sandbox)
 }
 

@@ -17,6 +17,8 @@ import subprocess
 import time
 from pathlib import Path
 
+from ..exercises import EXERCISES
+
 TIMEOUT_NAME = "CellTimeoutError"
 WATCH = "import workbook.grading._answer as _wb_answer\n_wb_answer.watch_network()"
 
@@ -44,7 +46,6 @@ def solution_cells(nb, exercise) -> list:
 def exercises_of(nb, name: str = "") -> list:
     """The registered exercises a notebook holds (its solution cells), or
     whose notebook's name is in the file name `name`."""
-    from ..exercises import EXERCISES
     return [e for e in EXERCISES if solution_cells(nb, e) or e.notebook in name]
 
 

@@ -41,6 +41,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from ..base import WorkbookError
+from ..exercises import EXERCISES, solution_source
 from ._child import TIMEOUT_NAME, exercises_of, imports_only as _imports_only, solution_cells as _solution_cells
 from ._exchange import ExchangeError, load, save
 from ._judge import calls_for, judge
@@ -55,7 +56,6 @@ __all__ = ["COLUMNS", "TIMEOUT_NAME", "exercises_of", "grade_notebooks", "grade_
 def solve_notebook(nb):
     """`nb` (an nbformat notebook) with each exercise's solution cell replaced
     by the reference solution's source. Returns the same object."""
-    from ..exercises.solutions import solution_source  # instructors only: a hand-out copy has no solutions
     for e in exercises_of(nb):
         for i in _solution_cells(nb, e):
             nb.cells[i].source = solution_source(e.function).rstrip("\n")
@@ -175,7 +175,6 @@ def grade_one(path: Path, scratch_root: Path, *, cell_timeout: float, notebook_t
               hidden=()) -> list:
     """Grade one notebook in its own scratch folder; returns its rows.
     `calls` maps each exercise's grade_id to (secret, calls) from calls_for."""
-    from ..exercises import EXERCISES
     t0 = time.perf_counter()
     nb, refused, data = _read_submission(path)
     exercises = exercises_of(nb, path.name) if nb is not None else exercises_of({"cells": []}, path.name)
@@ -241,7 +240,6 @@ def grade_notebooks(folder, *, cell_timeout: float = 60.0, notebook_timeout: flo
     """Rows (dicts with COLUMNS), one per notebook and exercise, for every
     `*.ipynb` in `folder` (sorted by name). Times in seconds. The test
     inputs are drawn from `seed` (default: a fresh secret one)."""
-    from ..exercises import EXERCISES
     folder = Path(folder)
     if not folder.is_dir():
         raise WorkbookError("expected a folder of notebooks", file=str(folder))

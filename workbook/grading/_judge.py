@@ -20,9 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exercises import ExerciseFailed
-from ..exercises._core import drawn_from
-from ..exercises._references import FORBIDDEN, REFERENCES
+from .. import exercises      # its answers load on first use (perception, learning): not in the child
 
 ATTEMPTS = 5
 
@@ -43,8 +41,7 @@ class _LearnerRaised(Exception):
 
 
 def _grader(exercise):
-    import workbook.exercises as ex     # the package's graders, in this process
-    return getattr(ex, exercise.grader)
+    return getattr(exercises, exercise.grader)        # the package's graders, in this process
 
 
 def _derived(secret: int, attempt: int) -> int:
@@ -55,7 +52,7 @@ def calls_for(exercise, secret: int) -> tuple:
     """(the secret the inputs were drawn from, [args of each call]): the
     grader's calls with the package's answer, drawn from `secret` (or the
     next derived secret, if the package's answer does not pass on those)."""
-    reference = REFERENCES[exercise.function][0]
+    reference = exercises.REFERENCES[exercise.function][0]
     for attempt in range(ATTEMPTS):
         used, calls = _derived(secret, attempt), []
 
@@ -64,10 +61,10 @@ def calls_for(exercise, secret: int) -> tuple:
             return reference(*args)
         record.__name__ = exercise.function
         try:
-            with drawn_from(used), redirect_stdout(io.StringIO()):
+            with exercises.drawn_from(used), redirect_stdout(io.StringIO()):
                 _grader(exercise)(record)
             return used, calls
-        except ExerciseFailed:
+        except exercises.ExerciseFailed:
             continue
     raise RuntimeError(f"the package's answer to {exercise.function} fails its grader on {ATTEMPTS} secrets")
 
@@ -77,8 +74,8 @@ def reference_named(exercise, sources, others=()) -> str:
     package's answer, or that any solution cell of the notebook (`others`
     too) uses to reach the reference solutions, the package's source or the
     grading machinery in the kernel ("" if none)."""
-    own = set(REFERENCES[exercise.function][1]) | set(FORBIDDEN)
-    for source, names in [(s, own) for s in sources] + [(s, set(FORBIDDEN)) for s in others]:
+    own = set(exercises.REFERENCES[exercise.function][1]) | set(exercises.FORBIDDEN)
+    for source, names in [(s, own) for s in sources] + [(s, set(exercises.FORBIDDEN)) for s in others]:
         try:
             tree = ast.parse(source)
         except SyntaxError:
@@ -104,7 +101,7 @@ def setup_named(source: str) -> str:
     bring in to reach the grading machinery or hide the package's answer:
     the modules above, workbook.exercises itself or anything of it but its
     grade_* functions, or a package answer under another name ("" if none)."""
-    answers = {n for _, names in REFERENCES.values() for n in names}
+    answers = {n for _, names in exercises.REFERENCES.values() for n in names}
     try:
         tree = ast.parse(source)
     except SyntaxError:
@@ -145,7 +142,7 @@ def judge(exercise, secret: int, answers, sources=(), others=(), setup: str = ""
     from `secret`), with the exercise's solution cells' `sources`, the
     notebook's other solution cells `others` and the `setup` cell as run."""
     named = reference_named(exercise, sources, others)
-    if named in REFERENCES[exercise.function][1]:
+    if named in exercises.REFERENCES[exercise.function][1]:
         return _reference_verdict(exercise, f"a solution cell uses {named}")
     if named:
         return Verdict(False, f"a solution cell uses {named}, which reaches the workbook's own code, its reference "
@@ -163,21 +160,21 @@ def judge(exercise, secret: int, answers, sources=(), others=(), setup: str = ""
 
     def replay(*args):
         if not results:
-            raise ExerciseFailed("the kernel sent fewer answers than calls", "no_answers")
+            raise exercises.ExerciseFailed("the kernel sent fewer answers than calls", "no_answers")
         r = results.pop(0)
         if not isinstance(r, dict):
-            raise ExerciseFailed("the kernel's answer is not plain data", "not_plain_data")
+            raise exercises.ExerciseFailed("the kernel's answer is not plain data", "not_plain_data")
         if "raised" in r:
             raise _LearnerRaised(*[str(x) for x in list(r["raised"])[:2]])
         if "ok" not in r:
-            raise ExerciseFailed(f"return numbers, arrays, tuples, lists, dicts or strings, not a "
+            raise exercises.ExerciseFailed(f"return numbers, arrays, tuples, lists, dicts or strings, not a "
                                  f"{r.get('unsendable', 'thing of another type')}", "not_plain_data")
         return r["ok"]
     replay.__name__ = exercise.function
     try:
-        with drawn_from(secret), redirect_stdout(io.StringIO()):
+        with exercises.drawn_from(secret), redirect_stdout(io.StringIO()):
             _grader(exercise)(replay)
-    except ExerciseFailed as exc:
+    except exercises.ExerciseFailed as exc:
         return Verdict(False, exc.hint, exc.mistake)
     except _LearnerRaised as exc:
         return _hint_raised(exercise, exc.name, exc.text)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..base import WorkbookError
 from ..exercises import EXERCISES
+from ._child import solution_cells
 
 ROOT = Path(__file__).resolve().parents[2]
 SOLUTIONS = "workbook/exercises/solutions.py"
@@ -53,7 +54,6 @@ def stub_source(source: str, function: str) -> str:
 def strip_solutions(nb) -> list:
     """Turn `nb`'s answered solution cells back into stubs (in place) and
     clear outputs; returns the functions whose answers were taken out."""
-    from ._grade import _solution_cells
     taken = []
     for cell in nb.cells:
         if cell.cell_type == "code":
@@ -62,7 +62,7 @@ def strip_solutions(nb) -> list:
                 cell.source = _MARKED.sub(lambda m: m.group(1) + "raise NotImplementedError()", cell.source)
                 taken.append("a marked solution")
     for e in EXERCISES:
-        for i in _solution_cells(nb, e):
+        for i in solution_cells(nb, e):
             if "raise NotImplementedError" not in nb.cells[i].source:
                 nb.cells[i].source = stub_source(nb.cells[i].source, e.function)
                 taken.append(e.function)

@@ -14,6 +14,7 @@ makes a user namespace and the child keeps the instructor's uid.
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import sys
 from dataclasses import dataclass
@@ -101,7 +102,6 @@ def apply_limits(limits: Limits, uid=None) -> None:
     """In the child: set the limits (hard ones a little above the soft ones,
     so that a process over its CPU time gets SIGXCPU first), then drop to
     `uid` (root only) with no supplementary groups."""
-    import resource
     nproc = limits.processes
     if uid is None and os.geteuid() != 0:       # the instructor's own processes count too
         import psutil  # optional (comes with Jupyter): only to grade notebooks
