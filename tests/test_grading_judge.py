@@ -139,3 +139,24 @@ def test_the_reference_solutions_source_is_not_taken_for_the_packages(e):
     nothing the static check refuses."""
     from workbook.grading._judge import reference_named
     assert reference_named(e, [solution_source(e.function)]) == ""
+
+
+def test_gradescope_results_have_the_autograder_fields(tmp_path):
+    from workbook.grading import write_gradescope
+    row = {"notebook": "ann_03_ransac.ipynb", "exercise": "my_fit_plane", "grade_id": "ex03_fit_plane", "points": 3,
+           "passed": False, "score": 0, "hint": "keep the sample with the MOST inliers", "seconds": 1.0,
+           "status": "cpu limit"}
+    broken = {"notebook": "bob.ipynb", "exercise": "", "grade_id": "", "points": 0, "passed": False, "score": 0,
+              "hint": "unreadable notebook: x", "seconds": 0.0, "status": "unreadable notebook: x"}
+    paths = write_gradescope([row, dict(row, exercise="my_x", grade_id="ex_x", passed=True, score=2, points=2,
+                                        hint="", status="graded"), broken], tmp_path)
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in paths) == ["ann_03_ransac/results.json",
+                                                                         "bob/results.json"]
+    ann = json.loads((tmp_path / "ann_03_ransac" / "results.json").read_text())
+    assert ann["score"] == 2 and ann["max_score"] == 5
+    first, second = ann["tests"]
+    assert first == {"name": "my_fit_plane (ex03_fit_plane)", "score": 0, "max_score": 3, "status": "failed",
+                     "output": "keep the sample with the MOST inliers (cpu limit)"}
+    assert second["status"] == "passed" and second["score"] == second["max_score"] == 2
+    bob = json.loads((tmp_path / "bob" / "results.json").read_text())
+    assert bob == {"score": 0, "max_score": 0, "tests": [], "output": "unreadable notebook: x"}
