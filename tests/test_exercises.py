@@ -2,6 +2,7 @@
 function, and names the mistake of at least six realistic wrong answers,
 each with its own hint."""
 import collections
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
+from scipy.spatial.transform import Rotation
 
 from workbook import exercises
 from workbook.sim import depth_to_points, tilt_degrees
@@ -17,6 +19,7 @@ from workbook.perception import (euclidean_clusters, normal_histogram, fit_plane
     point_plane_distance)
 from workbook.exercises import EXERCISES, solutions
 from workbook.exercises import ExerciseFailed
+from workbook.exercises._pose import sdf_transform
 from workbook.manipulation import object_box
 
 # Each exercise: (grader, [(wrong answer, mistake, part of the hint), ...]), filled in below.
@@ -760,9 +763,67 @@ def failure(exercise, fn) -> ExerciseFailed:
     return _FAILURES[exercise, fn]
 
 
+# --- 12 an SDF pose as a transform -----------------------------------------------------------
+
+def _rot(axis, a):
+    return Rotation.from_euler("xyz"[axis], a).as_matrix()
+
+
+def _transform(R, t):
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, t
+    return T
+
+
+@wrong("my_sdf_pose", "rotation_order", "Rz(yaw) @ Ry(pitch) @ Rx(roll)")
+def pose_rotation_in_reading_order(pose):
+    x, y, z, r, p, w = pose
+    return _transform(_rot(0, r) @ _rot(1, p) @ _rot(2, w), [x, y, z])
+
+
+@wrong("my_sdf_pose", "transposed", "transpose")
+def pose_rotation_transposed(pose):
+    x, y, z, r, p, w = pose
+    return _transform((_rot(2, w) @ _rot(1, p) @ _rot(0, r)).T, [x, y, z])
+
+
+@wrong("my_sdf_pose", "degrees", "radians")
+def pose_angles_as_degrees(pose):
+    x, y, z, *angles = pose
+    r, p, w = np.radians(angles)
+    return _transform(_rot(2, w) @ _rot(1, p) @ _rot(0, r), [x, y, z])
+
+
+@wrong("my_sdf_pose", "translation_in_bottom_row", "last column")
+def pose_translation_in_the_bottom_row(pose):
+    x, y, z, r, p, w = pose
+    T = _transform(_rot(2, w) @ _rot(1, p) @ _rot(0, r), [0, 0, 0])
+    T[3, :3] = x, y, z
+    return T
+
+
+@wrong("my_sdf_pose", "no_translation", "is the translation")
+def pose_without_translation(pose):
+    _, _, _, r, p, w = pose
+    return _transform(_rot(2, w) @ _rot(1, p) @ _rot(0, r), [0, 0, 0])
+
+
+@wrong("my_sdf_pose", "negated_angles", "right-hand rule")
+def pose_angles_negated(pose):
+    x, y, z, r, p, w = pose
+    return _transform(_rot(2, -w) @ _rot(1, -p) @ _rot(0, -r), [x, y, z])
+
+
+@wrong("my_sdf_pose", "not_4x4", "(4, 4)")
+def pose_as_a_3x4(pose):
+    x, y, z, r, p, w = pose
+    return _transform(_rot(2, w) @ _rot(1, p) @ _rot(0, r), [x, y, z])[:3]
+
+
 def test_every_exercise_has_six_wrong_answers_with_their_own_hints():
     assert {e.function for e in EXERCISES} == set(WRONG)
-    assert len(EXERCISES) >= 9 and {e.notebook[:2] for e in EXERCISES} == {f"{i:02d}" for i in range(1, 11)}
+    notebooks = {p.name[:2] for p in (Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb")}
+    assert {e.notebook[:2] for e in EXERCISES} == notebooks     # an exercise in every notebook
     for ex, cases in WRONG.items():
         named = {m for _, m, _ in cases if m not in ("other", "returned_none", "wrong_shape")}
         assert len(named) >= 6, (ex, named)
@@ -817,6 +878,7 @@ def test_other_right_answers_pass():
     ("my_grasp_width_yaw", [object_box]),
     ("my_novelty_threshold", [fit_novelty, nearest_reference]),
     ("my_tilt_degrees", [tilt_degrees]),
+    ("my_sdf_pose", [sdf_transform]),
 ] + [(e.function, [getattr(solutions, e.function)]) for e in EXERCISES])
 def test_grader_refuses_the_package_function(exercise, references):
     import functools

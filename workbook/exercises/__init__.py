@@ -28,6 +28,7 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_list': ['EXERCISES', 'Exercise'],
     '_novelty': ['grade_novelty_threshold'],
     '_plane': ['grade_plane_fit'],
+    '_pose': ['grade_sdf_pose'],
     '_references': ['FORBIDDEN', 'REFERENCES'],
     '_requests': ['grade_pick_request'],
     '_tilt': ['grade_tilt_degrees'],

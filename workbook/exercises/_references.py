@@ -9,6 +9,7 @@ from ..perception import euclidean_clusters, fit_plane_ransac, normal_histogram
 from ..sim import depth_to_points, tilt_degrees
 from ._filtering import expected_keep
 from ._grasp import reference as grasp_reference
+from ._pose import sdf_transform
 from ._requests import expected_request
 
 
@@ -48,6 +49,7 @@ REFERENCES = {
     "my_grasp_width_yaw": (_grasp_width_yaw, ("object_box",)),
     "my_novelty_threshold": (_novelty_threshold, ("fit_novelty", "nearest_reference")),
     "my_tilt_degrees": (lambda quaternion: tilt_degrees(quaternion), ("tilt_degrees",)),
+    "my_sdf_pose": (lambda pose: sdf_transform(pose), ("sdf_transform", "pose_matrix", "rpy_matrix", "make_transform")),
 }
 # Names in a solution cell that reach the reference solutions, the package, its source, the grading
 # machinery in the kernel or the kernel's own namespace (any solution cell of a notebook can tamper with

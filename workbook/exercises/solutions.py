@@ -108,6 +108,19 @@ def my_tilt_degrees(quaternion):
     return float(np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0))))
 
 
+def my_sdf_pose(pose):
+    import numpy as np
+    x, y, z, roll, pitch, yaw = pose
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    T = np.eye(4)
+    T[:3, :3] = Rz @ Ry @ Rx          # roll about x, then pitch about y, then yaw about z, all fixed axes
+    T[:3, 3] = x, y, z
+    return T
+
+
 SOLUTIONS = {
     "depth_to_points": my_depth_to_points,
     "radius_outlier": my_radius_outlier,
@@ -119,6 +132,7 @@ SOLUTIONS = {
     "object_box": my_grasp_width_yaw,
     "novelty_threshold": my_novelty_threshold,
     "tilt": my_tilt_degrees,
+    "sdf_pose": my_sdf_pose,
 }
 
 
