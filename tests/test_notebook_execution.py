@@ -45,10 +45,20 @@ def printed(cell) -> str:
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
 def test_the_notebook_runs_unattended_start_to_finish(path):
+    run_unattended(path)
+
+
+def run_unattended(path: Path):
+    """Executes the notebook once under nbclient and checks that it ran
+    through, sent only execute requests, printed its checked outputs, that
+    its claims hold and its sliders answer at their ends
+    (tests/test_notebook_claims.py). Returns the executed notebook."""
     import nbformat
     from nbclient import NotebookClient
+    from test_notebook_claims import collect, instrument
     nb = nbformat.read(path, as_version=4)
-    expected = {i: printed(c) for i, c in enumerate(nb.cells) if c.cell_type == "code" and CHECK in c.source}
+    expected = [(c, printed(c)) for c in nb.cells if c.cell_type == "code" and CHECK in c.source]
+    claims = instrument(nb, path.stem, quick())
     client = NotebookClient(nb, timeout=cell_timeout(), allow_errors=False,
                             resources={"metadata": {"path": str(path.parent)}})
     sent = []
@@ -66,8 +76,10 @@ def test_the_notebook_runs_unattended_start_to_finish(path):
     assert sent and set(sent) <= {"execute_request", "kernel_info_request"}, \
         f"{path.name}: the client sent {sorted(set(sent) - {'execute_request', 'kernel_info_request'})} " \
         "to the kernel on the shell channel (an Output widget?), which can leave it waiting for its timeout"
-    for i, text in expected.items():
-        assert printed(nb.cells[i]) == text, f"{path.name} cell {i} printed something else"
+    for cell, text in expected:
+        assert printed(cell) == text, f"{path.name}: a checked cell printed something else:\n{cell.source[:200]}"
+    collect(nb, claims, path.stem)
+    return nb
 
 
 def test_live_calls_the_function_now_and_on_every_change_without_an_output_widget():

@@ -1,0 +1,516 @@
+"""The notebooks' claims, checked here rather than in the learner's cells.
+
+A lesson prints what it finds ("58 objects, 55 right"); the check that the
+finding holds, once an `assert` in the cell, lives in CLAIMS below: each
+claim names a line of the cell after which it holds and a Python expression
+over the notebook's variables at that point. The test runs the notebook once
+(nbclient, as tests/test_notebook_execution.py does), with, in memory only,
+one cell inserted after each such cell that evaluates its claims, and one at
+the end that reports them and drives every slider (tests/test_sliders.py).
+Nothing of this reaches the committed notebook or the learner.
+
+Why nbclient and not testbook: testbook starts its own kernel and runs the
+notebook again, and each notebook may run only once per mode (CI time);
+inserted cells read the variables at the point where the prose states them,
+even where a later cell reuses the name.
+
+`make test` runs this file in quick mode; in full mode (`make test-full`)
+tests/test_notebook_execution.py checks the same claims in its own run."""
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from test_sliders import DRIVE, RECORD, check_sliders
+
+NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
+INSERTED = "# inserted by tests/test_notebook_claims.py"
+REPORT = "__WB_REPORT__"
+
+
+@dataclass(frozen=True)
+class Claim:
+    after: str           # a line (stripped) of the one code cell after which the claim holds
+    check: str           # a Python expression over the notebook's variables there
+    says: str = ""       # what the notebook says, where the expression alone does not
+    mode: str = "both"   # "quick", "full" or "both"
+
+
+CLAIMS = {
+    "01_scene_and_camera": [
+        Claim('scene = build_scene(3)',
+              'len(scene.bodies) == 8',
+              ''),
+        Claim('scene = build_scene(3)',
+              'all((np.linalg.norm(settled[p.name] - p.position) < 0.01 for p in scene.world.objects))',
+              ''),
+        Claim('def loop_depth_to_points(depth, K):',
+              'np.allclose(by_loop, vectorised)',
+              ''),
+        Claim('print("camera position (m):", np.round(T[:3, 3], 3))',
+              'np.allclose(cloud.points, apply(T, points_camera))',
+              ''),
+        Claim('counts = cloud.label_counts()',
+              'len(counts) == 8 and min(counts.values()) > 100',
+              ''),
+        Claim('counts = cloud.label_counts()',
+              "counts['glue'] == min(counts.values())",
+              ''),
+        Claim('counts = cloud.label_counts()',
+              'all((np.median(cloud.of_object(n).points[:, 2]) > table_top for n in counts))',
+              ''),
+        Claim("T = frame.world_from_camera   # the soap's depth: its points' distance along the camera's z axis",
+              '0.001 < sigma(table_distance) < 0.003 and sigma(4.0) > 0.01',
+              "'about 2 mm at the table, centimetres across the room'"),
+        Claim('speckle = cloud.labels == NOISE',
+              '0.005 < speckle.mean() < 0.03 and (clean.labels == NOISE).sum() == 0',
+              ''),
+        Claim('ratio = len(cloud) / len(small)',
+              '3.5 < ratio < 4.5',
+              ''),
+        Claim('from pathlib import Path',
+              'len(back) == near_table.sum()',
+              ''),
+    ],
+    "02_filtering": [
+        Claim('p = cloud.points',
+              'len(mine) == len(box)',
+              ''),
+        Claim('p = cloud.points',
+              '0.15 < len(box) / len(cloud) < 0.35',
+              ''),
+        Claim('leaf = params.leaf',
+              'abs(len(centroids) - len(down)) <= 0.001 * len(down)',
+              ''),
+        Claim('k, alpha = params.outlier_k, params.outlier_std',
+              'abs(int(keep.sum()) - len(clean)) <= 0.002 * len(down)',
+              ''),
+        Claim('before, after = np.sum(down.labels == NOISE), np.sum(clean.labels == NOISE)',
+              'after < 0.5 * before',
+              ''),
+        Claim('ours = perceive(cloud, params)',
+              'len(ours.clusters) == 8 and found[0] == found[1]',
+              ''),
+        Claim('ours = perceive(cloud, params)',
+              "given['theirs'] == len(cloud) and given['ours'] < len(cloud) / 10",
+              ''),
+        Claim('box = (params.pass_x, params.pass_y, params.pass_z)',
+              'mine.sum() == len(by_grid)',
+              ''),
+        Claim('box = (params.pass_x, params.pass_y, params.pass_z)',
+              'np.sum(by_grid.labels == NOISE) <= 0.05 * np.sum(objects.labels == NOISE)',
+              ''),
+        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+              'sizes == sorted(sizes, reverse=True)',
+              'bigger cubes, fewer points'),
+        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+              'kept(leaf=0.02)[0] < 0.25 * objects and kept(leaf=0.02)[2] < 50',
+              ''),
+        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+              'kept(std_ratio=0.2)[0] < objects',
+              ''),
+        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+              'kept(z_low=0.65)[1] == 0 and kept(z_low=0.65)[0] < objects',
+              ''),
+    ],
+    "03_ransac": [
+        Claim('runs["loop"] = workbook.perception.fit_plane_ransac(top.points, params.ransac_distance, iterations=100, seed=0)',
+              'max(counts) - min(counts) < 0.02 * len(top)',
+              ''),
+        Claim('objects, table = found.outliers, found.inliers',
+              'np.mean(objects.labels >= 0) > 0.9 and np.mean(objects.labels == BACKGROUND) < 0.01',
+              ''),
+        Claim('objects, table = found.outliers, found.inliers',
+              '0.6 < len(table) / len(top) < 0.8',
+              "'about 70% of the points are table', above"),
+        Claim('distances = [0.002, 0.05] if quick() else [0.002, 0.005, 0.01, 0.02, 0.05]',
+              'left[0.002] > left[0.05]',
+              'a thin plane leaves table behind, a thick one eats objects'),
+        Claim('distances = [0.002, 0.05] if quick() else [0.002, 0.005, 0.01, 0.02, 0.05]',
+              'left[0.05] == 0 < left[params.ransac_distance]',
+              ''),
+        Claim('distances = [0.002, 0.05] if quick() else [0.002, 0.005, 0.01, 0.02, 0.05]',
+              '0 < np.sum(tilts < 1) < 20',
+              ''),
+    ],
+    "04_clustering": [
+        Claim('query = points[0]',
+              'np.array_equal(near_brute, near_tree)',
+              ''),
+        Claim('def brute_force_neighbour_counts(points, r, block=500):',
+              'np.array_equal(brute, with_tree)',
+              ''),
+        Claim('pairs = {(a, b) for a, b in zip(mine, package)}',
+              'len(pairs) == len(set(mine)) == len(set(package))',
+              ''),
+        Claim('pairs = {(a, b) for a, b in zip(mine, package)}',
+              'package.max() + 1 == 8',
+              ''),
+        Claim('leaves = [0.005, 0.0075, 0.01] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+              'counts[leaves.index(params.leaf), tolerances.index(params.cluster_tolerance)] == 8',
+              ''),
+        Claim('leaves = [0.005, 0.0075, 0.01] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+              'counts[:, -1].max() < 8',
+              'a very large tolerance merges objects'),
+        Claim('def count(**kwargs):',
+              'count() == 8 and count(tolerance=0.06) < 8',
+              ''),
+        Claim('def two_boxes(a, b, gap, folder):',
+              "counts['grid'] == counts['euclidean'] == counts['dbscan'] == 1 and counts['segment'] == 2",
+              ''),
+        Claim('work = perception.remove_table(perception.crop_box(perception.start(pair, params.box), params.box),',
+              'np.array_equal(mine, package)',
+              ''),
+        Claim('graph = coo_matrix((np.ones(mine.sum()), (i[mine], j[mine])), shape=(len(raw), len(raw)))',
+              'np.sum(mine & across) == 0 and np.sum(big >= comparator.min_points) == 2',
+              ''),
+        Claim('graph = coo_matrix((np.ones(mine.sum()), (i[mine], j[mine])), shape=(len(raw), len(raw)))',
+              'np.mean(d[within] >= closest_across) > 0.01',
+              'a tolerance alone cannot tell them apart'),
+        Claim('w3 = perception.remove_table(perception.crop_box(perception.start(cloud, params.box), params.box),',
+              "pieces['Euclidean only'] == pieces['the comparator'] == 8",
+              ''),
+        Claim('w3 = perception.remove_table(perception.crop_box(perception.start(cloud, params.box), params.box),',
+              'pieces[\'colour alone (Delta E <= 20)\'] > 8 and pieces["normals\' angle alone (<= 30 deg)"] > 8',
+              ''),
+        Claim('touching, touch_gap = two_boxes("glue", "sticky_notes", 0.001, folder)',
+              'leaks.sum() >= 1 and len(without) == 1 and (change[leaks].min() > comparator.colour)',
+              ''),
+        Claim('def my_seams(n_points, i, j, joined, lab, colour, seam_pairs):',
+              'np.sum(sealed & contact) == np.sum(package_sealed & contact) == 0',
+              ''),
+        Claim('def my_seams(n_points, i, j, joined, lab, colour, seam_pairs):',
+              "sorted((m.object for m in found)) == ['glue', 'sticky_notes'] and min((m.purity for m in found)) > 0.98",
+              ''),
+        Claim('from workbook.learning import chunk_scene',
+              'sweep[3][0] < sweep[0][0]',
+              'the default cuts contacts that merged'),
+        Claim('from workbook.learning import chunk_scene',
+              'sweep[3][1] <= sweep[0][1] + 1 and sweep[10][1] > sweep[3][1] + 5',
+              'and only a high count shatters objects'),
+        Claim('flat = Cloud(raw.points, raw.colors, raw.labels, names=raw.names, viewpoint=raw.viewpoint)   # no pixels: not organised',
+              'by_euclid.max() + 1 == 1 and len(big_segments) == 2 and (min(purity) > 0.99)',
+              ''),
+    ],
+    "05_features": [
+        Claim('n_views = 6 if quick() else 60',
+              "manifest['missed'] == 0 and np.bincount(labels).tolist() == [n_views] * len(names)",
+              ''),
+        Claim('n_lights = 3 if quick() else 8',
+              'spread([h[:bins] for h in hsv]) < min((spread([h[k * bins:(k + 1) * bins] for h in rgb]) for k in range(3)))',
+              ''),
+        Claim('n_lights = 3 if quick() else 8',
+              'spread([h[:bins] for h in hsv]) < spread([h[2 * bins:] for h in hsv])',
+              'the hue moves less than the value'),
+        Claim('cb = 3 * config.colour_bins',
+              "closest_by_colour('soap')[0] == 'soap2' and closest_by_colour('biscuits')[0] == 'snacks'",
+              ''),
+        Claim('cb = 3 * config.colour_bins',
+              "longest['soap'] > longest['soap2'] and longest['snacks'] > longest['biscuits']",
+              ''),
+        Claim('h = workbook.perception.normal_histogram(soap[0].normals, config.normal_bins).reshape(3, -1)',
+              'np.allclose(h.sum(axis=1), 1.0)',
+              ''),
+        Claim('from workbook.perception import estimate_normals',
+              'np.median(angle) < 15',
+              ''),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "teaching['names'] == names and np.bincount(t_labels).tolist() == [10] * len(names)",
+              ''),
+        Claim('for space in ("hsv", "rgb"):',
+              'hsv_gain >= 0.05',
+              'colour space: 5 points or more'),
+        Claim('for space in ("hsv", "rgb"):',
+              "choices['hsv', 32, both] >= choices['hsv', 8, both] + 0.05",
+              'bins, with HSV and normals'),
+        Claim('for space in ("hsv", "rgb"):',
+              "choices['rgb', 8, colour] >= choices['rgb', 32, colour] + 0.05",
+              'bins, with RGB: the other way'),
+        Claim('for space in ("hsv", "rgb"):',
+              "choices['hsv', 8, colour] >= choices['hsv', 8, both] + 0.05",
+              'normals, at 8 bins: they cost'),
+        Claim('chosen = learning.score(t_clusters, t_labels, FeatureConfig(colour_bins=32, extents=False), use=("colour",))',
+              'wrong > 0 and look_alike == wrong',
+              'every mistake is within soap/soap2 or biscuits/snacks'),
+        Claim('comparisons = {',
+              'min(ahead.values()) >= 0.05',
+              'every lesson above holds by 5 points or more on every seed tried'),
+        Claim('folds = 3 if quick() else 5',
+              "scores['normals only'] < scores['all three'] - 0.05 and scores['normals only'] == min(scores.values())",
+              ''),
+        Claim('folds = 3 if quick() else 5',
+              "scores['all three'] >= max(scores.values()) - 0.02",
+              '', mode="full"),
+        Claim('folds = 3 if quick() else 5',
+              "min(scores['colour only'], scores['all three']) >= 0.98",
+              '', mode="full"),
+        Claim('colour_bins = [8, 32] if quick() else [8, 16, 32, 64, 128]',
+              'accuracy.min() >= 0.99',
+              'every setting does well', mode="full"),
+    ],
+    "06_svm": [
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "teaching['names'] == names",
+              ''),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "t_grid['linear', 1.0] >= t_grid['rbf', 1.0] + 0.05",
+              'kernel: 5 points or more'),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "t_grid['linear', 1.0] >= t_grid['poly', 1.0] + 0.2",
+              ''),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "t_grid['poly', 100.0] >= t_grid['poly', 0.01] + 0.2",
+              'C, for poly: 20 points or more'),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "t_grid['rbf', 100.0] >= t_grid['rbf', 0.01] + 0.05",
+              'C, for rbf: 5 points or more'),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              'max(linear) - min(linear) <= 0.02',
+              'C, for linear: no change'),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              "gain['poly'] > gain['rbf'] > gain['linear']",
+              'poly gains most, then rbf'),
+        Claim('t_chosen = learning.score(t_clusters, t_labels, kernel="linear", C=1.0)',
+              't_wrong > 0 and t_look_alike == t_wrong',
+              'every mistake is within soap/soap2 or biscuits/snacks'),
+        Claim('comparisons = {',
+              'min(poly) >= 0.2',
+              'the poly lessons hold by 20 points on every seed'),
+        Claim('comparisons = {',
+              'min(rbf) >= -0.01 and max(rbf) >= 0.05',
+              "rbf's: never clearly the other way, and 5 points or more somewhere"),
+        Claim('comparisons = {',
+              'min(rbf) < 0.05',
+              '... but not on every seed: this lesson is weaker', mode="full"),
+        Claim('Cs = (0.01, 1.0, 100.0) if quick() else C_VALUES',
+              "best['mean'] >= (0.8 if quick() else 0.97) and worst['mean'] < best['mean'] - 0.1",
+              ''),
+        Claim('Cs = (0.01, 1.0, 100.0) if quick() else C_VALUES',
+              "max(score['rbf', 0.01], score['poly', 0.01]) < score['linear', 0.01]",
+              '', mode="full"),
+        Claim('Cs = (0.01, 1.0, 100.0) if quick() else C_VALUES',
+              "min((score[kernel, C] for kernel in ('rbf', 'poly') for C in Cs if C >= 10)) > 0.97",
+              '', mode="full"),
+        Claim('Cs = (0.01, 1.0, 100.0) if quick() else C_VALUES',
+              "all((score['linear', C] >= max(score.values()) - 0.001 for C in Cs))",
+              '', mode="full"),
+        Claim('cb = 3 * FeatureConfig().colour_bins',
+              "0 < wrong <= 0.02 * len(y) and learning.look_alike_errors(colour_only['raw'], names) == wrong",
+              '', mode="full"),
+        Claim('full = confusion(make_model(best["kernel"], best["C"]), X, y, names, k=folds)',
+              "accuracy >= np.trace(colour_only['raw']) / colour_only['raw'].sum()",
+              '', mode="full"),
+        Claim('sizes = (3, 8) if quick() else (5, 50, 100)',
+              "curve[0]['mean'] < curve[-1]['mean']",
+              ''),
+        Claim('capture(f"out/capture_06_floating_{n_views}", samples_per_object=n_views, seed=6, progress=False, mode="floating", overwrite=True)',
+              "gap['table', per_object[-1]] >= (0.9 if quick() else 0.95)",
+              'quick: 8 views, 16 test clusters'),
+        Claim('capture(f"out/capture_06_floating_{n_views}", samples_per_object=n_views, seed=6, progress=False, mode="floating", overwrite=True)',
+              "ahead['table'] and ahead['floating']",
+              'each capture is ahead at one of the scarce counts'),
+        Claim('capture(f"out/capture_06_floating_{n_views}", samples_per_object=n_views, seed=6, progress=False, mode="floating", overwrite=True)',
+              'cv_error >= 0.05',
+              'cross-validation misjudges the scenes by 5 points or more somewhere'),
+        Claim('capture(f"out/capture_06_floating_{n_views}", samples_per_object=n_views, seed=6, progress=False, mode="floating", overwrite=True)',
+              'all((gap[name, n] == 1.0 for name in captures for n in per_object if n >= 20))',
+              '', mode="full"),
+        Claim('classifier = load_model(DEFAULT_MODEL)',
+              "card['cv']['mean'] >= 0.97 and np.all(predicted == y_test)",
+              ''),
+    ],
+    "07_recognition": [
+        Claim('records = run_clutter(scenes, seed=0)',
+              "rows[-1]['accuracy'] >= 0.95",
+              ''),
+        Claim('n_all, right_all = accuracy_above(0.0)',
+              'right_all / n_all < right_half / n_half',
+              'the most hidden objects are the hardest'),
+        Claim('close_scenes = 10 if quick() else 50',
+              'gaps.min() >= -0.001 and gaps.max() <= 0.016',
+              '0 to 1.5 cm, to the millimetre settling moves them'),
+        Claim('from workbook.perception import PerceptionParams, perceive',
+              'counts[1, 0] < counts[0, 0]',
+              'the comparator undoes merges'),
+        Claim('from workbook.perception import PerceptionParams, perceive',
+              'counts[2, 1] < counts[1, 1]',
+              'recognition joins fragments'),
+        Claim('from workbook.perception import PerceptionParams, perceive',
+              'merge_example is not None and fragment_example is not None',
+              ''),
+    ],
+    "08_pick_and_place": [
+        Claim('camera = Camera.from_scene(scene)',
+              'np.allclose(camera.world_from_camera[:3, 3], link_position, atol=1e-06)',
+              ''),
+        Claim('camera = Camera.from_scene(scene)',
+              'np.allclose(camera.world_from_camera[:3, 2], looking, atol=1e-06)',
+              ''),
+        Claim('def arm_jacobian(robot, side, q):',
+              'len(pos) <= 6 and pos[-1] <= IK_POSITION_TOL and (ang[-1] <= IK_ANGLE_TOL)',
+              ''),
+        Claim('def arm_jacobian(robot, side, q):',
+              'q_library is not None and lib_pos <= IK_POSITION_TOL and (lib_ang <= IK_ANGLE_TOL)',
+              ''),
+        Claim('request = next(e for e in entries if e["object_name"] == "soap")',
+              "box.extents[1] <= box.extents[0] and candidates[0].kind == 'top' and (candidates[-1].kind == 'side')",
+              ''),
+        Claim('request = next(e for e in entries if e["object_name"] == "soap")',
+              'all((abs(g.rotation[:, 1] @ [*box.axes[1], 0]) > 0.999 for g in candidates if g.width == box.extents[1]))',
+              ''),
+        Claim('picker = Picker(scene)          # seed 0, assist off',
+              'plan.failure is None',
+              ''),
+        Claim('reachable = [pre_grasp_reachable(g) for g in candidates]',
+              'any(reachable)',
+              ''),
+        Claim('voxels = picker.planner.map_voxels',
+              'sum((len(c) for c in voxels.values())) > 500',
+              ''),
+        Claim('place_box = next(b for b in scene.world.boxes if b.arm == side)',
+              'result.placed and (not result.assisted)',
+              ''),
+        Claim('from workbook.manipulation import clutter_candidates, grasp_clear, FINE_VOXEL, VOXEL',
+              "crowded_plan.failure is None and abs(closing[0]) < 0.5 and row['placed'] and (not row['disturbed'])",
+              ''),
+    ],
+    "09_challenge": [
+        Claim('front = views[-1].frame.world_from_camera',
+              'np.allclose(link_position, front[:3, 3], atol=1e-05)',
+              ''),
+        Claim('points = np.concatenate([v.cloud.points for v in views])',
+              'len(voxels) == len(fused) and nearest < 1e-09',
+              ''),
+        Claim('found = perceive_tables(fused, world, views)',
+              'all((t is not None for t in truth)) and sorted(truth) == sorted((p.name for p in world.objects))',
+              ''),
+        Claim('is_distractor = np.array([t in distractors for t in truth])',
+              'lost >= 1',
+              ''),
+        Claim('for t, l in zip(truth, labels):',
+              'sorted((t for t in truth if t not in distractors)) == sorted(catalogue_objects)',
+              ''),
+        Claim('known = sorted(d for t, d in zip(truth, novelty) if t not in distractors)',
+              'mistakes(threshold) == ([], []) and known[-1] < threshold < strangers[0]',
+              ''),
+        Claim('known = sorted(d for t, d in zip(truth, novelty) if t not in distractors)',
+              'mistakes(known[-1] - 0.01)[0] and mistakes(strangers[0])[1]',
+              "below: one object lost; at the brick's: it passes"),
+        Claim(None,
+              "not report['assist'] and report['looked_around']",
+              ''),
+        Claim(None,
+              "report['requested'] == len(catalogue_objects)",
+              ''),
+        Claim(None,
+              "report['placed_correctly'] == report['requested'] == 8",
+              ''),
+        Claim(None,
+              "report['distractors_labelled'] == []",
+              ''),
+        Claim(None,
+              "report['recognised'] == sorted(catalogue_objects)",
+              ''),
+        Claim(None,
+              "report['knocked_off'] == []",
+              ''),
+        Claim(None,
+              "report['max_penetration_m'] <= 0.01",
+              ''),
+    ],
+    "10_your_own_objects": [
+        Claim('result = import_models([MODEL], WORK / "tin.yaml")',
+              "report['collision'] == 'box from the SDF' and report['texture'] == [128, 128] and (report['mass'] == 0.25)",
+              ''),
+        Claim('entry = yaml.safe_load((WORK / "tin.yaml").read_text())["objects"]["tea_tin"]',
+              "80 < tilts['hull'] < 100 and tilts['box'] < 0.01",
+              ''),
+        Claim('check_stands(versions["hull"])',
+              "'tea_tin does not stand' in message and 'collision: {box: {size: [' in message",
+              ''),
+        Claim('catalogue_file = WORK / "catalogue.yaml"',
+              "'tea_tin' in card['classes'] and card['cv']['mean'] >= 0.9",
+              ''),
+        Claim('world.objects = [Placement("tea_tin", (0.55, 0.05, 0.61, 0.6, 0.0, 0.0)),',
+              'len(truth) == 3 and all((label == match.object for label, match in zip(found.labels, truth)))',
+              ''),
+    ],
+}
+
+
+def is_grader(source: str) -> bool:
+    """An exercise's grader cell: it calls one of workbook.exercises' grade_ functions."""
+    return re.search(r"\bgrade_\w+\(", source) is not None
+
+
+def code_cell(source: str):
+    import nbformat
+    cell = nbformat.v4.new_code_cell(INSERTED + "\n" + source)
+    return cell
+
+
+def claim_code(index: int, claim: Claim) -> str:
+    check = claim.check.replace("quick()", '__import__("workbook").quick()')
+    return (f"try:\n    __wb_claims__.append(({index}, bool({check}), ''))\n"
+            f"except Exception as e:\n    __wb_claims__.append(({index}, False, f'{{type(e).__name__}}: {{e}}'))")
+
+
+def instrument(nb, stem: str, quick: bool):
+    """Inserts, in memory, the cells that record the claims of `stem` that
+    hold in this mode and drive the sliders; returns those claims."""
+    claims = [c for c in CLAIMS.get(stem, []) if c.mode in ("both", "quick" if quick else "full")]
+    checks = {}
+    for index, claim in enumerate(claims):
+        where = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"
+                 and claim.after in [line.strip() for line in c.source.splitlines()]]
+        assert len(where) == 1, f"{stem}: {len(where)} code cells hold the line {claim.after!r}"
+        checks.setdefault(where[0], []).append(claim_code(index, claim))
+    for i in sorted(checks, reverse=True):
+        nb.cells.insert(i + 1, code_cell("\n".join(checks[i])))
+    nb.cells.insert(0, code_cell("__wb_claims__ = []\n" + RECORD))
+    nb.cells.append(code_cell(DRIVE + f"\nimport json\nprint({REPORT!r} + json.dumps("
+                                      "{'claims': __wb_claims__, 'sliders': __wb_drive_sliders()}))"))
+    return claims
+
+
+def collect(nb, claims, stem: str):
+    """Takes the inserted cells out again and checks what they reported."""
+    last = nb.cells[-1]
+    text = "".join(o.get("text", "") for o in last.outputs if o.output_type == "stream")
+    nb.cells[:] = [c for c in nb.cells if not c.source.startswith(INSERTED)]
+    assert REPORT in text, f"{stem}: the notebook did not report its claims: {last.outputs}"
+    report = json.loads(text.split(REPORT, 1)[1])
+    failed = [f"{claims[i].check}  ({claims[i].says or 'after ' + claims[i].after})"
+              + (f": {error}" if error else "") for i, held, error in report["claims"] if not held]
+    assert not failed, f"{stem}: claims that do not hold:\n" + "\n".join(failed)
+    assert sorted(i for i, _, _ in report["claims"]) == list(range(len(claims))), f"{stem}: a claim was not checked"
+    check_sliders(report["sliders"], stem)
+    return report
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_no_code_cell_but_an_exercise_grader_asserts(path):
+    nb = json.loads(path.read_text())
+    for i, cell in enumerate(nb["cells"]):
+        source = "".join(cell["source"])
+        if cell["cell_type"] == "code" and not is_grader(source):
+            assert not re.search(r"^\s*assert\b", source, flags=re.M), f"{path.name} cell {i} asserts"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_quick_mode_chooses_sizes_in_the_setup_cell_only(path):
+    code = [("".join(c["source"])) for c in json.loads(path.read_text())["cells"] if c["cell_type"] == "code"]
+    later = [i for i, source in enumerate(code) if "quick()" in source and i > 0]
+    assert not later, f"{path.name}: code cells {later} (counting code cells only) call quick()"
+
+
+def test_every_claim_names_a_notebook():
+    assert set(CLAIMS) <= {p.stem for p in NOTEBOOKS}
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_the_notebook_s_claims_hold_and_its_sliders_answer_at_their_ends(path):
+    from test_notebook_execution import run_unattended
+    run_unattended(path)
