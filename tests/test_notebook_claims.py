@@ -102,16 +102,16 @@ CLAIMS = {
         Claim('box = (params.pass_x, params.pass_y, params.pass_z)',
               'np.sum(by_grid.labels == NOISE) <= 0.05 * np.sum(objects.labels == NOISE)',
               ''),
-        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+        Claim('sizes = [len(filter_stages(leaf=l)[0][2]) for l in leaves]',
               'sizes == sorted(sizes, reverse=True)',
               'bigger cubes, fewer points'),
-        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+        Claim('sizes = [len(filter_stages(leaf=l)[0][2]) for l in leaves]',
               'kept(leaf=0.02)[0] < 0.25 * objects and kept(leaf=0.02)[2] < 50',
               ''),
-        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+        Claim('sizes = [len(filter_stages(leaf=l)[0][2]) for l in leaves]',
               'kept(std_ratio=0.2)[0] < objects',
               ''),
-        Claim('leaves = [0.005, 0.02] if quick() else [0.004, 0.005, 0.0075, 0.01, 0.015, 0.02]',
+        Claim('sizes = [len(filter_stages(leaf=l)[0][2]) for l in leaves]',
               'kept(z_low=0.65)[1] == 0 and kept(z_low=0.65)[0] < objects',
               ''),
     ],
@@ -486,6 +486,8 @@ def collect(nb, claims, stem: str):
               + (f": {error}" if error else "") for i, held, error in report["claims"] if not held]
     assert not failed, f"{stem}: claims that do not hold:\n" + "\n".join(failed)
     assert sorted(i for i, _, _ in report["claims"]) == list(range(len(claims))), f"{stem}: a claim was not checked"
+    if any("live(" in c.source for c in nb.cells if c.cell_type == "code"):
+        assert report["sliders"], f"{stem}: it shows sliders, but none was driven"
     check_sliders(report["sliders"], stem)
     return report
 
