@@ -353,6 +353,10 @@ CLAIMS = {
               ''),
     ],
     "08_pick_and_place": [
+        Claim('worlds = SIZES["worlds"]',
+              'all(not r["assist"] and r["placed_correctly"] == r["requested"] == len(load_pick_list(w).items) '
+              'and r["knocked_off"] == [] and r["max_penetration_m"] <= 0.01 for w, r in reports.items())',
+              'every world sorted without assist, nothing knocked off, penetration within 1 cm'),
         Claim('camera = Camera.from_scene(scene)',
               'np.allclose(camera.world_from_camera[:3, 3], link_position, atol=1e-06)',
               ''),

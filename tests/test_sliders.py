@@ -55,7 +55,10 @@ def __wb_drive_sliders():
                     error = f"{type(e).__name__}: {e}"
                 reports.append({"function": function.__name__, "control": name, "end": end, "value": repr(value),
                                 "error": error, "shown": shown_state(shown), "printed": printed.getvalue()})
-        function(**left)
+        try:
+            function(**left)
+        except Exception:
+            pass                                  # reported above, at the end that raised
     return reports
 '''
 
