@@ -512,7 +512,19 @@ def collect(nb, claims, stem: str):
     if any("live(" in c.source for c in nb.cells if c.cell_type == "code"):
         assert report["sliders"], f"{stem}: it shows sliders, but none was driven"
     check_sliders(report["sliders"], stem)
+    check_graders(nb, stem)
     return report
+
+
+def check_graders(nb, stem: str):
+    """An exercise's grader cell, run on the committed stub, says "not done
+    yet" in one line: no traceback, no other output."""
+    for cell in nb.cells:
+        if cell.cell_type == "code" and is_grader(cell.source) and "import" not in cell.source:
+            kinds = [o.output_type for o in cell.outputs]
+            text = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
+            assert kinds == ["stream"] and text.count("\n") == 1 and "not done yet" in text, \
+                f"{stem}: the grader of the stub showed {kinds}: {text[:300]!r}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
