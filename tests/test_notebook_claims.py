@@ -520,7 +520,7 @@ def check_graders(nb, stem: str):
     """An exercise's grader cell, run on the committed stub, says "not done
     yet" in one line: no traceback, no other output."""
     for cell in nb.cells:
-        if cell.cell_type == "code" and is_grader(cell.source) and "import" not in cell.source:
+        if cell.cell_type == "code" and is_grader(cell.source):
             kinds = [o.output_type for o in cell.outputs]
             text = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
             assert kinds == ["stream"] and text.count("\n") == 1 and "not done yet" in text, \
