@@ -258,6 +258,9 @@ CLAIMS = {
     ],
     "06_svm": [
         Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
+              'all(t_grid["sigmoid", C] <= t_grid["linear", C] for C in t_Cs)',
+              'sigmoid is never ahead of the linear kernel at the same C'),
+        Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
               "teaching['names'] == names",
               ''),
         Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',

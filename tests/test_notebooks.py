@@ -51,3 +51,47 @@ def test_stubs_raise_and_their_graders_are_tagged(path):
             if stub in stubs:
                 assert "raises-exception" in cell.get("metadata", {}).get("tags", []), \
                     f"{path.name}: the cell grading {stub} is not tagged raises-exception"
+
+
+def markdown_words(cells) -> int:
+    return sum(len("".join(c["source"]).split()) for c in cells if c["cell_type"] == "markdown")
+
+
+def test_notebook_04_main_line_is_a_first_course():
+    """Neighbours, Euclidean clustering, DBSCAN, the image grid, the comparator
+    on two boxes 5 mm apart and the exercise: at most 26 cells and 1 200 words
+    before the optional part (the seam test, its sweep, the comparator written out)."""
+    path = next(p for p in NOTEBOOKS if p.name.startswith("04_"))
+    cells = json.loads(path.read_text())["cells"]
+    start = [i for i, c in enumerate(cells) if "".join(c["source"]).startswith("## Going further")]
+    assert len(start) == 1, "notebook 04 has no single '## Going further' part"
+    main = cells[:start[0]]
+    assert len(main) <= 26 and markdown_words(main) <= 1200, (len(main), markdown_words(main))
+    assert not any("seam" in "".join(c["source"]) for c in main if c["cell_type"] == "code")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_the_exercise_comes_before_what_s_next(path):
+    cells = json.loads(path.read_text())["cells"]
+    graders = [i for i, c in enumerate(cells) if c["cell_type"] == "code" and re.search(r"grade_\w+\(", "".join(c["source"]))]
+    following = [i for i, c in enumerate(cells) if "".join(c["source"]).startswith("## What's next")]
+    assert graders and all(max(graders) < i for i in following), (graders, following)
+
+
+def test_histogram_colours_match_their_channels_and_no_panel_is_empty():
+    """Notebook 05 draws the soap's RGB histograms: red in red, green in
+    green, blue in blue; asked for the colour part only, it draws no empty
+    normal panels beside it."""
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from workbook.perception import FeatureConfig
+    from workbook.view import plot_histograms
+    config = FeatureConfig(colour_space="rgb", colour_bins=4)
+    fig = plot_histograms(np.full((2, 12), 0.25), ["a", "b"], config, parts=("colour",))
+    assert len(fig.axes) == 2                              # one column, one row per object
+    handles, labels = fig.axes[0].get_legend_handles_labels()
+    colours = {label: mcolors.to_hex(h.patches[0].get_facecolor()) for h, label in zip(handles, labels)}
+    assert colours == {"red": mcolors.to_hex("tab:red"), "green": mcolors.to_hex("tab:green"),
+                       "blue": mcolors.to_hex("tab:blue")}
+    plt.close("all")

@@ -9,29 +9,42 @@ from matplotlib.patches import Patch
 from sklearn.metrics import ConfusionMatrixDisplay
 
 
-def plot_histograms(features, names, config, title=None):
+# Colour channels drawn in colours that say which channel they are: RGB's in their
+# own colours; HSV's in three that none of them could be taken for.
+CHANNEL_COLOURS = {"rgb": ("tab:red", "tab:green", "tab:blue"), "hsv": ("tab:purple", "tab:olive", "dimgray")}
+NORMAL_COLOURS = ("tab:cyan", "tab:pink", "tab:brown")
+
+
+def plot_histograms(features, names, config, title=None, parts=("colour", "normals")):
     """One row per object: its colour histograms (three channels) and its
     normal histograms (x, y, z), from (K, D) `features` (one row per object,
-    e.g. a mean over its views), as `workbook.perception` lays them out."""
+    e.g. a mean over its views), as `workbook.perception` lays them out.
+    `parts` chooses the columns drawn: ("colour",), ("normals",) or both."""
     features = np.asarray(features)
     cb, nb = config.colour_bins, config.normal_bins
     channel_names = ("hue", "saturation", "value") if config.colour_space == "hsv" else ("red", "green", "blue")
-    fig, axes = plt.subplots(len(names), 2, figsize=(12, 1.3 * len(names) + 0.8), squeeze=False, sharex="col")
+    channel_colours = CHANNEL_COLOURS[config.colour_space]
+    fig, axes = plt.subplots(len(names), len(parts), figsize=(6 * len(parts), 1.3 * len(names) + 0.8),
+                             squeeze=False, sharex="col")
+    column = {part: axes[:, k] for k, part in enumerate(parts)}
     for i, name in enumerate(names):
-        colour = features[i, :3 * cb].reshape(3, cb)
-        normal = features[i, 3 * cb:3 * cb + 3 * nb].reshape(3, nb)
+        colour = features[i, :3 * cb].reshape(3, cb) if "colour" in column else None
+        normal = features[i, 3 * cb:3 * cb + 3 * nb].reshape(3, nb) if "normals" in column else None
         for k in range(3):
-            axes[i, 0].bar(np.arange(cb) + k * (cb + 2), colour[k], width=1.0, color=f"C{k}",
-                           label=channel_names[k] if i == 0 else None)
-            axes[i, 1].bar(np.arange(nb) + k * (nb + 1), normal[k], width=1.0, color=f"C{k + 3}",
-                           label="n" + "xyz"[k] if i == 0 else None)
+            if "colour" in column:
+                column["colour"][i].bar(np.arange(cb) + k * (cb + 2), colour[k], width=1.0, color=channel_colours[k],
+                                        label=channel_names[k] if i == 0 else None)
+            if "normals" in column:
+                column["normals"][i].bar(np.arange(nb) + k * (nb + 1), normal[k], width=1.0, color=NORMAL_COLOURS[k],
+                                         label="n" + "xyz"[k] if i == 0 else None)
         axes[i, 0].set_ylabel(name, rotation=0, ha="right", va="center")
         for ax in axes[i]:
             ax.set_yticks([])
-    axes[0, 0].set_title(f"colour ({config.colour_space.upper()}, {cb} bins per channel)")
-    axes[0, 1].set_title(f"surface normals ({nb} bins per component, -1 to 1)")
-    axes[0, 0].legend(ncol=3, fontsize=7, loc="upper right")
-    axes[0, 1].legend(ncol=3, fontsize=7, loc="upper right")
+    titles = {"colour": f"colour ({config.colour_space.upper()}, {cb} bins per channel)",
+              "normals": f"surface normals ({nb} bins per component, -1 to 1)"}
+    for part, col in column.items():
+        col[0].set_title(titles[part])
+        col[0].legend(ncol=3, fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xticks([])
     if title:
@@ -187,7 +200,7 @@ def plot_normal_histograms(histograms: dict, value_range=(-1.0, 1.0), ncols: int
         bins = h.shape[1]
         centres = low + (np.arange(bins) + 0.5) * (high - low) / bins
         for k in range(3):
-            ax.step(centres, h[k], where="mid", color=f"C{k + 3}", label="n" + "xyz"[k])
+            ax.step(centres, h[k], where="mid", color=NORMAL_COLOURS[k], label="n" + "xyz"[k])
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
