@@ -38,6 +38,34 @@ class Claim:
     mode: str = "both"   # "quick", "full" or "both"
 
 
+@dataclass(frozen=True)
+class Experiment:
+    """A change the prose invites a learner to make to one cell: the cell is
+    run again with `old` replaced by `new` (in a copy of the notebook's
+    variables, so later cells and claims see the notebook's own values), and
+    must run through and print `shows`."""
+    after: str
+    old: str
+    new: str
+    shows: str
+
+    @property
+    def check(self):
+        return f"the cell with {self.new!r} for {self.old!r} prints {self.shows!r}"
+
+    says = ""
+    mode = "both"
+
+
+EXPERIMENTS = {
+    "01_scene_and_camera": [Experiment("ratio = len(cloud) / len(small)", "Intrinsics(320, 240, 1.5)",
+                                       "Intrinsics(160, 120, 1.5)", "160x120:")],
+    "05_features": [Experiment('colour_bins = SIZES["colour_bins"]   # try others: [2, 4, 8, 16, 32]',
+                               'SIZES["colour_bins"]', "[2, 4, 8, 16, 32]", "lowest")],
+    "07_recognition": [Experiment("records = run_clutter(scenes, seed=0)", "scenes = 50", "scenes = 10",
+                                  "at least 50% visible")],
+}
+
 CLAIMS = {
     "01_scene_and_camera": [
         Claim('scene = build_scene(3)',
@@ -483,16 +511,29 @@ def claim_code(index: int, claim: Claim) -> str:
             f"except Exception as e:\n    __wb_claims__.append(({index}, False, f'{{type(e).__name__}}: {{e}}'))")
 
 
+def experiment_code(index: int, experiment: Experiment, source: str) -> str:
+    assert source.count(experiment.old) == 1, f"the cell does not hold {experiment.old!r} once"
+    changed = source.replace(experiment.old, experiment.new)
+    return (f"import contextlib as __wb_c, io as __wb_io\n__wb_out = __wb_io.StringIO()\ntry:\n"
+            f"    with __wb_c.redirect_stdout(__wb_out):\n        exec({changed!r}, dict(globals()))\n"
+            f"    __wb_claims__.append(({index}, {experiment.shows!r} in __wb_out.getvalue(), __wb_out.getvalue()[-300:]))\n"
+            f"except Exception as e:\n    __wb_claims__.append(({index}, False, f'{{type(e).__name__}}: {{e}}'))")
+
+
 def instrument(nb, stem: str, quick: bool):
     """Inserts, in memory, the cells that record the claims of `stem` that
-    hold in this mode and drive the sliders; returns those claims."""
-    claims = [c for c in CLAIMS.get(stem, []) if c.mode in ("both", "quick" if quick else "full")]
+    hold in this mode, run its experiments and drive the sliders; returns
+    those claims and experiments."""
+    claims = [c for c in CLAIMS.get(stem, []) + EXPERIMENTS.get(stem, [])
+              if c.mode in ("both", "quick" if quick else "full")]
     checks = {}
     for index, claim in enumerate(claims):
         where = [i for i, c in enumerate(nb.cells) if c.cell_type == "code"
                  and claim.after in [line.strip() for line in c.source.splitlines()]]
         assert len(where) == 1, f"{stem}: {len(where)} code cells hold the line {claim.after!r}"
-        checks.setdefault(where[0], []).append(claim_code(index, claim))
+        code = (experiment_code(index, claim, nb.cells[where[0]].source) if isinstance(claim, Experiment)
+                else claim_code(index, claim))
+        checks.setdefault(where[0], []).append(code)
     for i in sorted(checks, reverse=True):
         nb.cells.insert(i + 1, code_cell("\n".join(checks[i])))
     nb.cells.insert(0, code_cell("__wb_claims__ = []\n" + RECORD))
@@ -546,8 +587,8 @@ def test_quick_mode_chooses_sizes_in_the_setup_cell_only(path):
     assert not later, f"{path.name}: code cells {later} (counting code cells only) call quick()"
 
 
-def test_every_claim_names_a_notebook():
-    assert set(CLAIMS) <= {p.stem for p in NOTEBOOKS}
+def test_every_claim_and_experiment_names_a_notebook():
+    assert set(CLAIMS) | set(EXPERIMENTS) <= {p.stem for p in NOTEBOOKS}
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
