@@ -554,7 +554,7 @@ def collect(nb, claims, stem: str):
     assert not failed, f"{stem}: claims that do not hold:\n" + "\n".join(failed)
     assert sorted(i for i, _, _ in report["claims"]) == list(range(len(claims))), f"{stem}: a claim was not checked"
     if any("live(" in c.source for c in nb.cells if c.cell_type == "code"):
-        assert report["sliders"], f"{stem}: it shows sliders, but none was driven"
+        assert report["sliders"]["calls"], f"{stem}: it shows sliders, but none was driven"
     check_sliders(report["sliders"], stem)
     check_graders(nb, stem)
     return report

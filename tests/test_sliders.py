@@ -28,7 +28,7 @@ __wb_view.live = __wb_recording(__wb_view.live)
 
 DRIVE = '''
 def __wb_drive_sliders():
-    import contextlib, hashlib, io
+    import contextlib, hashlib, io, re
     def values(control):
         if hasattr(control, "options"):          # Dropdown, SelectionSlider: its first and last choice
             choices = [o[1] if isinstance(o, tuple) else o for o in control.options]
@@ -38,40 +38,47 @@ def __wb_drive_sliders():
         low, high = control.min, control.max
         past = high + 1 if isinstance(high, int) else high + (high - low)
         return [("min", low), ("max", high), ("past max", past)]
-    def shown_state(shown):
-        data = [w.value if isinstance(w.value, bytes) else str(w.value).encode() for w in shown]
+    def shown_state(shown):                      # what the learner sees; times in ms do not count
+        data = [w.value if isinstance(w.value, bytes) else re.sub(r"[0-9.]+ ?ms", "", str(w.value)).encode()
+                for w in shown]
         return hashlib.sha256(b"\\0".join(data)).hexdigest()
-    reports = []
+    def call(function, shown, setting):
+        printed = io.StringIO()
+        try:
+            with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
+                function(**setting)
+            return "", shown_state(shown), printed.getvalue()
+        except Exception as e:
+            return f"{type(e).__name__}: {e}", shown_state(shown), printed.getvalue()
+    calls, inert = [], []
     for function, shown, controls in __wb_live__:
         left = {name: control.value for name, control in controls.items()}
         for name, control in controls.items():
+            ends = {}
             for end, value in values(control):
-                printed = io.StringIO()
-                try:
-                    with contextlib.redirect_stdout(printed), contextlib.redirect_stderr(printed):
-                        function(**{**left, name: value})
-                    error = ""
-                except Exception as e:
-                    error = f"{type(e).__name__}: {e}"
-                reports.append({"function": function.__name__, "control": name, "end": end, "value": repr(value),
-                                "error": error, "shown": shown_state(shown), "printed": printed.getvalue()})
-        try:
-            function(**left)
-        except Exception:
-            pass                                  # reported above, at the end that raised
-    return reports
+                error, state, printed = call(function, shown, {**left, name: value})
+                ends[end] = state
+                calls.append({"function": function.__name__, "control": name, "end": end, "value": repr(value),
+                              "error": error, "printed": printed})
+            if "min" in ends and ends["min"] == ends["max"]:
+                # a control may matter only under another's choice (DBSCAN's min_points): try those
+                others = [(o, v) for o, c in controls.items() if o != name and (hasattr(c, "options")
+                          or isinstance(c.value, bool)) for _, v in values(c)]
+                if not any(call(function, shown, {**left, o: v, name: control.min})[1]
+                           != call(function, shown, {**left, o: v, name: control.max})[1] for o, v in others):
+                    inert.append(f"{function.__name__}({name})")
+        call(function, shown, left)
+    return {"calls": calls, "inert": inert}
 '''
 
 
-def check_sliders(reports: list, notebook: str):
-    """Every call returned, and each slider's two ends show different things."""
-    errors = [f"{r['function']}({r['control']}={r['value']}) [{r['end']}]: {r['error']}" for r in reports if r["error"]]
+def check_sliders(report: dict, notebook: str):
+    """Every call returned, and each slider's two ends show different
+    things (under the other controls' values, or under one other choice)."""
+    errors = [f"{r['function']}({r['control']}={r['value']}) [{r['end']}]: {r['error']}"
+              for r in report["calls"] if r["error"]]
     assert not errors, f"{notebook}: a slider's function raised:\n" + "\n".join(errors)
-    by_control = {}
-    for r in reports:
-        by_control.setdefault((r["function"], r["control"]), {})[r["end"]] = r["shown"]
-    same = [f"{f}({c})" for (f, c), ends in by_control.items() if "min" in ends and ends["min"] == ends["max"]]
-    assert not same, f"{notebook}: the picture is the same at both ends of {same}"
+    assert not report["inert"], f"{notebook}: the picture is the same at both ends of {report['inert']}"
 
 
 def drive(live_calls) -> list:
@@ -88,13 +95,14 @@ def test_the_driver_reports_an_error_at_the_end_that_raises_and_what_each_end_sh
     def show(index=0):
         label.value = f"item {[10, 20, 30][index]}"
 
-    reports = drive([(show, (label,), {"index": widgets.IntSlider(value=1, min=0, max=2)})])
-    assert [(r["end"], r["value"]) for r in reports] == [("min", "0"), ("max", "2"), ("past max", "3")]
-    assert [bool(r["error"]) for r in reports] == [False, False, True] and "IndexError" in reports[2]["error"]
-    assert reports[0]["shown"] != reports[1]["shown"]
+    report = drive([(show, (label,), {"index": widgets.IntSlider(value=1, min=0, max=2)})])
+    calls = report["calls"]
+    assert [(r["end"], r["value"]) for r in calls] == [("min", "0"), ("max", "2"), ("past max", "3")]
+    assert [bool(r["error"]) for r in calls] == [False, False, True] and "IndexError" in calls[2]["error"]
+    assert report["inert"] == []
     assert label.value == "item 20"     # left as the learner left it
     with pytest.raises(AssertionError, match=r"show\(index=3\)"):
-        check_sliders(reports, "toy")
+        check_sliders(report, "toy")
 
 
 def test_the_driver_passes_a_function_that_answers_every_value_and_catches_a_dead_picture():
@@ -106,9 +114,24 @@ def test_the_driver_passes_a_function_that_answers_every_value_and_catches_a_dea
 
     controls = {"fraction": widgets.FloatSlider(value=0.5, min=0.0, max=1.0),
                 "colour": widgets.Dropdown(options=["hsv", "rgb"]), "normals": widgets.Checkbox(value=True)}
-    reports = drive([(show, (label,), controls)])
-    assert [r["end"] for r in reports] == ["min", "max", "past max", "first", "last", "off", "on"]
-    assert reports[2]["value"] == "2.0"
-    check_sliders(reports, "toy")
+    report = drive([(show, (label,), controls)])
+    assert [r["end"] for r in report["calls"]] == ["min", "max", "past max", "first", "last", "off", "on"]
+    assert report["calls"][2]["value"] == "2.0"
+    check_sliders(report, "toy")
     with pytest.raises(AssertionError, match="the same at both ends"):
         check_sliders(drive([(lambda seed=0: None, (still,), {"seed": widgets.IntSlider(min=0, max=5)})]), "toy")
+
+
+def test_a_slider_that_matters_under_another_choice_only_is_not_inert_and_timings_do_not_count():
+    import ipywidgets as widgets
+    label = widgets.Label()
+
+    def show(method="euclidean", min_points=1):
+        label.value = f"{method}" + (f", min_points {min_points}" if method == "dbscan" else "") + f": {min_points * 1.5} ms"
+
+    controls = {"method": widgets.Dropdown(options=["euclidean", "dbscan"]),
+                "min_points": widgets.IntSlider(value=1, min=1, max=30)}
+    assert drive([(show, (label,), controls)])["inert"] == []
+    controls = {"method": widgets.Dropdown(options=["euclidean", "grid"]),
+                "min_points": widgets.IntSlider(value=1, min=1, max=30)}
+    assert drive([(show, (label,), controls)])["inert"] == ["show(min_points)"]
