@@ -361,6 +361,9 @@ CLAIMS = {
     "07_recognition": [
         Claim('frames, clouds, recognitions, truths = {}, {}, {}, {}',
               'all(recognitions[w].labels == truths[w] for w in (1, 2, 3))', 'every object of worlds 1-3 labelled right'),
+        Claim('frames, clouds, recognitions, truths = {}, {}, {}, {}',
+              'all(0.6 <= c <= 0.71 for w in (1, 2, 3) for c in recognitions[w].confidence)',
+              "every clear winner's confidence is about 0.65 to 0.70 (a softmax of votes)"),
         Claim('strict, worst_error, closest_places = {}, {}, []',
               'set(strict.values()) == {1.0} and max(worst_error.values()) <= 2.0 and min(closest_places) >= 0.0999',
               'strict grading 100%, pick errors within 2 cm, place poses at least 10 cm apart'),
