@@ -95,3 +95,12 @@ def test_histogram_colours_match_their_channels_and_no_panel_is_empty():
     assert colours == {"red": mcolors.to_hex("tab:red"), "green": mcolors.to_hex("tab:green"),
                        "blue": mcolors.to_hex("tab:blue")}
     plt.close("all")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_only_an_exercise_s_grader_may_be_tagged_to_raise(path):
+    """A learner's Run All goes through with the stubs unsolved: no other
+    cell is expected to raise (the graders say "not done yet" and do not)."""
+    for i, cell in enumerate(json.loads(path.read_text())["cells"]):
+        if "raises-exception" in cell.get("metadata", {}).get("tags", []):
+            assert re.search(r"grade_\w+\(", "".join(cell["source"])), f"{path.name} cell {i} is tagged to raise"
