@@ -479,14 +479,14 @@ def collect(nb, claims, stem: str):
 
 
 def check_graders(nb, stem: str):
-    """An exercise's grader cell, run on the committed stub, says "not done
-    yet" in one line: no traceback, no other output."""
+    """An exercise's grader cell, run on the committed stub, fails (so that
+    nbgrader counts it) with one line saying "not done yet": not the
+    grader's traceback, and nothing else."""
     for cell in nb.cells:
         if cell.cell_type == "code" and is_grader(cell.source):
-            kinds = [o.output_type for o in cell.outputs]
-            text = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
-            assert kinds == ["stream"] and text.count("\n") == 1 and "not done yet" in text, \
-                f"{stem}: the grader of the stub showed {kinds}: {text[:300]!r}"
+            shown = [(o.output_type, o.get("traceback", [])) for o in cell.outputs]
+            assert len(shown) == 1 and shown[0][0] == "error" and len(shown[0][1]) == 1 \
+                and "not done yet" in shown[0][1][0], f"{stem}: the grader of the stub showed {shown}"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)

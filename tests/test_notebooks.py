@@ -104,3 +104,23 @@ def test_only_an_exercise_s_grader_may_be_tagged_to_raise(path):
     for i, cell in enumerate(json.loads(path.read_text())["cells"]):
         if "raises-exception" in cell.get("metadata", {}).get("tags", []):
             assert re.search(r"grade_\w+\(", "".join(cell["source"])), f"{path.name} cell {i} is tagged to raise"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_a_grader_s_verdict_shows_as_one_line_and_still_fails_the_cell(path):
+    """The grader cell, given a wrong answer, re-raises the grader's
+    ExerciseFailed (nbgrader counts the cell as failed) with one line for
+    IPython to show: the function, "not right yet" and the hint, not the
+    grader's traceback with its other hints."""
+    from workbook.exercises import ExerciseFailed
+    cell = next("".join(c["source"]) for c in json.loads(path.read_text())["cells"]
+                if c["cell_type"] == "code" and re.search(r"grade_\w+\(", "".join(c["source"])))
+    grader, function = re.search(r"(grade_\w+)\((my_\w+)\)", cell).groups()
+
+    def wrong(fn):
+        raise ExerciseFailed("return a tuple, not a list", "list")
+
+    code = "\n".join(line for line in cell.splitlines() if not line.startswith("from workbook.exercises"))
+    with pytest.raises(ExerciseFailed) as failed:
+        exec(code, {grader: wrong, function: None, "ExerciseFailed": ExerciseFailed})
+    assert failed.value._render_traceback_() == [f"{function}: not right yet: ExerciseFailed: return a tuple, not a list"]
