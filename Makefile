@@ -30,10 +30,12 @@ demo: setup
 
 TEST_JOBS ?= 2
 
-# --dist loadscope keeps each notebook's cells (and each test module) on one process, in order,
-# as nbval needs. The notebooks run unattended under nbclient in make test-full, in full mode.
+# --dist loadscope keeps each test module on one process, in order. Every notebook runs once here,
+# in quick mode, under nbclient (tests/test_notebook_claims.py: errors, the cells marked
+# NBVAL_CHECK_OUTPUT, the claims and the sliders), and once in make test-full, in full mode.
+# `pytest --nbval-lax notebooks` still runs them under nbval, by hand.
 test: setup
-	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests notebooks --nbval-lax \
+	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests \
 	  --ignore=tests/test_notebook_execution.py
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),

@@ -32,7 +32,7 @@ def _cell_of(nb, grade_id):
 
 def test_every_notebook_has_a_graded_exercise_with_nbgrader_metadata():
     paths = sorted(NOTEBOOKS.glob("*.ipynb"))
-    assert len(paths) == 10
+    assert len(paths) >= 11
     for path in paths:
         nb = nbformat.read(path, as_version=4)
         mine = [e for e in EXERCISES if e.notebook == path.stem]
@@ -174,7 +174,8 @@ def test_grade_notebooks_grades_a_class(tmp_path):
         solved, = [r for r in by[f"solved_{e.notebook}.ipynb"] if r["exercise"] == e.function]
         assert solved["passed"] == "True" and solved["score"] == str(e.points) and solved["hint"] == "", solved
         assert solved["status"] == "graded"
-    assert len(by) == 10 + 10 + 6
+    n = len(list(NOTEBOOKS.glob("*.ipynb")))
+    assert len(by) == n + n + 6
 
     loop, = by["zz_loop_03.ipynb"]
     assert loop["passed"] == "False" and f"timed out after {CELL_TIMEOUT}" in loop["hint"]

@@ -409,6 +409,13 @@ CLAIMS = {
         Claim('world.objects = [Placement("tea_tin", (0.55, 0.05, 0.61, 0.6, 0.0, 0.0)),',
               'len(truth) == 3 and all((label == match.object for label, match in zip(found.labels, truth)))'),
     ],
+    "12_gazebo_files": [
+        Claim('result = import_models(sorted(p for p in REAL.iterdir() if p.is_dir()), WORK / "database" / "catalogue.yaml")',
+              "len(result['objects']) == 8 and all(r['stability']['tilt_degrees'] < 1.0 for r in result['objects'])",
+              "the eight database objects stand"),
+        Claim('scene_world = load_world(WORK / "world" / "world.yaml")',
+              "report['placed_correctly'] == report['requested'] == 3", "3 of 3 placed in the right box"),
+    ],
 }
 
 

@@ -81,8 +81,7 @@ def run_unattended(path: Path):
         f"{path.name}: the client sent {sorted(set(sent) - {'execute_request', 'kernel_info_request'})} " \
         "to the kernel on the shell channel (an Output widget?), which can leave it waiting for its timeout"
     for cell, text in expected:
-        assert printed(cell) == text, f"{path.name}: a checked cell printed something else:
-{cell.source[:200]}"
+        assert printed(cell) == text, f"{path.name}: a checked cell printed something else:\n{cell.source[:200]}"
     collect(nb, claims, path.stem)     # checks the claims and takes the inserted cells out again
     if not quick():
         EXECUTED.mkdir(parents=True, exist_ok=True)
