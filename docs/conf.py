@@ -1,4 +1,4 @@
-"""Sphinx configuration of the workbook's site: these pages, the ten notebooks and the API reference.
+"""Sphinx configuration of the workbook's site: these pages, the notebooks and the API reference.
 
 `make docs` runs `sphinx-build -c docs . out/site` from the repository's root, so that the
 pages (docs/*.md) and the notebooks (notebooks/*.ipynb) link to each other by the same
