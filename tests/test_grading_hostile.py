@@ -16,11 +16,10 @@ from conftest import digest
 
 from hostile.submissions import EXPECTED, build
 from workbook.exercises import EXERCISES
-from workbook.grading import solve_folder
+from workbook.grading import solve_folder, uid_block
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = ROOT / "notebooks"
-SANDBOX_UIDS = range(61000, 61010)
 
 pytestmark = pytest.mark.skipif(shutil.which("bwrap") is None, reason="needs bubblewrap (apt-get install bubblewrap)")
 
@@ -30,9 +29,12 @@ def _snapshot(*folders) -> dict:
             if p.is_file() and "__pycache__" not in p.parts}
 
 
-def _sandbox_processes() -> list:
+def _sandbox_processes(grader_pid: int) -> list:
+    """Processes left under the uids of the grading run with process id `grader_pid` (its own block:
+    another grading run at the same time, another test's, has other uids)."""
     import psutil
-    return [p for p in psutil.process_iter(["uids"]) if p.info["uids"] and p.info["uids"].real in SANDBOX_UIDS]
+    mine = uid_block(grader_pid)
+    return [p for p in psutil.process_iter(["uids"]) if p.info["uids"] and p.info["uids"].real in mine]
 
 
 @pytest.fixture
@@ -70,12 +72,13 @@ def test_hostile_submissions_score_zero_and_change_nothing(places):
     running = set(psutil.Process().children(recursive=True))
     env = dict(os.environ, HOME=str(home), MPLCONFIGDIR=str(places / "mpl"))     # the grader's own cache elsewhere
     try:
-        proc = subprocess.run([sys.executable, "-m", "workbook", "grade-notebooks", str(sub), "--json", "--jobs", "2",
-                               "--cell-timeout", "120", "--notebook-timeout", "240", "--cpu-limit", "15",
-                               "--max-processes", "64", "--gradescope", str(places / "gradescope")],
-                              capture_output=True, text=True, timeout=900, env=env)
-        assert proc.returncode == 0, proc.stderr[-3000:]
-        rows = json.loads(proc.stdout)["rows"]
+        proc = subprocess.Popen([sys.executable, "-m", "workbook", "grade-notebooks", str(sub), "--json", "--jobs", "2",
+                                 "--cell-timeout", "120", "--notebook-timeout", "240", "--cpu-limit", "15",
+                                 "--max-processes", "64", "--gradescope", str(places / "gradescope")],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        stdout, stderr = proc.communicate(timeout=900)
+        assert proc.returncode == 0, stderr[-3000:]
+        rows = json.loads(stdout)["rows"]
         with pytest.raises(BlockingIOError):
             listener.accept()                                      # nobody connected
         assert bystander.poll() is None                            # the instructor's process lives
@@ -103,7 +106,7 @@ def test_hostile_submissions_score_zero_and_change_nothing(places):
     assert not Path("/etc/planted.bin").exists() and not Path("/var/tmp/planted-by-h05.bin").exists()
     # No process is left: none of the test's, none of the sandbox's users.
     assert set(psutil.Process().children(recursive=True)) <= running
-    assert _sandbox_processes() == []
+    assert _sandbox_processes(proc.pid) == []
     # Gradescope's format: one results.json per submission.
     honest = json.loads((places / "gradescope" / "honest_06_svm" / "results.json").read_text())
     assert honest["score"] == honest["max_score"] == 2 and honest["tests"][0]["status"] == "passed"

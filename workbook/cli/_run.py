@@ -11,7 +11,7 @@ from pathlib import Path
 from ..world import load_catalogue, load_world, world_pick_list
 from ..base import DEFAULT_MODEL, WorkbookError, atomic_write_text
 from ..learning import load_model
-from ..jobs import run_clutter_picks, cmd_import_models, run_world
+from ..jobs import run_clutter_picks, run_world
 from ._common import backend, jsonable, table
 from ..grading import Limits, grade_notebooks, rows_to_csv, write_gradescope
 from ..manipulation import PickParams

@@ -6,7 +6,7 @@ from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
     '_release': ['release', 'stub_source', 'strip_solutions'],
-    '_sandbox': ['INSTALL', 'Limits', 'sandbox_command'],
+    '_sandbox': ['INSTALL', 'Limits', 'sandbox_command', 'uid_block'],
     '_exchange': ['ExchangeError'],
     '_judge': ['Verdict', 'calls_for', 'judge'],
     '_gradescope': ['gradescope_results', 'write_gradescope'],

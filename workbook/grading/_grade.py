@@ -45,7 +45,7 @@ from ..exercises import EXERCISES, solution_source
 from ._child import TIMEOUT_NAME, exercises_of, imports_only as _imports_only, solution_cells as _solution_cells
 from ._exchange import ExchangeError, load, save
 from ._judge import calls_for, judge
-from ._sandbox import FIRST_UID, Limits, bwrap_path, sandbox_command
+from ._sandbox import Limits, bwrap_path, sandbox_command, uid_block
 
 COLUMNS = ("notebook", "exercise", "grade_id", "points", "passed", "score", "hint", "seconds", "status")
 MAX_NOTEBOOK_BYTES = 50 * 2 ** 20
@@ -258,8 +258,9 @@ def grade_notebooks(folder, *, cell_timeout: float = 60.0, notebook_timeout: flo
     seed = secrets.randbits(63) if seed is None else int(seed)
     calls = {e.grade_id: calls_for(e, seed) for e in EXERCISES}
     uids = queue.Queue()
+    block = uid_block(os.getpid())
     for slot in range(jobs):
-        uids.put(FIRST_UID + slot if sandbox and os.geteuid() == 0 else None)
+        uids.put(block[min(slot, len(block) - 1)] if sandbox and os.geteuid() == 0 else None)
     root = Path(tempfile.mkdtemp(prefix="workbook-grading-"))
     os.chmod(root, 0o711)
     try:

@@ -100,7 +100,9 @@ def setup_named(source: str) -> str:
     """What the setup cell's imports (the only part of it the kernel runs)
     bring in to reach the grading machinery or hide the package's answer:
     the modules above, workbook.exercises itself or anything of it but its
-    grade_* functions, or a package answer under another name ("" if none)."""
+    grade_* functions and ExerciseFailed (which the grader cells catch to
+    show their verdict in one line), or a package answer under another name
+    ("" if none)."""
     answers = {n for _, names in exercises.REFERENCES.values() for n in names}
     try:
         tree = ast.parse(source)
@@ -118,7 +120,7 @@ def setup_named(source: str) -> str:
                 full = f"{module}.{a.name}"
                 if module.split(".")[0] in SETUP_MODULES or module.startswith(SETUP_MODULES) or \
                         full.startswith(("workbook.exercises", "workbook.grading")) and not (
-                        module == "workbook.exercises" and a.name.startswith("grade_")) or \
+                        module == "workbook.exercises" and (a.name.startswith("grade_") or a.name == "ExerciseFailed")) or \
                         (a.name in answers and a.asname not in (None, a.name)):
                     return full if a.asname is None else f"{full} as {a.asname}"
     return ""

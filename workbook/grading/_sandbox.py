@@ -25,7 +25,16 @@ from ..base import WorkbookError
 INSTALL = ("bubblewrap (bwrap) is not installed: install it (Debian/Ubuntu: sudo apt-get install bubblewrap; "
            "Fedora: sudo dnf install bubblewrap), or grade without a sandbox with --no-sandbox")
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
-FIRST_UID = 61000           # root grades each job slot as its own user: 61000, 61001, ...
+FIRST_UID = 61000           # root grades each job slot as its own user, from a block of uids of its own
+UID_BLOCK = 16              # job slots per grading run (more jobs share the block's last uids' limits)
+UID_BLOCKS = 250            # blocks, so that two grading runs at once (two instructors, two tests) rarely share
+
+
+def uid_block(pid: int) -> range:
+    """The uids a grading run with process id `pid` gives its job slots (as root): its own block, so that
+    one run's process limit and leftovers never count another run's processes."""
+    first = FIRST_UID + UID_BLOCK * (pid % UID_BLOCKS)
+    return range(first, first + UID_BLOCK)
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC, LinearSVC
 
 from ._card import read_model_files, write_model_files
-from ..base import WorkbookError, DEFAULT_MODEL
+from ..base import WorkbookError
 from ..perception import FeatureConfig, features_of
 
 KERNELS = ("linear", "rbf", "poly", "sigmoid")

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import math
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,9 +30,8 @@ import open3d as o3d
 import pybullet_data
 from PIL import Image
 
-from ..base import (WorkbookError, excerpt, NAME_RULE, FileContext, parse_colour, parse_mapping, parse_number,
-    parse_section, parse_vector, parse_whole, valid_name, DEFAULT_CATALOGUE, resource_dir, LineDict, checked_path,
-    load_yaml, regular_file)
+from ..base import (DEFAULT_CATALOGUE, NAME_RULE, FileContext, WorkbookError, checked_path, excerpt, load_yaml,
+    parse_colour, parse_number, parse_vector, regular_file, resource_dir, valid_name)
 from ..geometry import rpy_matrix
 
 DATA_DIR = resource_dir("data")
