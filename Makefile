@@ -34,9 +34,13 @@ TEST_JOBS ?= 2
 # in quick mode, under nbclient (tests/test_notebook_claims.py: errors, the cells marked
 # NBVAL_CHECK_OUTPUT, the claims and the sliders), and once in make test-full, in full mode.
 # `pytest --nbval-lax notebooks` still runs them under nbval, by hand.
+# The hostile submissions (a fork bomb, endless loops up to their CPU limit) and the browser tests
+# (each Run All bounded at 420 s) run on their own afterwards: beside each other, the first took
+# the cores for minutes and the second timed out (a fresh-clone check on 2 cores).
 test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests \
-	  --ignore=tests/test_notebook_execution.py
+	  --ignore=tests/test_notebook_execution.py --ignore=tests/test_grading_hostile.py --ignore=tests/test_lab.py
+	WORKBOOK_QUICK=1 $(PY) -m pytest tests/test_grading_hostile.py tests/test_lab.py
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),
 # in full mode, one notebook per process; the retraining test is skipped in quick mode.

@@ -115,7 +115,15 @@ def _run_all(browser, base: str, name: str) -> dict:
         state = browser.execute_script(OUTPUTS_JS)
         done = state["status"] == "idle" and all(c["count"] is not None for c in state["cells"])
         return state if done else None
-    state = _wait(finished, 420, f"Run All of {name}", every=1.0)
+    try:
+        state = _wait(finished, 420, f"Run All of {name}", every=1.0)
+    except pytest.fail.Exception:
+        state = browser.execute_script(OUTPUTS_JS)
+        waiting = [c["index"] for c in state["cells"] if c["count"] is None]
+        errors = [(c["index"], o.get("ename"), o.get("evalue")) for c in state["cells"] for o in c["outputs"]
+                  if o["output_type"] == "error"]
+        pytest.fail(f"Run All of {name} did not finish in 420 s: kernel {state['status']}, code cells not run "
+                    f"{waiting[:5]}{'...' if len(waiting) > 5 else ''}, errors {errors}")
     assert all(c["count"] is not None for c in state["cells"]), "Run All stopped early"
     return state
 
