@@ -109,7 +109,7 @@ def _run_all(browser, base: str, name: str) -> dict:
         "return !!(w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel"
         " && w.sessionContext.session.kernel.status === 'idle');"), 90, f"{name}'s kernel")
     _no_dialog_to_come(browser, base, name)
-    browser.execute_script("window.jupyterapp.commands.execute('notebook:run-all-cells');")
+    _start_run_all(browser, name)
 
     def finished():
         state = browser.execute_script(OUTPUTS_JS)
@@ -126,6 +126,38 @@ def _run_all(browser, base: str, name: str) -> dict:
                     f"{waiting[:5]}{'...' if len(waiting) > 5 else ''}, errors {errors}")
     assert all(c["count"] is not None for c in state["cells"]), "Run All stopped early"
     return state
+
+
+RUN_ALL_STARTED_JS = """
+const nb = window.jupyterapp.shell.currentWidget;
+const kernel = nb.sessionContext.session && nb.sessionContext.session.kernel;
+const cells = nb.content.model.cells;
+for (let i = 0; i < cells.length; i++) {
+  const c = cells.get(i);
+  if (c.type === 'code' && c.executionCount !== null) return true;
+}
+return !!(kernel && kernel.status === 'busy');
+"""
+
+
+def _start_run_all(browser, name: str, tries: int = 10):
+    """Run All once the notebook's context, session and view are ready, and
+    again (at most `tries` times, 5 s apart) while no cell has started and
+    the kernel stays idle: JupyterLab ignores the command when it comes before
+    the notebook is the tracker's current one (a fresh clone's first start,
+    where every code cell stayed unrun for 420 s)."""
+    browser.set_script_timeout(90)
+    browser.execute_async_script(
+        "const done = arguments[arguments.length - 1]; const nb = window.jupyterapp.shell.currentWidget;"
+        "Promise.all([nb.context.ready, nb.sessionContext.ready, nb.revealed]).then(() => done(true));")
+    for _ in range(tries):
+        browser.execute_script("window.jupyterapp.commands.execute('notebook:run-all-cells');")
+        try:
+            _wait(lambda: browser.execute_script(RUN_ALL_STARTED_JS), 5, f"Run All of {name} to start")
+            return
+        except pytest.fail.Exception:
+            continue
+    pytest.fail(f"Run All of {name} did not start after {tries} tries")
 
 
 def _no_dialog_to_come(browser, base: str, name: str):
