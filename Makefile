@@ -35,8 +35,8 @@ TEST_JOBS ?= 2
 # NBVAL_CHECK_OUTPUT, the claims and the sliders), and once in make test-full, in full mode.
 # `pytest --nbval-lax notebooks` still runs them under nbval, by hand.
 # The hostile submissions (a fork bomb, endless loops up to their CPU limit) and the browser tests
-# (each Run All bounded at 420 s) run on their own afterwards: beside each other, the first took
-# the cores for minutes and the second timed out (a fresh-clone check on 2 cores).
+# (each Run All bounded at 420 s) run on their own afterwards, so that the first cannot take the
+# cores from the second's bounded waits.
 test: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests \
 	  --ignore=tests/test_notebook_execution.py --ignore=tests/test_grading_hostile.py --ignore=tests/test_lab.py
