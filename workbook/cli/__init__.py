@@ -1,4 +1,4 @@
-"""The command line, `python -m workbook COMMAND`: its arguments, its dispatch and one module per group of commands.
+"""The command line, `python -m workbook COMMAND`: its arguments, its dispatch and one module per command, named for it.
 
 The public names are imported from the private modules below on first use.
 """
@@ -9,7 +9,14 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_common': ['backend', 'flush_c_stdio', 'jsonable', 'quiet_stdout', 'table'],
     '_dispatch': ['COMMANDS', 'execute'],
     '_main': ['main'],
-    '_perception': ['cmd_capture', 'cmd_catalogue', 'cmd_perceive', 'cmd_train'],
-    '_recognition': ['cmd_clutter', 'cmd_grade', 'cmd_recognize'],
-    '_run': ['cmd_grade_notebooks', 'cmd_run'],
+    '_capture': ['cmd_capture'],
+    '_catalogue': ['cmd_catalogue'],
+    '_clutter': ['cmd_clutter'],
+    '_grade': ['cmd_grade'],
+    '_grade_notebooks': ['cmd_grade_notebooks'],
+    '_import': ['cmd_import_models', 'cmd_import_world', 'print_object'],
+    '_perceive': ['cmd_perceive'],
+    '_recognize': ['cmd_recognize'],
+    '_run': ['cmd_run'],
+    '_train': ['cmd_train'],
 })

@@ -85,7 +85,7 @@ def cluster_options(p) -> None:
 
 
 def _perception_commands(sub, common) -> None:
-    """catalogue, perceive, capture, train (run by cli_perception)."""
+    """catalogue, perceive, capture, train (each run by its own module: cli/_catalogue.py, ...)."""
     p = sub.add_parser("catalogue", parents=[common], help="list (and check) the object catalogue")
     p = sub.add_parser("perceive", parents=[common],
                        help="build a world, render the torso camera, find one cluster per object, write a PNG")
@@ -116,7 +116,7 @@ CLUTTER_FAMILIES = ("spread", "close")   # clutter.FAMILIES, spelt out so that p
 
 
 def _recognition_commands(sub, common) -> None:
-    """recognize, grade, clutter (run by cli_recognition)."""
+    """recognize, grade, clutter (cli/_recognize.py, _grade.py, _clutter.py)."""
     p = sub.add_parser("recognize", parents=[common], help="recognise a world's objects and write output_N.yaml")
     p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
     p.add_argument("--model", default=None, help="model file (default models/default.skops)")
@@ -139,7 +139,7 @@ def _recognition_commands(sub, common) -> None:
 
 
 def _run_commands(sub, common) -> None:
-    """run and grade-notebooks (run by cli_run), import-models (run by importer)."""
+    """run, grade-notebooks, import-models and import-world (cli/_run.py, _grade_notebooks.py, _import.py)."""
     p = sub.add_parser("run", parents=[common],
                        help="the main job: perceive, recognise, write output_N.yaml and pick-and-place with the PR2")
     p.add_argument("--world", default="all", help="1, 2, 3, all, challenge or a world YAML file (default all)")

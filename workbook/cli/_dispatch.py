@@ -9,26 +9,34 @@ from __future__ import annotations
 
 import json
 
-from . import _perception as cli_perception, _recognition as cli_recognition, _run as cli_run
-from ..world import load_catalogue
-from ._common import jsonable, quiet_stdout
-from ..jobs import cmd_import_models, cmd_import_world
 from ..sim import check_stands
+from ..world import load_catalogue
+from ._capture import cmd_capture
+from ._catalogue import cmd_catalogue
+from ._clutter import cmd_clutter
+from ._common import jsonable, quiet_stdout
+from ._grade import cmd_grade
+from ._grade_notebooks import cmd_grade_notebooks
+from ._import import cmd_import_models, cmd_import_world
+from ._perceive import cmd_perceive
+from ._recognize import cmd_recognize
+from ._run import cmd_run
+from ._train import cmd_train
 
 # Each command's name (as cli_args declares it) and the function that runs it:
 # args (argparse.Namespace) -> a JSON-able dict.
 COMMANDS = {
-    "catalogue": cli_perception.cmd_catalogue,
-    "perceive": cli_perception.cmd_perceive,
-    "capture": cli_perception.cmd_capture,
-    "train": cli_perception.cmd_train,
-    "recognize": cli_recognition.cmd_recognize,
-    "grade": cli_recognition.cmd_grade,
-    "clutter": cli_recognition.cmd_clutter,
-    "run": cli_run.cmd_run,
+    "catalogue": cmd_catalogue,
+    "perceive": cmd_perceive,
+    "capture": cmd_capture,
+    "train": cmd_train,
+    "recognize": cmd_recognize,
+    "grade": cmd_grade,
+    "clutter": cmd_clutter,
+    "run": cmd_run,
     "import-models": cmd_import_models,
     "import-world": cmd_import_world,
-    "grade-notebooks": cli_run.cmd_grade_notebooks,
+    "grade-notebooks": cmd_grade_notebooks,
 }
 
 

@@ -1,22 +1,17 @@
-"""The CLI's main job and its teaching tool: run (the PR2 sorts the worlds) and
-grade-notebooks (a class's submitted notebooks, issue 18)."""
+"""The `run` command: the main job, the PR2 sorting worlds or a clutter series into the boxes."""
 from __future__ import annotations
 
 import json
-import secrets
-import sys
 import time
 from pathlib import Path
 
-from ..world import load_catalogue, load_world, world_pick_list
 from ..base import DEFAULT_MODEL, WorkbookError, atomic_write_text
-from ..learning import load_model
 from ..jobs import run_clutter_picks, run_world
-from ._common import backend, jsonable, table
-from ..grading import Limits, grade_notebooks, rows_to_csv, write_gradescope
+from ..learning import load_model
 from ..manipulation import PickParams
 from ..recognition import card_matches_catalogue
-
+from ..world import load_catalogue, load_world, world_pick_list
+from ._common import backend, jsonable, table
 
 def cmd_run(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
@@ -84,32 +79,4 @@ def cmd_run(args) -> dict:
         print(f"\nall: {total['placed_correctly']} of {total['requested']} placed, {total['knocked_off']} knocked off, "
               f"deepest penetration {100 * total['max_penetration_m']:.1f} cm, {total['seconds']:.0f} s"
               + (" (grasp assist ON)" if args.assist else "") + f"; report in {report_file}")
-    return result
-
-
-def cmd_grade_notebooks(args) -> dict:
-    t0 = time.perf_counter()
-    done = (lambda name, rows: print(f"{name}: {sum(r['score'] for r in rows)} of {sum(r['points'] for r in rows)} "
-                                     f"points ({rows[0]['status']})", file=sys.stderr)) if not args.json else None
-    limits = Limits(memory=int(args.memory_limit * 2 ** 30), cpu=args.cpu_limit, processes=args.max_processes,
-                    file_size=int(args.max_file_size * 2 ** 30))
-    seed = secrets.randbits(63) if args.seed is None else args.seed
-    if seed < 0:
-        raise WorkbookError(f"expected a seed >= 0, got {seed}", field="--seed")
-    rows = grade_notebooks(args.folder, cell_timeout=args.cell_timeout, notebook_timeout=args.notebook_timeout,
-                           quick=not args.full, cells=args.cells, jobs=args.jobs, progress=done,
-                           sandbox=not args.no_sandbox, limits=limits, seed=seed)
-    if args.csv:
-        atomic_write_text(Path(args.csv), rows_to_csv(rows))
-    if args.gradescope:
-        write_gradescope(rows, args.gradescope)
-    result = {"folder": str(args.folder), "rows": rows, "csv": args.csv, "gradescope": args.gradescope,
-              "seed": seed, "sandbox": not args.no_sandbox,
-              "notebooks": len({r["notebook"] for r in rows}), "seconds": round(time.perf_counter() - t0, 1)}
-    if not args.json:
-        print(table([[r["notebook"], r["exercise"] or "-", "yes" if r["passed"] else "NO", f"{r['score']}/{r['points']}",
-                      f"{r['seconds']:.1f}", r["status"], r["hint"]] for r in rows],
-                    ["notebook", "exercise", "passed", "points", "seconds", "status", "hint"]))
-        print(f"{result['notebooks']} notebooks graded in {result['seconds']:.0f} s"
-              + (f"; scores in {args.csv}" if args.csv else ""))
     return result

@@ -28,7 +28,7 @@ from ..world import element_pose, line_of, load_boxes, load_pick_list, read_xml,
 from ..base import WorkbookError, FileContext, check_out_file, load_yaml, parse_mapping, parse_vector, valid_name
 from ._gazebo_folder import read_model
 from ._imported import Furniture
-from ._importer import print_object, write_imported
+from ._importer import write_imported
 
 TABLE_HEIGHTS = (0.4, 0.9)   # metres: table tops the workbook's PR2 picks from (its own main table is at 0.61 m)
 BOX_SIZE = (0.4, 0.3, 0.3)   # metres: a drop box dropbox.yaml places (it gives only the opening's position)
@@ -253,23 +253,4 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
     if picks is not None:
         (out / "pick_list.yaml").write_bytes(Path(pick_list).read_bytes())
         result["pick_list"] = str(out / "pick_list.yaml")
-    return result
-
-
-def cmd_import_world(args) -> dict:
-    """The `import-world` command: import, then print what was mapped and what was not used."""
-    result = import_world(args.world_file, args.models, args.out, args.dropbox, args.pick_list)
-    if not args.json:
-        for r in result["objects"]:
-            print_object(r)
-        for p in result["placed"]:
-            print(f"object {p['name']} at {p['pose']}")
-        for name, t in result["tables"].items():
-            print(f"table {name}: top {t['height']} m, {t['size'][0]} x {t['size'][1]} m at {t['centre']}")
-        print(f"drop boxes: {', '.join(result['boxes'])}")
-        for line in result["placement_notes"]:
-            print(f"placed: {line}")
-        for line in result["not_used"]:
-            print(f"not used: {line}")
-        print(f"wrote {result['catalogue']} and {result['world']}")
     return result

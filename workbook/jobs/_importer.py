@@ -109,31 +109,3 @@ def _write_catalogue(out: Path, imported: list):
     atomic_write_text(out, header + yaml.safe_dump({"objects": {i.name: i.entry for i in imported}},
                                                    sort_keys=False, default_flow_style=None))
     return load_catalogue(out)
-
-
-def cmd_import_models(args) -> dict:
-    """The `import-models` command: import, then print what was found per object."""
-    result = import_models(args.sources, args.out, args.size)
-    if not args.json:
-        for r in result["objects"]:
-            print_object(r)
-        for f in result["furniture"]:
-            print(f"{f['name']}: {'a table' if f['kind'] == 'table' else 'not imported'}: {f['reason']}")
-        print(f"wrote {result['catalogue']}")
-    return result
-
-
-def print_object(r: dict):
-    """The text report of one imported object: what it is, how it settled, every adjustment and what was ignored."""
-    if r["shape"] == "mesh":
-        texture = "x".join(map(str, r["texture"])) + " px texture" if r["texture"] else "no texture"
-        what = f"{r['faces']} faces, {texture}"
-    else:
-        what = f"an SDF {r['shape']}, texture {r['texture']}"
-    print(f"{r['name']}: {what}, {' x '.join(f'{e:.3f}' for e in r['extents'])} m, collision {r['collision']}, "
-          f"{r['mass']:g} kg; settled alone: tilt {r['stability']['tilt_degrees']:.1f} deg "
-          f"({'stands' if r['stability']['stands'] else 'TIPS'})")
-    for line in r["adjustments"]:
-        print(f"    adjusted {line}")
-    if r["ignored"]:
-        print(f"    ignored: {', '.join(r['ignored'])}")
