@@ -129,9 +129,9 @@ def test_image_neighbours_refuse_what_they_cannot_answer(rng=np.random.default_r
 
 
 @pytest.mark.parametrize("outlier_method, order", [
-    ("grid", ("pass_through", "outlier", "voxel")),      # the outlier filter's neighbours, carried to the voxel grid
+    ("pixels", ("pass_through", "outlier", "voxel")),      # the outlier filter's neighbours, carried to the voxel grid
     ("kdtree", ("pass_through", "outlier", "voxel")),    # neighbours found again at the voxel grid
-    ("grid", ("pass_through", "voxel")),                 # no outlier filter
+    ("pixels", ("pass_through", "voxel")),                 # no outlier filter
 ])
 def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_method, order,
                                                                           rng=np.random.default_rng(5)):
@@ -141,7 +141,7 @@ def test_perception_s_normals_are_those_of_each_voxel_s_first_raw_point(outlier_
     result = perceive(cloud, params, GridNormals(), order)
     # step by step: every raw point's normal, then the voxel grid keeps each cube's first point's
     fine = cloud if "outlier" not in order else (
-        grid_outlier(cloud, params.outlier_std) if outlier_method == "grid"
+        grid_outlier(cloud, params.outlier_std) if outlier_method == "pixels"
         else statistical_outlier(cloud, params.outlier_k, params.outlier_std))   # the box crops nothing here
     down, _ = voxel_grid(replace(fine, normals=grid_normals(fine, 2, 0.02)), params.leaf,
                          grid_clusters(fine, params.cluster_tolerance))
@@ -266,3 +266,11 @@ def test_each_direction_s_pairs_come_together_before_and_after_dropping(rng=np.r
         grid = neighbours.grid
         for (drow, dcol), line in zip(((0, 1), (1, 0)), lines):   # organised.RING
             np.testing.assert_array_equal(grid.index[grid.at[i[line]] + grid.offset(drow, dcol)], j[line])
+
+
+def test_the_old_outlier_name_grid_still_works_for_a_release_and_says_its_new_name():
+    with pytest.warns(FutureWarning, match="'pixels'"):
+        params = PerceptionParams(outlier_method="grid")
+    assert params.outlier_method == "pixels"
+    with pytest.raises(WorkbookError, match="expected pixels or kdtree"):
+        PerceptionParams(outlier_method="image").validate()

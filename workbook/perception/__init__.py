@@ -13,7 +13,7 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_organised': ['ImageNeighbours', 'RING', 'grid_normals', 'grid_outlier', 'is_organised', 'outlier_mask'],
     '_pipeline': ['CLUSTER_METHODS', 'PerceptionParams', 'PerceptionResult', 'SEGMENT_FIELDS', 'STAGES', 'Stage', 'StageLog', 'check_order', 'cloud_labels', 'cluster_labels', 'clusters_of', 'perceive', 'split_clusters'],
     '_plane': ['PlaneResult', 'fit_plane_ransac', 'open3d_plane', 'orient_up', 'plane_from_points', 'point_plane_distance', 'ransac_plane'],
-    '_stages': ['OUTLIER_METHODS', 'crop_box', 'downsample', 'drop_outliers', 'join_neighbours', 'remove_table', 'start'],
+    '_stages': ['OUTLIER_METHODS', 'crop_box', 'downsample', 'drop_outliers', 'join_neighbours', 'outlier_method_name', 'remove_table', 'start'],
     '_truth': ['ClusterMatch', 'majority_label', 'match_clusters', 'merges_and_fragments'],
     '_writeup_order': ['WRITEUP_ORDER', 'perceive_writeup', 'writeup_params'],
 })

@@ -9,7 +9,7 @@
 objects' points only, the statistical outlier filter, clustering and the
 voxel grid, which keeps the clusters apart. The outlier filter and the
 clustering take each point's neighbours from the image grid
-(`outlier_method="grid"`, see organised.py), which a cloud straight from
+(`outlier_method="pixels"`, see organised.py), which a cloud straight from
 the camera gives for free; the clustering (`cluster_method="segment"`) is
 the edge-aware comparator of comparator.py, which joins two neighbours
 only if distance, surface and colour agree, so that objects 5 mm apart
@@ -39,7 +39,7 @@ from ._comparator import Comparator, kdtree_segments
 from ..base import WorkbookError, WorkbookWarning
 from ._neighbourhood import Neighbourhood, NormalsStage
 from ._plane import PlaneResult
-from ._stages import OUTLIER_METHODS, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
+from ._stages import OUTLIER_METHODS, outlier_method_name, crop_box, downsample, drop_outliers, join_neighbours, remove_table, start
 
 CLUSTER_METHODS = ("segment", "grid", "euclidean", "dbscan")
 SEGMENT_FIELDS = tuple(f.name for f in fields(Comparator) if f.name != "tolerance")   # PerceptionParams.segment's
@@ -55,10 +55,10 @@ class PerceptionParams:
         drop boxes away, z the table's legs and the floor).
     leaf: voxel grid cube side, metres.
     outlier_method: where the statistical filter finds a point's neighbours:
-        'grid', the 4 pixels beside it, or 'kdtree', its `outlier_k` nearest
-        points (Open3D). The grid needs an organised cloud (a camera's,
-        before the voxel grid); on any other (a fused map, a file) 'grid'
-        uses the k-d tree.
+        'pixels', the 4 pixels beside it, or 'kdtree', its `outlier_k` nearest
+        points (Open3D). 'pixels' needs an organised cloud (a camera's,
+        before the voxel grid); on any other (a fused map, a file) it uses
+        the k-d tree.
     outlier_k: neighbours the k-d tree filter looks at (count).
     outlier_std: how many standard deviations above the mean neighbour
         distance a point may be before it is dropped (unitless).
@@ -91,7 +91,7 @@ class PerceptionParams:
     pass_y: tuple = (-0.5, 0.5)
     pass_z: tuple = (0.6, 1.1)
     leaf: float = 0.0075
-    outlier_method: str = "grid"
+    outlier_method: str = "pixels"
     outlier_k: int = 8
     outlier_std: float = 1.0
     ransac_distance: float = 0.01
@@ -106,6 +106,7 @@ class PerceptionParams:
     seed: int = 0
 
     def __post_init__(self):
+        object.__setattr__(self, "outlier_method", outlier_method_name(self.outlier_method))
         if isinstance(self.segment, Comparator) and self.segment.tolerance != self.cluster_tolerance:
             object.__setattr__(self, "segment", replace(self.segment, tolerance=self.cluster_tolerance))
 
@@ -129,7 +130,7 @@ class PerceptionParams:
             raise WorkbookError(f"the minimum cluster size ({self.cluster_min_size}) is above the maximum "
                                 f"({self.cluster_max_size})", field="cluster_min_size")
         if self.outlier_method not in OUTLIER_METHODS:
-            raise WorkbookError(f"expected grid or kdtree, got {self.outlier_method!r}", field="outlier_method")
+            raise WorkbookError(f"expected pixels or kdtree, got {self.outlier_method!r}", field="outlier_method")
         if self.cluster_method not in CLUSTER_METHODS:
             raise WorkbookError(f"expected one of {', '.join(CLUSTER_METHODS)}, got {self.cluster_method!r}",
                                 field="cluster_method")

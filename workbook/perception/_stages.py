@@ -22,6 +22,8 @@ All points are metres in the world frame.
 """
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from ..geometry import Cloud
@@ -33,7 +35,18 @@ from ._neighbourhood import GRID_PAD, Neighbourhood
 from ._organised import ImageNeighbours, outlier_mask
 from ._plane import ransac_plane
 
-OUTLIER_METHODS = ("grid", "kdtree")
+OUTLIER_METHODS = ("pixels", "kdtree")
+
+
+def outlier_method_name(method: str) -> str:
+    """`method` as today's name: the outlier method 'grid' is 'pixels' since
+    the clustering method of that name is another thing; the old name is
+    taken, with a FutureWarning, for one release."""
+    if method == "grid":
+        warnings.warn("outlier_method 'grid' is now called 'pixels' (the old name goes in the next release)",
+                      FutureWarning, stacklevel=3)
+        return "pixels"
+    return method
 
 
 def start(cloud: Cloud, box=None) -> Neighbourhood:
@@ -67,15 +80,16 @@ def remove_table(work: Neighbourhood, distance: float, iterations: int, seed: in
 
 
 def drop_outliers(work: Neighbourhood, method: str, k: int, std_ratio: float) -> Neighbourhood:
-    """The statistical outlier filter: with `method` 'grid' on an organised
+    """The statistical outlier filter: with `method` 'pixels' on an organised
     cloud, the 4 pixels beside each point are its neighbours, found here
     (the first stage to need them) and passed on with the rejects dropped;
     else ('kdtree', or a cloud off the image grid) its `k` nearest points
     (Open3D). A point goes if its distance is more than `std_ratio` standard
     deviations above the mean."""
+    method = outlier_method_name(method)
     if method not in OUTLIER_METHODS:
-        raise WorkbookError(f"expected grid or kdtree, got {method!r}", field="outlier_method")
-    if method == "grid" and work.on_grid():
+        raise WorkbookError(f"expected pixels or kdtree, got {method!r}", field="outlier_method")
+    if method == "pixels" and work.on_grid():
         neighbours = ImageNeighbours(work.cloud, GRID_PAD)   # new: drop() forgets the rejects in place
         keep = outlier_mask(neighbours, std_ratio)
         return work.with_cloud(work.cloud.select(keep), neighbours=neighbours.drop(keep))
