@@ -12,7 +12,7 @@ from workbook import quick
 from workbook.learning import (CaptureConfig, capture, load_capture, card_path, load_model, save_training_report,
     dataset_features, partial_features, partial_views, train)
 from workbook.world import load_catalogue
-from workbook.base import WorkbookError, resource_dir
+from workbook.base import Backend, WorkbookError, resource_dir
 from workbook.perception import FeatureConfig, features_of
 
 SMALL = dict(samples_per_object=6, seed=3)
@@ -300,3 +300,16 @@ def test_a_partly_hidden_glue_is_labelled_glue(tmp_path):
     assert len(found) == 1 and rec.labels[found[0]] == "glue"
     # the previous card's threshold, from whole held-out views only (1.800875), would have called it unknown
     assert 1.800875 < rec.novelty[found[0]] <= threshold
+
+
+@pytest.mark.parametrize("given, field", [
+    (dict(config=CaptureConfig(samples_per_object=4), samples_per_object=8), "samples_per_object"),
+    (dict(config=CaptureConfig(seed=1), seed=2), "seed"),
+    (dict(config=CaptureConfig(mode="table"), mode="floating"), "mode"),
+    (dict(backend=Backend(workers=1), workers=2), "workers"),
+])
+def test_capture_refuses_a_setting_given_twice_instead_of_choosing_one(tmp_path, given, field):
+    with pytest.raises(WorkbookError, match=f"given both .*{field}") as caught:
+        capture(tmp_path / "out", progress=False, **given)
+    assert caught.value.field == field
+    assert not (tmp_path / "out").exists()      # refused before anything is written

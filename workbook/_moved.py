@@ -15,7 +15,7 @@ import warnings
 
 MOVED = {
     "workbook.camera": "workbook.sim._camera",
-    "workbook.capture": "workbook.learning._capture",
+    "workbook.capture": "workbook.learning",
     "workbook.card": "workbook.learning._card",
     "workbook.catalogue": "workbook.world._catalogue",
     "workbook.classifier": "workbook.learning._classifier",

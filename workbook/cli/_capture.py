@@ -8,7 +8,7 @@ from ._common import backend
 
 def cmd_capture(args) -> dict:
     t0 = time.perf_counter()
-    manifest = capture(args.out, args.samples_per_object, args.seed, args.catalogue, workers=args.workers,
+    manifest = capture(args.out, args.samples_per_object, args.seed, args.catalogue,
                        progress=not args.json, mode=args.mode, overwrite=args.overwrite, backend=backend(args))
     seconds = time.perf_counter() - t0
     result = {"out": str(args.out), "views": manifest["views"], "missed": manifest["missed"],

@@ -1,5 +1,4 @@
-"""Training-set capture: many views of each catalogue object, segmented by
-the same pipeline as the test scenes.
+"""Training-set capture: many views of each catalogue object, segmented by the same pipeline as the test scenes.
 
 Choice (`mode="table"`, the default): each object **rests on the table**,
 at a random place within the camera's view, turned by a random yaw, standing
@@ -27,12 +26,9 @@ the caller writes them as each comes back.
 """
 from __future__ import annotations
 
-import hashlib
 import json
-import re
 import time
 import warnings
-import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -41,21 +37,14 @@ import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from ..sim import Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, object_body, object_shapes
-from ..world import MAX_OBJECTS, Catalogue, load_catalogue, catalogue_hash, Placement, load_world
-from ..base import (valid_name, WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write,
-    atomic_write_text, check_out_dir, checked_path, read_json, regular_file)
-from ..geometry import Cloud
+from ..world import Catalogue, load_catalogue, catalogue_hash, Placement, load_world
+from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
 from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive
+from ._capture_files import load_capture, read_manifest
 
 CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
 # Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
 CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
-MAX_MANIFEST_BYTES = 1_000_000
-MAX_CHUNK_BYTES = 200_000_000        # one chunk file; a chunk of 25 views is about 1 MB
-MAX_CHUNK_UNPACKED = 1_000_000_000   # its arrays once decompressed
-CHUNK_ARRAYS = {"views": 1, "sizes": 1, "purity": 1, "viewpoints": 2, "missed": 1,
-                "points": 2, "colors": 2, "normals": 2, "weights": 1}   # name: dimensions
-_CHUNK_NAME = re.compile(r"[A-Za-z0-9_]{1,64}_[0-9]{4,}\.npz")
 
 
 @dataclass(frozen=True)
@@ -227,10 +216,36 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) 
     return arrays
 
 
-def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, workers: int = -1,
-            progress: bool = True, config: CaptureConfig | None = None, mode: str = "table",
-            overwrite: bool = False, backend=None) -> dict:
+def capture_settings(config: CaptureConfig | None = None, samples_per_object: int | None = None,
+                     seed: int | None = None, mode: str | None = None, workers: int | None = None,
+                     backend=None) -> tuple:
+    """(CaptureConfig, Backend) from `capture`'s arguments, each setting given
+    once: `config` or the settings it holds (samples_per_object, seed, mode),
+    `backend` or `workers`. Given both, WorkbookError names the setting
+    (neither is chosen over the other)."""
+    given = [n for n, v in (("samples_per_object", samples_per_object), ("seed", seed), ("mode", mode))
+             if v is not None]
+    if config is not None and given:
+        raise WorkbookError(f"given both config and {given[0]}: give {given[0]} in the config "
+                            f"(CaptureConfig({given[0]}=...)) or leave config out", field=given[0])
+    if backend is not None and workers is not None:
+        raise WorkbookError("given both backend and workers: give workers in the backend (Backend(workers=...)) "
+                            "or leave backend out", field="workers")
+    defaults = CaptureConfig()
+    config = config or CaptureConfig(samples_per_object=defaults.samples_per_object if samples_per_object is None
+                                     else samples_per_object, seed=defaults.seed if seed is None else seed,
+                                     mode=defaults.mode if mode is None else mode)
+    return config, backend or Backend(workers=-1 if workers is None else workers)
+
+
+def capture(out, samples_per_object: int | None = None, seed: int | None = None, catalogue=None,
+            workers: int | None = None, progress: bool = True, config: CaptureConfig | None = None,
+            mode: str | None = None, overwrite: bool = False, backend=None) -> dict:
     """Capture `samples_per_object` views of every catalogue object into `out`.
+
+    The settings come from `config` or from samples_per_object, seed and mode
+    (default CaptureConfig()'s), and the workers from `backend` or `workers`
+    (default one per core): each once (see capture_settings).
 
     Resumes a killed capture (chunks already written are kept). A folder
     holding a capture made with other settings is refused, or, with
@@ -238,14 +253,16 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     `scaleout.Backend`; default: `workers` joblib processes here) and are
     written here as each comes back. Returns the manifest.
     """
-    config = (config or CaptureConfig(samples_per_object=samples_per_object, seed=seed, mode=mode)).validate()
+    config, backend = capture_settings(config, samples_per_object, seed, mode, workers, backend)
+    config = config.validate()
     if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
         raise WorkbookError(f"expected a whole number >= 0, got {excerpt(config.seed)}", field="seed")
+    workers = backend.workers
     if isinstance(workers, bool) or not isinstance(workers, int) or not (workers == -1 or workers >= 1):
         raise WorkbookError(f"expected a number of processes >= 1, or -1 for one per core, got {excerpt(workers)}",
                             field="workers")
     catalogue = catalogue if isinstance(catalogue, Catalogue) else load_catalogue(catalogue)
-    backend = (backend or Backend(workers=workers)).validate()
+    backend = backend.validate()
     out = check_out_dir(out, "out")
     manifest_path = out / "capture.json"
     identity = json.loads(json.dumps({"config": config.as_dict(), "catalogue": str(catalogue.path),
@@ -291,103 +308,3 @@ def capture(out, samples_per_object: int = 500, seed: int = 0, catalogue=None, w
     return manifest
 
 
-def load_capture(out) -> dict:
-    """Every stored cluster of a capture folder: `clusters` (list of Clouds),
-    `labels` (K,) object indices, `names`, `missed` views, and `hash`.
-    Only files named as chunks are read: a hidden temporary file that a
-    write killed half-way left in chunks/ (`.name_0000.xyz.npz`) is not."""
-    out = checked_path(out, "capture folder")
-    manifest_path = out / "capture.json"
-    if not (manifest_path.exists() or manifest_path.is_symlink()):
-        raise WorkbookError("no capture here (capture.json is missing): run `python -m workbook capture` first",
-                            file=out)
-    manifest = read_manifest(manifest_path)
-    names = manifest["objects"]
-    clusters, labels, missed = [], [], 0
-    digest = hashlib.sha256()
-    for path in chunk_files(out, names):
-        name = path.stem.rsplit("_", 1)[0]
-        arrays = read_chunk(path)
-        digest.update(path.name.encode())
-        for key in ("views", "points", "colors", "normals", "weights"):   # all that training reads
-            digest.update(arrays[key].tobytes())
-        bounds = np.concatenate([[0], np.cumsum(arrays["sizes"])])
-        for k in range(len(arrays["sizes"])):
-            s = slice(bounds[k], bounds[k + 1])
-            clusters.append(Cloud(arrays["points"][s], arrays["colors"][s], weights=arrays["weights"][s],
-                                  viewpoint=arrays["viewpoints"][k], normals=arrays["normals"][s]))
-            labels.append(names.index(name))
-        missed += len(arrays["missed"])
-    return {"clusters": clusters, "labels": np.array(labels, dtype=np.int64), "names": names, "missed": missed,
-            "hash": digest.hexdigest()[:16], "manifest": manifest}
-
-
-def chunk_files(out: Path, names) -> list:
-    """The chunk files of capture folder `out` for objects `names`, sorted:
-    `chunks/<name>_<index>.npz` only (a temporary file, hidden, is left out)."""
-    files = (p for p in sorted((out / "chunks").glob("*.npz")) if _CHUNK_NAME.fullmatch(p.name))
-    return [p for p in files if p.stem.rsplit("_", 1)[0] in names]
-
-
-def read_manifest(path) -> dict:
-    """A capture's capture.json, checked: a JSON object with `objects` (a
-    list of different object names), `config` (with whole numbers `seed`
-    and `samples_per_object`), `catalogue` and `catalogue_hash` (strings)."""
-    path = Path(path)
-    manifest = read_json(path, "capture manifest", MAX_MANIFEST_BYTES)
-    if not isinstance(manifest, dict):
-        raise WorkbookError(f"expected a JSON object, got {excerpt(manifest)}", file=path)
-    objects = manifest.get("objects")
-    if (not isinstance(objects, list) or not 0 < len(objects) <= MAX_OBJECTS or not all(map(valid_name, objects))
-            or len(set(objects)) != len(objects)):
-        raise WorkbookError(f"expected a list of different object names, got {excerpt(objects)}", file=path,
-                            field="objects")
-    config = manifest.get("config")
-    if not isinstance(config, dict):
-        raise WorkbookError(f"expected a mapping, got {excerpt(config)}", file=path, field="config")
-    for key in ("seed", "samples_per_object"):
-        value = config.get(key)
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise WorkbookError(f"expected a whole number >= 0, got {excerpt(value)}", file=path, field=f"config.{key}")
-    for key in ("catalogue", "catalogue_hash"):
-        if not isinstance(manifest.get(key), str):
-            raise WorkbookError(f"expected a string, got {excerpt(manifest.get(key))}", file=path, field=key)
-    return manifest
-
-
-def read_chunk(path) -> dict:
-    """The arrays of one capture chunk, checked: exactly CHUNK_ARRAYS (no
-    pickles), bounded once decompressed, of consistent lengths (`sizes`
-    adding up to the points), finite, and of the expected widths."""
-    path, _ = regular_file(path, "capture chunk", MAX_CHUNK_BYTES)
-    hint = "; delete it and capture again"
-    try:
-        with zipfile.ZipFile(path) as archive:
-            members = archive.infolist()
-            if sum(m.file_size for m in members) > MAX_CHUNK_UNPACKED:
-                raise WorkbookError(f"unpacks to more than {MAX_CHUNK_UNPACKED} bytes{hint}", file=path)
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in CHUNK_ARRAYS if k not in z.files]
-            if missing:
-                raise WorkbookError(f"an unreadable capture chunk: no array {missing[0]!r}{hint}", file=path)
-            arrays = {k: z[k] for k in CHUNK_ARRAYS}
-    except WorkbookError:
-        raise
-    except Exception as exc:  # zipfile and numpy raise many kinds on a corrupted file
-        raise WorkbookError(f"an unreadable capture chunk ({type(exc).__name__}){hint}", file=path) from None
-    for key, ndim in CHUNK_ARRAYS.items():
-        a = arrays[key]
-        if a.ndim != ndim or a.dtype.kind not in "iuf" or (ndim == 2 and a.shape[1] != 3):
-            raise WorkbookError(f"{key}: expected a {'(N, 3)' if ndim == 2 else '1-D'} numeric array, got "
-                                f"{a.dtype} {a.shape}{hint}", file=path)
-        if a.dtype.kind == "f" and not np.isfinite(a).all():
-            raise WorkbookError(f"{key}: holds NaN or infinite values{hint}", file=path)
-    sizes, n = arrays["sizes"], len(arrays["points"])
-    if sizes.dtype.kind not in "iu" or (sizes < 0).any() or int(sizes.sum()) != n:
-        raise WorkbookError(f"sizes: expected counts >= 0 adding up to the {n} points{hint}", file=path)
-    if any(len(arrays[k]) != n for k in ("colors", "normals", "weights")):
-        raise WorkbookError(f"points, colors, normals and weights: expected {n} rows each{hint}", file=path)
-    if any(len(arrays[k]) != len(sizes) for k in ("views", "purity", "viewpoints")):
-        raise WorkbookError(f"views, purity and viewpoints: expected one per stored view ({len(sizes)}){hint}",
-                            file=path)
-    return arrays

@@ -33,7 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._capture import capture, load_capture
+from ._capture import capture
+from ._capture_files import load_capture
 from ._classifier import cross_validate, make_model
 from ..perception import FeatureConfig, features_of
 from ..view import save_figure, plot_confusion, plot_grid

@@ -25,7 +25,7 @@ import sklearn
 from sklearn.metrics import confusion_matrix
 from sklearn.model_selection import GridSearchCV, cross_val_predict
 
-from ._capture import load_capture
+from ._capture_files import load_capture
 from ._card import card_path
 from ._classifier import (C_VALUES, DEFAULT_C, DEFAULT_KERNEL, KERNELS, PARTIAL_FRACTION, cross_validate,
     fit_novelty, folds, make_model, save_model)
