@@ -55,7 +55,7 @@ MOVED = {
     "workbook.organised": "workbook.perception._organised",
     "workbook.palette": "workbook.view._palette",
     "workbook.picker": "workbook.manipulation._picker",
-    "workbook.planning": "workbook.manipulation._planning",
+    "workbook.planning": "workbook.manipulation",
     "workbook.plots": "workbook.view._plots",
     "workbook.plots_recognition": "workbook.view._plots_recognition",
     "workbook.resources": "workbook.base._resources",

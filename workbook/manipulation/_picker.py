@@ -25,7 +25,8 @@ from ._grasps import (Grasp, GraspParams, ObjectBox, check_at_least, clutter_can
     grasp_clear, object_box)
 from ._motions import ArmMotions, GraspMotions
 from ..perception import perceive
-from ._planning import RRT_ITERATIONS, Held, Planner, perception_map, target_pieces
+from ._collision_map import perception_map, target_pieces
+from ._planning import RRT_ITERATIONS, Held, Planner
 from ..recognition import default_classifier, place_slot, object_tables, table_params, turn_base
 from ..geometry import make_transform
 
@@ -134,7 +135,7 @@ class PickPlan:
     configurations (`plan`, a GraspMotions), the `path` to above the object
     and the `transit` height (m) the tool keeps between table and box;
     `failure` (a Failure) says why not; `pieces` the target's fragments (see
-    `planning.target_pieces`)."""
+    `target_pieces`)."""
 
     perception: object
     target: int | None = None

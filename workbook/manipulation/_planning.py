@@ -1,5 +1,4 @@
-"""Motion planning for the PR2: a collision map from the perceived cloud,
-collision checks of arm configurations, and RRT-Connect in joint space.
+"""Motion planning for the PR2: collision checks of arm configurations against the collision map, and RRT-Connect in joint space.
 
 The planner keeps its own PyBullet client (DIRECT) holding a copy of the
 robot, the known furniture (tables and drop boxes, from the world file) and
@@ -23,18 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
-from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from ..learning import UNKNOWN
-from ..recognition import JOINED, find_fragments
 from ..sim import Robot, drop_box_body, table_body
 from ..world import ARMS
 from ..geometry import make_transform
+from ._collision_map import VOXEL, voxel_runs, voxelize
 
-VOXEL = 0.02            # collision map voxel edge, metres
-FINE_VOXEL = 0.01       # the voxel edge of the target's close neighbours, metres (see perception_map)
-NEAR_TARGET = 0.05      # metres: a cluster this close to the target is a close neighbour
 COMPOUND_LIMIT = 16     # boxes per PyBullet compound shape (it keeps no more)
 MARGIN = 0.015          # clearance demanded from obstacles, metres
 CHECK_STEP = 0.02       # largest joint change between checked configurations on a path, rad (about 2 cm at the fingers)
@@ -45,79 +39,6 @@ log = logging.getLogger(__name__)
 # The shoulder links turn in place inside the torso: they are not checked against the robot's body.
 _SHOULDER_LINKS = ("shoulder_pan", "shoulder_lift")
 _BODY_LINKS = ("base_link", "torso_column", "torso_lift_link", "head_tilt_link")
-
-
-def voxelize(points: np.ndarray, size: float = VOXEL, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """(M, 3) centres of the voxels of edge `size` (m) that hold at least one of
-    the (N, 3) `points` (metres, world frame), on a grid with a corner at `origin`."""
-    points = np.asarray(points, dtype=float).reshape(-1, 3)
-    if len(points) == 0:
-        return np.zeros((0, 3))
-    origin = np.asarray(origin, float)
-    keys = np.unique(np.floor((points - origin) / size).astype(np.int64), axis=0)
-    return origin + (keys + 0.5) * size
-
-
-def voxel_runs(centres: np.ndarray, size: float = VOXEL):
-    """Merge voxels that follow each other along x into boxes: returns the
-    boxes' (K, 3) centres and (K, 3) half extents (metres). Vectorised:
-    sort by (z, y, x) and cut wherever the next voxel is not the x-neighbour."""
-    centres = np.asarray(centres, float).reshape(-1, 3)
-    if len(centres) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    origin = centres[0] - size / 2
-    keys = np.round((centres - origin) / size - 0.5).astype(np.int64)
-    keys = keys[np.lexsort((keys[:, 0], keys[:, 1], keys[:, 2]))]
-    new_run = np.ones(len(keys), dtype=bool)
-    new_run[1:] = ~((keys[1:, 1] == keys[:-1, 1]) & (keys[1:, 2] == keys[:-1, 2]) & (keys[1:, 0] == keys[:-1, 0] + 1))
-    starts = np.flatnonzero(new_run)
-    ends = np.r_[starts[1:], len(keys)] - 1
-    lo, hi = origin + keys[starts] * size, origin + (keys[ends] + 1) * size
-    return (lo + hi) / 2, (hi - lo) / 2
-
-
-def perception_map(result, voxel: float = VOXEL, target: int | None = None, fine: float = FINE_VOXEL,
-                   near: float = NEAR_TARGET):
-    """The collision map's input from a perception.PerceptionResult: ({'table':
-    its RANSAC inliers laid on the fitted plane, 'cluster:k': each cluster's
-    points}, {'table': a grid corner on the plane}, {'cluster:k': a voxel edge
-    of its own}) for `Planner.set_map`, so the table's voxels fill the layer
-    just under its surface. With a `target` cluster (the one being picked),
-    every cluster that comes within `near` m of it gets voxels of edge `fine`
-    (m), so that a neighbour a centimetre away does not fill the gap the
-    fingers go into; the others keep `voxel`. Points (N, 3) metres, world
-    frame; `voxel` the map's voxel edge (m)."""
-    clouds, origins, sizes = {}, {}, {}
-    if result.table is not None and len(result.table.points):
-        pts = result.table.points.copy()
-        a, b, c, d = result.plane
-        surface = -(a * pts[:, 0] + b * pts[:, 1] + d) / c       # the plane's height under each point
-        pts[:, 2] = surface - voxel / 2
-        clouds["table"] = pts
-        origins["table"] = (0.0, 0.0, float(np.median(surface)) - voxel)
-    tree = cKDTree(result.clusters[target].points) if target is not None else None
-    for k, cluster in enumerate(result.clusters):
-        clouds[f"cluster:{k}"] = cluster.points
-        if tree is not None and k != target and np.isfinite(tree.query(cluster.points, distance_upper_bound=near)[0]).any():
-            sizes[f"cluster:{k}"] = fine
-    return clouds, origins, sizes
-
-
-def target_pieces(clusters, target: int, label) -> tuple:
-    """(the object's cluster, the fragments joined to it: cluster indices)
-    for cluster `target` of `clusters`, as recognition joins them (see
-    `workbook.recognition`): a small cluster beside a larger one is a piece of
-    that object when it has its label or is unknown; a piece with another
-    object's label is not joined and stays an obstacle (matter the hand must
-    not touch). When `target` is itself a piece, its object is the target.
-    Which clusters are pieces depends on their sizes and gaps alone, so
-    `label` (clusters -> labels) is called only when the target has some."""
-    root, fate = find_fragments(clusters, [UNKNOWN] * len(clusters), UNKNOWN)
-    target = int(root[target])
-    if not any(root[k] == target and fate[k] is not None for k in range(len(clusters))):
-        return target, ()
-    root, fate = find_fragments(clusters, label(clusters), UNKNOWN)
-    return target, tuple(k for k in range(len(clusters)) if k != target and root[k] == target and fate[k] == JOINED)
 
 
 @dataclass
