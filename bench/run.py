@@ -80,8 +80,8 @@ def main(argv=None):
             reports = [run_world(w, out_dir=tmp) for w in (1, 2, 3)]
             wall = time.perf_counter() - t0
         out["job"] = {"seconds": round(wall, 1), "budget_s": BUDGET_S, "budget_ratio": round(BUDGET_S / wall, 2),
-                      "placed": sum(r["placed_correctly"] for r in reports),
-                      "requested": sum(r["requested"] for r in reports)}
+                      "placed": sum(r.placed_correctly for r in reports),
+                      "requested": sum(r.requested for r in reports)}
     with build_scene(3) as scene:
         picker = Picker(scene)
         perception, _ = picker.look()

@@ -6,12 +6,12 @@ import time
 from pathlib import Path
 
 from ..base import DEFAULT_MODEL, WorkbookError, atomic_write_text
-from ..jobs import run_clutter_picks, run_world
+from ..jobs import RunTotals, run_clutter_picks, run_world
 from ..learning import load_model
 from ..manipulation import PickParams
 from ..recognition import card_matches_catalogue
 from ..world import load_catalogue, load_world, world_pick_list
-from ._common import backend, jsonable, table
+from ._common import backend, table
 
 def cmd_run(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
@@ -50,33 +50,34 @@ def cmd_run(args) -> dict:
     reports = [run_world(w, catalogue=catalogue, classifier=classifier, seed=args.seed, assist=args.assist,
                          params=PickParams(max_attempts=args.attempts), out_dir=args.out, gui=args.gui,
                          progress=not args.json, pick_list=p) for w, p in zip(worlds, pick_lists)]
-    total = {"placed_correctly": sum(r["placed_correctly"] for r in reports),
-             "requested": sum(r["requested"] for r in reports),
-             "knocked_off": sum(len(r["knocked_off"]) for r in reports),
-             "max_penetration_m": max(r["max_penetration_m"] for r in reports),
-             "seconds": round(time.perf_counter() - t0, 1)}
-    result = {"worlds": reports, "total": total, "assist": args.assist}
+    total = RunTotals.of(reports, time.perf_counter() - t0)
+    result = {"worlds": [r.to_json() for r in reports], "total": total.to_json(), "assist": args.assist}
     report_file = Path(args.out) / "run_report.json"
-    atomic_write_text(report_file, json.dumps(result, indent=2, default=jsonable) + "\n")
+    atomic_write_text(report_file, json.dumps(result, indent=2) + "\n")
     result["report"] = str(report_file)
     if not args.json:
-        yes = {True: "yes", False: "NO", None: "-"}
-        for r in reports:
-            print(f"\n{r['world']}: {r['placed_correctly']} of {r['requested']} placed in the right box"
-                  f" ({r['seconds']:.0f} s); requests in {r['requests_file']}; snapshot {r['snapshot']}")
-            print(table([[row["object"], yes[row["label_correct"]], row["arm"], yes[row["placed"]],
-                          f"{row['seconds']:.1f}", row["attempts"], row["failure"] or ""] for row in r["rows"]],
-                        ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
-            if r["not_found"]:
-                print("not found: " + ", ".join(r["not_found"]))
-            unknown = [c["object"] or "?" for c in r["clusters"] if c["label"] == "unknown"]
-            if unknown:
-                print(f"{len(unknown)} clusters left alone as unknown (in truth: {', '.join(unknown)})")
-            if r["distractors_labelled"]:
-                print("distractors taken for catalogue objects: " + ", ".join(r["distractors_labelled"]))
-            if r["knocked_off"]:
-                print("knocked off the table: " + ", ".join(r["knocked_off"]))
-        print(f"\nall: {total['placed_correctly']} of {total['requested']} placed, {total['knocked_off']} knocked off, "
-              f"deepest penetration {100 * total['max_penetration_m']:.1f} cm, {total['seconds']:.0f} s"
-              + (" (grasp assist ON)" if args.assist else "") + f"; report in {report_file}")
+        print_reports(reports, total, args.assist, report_file)
     return result
+
+
+def print_reports(reports, total, assist: bool, report_file):
+    """The run's text: per world (RunReports) a table of its requests and what went wrong, then the totals."""
+    yes = {True: "yes", False: "NO", None: "-"}
+    for r in reports:
+        print(f"\n{r.world}: {r.placed_correctly} of {r.requested} placed in the right box"
+              f" ({r.seconds:.0f} s); requests in {r.requests_file}; snapshot {r.snapshot}")
+        print(table([[row.object, yes[row.label_correct], row.arm, yes[row.placed], f"{row.seconds:.1f}", row.attempts,
+                      row.failure or ""] for row in r.rows],
+                    ["object", "label right", "arm", "in the right box", "seconds", "attempts", "problem"]))
+        if r.not_found:
+            print("not found: " + ", ".join(r.not_found))
+        unknown = [c.object or "?" for c in r.clusters if c.label == "unknown"]
+        if unknown:
+            print(f"{len(unknown)} clusters left alone as unknown (in truth: {', '.join(unknown)})")
+        if r.distractors_labelled:
+            print("distractors taken for catalogue objects: " + ", ".join(r.distractors_labelled))
+        if r.knocked_off:
+            print("knocked off the table: " + ", ".join(r.knocked_off))
+    print(f"\nall: {total.placed_correctly} of {total.requested} placed, {total.knocked_off} knocked off, "
+          f"deepest penetration {100 * total.max_penetration_m:.1f} cm, {total.seconds:.0f} s"
+          + (" (grasp assist ON)" if assist else "") + f"; report in {report_file}")

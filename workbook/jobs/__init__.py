@@ -13,5 +13,6 @@ __getattr__, __dir__, __all__ = attach(__name__, {
     '_importer': ['import_models', 'write_imported'],
     '_mesh_files': ['IMAGE_SUFFIXES', 'MAX_FACES', 'MAX_MTL_BYTES', 'MESH_SUFFIXES', 'read_mesh'],
     '_judge': ['TOPPLE_ANGLE', 'disturbed', 'judge_run', 'knocked_off', 'on_tables', 'settle', 'up_axes'],
+    '_report': ['PickRecord', 'RunReport', 'RunTotals', 'SeenCluster', 'failure_from_text'],
     '_sorting': ['recognise_tables', 'recognise_view', 'run_scene', 'run_world'],
 })

@@ -312,18 +312,18 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
         pickable = pickable_objects(scene, sides, poses, boxes, params)   # before any pick: the same for every method
         report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed * 1000 + index,
                            assist=assist, params=params)
-        rows = {r["object"]: r for r in report["rows"] if r["label_correct"]}
-        named = {r["object"]: r for r in report["rows"]}        # the request naming each object, labelled right or not
+        rows = {r.object: r for r in report.rows if r.label_correct}
+        named = {r.object: r for r in report.rows}        # the request naming each object, labelled right or not
         records = []
         for item in items:
             row = rows.get(item.name)
             records.append({"scene": index, "family": family, "object": item.name, "recognised": row is not None,
-                            "pickable": pickable[item.name], "placed": bool(row and row["placed"]),
-                            "failure": row["failure"] if row else None,
-                            "knocked_off": item.name in report["knocked_off"],
+                            "pickable": pickable[item.name], "placed": bool(row and row.placed),
+                            "failure": row.failure if row else None,
+                            "knocked_off": item.name in report.knocked_off,
                             # what the pick requested by this name did to its neighbours (sorting.disturbed)
-                            "disturbed": [str(f) for f in named[item.name]["disturbed"]] if item.name in named else [],
-                            "disturbed_kinds": [f.kind.name for f in named[item.name]["disturbed"]]
+                            "disturbed": [str(f) for f in named[item.name].disturbed] if item.name in named else [],
+                            "disturbed_kinds": [f.kind.name for f in named[item.name].disturbed]
                             if item.name in named else []})
     return records
 

@@ -1,6 +1,8 @@
 """The physics judge: whether the objects rest on a table or in a box, and what a pick did to its neighbours."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pybullet as pb
 
@@ -61,35 +63,34 @@ def settle(scene, params: PickParams = PickParams(), every: int = 24) -> int:
 
 def judge_run(scene, results, params: PickParams = PickParams()) -> tuple:
     """Judge the requests of a run from the physics once everything has
-    settled (see `settle`): `results` is a list of (PickResult, the true name
+    settled (see `settle`): `results` is a list of (PickRecord, the true name
     of the object its request was matched to, the box of that object's true
-    group). A row is placed when that object rests inside that box (see
+    group). A record is placed when that object rests inside that box (see
     `picker.inside_box`); one physical object satisfies one request only: the
     request that named it rightly claims it first, then the others in order,
-    and a later claim is reported, not counted. Returns (rows as dicts, the
-    settle steps taken)."""
+    and a later claim is reported, not counted. Returns (the records judged,
+    a tuple in the order of `results`, the settle steps taken)."""
     steps = settle(scene, params)
     order = sorted(range(len(results)), key=lambda i: results[i][0].object != object_of(results[i][1]))   # stable
     rows, claimed = [None] * len(results), set()
     for i in order:
-        result, true_name, right_box = results[i]
-        row = result.row()
+        record, true_name, right_box = results[i]
         inside = bool(true_name in scene.bodies and right_box is not None
                       and inside_box(scene.object_pose(true_name)[0], right_box))
-        row["placed"] = inside and true_name not in claimed
-        if row["placed"]:
+        placed, failure, history = inside and true_name not in claimed, record.failure, record.history
+        if placed:
             claimed.add(true_name)
-            row["failure"] = None
+            failure = None
         elif inside:
-            row["failure"] = Failure(FailureKind.COUNTED_ELSEWHERE, true_name)
-        elif row["failure"] is None:
-            row["failure"] = Failure(FailureKind.NOT_IN_BOX)
-        if row["disturbed"]:            # a pick that knocked off or toppled a neighbour failed, wherever its object is
-            if row["failure"] is not None:
-                row["history"] = row["history"] + [row["failure"]]
-            row["failure"] = row["disturbed"][0]
-        rows[i] = row
-    return rows, steps
+            failure = Failure(FailureKind.COUNTED_ELSEWHERE, true_name)
+        elif failure is None:
+            failure = Failure(FailureKind.NOT_IN_BOX)
+        if record.disturbed:            # a pick that knocked off or toppled a neighbour failed, wherever its object is
+            if failure is not None:
+                history = history + (failure,)
+            failure = record.disturbed[0]
+        rows[i] = replace(record, placed=placed, failure=failure, history=history)
+    return tuple(rows), steps
 
 
 def _contacts(scene, body, depth: float) -> set:

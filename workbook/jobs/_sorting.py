@@ -1,8 +1,8 @@
 """The main job: a world's objects perceived, recognised and sorted into their boxes by the PR2.
 
     with build_scene(3) as scene:
-        report = run_scene(scene)                  # perceive, recognise, pick, place
-    report["placed_correctly"]                     # judged from the physics
+        report = run_scene(scene)                  # perceive, recognise, pick, place: a RunReport
+    report.placed_correctly                        # judged from the physics
 
     report = run_world(1, out_dir="out")           # the same, with output_1.yaml and a snapshot
 
@@ -14,6 +14,7 @@ request per object.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -27,6 +28,7 @@ from ..base import object_of
 from ..perception import majority_label, match_clusters
 from ..view import plot_images, save_figure, snapshot
 from ._judge import up_axes, disturbed, judge_run, knocked_off, on_tables, settle
+from ._report import PickRecord, RunReport, SeenCluster
 from ..recognition import (Recognition, load_requests, plan_requests, recognize, write_requests, fuse, look_around,
     object_tables, perceive_tables)
 from ..world import load_pick_list
@@ -62,17 +64,16 @@ def _request_entries(requests: dict, world, out_dir) -> tuple:
                   for r in requests["object_list"]]
 
 
-def _pick_watched(scene, picker: Picker, entry, box, true_name, attempts: int):
+def _pick_watched(scene, picker: Picker, entry, box, true_name, attempts: int) -> PickRecord:
     """One request picked with at most `attempts` attempts, its neighbours
     watched (see `disturbed`), judged once the physics has settled (see
     `settle`: a counted number of steps, so that an object still sliding
-    off the table when the arm is home is seen off it): the PickResult,
-    with `disturbed` filled in."""
+    off the table when the arm is home is seen off it): the PickRecord of
+    the picker's result, with what it did to its neighbours."""
     resting, ups = set(on_tables(scene, picker.params)), up_axes(scene)
     r = picker.pick_and_place(entry, box, judge=true_name, attempts=attempts)
     settle(scene, picker.params)
-    r.disturbed = disturbed(scene, resting, ups, true_name, picker.params)
-    return r
+    return PickRecord.of(r, disturbed(scene, resting, ups, true_name, picker.params))
 
 
 def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, pick_list, progress: bool) -> tuple:
@@ -82,7 +83,7 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
     (from a fresh view, with the attempts it has left) once they are done;
     a first attempt that fails otherwise goes on at once with the rest. Each
     request is put back at most once, so the run is bounded by counts.
-    Returns (a list, in the entries' order, of (PickResult, the true name of
+    Returns (a list, in the entries' order, of (PickRecord, the true name of
     the cluster nearest its pick pose, that object's right box), the order
     the requests were carried out in (their indices))."""
     world = scene.world
@@ -109,12 +110,8 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
                 continue
             r = _pick_watched(scene, picker, entry, box, true_name, attempts - 1)   # anything else: at once
         if i in first:      # one request, all its attempts
-            r.attempts += first[i].attempts
-            r.seconds = round(r.seconds + first[i].seconds, 2)
-            r.history = first[i].history + r.history
-            r.disturbed = first[i].disturbed + r.disturbed
-            r.deferred = i in waited
-        r.label_correct = true_name is not None and object_of(true_name) == entry["object_name"]
+            r = first[i].then(r, deferred=i in waited)
+        r = replace(r, label_correct=true_name is not None and object_of(true_name) == entry["object_name"])
         done[i] = (r, true_name, group_box.get(groups.get(object_of(true_name))))   # true_name: an instance, e.g. soap#2
         order.append(i)
         if bar is not None:
@@ -125,14 +122,15 @@ def _execute_requests(scene, picker: Picker, entries, rec: Recognition, truth, p
 
 
 def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: bool = False,
-              params: PickParams = PickParams(), out_dir=None, progress: bool = False) -> dict:
+              params: PickParams = PickParams(), out_dir=None, progress: bool = False) -> RunReport:
     """The main job on a built scene: render, recognise, write the requests
     (`out_dir/output_N.yaml` when `out_dir` is given), then execute every
     request with its arm (see `picker.Picker`, shaped by `params`). Returns a
-    report: one row per request (object, whether its label was right, arm,
-    placed in the right box, seconds, attempts, failure: a failures.Failure
-    that renders as the report's text) and the physics checks (objects
-    knocked off the table, the robot's deepest penetration of a table or box)."""
+    RunReport: one PickRecord per request (object, whether its label was
+    right, arm, placed in the right box, seconds, attempts, failure: a
+    failures.Failure that renders as the report's text) and the physics
+    checks (objects knocked off the table, the robot's deepest penetration
+    of a table or box)."""
     t0 = time.perf_counter()
     world = scene.world
     if pick_list is None:
@@ -148,42 +146,37 @@ def run_scene(scene, *, pick_list=None, classifier=None, seed: int = 0, assist: 
         picker.close()
     # Judged once everything has come to rest: each object inside the box of its true group, once.
     rows, settled = judge_run(scene, rows, params)
-    knocked = knocked_off(scene, params)
     distractors = {p.name for p in world.objects if p.distractor}
-    clusters = [{"label": label, "object": t, "confidence": round(float(c), 4),
-                 "centroid": [round(float(v), 4) for v in xyz]}
-                for label, t, c, xyz in zip(rec.labels, truth, rec.confidence, rec.centroids)]
+    clusters = tuple(map(SeenCluster.of, rec.labels, truth, rec.confidence, rec.centroids))
     catalogue_objects = [p.name for p in world.objects if not p.distractor]
-    return {"world": world.name, "test_scene_num": world.test_scene_num,
-            "clusters": clusters, "looked_around": looked_around,
-            "recognised": sorted({c["object"] for c in clusters if c["object"] is not None
-                                  and object_of(c["object"]) == c["label"]} & set(catalogue_objects)),
-            "distractors_labelled": sorted(c["object"] for c in clusters
-                                           if c["object"] in distractors and c["label"] != UNKNOWN),
-            "requests_file": None if out_file is None else str(out_file),
-            "rows": rows, "not_found": requests["not_found"],
-            "order": [rows[i]["object"] for i in order], "reordered": order != sorted(order),
-            "requested": len(rows), "placed_correctly": sum(r["placed"] for r in rows),
-            "knocked_off": knocked, "on_tables": on_tables(scene, params), "settle_steps": settled,
-            "max_penetration_m": round(picker.monitor.penetration, 4),
-            "assist": assist, "seconds": round(time.perf_counter() - t0, 2)}
+    return RunReport(
+        world=world.name, test_scene_num=world.test_scene_num, clusters=clusters, looked_around=looked_around,
+        recognised=tuple(sorted({c.object for c in clusters if c.object is not None
+                                 and object_of(c.object) == c.label} & set(catalogue_objects))),
+        distractors_labelled=tuple(sorted(c.object for c in clusters
+                                          if c.object in distractors and c.label != UNKNOWN)),
+        requests_file=None if out_file is None else str(out_file),
+        rows=rows, not_found=tuple(requests["not_found"]),
+        order=tuple(rows[i].object for i in order), reordered=order != sorted(order),
+        knocked_off=tuple(knocked_off(scene, params)), on_tables=tuple(on_tables(scene, params)),
+        settle_steps=settled, max_penetration_m=round(picker.monitor.penetration, 4),
+        assist=assist, seconds=round(time.perf_counter() - t0, 2))
 
 
 def run_world(world, *, catalogue=None, classifier=None, seed: int = 0, assist: bool = False,
               params: PickParams = PickParams(), out_dir="out", gui: bool = False, progress: bool = False,
-              pick_list=None) -> dict:
+              pick_list=None) -> RunReport:
     """Build `world` (1, 2, 3, 'challenge', a path or a World), run the main
     job on it (see `run_scene`; `pick_list` a PickList, default the world's
     own), write `out_dir/output_N.yaml` and a PNG snapshot of the scene
-    afterwards; returns the report with "snapshot"."""
+    afterwards; returns the RunReport with its `snapshot`."""
     with build_scene(world, catalogue, gui=gui) as scene:
         report = run_scene(scene, pick_list=pick_list, classifier=classifier, seed=seed, assist=assist,
                            params=params, out_dir=out_dir, progress=progress)
         image = snapshot(scene)
-    png = Path(out_dir) / f"run_{report['world']}.png"
-    fig = plot_images([image], [f"{report['world']}: {report['placed_correctly']} of {report['requested']} placed"],
+    png = Path(out_dir) / f"run_{report.world}.png"
+    fig = plot_images([image], [f"{report.world}: {report.placed_correctly} of {report.requested} placed"],
                       size=8.0)
     save_figure(fig, png)
     plt.close(fig)
-    report["snapshot"] = str(png)
-    return report
+    return replace(report, snapshot=str(png))

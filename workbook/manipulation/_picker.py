@@ -13,7 +13,7 @@ wrong. Every search stops on counts, never on the clock.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
@@ -95,28 +95,23 @@ class PickParams:
                                 f"({self.settle_max_steps})", field="settle_steps")
 
 
-@dataclass
+@dataclass(frozen=True)
 class PickResult:
-    """One request's outcome. `failure` (a `failures.Failure`, None when it
-    went well) and `history` (the failure of each failed attempt) are data;
-    `row()` is the report's row, where they render as text."""
+    """What the picker did for one request, made once its attempts are over:
+    `placed` is read from the physics right after the last attempt (in the
+    requested box; the main job judges again, against the true object's box,
+    once everything has settled), `failure` (a `failures.Failure`, None when
+    it went well) and `history` (the failure of each failed attempt) are data."""
 
     object: str
     arm: str
-    label_correct: bool | None = None
-    placed: bool = False       # from the physics: in the requested box right after the pick (sorting.run_scene
-                               # judges again, against the true object's box, once everything has settled)
+    placed: bool = False
     attempts: int = 0
     seconds: float = 0.0
     grasp: str | None = None
     failure: Failure | None = None
     assisted: bool = False
-    history: list = field(default_factory=list)   # a Failure for each failed attempt
-    disturbed: list = field(default_factory=list)  # a Failure for each way the pick disturbed a neighbour (sorting)
-    deferred: bool = False                          # put after the requests behind it, for want of a free grasp
-
-    def row(self) -> dict:
-        return dict(self.__dict__)
+    history: tuple[Failure, ...] = ()
 
 
 def inside_box(position, box) -> bool:
@@ -285,30 +280,29 @@ class Picker:
         score the result."""
         t0 = time.perf_counter()
         side, name = request["arm_name"], request["object_name"]
-        result = PickResult(object=name, arm=side, assisted=self.assist)
         pick = np.asarray(request["pick"], float)
         judged = judge if judge in self.scene.bodies else None
+        grasp, failure, history = None, None, []
         for attempt in range(1, (attempts or self.params.max_attempts) + 1):
-            result.attempts = attempt
             planned = self.plan_pick(side, pick)
             if planned.failure is not None:
-                result.failure = planned.failure
-                if planned.failure.kind.ends_request:
+                failure = planned.failure
+                if failure.kind.ends_request:
                     break
-                result.history.append(result.failure)
+                history.append(failure)
                 continue
             pick = planned.centroid
-            result.grasp = planned.grasp.kind
-            result.failure = self._execute(side, request, box, planned)
-            if result.failure is None:
+            grasp = planned.grasp.kind
+            failure = self._execute(side, request, box, planned)
+            if failure is None:
                 break
-            result.history.append(result.failure)
+            history.append(failure)
             # dropped or slipped: look again; if it fell back on the table, the next attempt finds it there
-        if judged is not None:
-            result.placed = inside_box(self.scene.object_pose(judged)[0], box)
-            if result.failure is None and not result.placed:
-                result.failure = Failure(FailureKind.NOT_IN_BOX)
-        result.seconds = round(time.perf_counter() - t0, 2)
+        placed = judged is not None and inside_box(self.scene.object_pose(judged)[0], box)
+        if judged is not None and failure is None and not placed:
+            failure = Failure(FailureKind.NOT_IN_BOX)
+        result = PickResult(name, side, placed, attempt, round(time.perf_counter() - t0, 2), grasp, failure,
+                            self.assist, tuple(history))
         self.log.append(result)
         return result
 
