@@ -137,8 +137,8 @@ def test_a_model_whose_reference_does_not_match_its_card_is_refused(tmp_path):
 def test_the_challenge_world_is_sorted_from_the_side_tables():
     with build_scene("challenge") as scene:
         report = run_scene(scene)
-    assert report["looked_around"] and report["requested"] == 8
-    assert report["distractors_labelled"] == []
-    assert sorted(report["recognised"]) == sorted(load_world("challenge").names())
-    assert report["placed_correctly"] == 8
-    assert report["knocked_off"] == [] and report["max_penetration_m"] <= 0.01
+    assert report.looked_around and report.requested == 8
+    assert report.distractors_labelled == ()
+    assert sorted(report.recognised) == sorted(load_world("challenge").names())
+    assert report.placed_correctly == 8
+    assert report.knocked_off == () and report.max_penetration_m <= 0.01

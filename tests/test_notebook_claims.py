@@ -332,8 +332,8 @@ CLAIMS = {
     ],
     "08_pick_and_place": [
         Claim('worlds = SIZES["worlds"]',
-              'all(not r["assist"] and r["placed_correctly"] == r["requested"] == len(load_pick_list(w).items) '
-              'and r["knocked_off"] == [] and r["max_penetration_m"] <= 0.01 for w, r in reports.items())',
+              'all(not r.assist and r.placed_correctly == r.requested == len(load_pick_list(w).items) '
+              'and r.knocked_off == () and r.max_penetration_m <= 0.01 for w, r in reports.items())',
               'every world sorted without assist, nothing knocked off, penetration within 1 cm'),
         Claim('camera = Camera.from_scene(scene)',
               'np.allclose(camera.world_from_camera[:3, 3], link_position, atol=1e-06)'),
@@ -356,7 +356,7 @@ CLAIMS = {
         Claim('place_box = next(b for b in scene.world.boxes if b.arm == side)',
               'result.placed and (not result.assisted)'),
         Claim('from workbook.manipulation import clutter_candidates, grasp_clear, FINE_VOXEL, VOXEL',
-              "crowded_plan.failure is None and abs(closing[0]) < 0.5 and row['placed'] and (not row['disturbed'])"),
+              "crowded_plan.failure is None and abs(closing[0]) < 0.5 and row.placed and (not row.disturbed)"),
     ],
     "09_challenge": [
         Claim('pose_error = 0.0   # how far each view\'s camera is from the front view\'s turned about z, and from camera_pose',
@@ -383,19 +383,19 @@ CLAIMS = {
               'mistakes(known[-1] - 0.01)[0] and mistakes(strangers[0])[1]',
               "below: one object lost; at the brick's: it passes"),
         Claim('image = snapshot(job)',
-              "not report['assist'] and report['looked_around']"),
+              "not report.assist and report.looked_around"),
         Claim('image = snapshot(job)',
-              "report['requested'] == len(catalogue_objects)"),
+              "report.requested == len(catalogue_objects)"),
         Claim('image = snapshot(job)',
-              "report['placed_correctly'] == report['requested'] == 8"),
+              "report.placed_correctly == report.requested == 8"),
         Claim('image = snapshot(job)',
-              "report['distractors_labelled'] == []"),
+              "report.distractors_labelled == ()"),
         Claim('image = snapshot(job)',
-              "report['recognised'] == sorted(catalogue_objects)"),
+              "list(report.recognised) == sorted(catalogue_objects)"),
         Claim('image = snapshot(job)',
-              "report['knocked_off'] == []"),
+              "report.knocked_off == ()"),
         Claim('image = snapshot(job)',
-              "report['max_penetration_m'] <= 0.01"),
+              "report.max_penetration_m <= 0.01"),
     ],
     "10_your_own_objects": [
         Claim('result = import_models([MODEL], WORK / "tin.yaml")',
@@ -414,7 +414,7 @@ CLAIMS = {
               "len(result['objects']) == 8 and all(r['stability']['tilt_degrees'] < 1.0 for r in result['objects'])",
               "the eight database objects stand"),
         Claim('scene_world = load_world(WORK / "world" / "world.yaml")',
-              "report['placed_correctly'] == report['requested'] == 3", "3 of 3 placed in the right box"),
+              "report.placed_correctly == report.requested == 3", "3 of 3 placed in the right box"),
     ],
 }
 

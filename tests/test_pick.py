@@ -10,7 +10,7 @@ import pytest
 
 from workbook import quick
 from workbook.jobs import (clutter_pick_scene, run_clutter_picks, _sorting as sorting_module, judge_run, knocked_off,
-    on_tables, run_scene, run_world)
+    on_tables, PickRecord, run_scene, run_world)
 from workbook.base import WorkbookError
 from workbook.manipulation import (Failure, FailureKind, _picker as picker_module, GraspParams, clutter_candidates,
     grasp_candidates, grasp_clear, object_box, Picker, PickParams, PickPlan, PickResult, inside_box, Planner,
@@ -149,12 +149,12 @@ def runs(tmp_path_factory):
 
 def test_all_16_objects_end_up_in_the_right_box(runs):
     _, reports = runs
-    assert sum(r["requested"] for r in reports.values()) == 16
+    assert sum(r.requested for r in reports.values()) == 16
     for w, report in reports.items():
-        assert report["not_found"] == []
-        for row in report["rows"]:
-            assert row["label_correct"] and row["placed"], (w, row)
-    assert sum(r["placed_correctly"] for r in reports.values()) == 16
+        assert report.not_found == ()
+        for row in report.rows:
+            assert row.label_correct and row.placed, (w, row)
+    assert sum(r.placed_correctly for r in reports.values()) == 16
 
 
 def test_placement_is_read_from_the_physics_not_the_plan():
@@ -168,9 +168,9 @@ def test_placement_is_read_from_the_physics_not_the_plan():
 def test_nothing_is_knocked_off_and_the_robot_never_sinks_into_table_or_box(runs):
     _, reports = runs
     for report in reports.values():
-        assert report["knocked_off"] == []
-        assert report["max_penetration_m"] <= 0.01
-        assert report["assist"] is False
+        assert report.knocked_off == ()
+        assert report.max_penetration_m <= 0.01
+        assert report.assist is False
 
 
 def test_the_run_writes_requests_and_snapshots(runs):
@@ -186,10 +186,10 @@ def test_friction_grasps_by_default_and_the_assist_only_when_asked(monkeypatch):
     monkeypatch.setattr(pb, "createConstraint", lambda *a, **k: made.append(1) or real(*a, **k))
     with build_scene(1) as scene:
         report = run_scene(scene)
-    assert made == [] and report["placed_correctly"] == 3
+    assert made == [] and report.placed_correctly == 3
     with build_scene(1) as scene:
         report = run_scene(scene, assist=True)
-    assert len(made) == 3 and report["assist"] is True and report["placed_correctly"] == 3
+    assert len(made) == 3 and report.assist is True and report.placed_correctly == 3
 
 
 # -- faults ------------------------------------------------------------------------------------
@@ -199,11 +199,11 @@ def test_an_unreachable_object_is_retried_then_reported_and_the_run_finishes(mon
     monkeypatch.setattr(Robot, "ik", lambda self, *a, **k: None)
     with build_scene(1) as scene:
         report = run_scene(scene, params=PickParams(max_attempts=2))
-    assert report["requested"] == 3 and report["placed_correctly"] == 0
-    for row in report["rows"]:
-        assert row["attempts"] == 2 and not row["placed"]
-        assert row["failure"].kind is FailureKind.NO_GRASP and "unreachable" in row["failure"].detail
-        assert [f.kind for f in row["history"]] == [FailureKind.NO_GRASP] * 2
+    assert report.requested == 3 and report.placed_correctly == 0
+    for row in report.rows:
+        assert row.attempts == 2 and not row.placed
+        assert row.failure.kind is FailureKind.NO_GRASP and "unreachable" in row.failure.detail
+        assert [f.kind for f in row.history] == [FailureKind.NO_GRASP] * 2
 
 
 def test_a_grasp_that_slips_is_retried_then_reported(monkeypatch):
@@ -212,9 +212,9 @@ def test_a_grasp_that_slips_is_retried_then_reported(monkeypatch):
     with build_scene(1) as scene:
         report = run_scene(scene, params=PickParams(max_attempts=2))
         positions = scene.object_positions()
-    for row in report["rows"]:
-        assert not row["placed"] and row["attempts"] == 2
-        assert row["failure"] == Failure(FailureKind.SLIPPED) and row["history"][-1].kind is FailureKind.SLIPPED
+    for row in report.rows:
+        assert not row.placed and row.attempts == 2
+        assert row.failure == Failure(FailureKind.SLIPPED) and row.history[-1].kind is FailureKind.SLIPPED
     # each object was put down again where the robot let go: still on the table
     assert all(p[2] > 0.55 for p in positions.values())
 
@@ -244,9 +244,9 @@ def test_an_object_dropped_on_the_way_is_looked_for_again_and_picked(monkeypatch
     monkeypatch.setattr(Picker, "look", look)
     with build_scene(1) as scene:
         report = run_scene(scene)
-    first = report["rows"][0]
-    assert FailureKind.DROPPED in [f.kind for f in first["history"]] and first["attempts"] >= 2
-    assert report["requested"] == 3 and report["placed_correctly"] >= 2
+    first = report.rows[0]
+    assert FailureKind.DROPPED in [f.kind for f in first.history] and first.attempts >= 2
+    assert report.requested == 3 and report.placed_correctly >= 2
 
 
 def test_run_cli_json_and_bad_input(tmp_path):
@@ -319,12 +319,12 @@ def test_an_object_reported_placed_at_its_attempt_that_ends_on_the_table_is_not_
         pb.resetBasePositionAndOrientation(body, inside, [0, 0, 0, 1], physicsClientId=scene.client)
         scene.step(1.0)
         in_box = inside_box(scene.object_pose("biscuits")[0], green)
-        result = PickResult("biscuits", "right", placed=in_box)
+        result = PickRecord("biscuits", "right", placed=in_box)
         assert result.placed                                          # in the box when its attempt ended
         # then it is back on the table (knocked out of the box, say): the report follows the table
         pb.resetBasePositionAndOrientation(body, [0.6, 0.0, 0.7], [0, 0, 0, 1], physicsClientId=scene.client)
         rows, _ = judge_run(scene, [(result, "biscuits", green)])
-        assert rows[0]["placed"] is False and rows[0]["failure"] == Failure(FailureKind.NOT_IN_BOX)
+        assert rows[0].placed is False and rows[0].failure == Failure(FailureKind.NOT_IN_BOX)
         assert on_tables(scene) == ["biscuits"]
 
 
@@ -334,17 +334,17 @@ def test_one_physical_object_satisfies_one_request_only():
     green = {b.group: b for b in world.boxes}["green"]
     floor = green.position[2] - green.size[2] + green.wall
     with _scene_with([("biscuits", (green.position[0], green.position[1], floor, 0.0, 0.0, 0.0))]) as scene:
-        fragment = PickResult("soap", "right")
-        whole = PickResult("biscuits", "right")
+        fragment = PickRecord("soap", "right")
+        whole = PickRecord("biscuits", "right")
         rows, _ = judge_run(scene, [(fragment, "biscuits", green), (whole, "biscuits", green)])
-    assert [r["object"] for r in rows] == ["soap", "biscuits"]         # rows stay in request order
-    assert rows[1]["placed"] and not rows[0]["placed"]                 # the request that named it claims it
-    assert rows[0]["failure"] == Failure(FailureKind.COUNTED_ELSEWHERE, "biscuits")
-    assert sum(r["placed"] for r in rows) == 1
+    assert [r.object for r in rows] == ["soap", "biscuits"]            # rows stay in request order
+    assert rows[1].placed and not rows[0].placed                       # the request that named it claims it
+    assert rows[0].failure == Failure(FailureKind.COUNTED_ELSEWHERE, "biscuits")
+    assert sum(r.placed for r in rows) == 1
     with _scene_with([("biscuits", (green.position[0], green.position[1], floor, 0.0, 0.0, 0.0))]) as scene:
-        rows, _ = judge_run(scene, [(PickResult("soap", "right"), "biscuits", green),
-                                                (PickResult("soap2", "right"), "biscuits", green)])
-    assert [r["placed"] for r in rows] == [True, False]                # no rightful claim: the first request
+        rows, _ = judge_run(scene, [(PickRecord("soap", "right"), "biscuits", green),
+                                    (PickRecord("soap2", "right"), "biscuits", green)])
+    assert [r.placed for r in rows] == [True, False]                   # no rightful claim: the first request
 
 
 @pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on six clutter scenes takes minutes")
@@ -448,14 +448,14 @@ def test_a_neighbour_knocked_off_or_toppled_during_a_pick_is_that_picks_failure(
     monkeypatch.setattr(Picker, "pick_and_place", clumsy)
     with build_scene(1) as scene:
         report = run_scene(scene, params=PickParams(max_attempts=1))
-    rows = {r["object"]: r for r in report["rows"]}
+    rows = {r.object: r for r in report.rows}
     biscuits = rows["biscuits"]
-    assert biscuits["placed"]                                    # its own object is in the box ...
-    assert [f.kind for f in biscuits["disturbed"]] == [FailureKind.KNOCKED_NEIGHBOUR, FailureKind.TOPPLED_NEIGHBOUR]
-    assert biscuits["failure"] == Failure(FailureKind.KNOCKED_NEIGHBOUR, "soap2")   # ... but the pick failed
-    assert str(biscuits["disturbed"][1]) == "toppled soap"
-    assert "soap2" in report["knocked_off"]
-    assert all(not r["disturbed"] for name, r in rows.items() if name != "biscuits")
+    assert biscuits.placed                                       # its own object is in the box ...
+    assert [f.kind for f in biscuits.disturbed] == [FailureKind.KNOCKED_NEIGHBOUR, FailureKind.TOPPLED_NEIGHBOUR]
+    assert biscuits.failure == Failure(FailureKind.KNOCKED_NEIGHBOUR, "soap2")      # ... but the pick failed
+    assert str(biscuits.disturbed[1]) == "toppled soap"
+    assert "soap2" in report.knocked_off
+    assert all(not r.disturbed for name, r in rows.items() if name != "biscuits")
 
 
 def test_a_neighbour_still_rolling_off_the_table_when_the_pick_ends_is_that_picks_failure():
@@ -480,7 +480,7 @@ def test_a_neighbour_still_rolling_off_the_table_when_the_pick_ends_is_that_pick
         assert on_tables(scene) == ["biscuits", "glue"]
         result = sorting_module._pick_watched(scene, Rolling(scene), {"object_name": "biscuits"}, green, "biscuits", 1)
         assert knocked_off(scene) == ["glue"]
-    assert result.disturbed == [Failure(FailureKind.KNOCKED_NEIGHBOUR, "glue")]
+    assert result.disturbed == (Failure(FailureKind.KNOCKED_NEIGHBOUR, "glue"),)
 
 
 @pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on one close clutter scene takes a minute or two")
@@ -498,8 +498,8 @@ def test_the_rise_after_a_lift_never_swings_the_held_object_through_a_neighbour(
 def test_undisturbed_picks_report_no_neighbour_and_keep_the_pick_lists_order(runs):
     _, reports = runs
     for report in reports.values():
-        assert all(row["disturbed"] == [] and not row["deferred"] for row in report["rows"])
-        assert report["reordered"] is False and report["order"] == [row["object"] for row in report["rows"]]
+        assert all(row.disturbed == () and not row.deferred for row in report.rows)
+        assert report.reordered is False and report.order == tuple(row.object for row in report.rows)
 
 
 def test_a_request_with_no_free_grasp_waits_for_the_next_one_and_the_report_says_so(monkeypatch):
@@ -517,12 +517,12 @@ def test_a_request_with_no_free_grasp_waits_for_the_next_one_and_the_report_says
     monkeypatch.setattr(Picker, "plan_pick", hemmed_in)
     with build_scene(1) as scene:
         report = run_scene(scene)
-    rows = {r["object"]: r for r in report["rows"]}
-    assert [r["object"] for r in report["rows"]] == ["biscuits", "soap", "soap2"]   # rows in the pick list's order
-    assert report["reordered"] is True and report["order"] == ["soap", "soap2", "biscuits"]
-    assert rows["biscuits"]["deferred"] and rows["biscuits"]["placed"]
-    assert rows["biscuits"]["history"][0].kind is FailureKind.NO_GRASP and rows["biscuits"]["attempts"] == 2
-    assert report["placed_correctly"] == 3 and not rows["soap"]["deferred"]
+    rows = {r.object: r for r in report.rows}
+    assert [r.object for r in report.rows] == ["biscuits", "soap", "soap2"]   # rows in the pick list's order
+    assert report.reordered is True and report.order == ("soap", "soap2", "biscuits")
+    assert rows["biscuits"].deferred and rows["biscuits"].placed
+    assert rows["biscuits"].history[0].kind is FailureKind.NO_GRASP and rows["biscuits"].attempts == 2
+    assert report.placed_correctly == 3 and not rows["soap"].deferred
 
 
 def between_neighbours_world():
@@ -553,8 +553,8 @@ def test_a_grasp_between_two_close_neighbours_is_found_free_and_the_object_place
     assert planned.failure is None and planned.grasp.kind == "top"
     closing = planned.grasp.rotation[:, 1]
     assert abs(closing[0]) < 0.5            # it closes across y, where there is room, not towards the neighbours
-    row = report["rows"][0]
-    assert row["placed"] and row["attempts"] == 1 and row["disturbed"] == [] and report["knocked_off"] == []
+    row = report.rows[0]
+    assert row.placed and row.attempts == 1 and row.disturbed == () and report.knocked_off == ()
     # the grasps of before (the box's two axes and the side) find none: every one ends in collision
     monkeypatch.setattr(picker_module, "clutter_candidates", lambda *a, **k: [])
     with build_scene(between_neighbours_world()) as scene:
