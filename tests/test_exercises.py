@@ -19,7 +19,9 @@ from workbook.perception import (euclidean_clusters, normal_histogram, fit_plane
     point_plane_distance)
 from workbook.exercises import EXERCISES, solutions
 from workbook.exercises import ExerciseFailed
+from workbook.exercises._colour_grid import colour_grid
 from workbook.exercises._pose import sdf_transform
+from workbook.learning import occupancy_colour_grid
 from workbook.manipulation import object_box
 
 # Each exercise: (grader, [(wrong answer, mistake, part of the hint), ...]), filled in below.
@@ -750,6 +752,88 @@ def tilt_twice(q):
 
 # --- the tests -------------------------------------------------------------------------------------------
 
+# --- 11 the mean colour of each grid cell ------------------------------------------------------
+
+def _grid_index(points, cells, centre=None, extent=None, clip=True):
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre = (lo + hi) / 2 if centre is None else centre
+    extent = (hi - lo).max() if extent is None else extent
+    index = np.floor(((points - centre) / extent + 0.5) * cells).astype(int)
+    return np.clip(index, 0, cells - 1) if clip else index
+
+
+def _cell_means(index, colors, cells, per_cell=True):
+    counts = np.zeros((cells,) * 3)
+    sums = np.zeros((3,) + (cells,) * 3)
+    np.add.at(counts, tuple(index.T), 1)
+    for c in range(3):
+        np.add.at(sums[c], tuple(index.T), colors[:, c])
+    if not per_cell:
+        return sums / len(index)
+    return np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
+
+
+@wrong("my_colour_grid", "sums", "not sums")
+def colour_grid_sums(points, colors, cells):
+    index = _grid_index(points, cells)
+    sums = np.zeros((3,) + (cells,) * 3)
+    for c in range(3):
+        np.add.at(sums[c], tuple(index.T), colors[:, c])
+    return sums
+
+
+@wrong("my_colour_grid", "divided_by_all", "not by all the cluster's points")
+def colour_grid_divided_by_all_points(points, colors, cells):
+    return _cell_means(_grid_index(points, cells), colors, cells, per_cell=False)
+
+
+@wrong("my_colour_grid", "last_point_wins", "keeps only the last point")
+def colour_grid_by_assignment(points, colors, cells):
+    i, j, k = _grid_index(points, cells).T
+    grid = np.zeros((3, cells, cells, cells))
+    grid[:, i, j, k] = colors.T
+    return grid
+
+
+@wrong("my_colour_grid", "per_axis_scale", "LONGEST side")
+def colour_grid_each_axis_scaled(points, colors, cells):
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return _cell_means(_grid_index(points, cells, extent=hi - lo), colors, cells)
+
+
+@wrong("my_colour_grid", "centroid", "middle of the bounding box")
+def colour_grid_centred_on_the_mean(points, colors, cells):
+    return _cell_means(_grid_index(points, cells, centre=points.mean(axis=0)), colors, cells)
+
+
+@wrong("my_colour_grid", "axes_reversed", "x and z swapped")
+def colour_grid_z_first(points, colors, cells):
+    return _cell_means(_grid_index(points, cells)[:, ::-1], colors, cells)
+
+
+@wrong("my_colour_grid", "far_face_dropped", "clip the index")
+def colour_grid_without_the_far_faces(points, colors, cells):
+    index = _grid_index(points, cells, clip=False)    # those outside the cells by rounding are dropped too
+    inside = np.all((index >= 0) & (index < cells), axis=1)
+    return _cell_means(index[inside], colors[inside], cells)
+
+
+@wrong("my_colour_grid", "nan_empty", "not NaN")
+def colour_grid_nan_in_empty_cells(points, colors, cells):
+    index = _grid_index(points, cells)
+    counts, sums = np.zeros((cells,) * 3), np.zeros((3,) + (cells,) * 3)
+    np.add.at(counts, tuple(index.T), 1)
+    for c in range(3):
+        np.add.at(sums[c], tuple(index.T), colors[:, c])
+    with np.errstate(invalid="ignore"):
+        return sums / counts                          # 0 / 0 in the empty cells
+
+
+@wrong("my_colour_grid", "channels_last", "channel comes first")
+def colour_grid_channels_last(points, colors, cells):
+    return np.moveaxis(_cell_means(_grid_index(points, cells), colors, cells), 0, -1)
+
+
 CASES = [(ex, fn, mistake, hint) for ex in WRONG for fn, mistake, hint in WRONG[ex]]
 _FAILURES = {}
 
@@ -879,6 +963,7 @@ def test_other_right_answers_pass():
     ("my_novelty_threshold", [fit_novelty, nearest_reference]),
     ("my_tilt_degrees", [tilt_degrees]),
     ("my_sdf_pose", [sdf_transform]),
+    ("my_colour_grid", [colour_grid, occupancy_colour_grid]),
 ] + [(e.function, [getattr(solutions, e.function)]) for e in EXERCISES])
 def test_grader_refuses_the_package_function(exercise, references):
     import functools
@@ -950,6 +1035,8 @@ OTHER_BRANCHES = [
     ("my_grasp_width_yaw", lambda p: (solutions.load("my_grasp_width_yaw")(p)[0], 0.3), "yaw"),
     ("my_novelty_threshold", lambda *a: "high", "not_a_number"),
     ("my_novelty_threshold", lambda *a: 0.123, "other"),
+    ("my_colour_grid", lambda p, c, n: np.zeros((3, n, n)), "wrong_shape"),
+    ("my_colour_grid", lambda p, c, n: np.full((3, n, n, n), 0.5), "other"),
 ]
 
 

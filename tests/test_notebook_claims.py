@@ -520,3 +520,6 @@ def test_every_claim_and_experiment_names_a_notebook():
 def test_the_notebook_s_claims_hold_and_its_sliders_answer_at_their_ends(path):
     from test_notebook_execution import run_unattended
     run_unattended(path)
+
+
+import test_notebook_11  # noqa: E402,F401  (notebook 11's claims are in that file; it adds them to CLAIMS)

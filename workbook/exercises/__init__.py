@@ -20,6 +20,7 @@ from .._lazy import attach
 __getattr__, __dir__, __all__ = attach(__name__, {
     '_camera': ['grade_depth_to_points'],
     '_clustering': ['grade_cluster_labels'],
+    '_colour_grid': ['grade_colour_grid'],
     '_confusion': ['grade_confusion_matrix'],
     '_core': ['ExerciseFailed', 'case_seed', 'drawn_from', 'refuse_reference', 'solution_source'],
     '_filtering': ['grade_radius_outlier'],

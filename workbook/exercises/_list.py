@@ -46,5 +46,7 @@ EXERCISES = (
              "unknown-object threshold"),
     Exercise("10_your_own_objects", "my_tilt_degrees", "grade_tilt_degrees", "ex10_tilt_degrees", 2,
              "tilt from upright"),
+    Exercise("11_learned_features", "my_colour_grid", "grade_colour_grid", "ex11_colour_grid", 2,
+             "the mean colour of each grid cell"),
     Exercise("12_gazebo_files", "my_sdf_pose", "grade_sdf_pose", "ex12_sdf_pose", 2, "an SDF pose as a transform"),
 )

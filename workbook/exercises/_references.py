@@ -7,6 +7,7 @@ from sklearn.metrics import confusion_matrix
 from ..learning import nearest_reference
 from ..perception import euclidean_clusters, fit_plane_ransac, normal_histogram
 from ..sim import depth_to_points, tilt_degrees
+from ._colour_grid import colour_grid
 from ._filtering import expected_keep
 from ._grasp import reference as grasp_reference
 from ._pose import sdf_transform
@@ -49,6 +50,8 @@ REFERENCES = {
     "my_grasp_width_yaw": (_grasp_width_yaw, ("object_box",)),
     "my_novelty_threshold": (_novelty_threshold, ("fit_novelty", "nearest_reference")),
     "my_tilt_degrees": (lambda quaternion: tilt_degrees(quaternion), ("tilt_degrees",)),
+    "my_colour_grid": (lambda points, colors, cells: colour_grid(points, colors, cells),
+                       ("colour_grid", "occupancy_colour_grid", "grid_features")),
     "my_sdf_pose": (lambda pose: sdf_transform(pose), ("sdf_transform", "pose_matrix", "rpy_matrix", "make_transform")),
 }
 # Names in a solution cell that reach the reference solutions, the package, its source, the grading

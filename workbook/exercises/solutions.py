@@ -121,6 +121,18 @@ def my_sdf_pose(pose):
     return T
 
 
+def my_colour_grid(points, colors, cells):
+    import numpy as np
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    unit = (points - (lo + hi) / 2) / max((hi - lo).max(), 1e-12) + 0.5
+    index = np.clip(np.floor(unit * cells).astype(int), 0, cells - 1)
+    flat = np.ravel_multi_index(index.T, (cells, cells, cells))
+    counts = np.bincount(flat, minlength=cells ** 3)
+    sums = np.stack([np.bincount(flat, weights=colors[:, c], minlength=cells ** 3) for c in range(3)])
+    means = np.divide(sums, counts, out=np.zeros_like(sums), where=counts > 0)   # empty cells stay 0
+    return means.reshape(3, cells, cells, cells)
+
+
 SOLUTIONS = {
     "depth_to_points": my_depth_to_points,
     "radius_outlier": my_radius_outlier,
@@ -133,6 +145,7 @@ SOLUTIONS = {
     "novelty_threshold": my_novelty_threshold,
     "tilt": my_tilt_degrees,
     "sdf_pose": my_sdf_pose,
+    "colour_grid": my_colour_grid,
 }
 
 
