@@ -522,4 +522,5 @@ def test_the_notebook_s_claims_hold_and_its_sliders_answer_at_their_ends(path):
     run_unattended(path)
 
 
-import test_notebook_11  # noqa: E402,F401  (notebook 11's claims are in that file; it adds them to CLAIMS)
+import test_notebook_11  # noqa: E402  (notebook 11's claims are in that file, which adds them to CLAIMS)
+CLAIMS_FROM = (test_notebook_11,)
