@@ -38,6 +38,8 @@ CLAIMS[STEM] = [
           "every mistake of the designed features is a look-alike's"),
     Claim(TABLE, f"learning.look_alike_errors({L}['raw'], names) < learning.off_diagonal({L}['raw']) / 2",
           "most of the network's mistakes are not between look-alikes"),
+    Claim(TABLE, f"all(np.count_nonzero(row) >= 3 for row in {L}['raw'])",
+          "every row of the network's confusion matrix is spread over several columns", mode="full"),
 ]
 
 
