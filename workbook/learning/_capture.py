@@ -26,6 +26,7 @@ the caller writes them as each comes back.
 """
 from __future__ import annotations
 
+import copy
 import json
 import time
 import warnings
@@ -35,10 +36,11 @@ from pathlib import Path
 import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
+from threadpoolctl import threadpool_limits
 
 from ..sim import Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, object_body, object_shapes
 from ..world import Catalogue, load_catalogue, catalogue_hash, Placement, load_world
-from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
+from ..base import DEFAULT_CATALOGUE, WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
 from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive
 from ._capture_files import load_capture, read_manifest
 
@@ -102,12 +104,33 @@ class CaptureConfig:
 
 # --- one chunk's scene ---------------------------------------------------------------------
 
+_PARSED = {}   # this process's parsed files, reused by its later chunks (see _parsed)
+
+
+def _parsed(kind: str, path):
+    """The parsed world 1 (`kind` "world", a copy of it: chunk_scene changes
+    its copy) or catalogue at `path` (None: the built-in one), parsed once
+    per process and version of the file (its path, size and modification
+    time): a worker's later chunks skip the YAML and the meshes' reading."""
+    file = Path(DEFAULT_CATALOGUE if path is None else path) if kind == "catalogue" else None
+    try:
+        stat = file.stat() if file is not None else None
+    except OSError:
+        return load_catalogue(path)   # let it say what is wrong with the file
+    key = (kind, str(file), stat and (stat.st_size, stat.st_mtime_ns))
+    if key not in _PARSED:
+        if len(_PARSED) > 8:
+            _PARSED.clear()
+        _PARSED[key] = load_catalogue(path) if kind == "catalogue" else load_world(1)
+    return _PARSED[key] if kind == "catalogue" else copy.deepcopy(_PARSED[key])
+
+
 def chunk_scene(catalogue, mode: str = "table"):
     """An empty tabletop (or, floating, an empty room) in a new PyBullet
     client, for `catalogue` (a path or a loaded Catalogue). Each chunk gets
     its own, so that its physics does not depend on what the worker
     simulated before."""
-    world = load_world(1)
+    world = _parsed("world", None)
     world.objects = []
     world.name = "capture"
     if mode == "floating":
@@ -197,11 +220,13 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) 
     (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
     the task a worker runs. `catalogue_path` None is the built-in catalogue."""
     exit_with_parent()
-    catalogue = load_catalogue(catalogue_path)   # once per chunk: its meshes and textures are read here once
+    catalogue = _parsed("catalogue", catalogue_path)   # once per process: its meshes and textures too
     spec = catalogue[name]
     first = index * config.chunk
     views = range(first, min(first + config.chunk, config.samples_per_object))
-    with chunk_scene(catalogue, config.mode) as scene:
+    # One BLAS thread, as joblib gives its workers: the small products of a view gain nothing from
+    # more, and two threads on a busy machine spin (the same bits: the products split no sums).
+    with threadpool_limits(1, "blas"), chunk_scene(catalogue, config.mode) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]

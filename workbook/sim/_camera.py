@@ -330,23 +330,31 @@ class Camera:
             labels = self.label_lookup[np.clip(seg + 1, 0, len(self.label_lookup) - 1)]
         else:
             labels = np.full((H, W), BACKGROUND, np.int32)
-        rgb, depth, labels = add_noise(rgb, depth, labels, noise, np.random.default_rng(seed))
+        rgb, depth, labels = _add_noise_in_place(rgb, depth, labels, noise, np.random.default_rng(seed))
         depth[(depth < self.near) | (depth > self.far)] = np.nan
-        return Frame(rgb, depth.astype(np.float32), labels.astype(np.int32), intr,
+        return Frame(rgb, depth.astype(np.float32), labels.astype(np.int32, copy=False), intr,
                      self.world_from_camera.copy(), list(self.names), (u0, v0))
 
 
 def add_noise(rgb, depth, labels, noise: NoiseModel, rng):
     """Apply `noise` to a clean frame (see NoiseModel); returns new arrays.
     Speckle pixels get label NOISE."""
-    depth = depth.copy()
-    labels = labels.copy()
+    return _add_noise_in_place(rgb, depth.copy(), labels.copy(), noise, rng)
+
+
+def _add_noise_in_place(rgb, depth, labels, noise: NoiseModel, rng):
+    """add_noise on `depth` and `labels` themselves (the caller's fresh
+    arrays): the same draws in the same order, so the same bits, with fewer
+    temporary images."""
     valid = np.isfinite(depth)
     z = depth[valid]
     depth[valid] = z + rng.normal(0.0, 1.0, z.shape) * noise.sigma(z)
-    rgbf = rgb.astype(np.float64) / 255.0
     if noise.colour_sigma > 0:
-        rgbf = rgbf + rng.normal(0.0, noise.colour_sigma, rgbf.shape)
+        # noise + rgb / 255 is the same sum as rgb / 255 + noise (IEEE addition commutes)
+        rgbf = rng.normal(0.0, noise.colour_sigma, rgb.shape)
+        rgbf += rgb / 255.0
+    else:
+        rgbf = rgb / 255.0
     if noise.speckle > 0:
         idx = np.flatnonzero(valid)
         picked = idx[rng.random(idx.size) < noise.speckle]
@@ -355,5 +363,6 @@ def add_noise(rgb, depth, labels, noise: NoiseModel, rng):
         flat_depth = depth.reshape(-1)
         flat_depth[picked] = np.maximum(flat_depth[picked] + jump, 0.01)
         labels.reshape(-1)[picked] = NOISE
-    rgb = (np.clip(rgbf, 0, 1) * 255).round().astype(np.uint8)
-    return rgb, depth, labels
+    np.clip(rgbf, 0, 1, out=rgbf)
+    rgbf *= 255
+    return np.rint(rgbf, out=rgbf).astype(np.uint8), depth, labels
