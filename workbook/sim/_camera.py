@@ -211,11 +211,26 @@ def _backproject(depth: np.ndarray, K: np.ndarray, flat: np.ndarray) -> np.ndarr
     return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
 
 
+_BLAS = []   # threadpoolctl's controller of the loaded BLAS, made on first use (see _one_blas_thread)
+
+
+def _one_blas_thread():
+    """A context in which BLAS runs on one thread. A frame's transform is a
+    (N, 3) by (3, 3) product: on a busy machine BLAS's two threads waited
+    for each other, 50 to 140 ms a frame instead of 15 to 20 (the same
+    bits: each thread computes whole rows, and no sum is split)."""
+    if not _BLAS:
+        from threadpoolctl import ThreadpoolController
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 def frame_to_cloud(frame: Frame) -> Cloud:
     """The world-frame coloured cloud of a frame: (N, 3) points, colours,
     ground-truth labels and source pixels (see `workbook.geometry.Cloud`)."""
     flat = np.flatnonzero(np.isfinite(frame.depth) & (frame.depth > 0))
-    points = apply(frame.world_from_camera, _backproject(frame.depth, frame.K, flat))
+    with _one_blas_thread():
+        points = apply(frame.world_from_camera, _backproject(frame.depth, frame.K, flat))
     colors = frame.rgb.reshape(-1, 3)[flat] / 255.0
     labels = frame.labels.reshape(-1)[flat]
     v, u = np.divmod(flat, frame.depth.shape[1])
