@@ -51,3 +51,31 @@ def test_the_collision_benchmark_compares_like_with_like(capsys):
     assert bench.main(["--skip-job", "--checks", "12", "--json"]) == 1
     captured = capsys.readouterr()
     assert captured.out == "" and "disagree on 12 of 12" in captured.err
+
+
+def package_copy(root: Path, module: str, old: str, new: str) -> Path:
+    """A folder holding this checkout's package as `workbook_main` (the benchmarks' --against),
+    with `old` replaced by `new` in its `module` (a path inside the package) unless old == new."""
+    import shutil
+    repo = BENCH.parent
+    shutil.copytree(repo / "workbook", root / "workbook_main", ignore=shutil.ignore_patterns("__pycache__"))
+    for kind in ("data", "models"):
+        (root / kind).symlink_to(repo / kind)
+    path = root / "workbook_main" / module
+    assert old in path.read_text()
+    path.write_text(path.read_text().replace(old, new))
+    return root
+
+
+@pytest.mark.parametrize("noise", ["0.015", "0.02"], ids=["same code", "other colour noise"])
+def test_the_camera_benchmark_against_another_checkout_fails_unless_frames_and_points_agree(tmp_path, noise):
+    import os
+    import subprocess
+    import sys
+    base = package_copy(tmp_path, "sim/_camera.py", "colour_sigma: float = 0.015", f"colour_sigma: float = {noise}")
+    run = subprocess.run([sys.executable, str(BENCH / "camera.py"), "--repeats", "2", "--against", str(base),
+                          "--json"], capture_output=True, text=True, cwd=BENCH.parent,
+                         env={**os.environ, "PYTHONPATH": str(BENCH.parent)})
+    out = json.loads(run.stdout)["against"]
+    assert out["cloud_theirs_over_ours"] > 0 and out["render_theirs_over_ours"] > 0
+    assert (run.returncode, out["same"]) == ((0, True) if noise == "0.015" else (1, False))
