@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pybullet as pb
+from threadpoolctl import ThreadpoolController
 
 from ..geometry import BACKGROUND, NOISE, Cloud, apply, make_transform
 from ..base import WorkbookError
@@ -220,7 +221,6 @@ def _one_blas_thread():
     for each other, 50 to 140 ms a frame instead of 15 to 20 (the same
     bits: each thread computes whole rows, and no sum is split)."""
     if not _BLAS:
-        from threadpoolctl import ThreadpoolController
         _BLAS.append(ThreadpoolController())
     return _BLAS[0].limit(limits=1, user_api="blas")
 
