@@ -109,20 +109,23 @@ def test_a_frame_becomes_the_same_points_with_one_blas_thread_as_with_blas_as_it
     assert len(cloud) == len(flat) and np.array_equal(cloud.points, want)
 
 
-def test_a_capture_worker_parses_each_file_once_and_gives_each_chunk_its_own_world(tmp_path):
+def test_a_capture_worker_parses_each_catalogue_version_once_and_gives_each_chunk_its_own_world(tmp_path):
     from workbook.learning import _capture
-    world = _capture._parsed("world", None)
+    from workbook.world import catalogue_hash
+    world = _capture._parsed_world()
     world.objects, world.tables = ["changed"], {}
-    again = _capture._parsed("world", None)
+    again = _capture._parsed_world()
     assert again.objects != ["changed"] and "main" in again.tables      # a fresh copy each time
-    source = (REPO / "data" / "catalogue.yaml").read_text()
     path = tmp_path / "catalogue.yaml"
-    path.write_text(source)
-    first = _capture._parsed("catalogue", path)
-    assert _capture._parsed("catalogue", path) is first                 # parsed once while the file stays
-    path.write_text(source.replace("objects:", "# edited\nobjects:", 1))
-    assert _capture._parsed("catalogue", path) is not first             # an edited file is read again
-    assert _capture._parsed("catalogue", None).names == first.names
+    path.write_text((REPO / "data" / "catalogue.yaml").read_text())
+    first = _capture._parsed_catalogue(path, "v1")
+    assert _capture._parsed_catalogue(path, "v1") is first              # parsed once per version
+    assert _capture._parsed_catalogue(path, "v2") is not first          # another hash: read again
+    assert _capture._parsed_catalogue(path, None) is not _capture._parsed_catalogue(path, None)   # no hash: anew
+    # capture() passes the catalogue's hash, which changes with any file an object reads
+    assert catalogue_hash(first) == catalogue_hash(_capture._parsed_catalogue(None, None))
+    path.write_text(path.read_text().replace("mass: 0.1", "mass: 0.2", 1))
+    assert catalogue_hash(_capture._parsed_catalogue(path, None)) != catalogue_hash(first)
 
 
 def baseline_copy(root: Path, edit=None) -> Path:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -39,8 +40,9 @@ from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
 from ..sim import Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, object_body, object_shapes
-from ..world import Catalogue, load_catalogue, catalogue_hash, Placement, load_world
-from ..base import DEFAULT_CATALOGUE, WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
+from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
+                     world_path)
+from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
 from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive
 from ._capture_files import load_capture, read_manifest
 
@@ -104,25 +106,38 @@ class CaptureConfig:
 
 # --- one chunk's scene ---------------------------------------------------------------------
 
-_PARSED = {}   # this process's parsed files, reused by its later chunks (see _parsed)
+_PARSED = {}   # this process's parsed files, reused by its later chunks (_parsed_world, _parsed_catalogue)
 
 
-def _parsed(kind: str, path):
-    """The parsed world 1 (`kind` "world", a copy of it: chunk_scene changes
-    its copy) or catalogue at `path` (None: the built-in one), parsed once
-    per process and version of the file (its path, size and modification
-    time): a worker's later chunks skip the YAML and the meshes' reading."""
-    file = Path(DEFAULT_CATALOGUE if path is None else path) if kind == "catalogue" else None
-    try:
-        stat = file.stat() if file is not None else None
-    except OSError:
-        return load_catalogue(path)   # let it say what is wrong with the file
-    key = (kind, str(file), stat and (stat.st_size, stat.st_mtime_ns))
+def _remember(key, parse):
     if key not in _PARSED:
         if len(_PARSED) > 8:
             _PARSED.clear()
-        _PARSED[key] = load_catalogue(path) if kind == "catalogue" else load_world(1)
-    return _PARSED[key] if kind == "catalogue" else copy.deepcopy(_PARSED[key])
+        _PARSED[key] = parse()
+    return _PARSED[key]
+
+
+def _parsed_world():
+    """World 1 as chunk_scene starts from it, parsed once per process while
+    its files stay as they were (path, size and modification time of the
+    world file, the layout and the boxes); a copy each time, since
+    chunk_scene changes it."""
+    try:
+        key = ("world",) + tuple((str(f), os.stat(f).st_size, os.stat(f).st_mtime_ns)
+                                 for f in (world_path(1), LAYOUT_FILE, BOXES_FILE))
+    except OSError:
+        return load_world(1)   # let it say what is wrong with the file
+    return copy.deepcopy(_remember(key, lambda: load_world(1)))
+
+
+def _parsed_catalogue(path, version: str | None):
+    """The catalogue at `path` (None: the built-in one), parsed once per
+    process for each `version`: its catalogue_hash as the caller computed it
+    (a hash of every field and of every file an object reads, so an edited
+    mesh is read again). Without a version, parsed anew."""
+    if version is None:
+        return load_catalogue(path)
+    return _remember(("catalogue", str(path), version), lambda: load_catalogue(path))
 
 
 def chunk_scene(catalogue, mode: str = "table"):
@@ -130,7 +145,7 @@ def chunk_scene(catalogue, mode: str = "table"):
     client, for `catalogue` (a path or a loaded Catalogue). Each chunk gets
     its own, so that its physics does not depend on what the worker
     simulated before."""
-    world = _parsed("world", None)
+    world = _parsed_world()
     world.objects = []
     world.name = "capture"
     if mode == "floating":
@@ -215,12 +230,15 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
     return str(path)
 
 
-def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig) -> dict:
+def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig,
+                 catalogue_version: str | None = None) -> dict:
     """The arrays of chunk `index` of object `name` (views [index*chunk,
     (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
-    the task a worker runs. `catalogue_path` None is the built-in catalogue."""
+    the task a worker runs. `catalogue_path` None is the built-in catalogue;
+    `catalogue_version` its catalogue_hash, if known: then a worker parses it
+    once for all its chunks (else once per chunk)."""
     exit_with_parent()
-    catalogue = _parsed("catalogue", catalogue_path)   # once per process: its meshes and textures too
+    catalogue = _parsed_catalogue(catalogue_path, catalogue_version)
     spec = catalogue[name]
     first = index * config.chunk
     views = range(first, min(first + config.chunk, config.samples_per_object))
@@ -320,7 +338,8 @@ def capture(out, samples_per_object: int | None = None, seed: int | None = None,
     if tasks:
         path = worker_path(catalogue.path)
         with backend.session() as run:
-            for k, arrays in run(chunk_arrays, [(path, name, i, c, config) for name, i, c in tasks],
+            for k, arrays in run(chunk_arrays, [(path, name, i, c, config, identity["catalogue_hash"])
+                                                for name, i, c in tasks],
                                  desc="capture", unit="chunk", progress=progress):
                 atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
                              lambda tmp: np.savez_compressed(tmp, **arrays))
