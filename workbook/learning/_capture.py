@@ -22,7 +22,9 @@ compressed `.npz` files under `DIR/chunks/`; a capture that was killed
 resumes by skipping the chunks already there. Chunks run in parallel with
 joblib, or on a Dask cluster (`scaleout.Backend`: `--scheduler`,
 `--local-cluster`); a worker computes a chunk's arrays (`chunk_arrays`) and
-the caller writes them as each comes back.
+the caller writes them as each comes back. A worker parses world 1 and the
+catalogue once for all its chunks (the catalogue once per catalogue_hash)
+and runs them with one BLAS thread; neither changes a stored byte.
 """
 from __future__ import annotations
 
