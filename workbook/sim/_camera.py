@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pybullet as pb
+from threadpoolctl import ThreadpoolController
 
 from ..geometry import BACKGROUND, NOISE, Cloud, apply, make_transform
 from ..base import WorkbookError
@@ -211,11 +212,25 @@ def _backproject(depth: np.ndarray, K: np.ndarray, flat: np.ndarray) -> np.ndarr
     return np.column_stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z])
 
 
+_BLAS = []   # threadpoolctl's controller of the loaded BLAS, made on first use (see _one_blas_thread)
+
+
+def _one_blas_thread():
+    """A context in which BLAS runs on one thread. A frame's transform is a
+    (N, 3) by (3, 3) product: on a busy machine BLAS's two threads waited
+    for each other, 50 to 140 ms a frame instead of 15 to 20 (the same
+    bits: each thread computes whole rows, and no sum is split)."""
+    if not _BLAS:
+        _BLAS.append(ThreadpoolController())
+    return _BLAS[0].limit(limits=1, user_api="blas")
+
+
 def frame_to_cloud(frame: Frame) -> Cloud:
     """The world-frame coloured cloud of a frame: (N, 3) points, colours,
     ground-truth labels and source pixels (see `workbook.geometry.Cloud`)."""
     flat = np.flatnonzero(np.isfinite(frame.depth) & (frame.depth > 0))
-    points = apply(frame.world_from_camera, _backproject(frame.depth, frame.K, flat))
+    with _one_blas_thread():
+        points = apply(frame.world_from_camera, _backproject(frame.depth, frame.K, flat))
     colors = frame.rgb.reshape(-1, 3)[flat] / 255.0
     labels = frame.labels.reshape(-1)[flat]
     v, u = np.divmod(flat, frame.depth.shape[1])
@@ -330,23 +345,31 @@ class Camera:
             labels = self.label_lookup[np.clip(seg + 1, 0, len(self.label_lookup) - 1)]
         else:
             labels = np.full((H, W), BACKGROUND, np.int32)
-        rgb, depth, labels = add_noise(rgb, depth, labels, noise, np.random.default_rng(seed))
+        rgb, depth, labels = _add_noise_in_place(rgb, depth, labels, noise, np.random.default_rng(seed))
         depth[(depth < self.near) | (depth > self.far)] = np.nan
-        return Frame(rgb, depth.astype(np.float32), labels.astype(np.int32), intr,
+        return Frame(rgb, depth.astype(np.float32), labels.astype(np.int32, copy=False), intr,
                      self.world_from_camera.copy(), list(self.names), (u0, v0))
 
 
 def add_noise(rgb, depth, labels, noise: NoiseModel, rng):
     """Apply `noise` to a clean frame (see NoiseModel); returns new arrays.
     Speckle pixels get label NOISE."""
-    depth = depth.copy()
-    labels = labels.copy()
+    return _add_noise_in_place(rgb, depth.copy(), labels.copy(), noise, rng)
+
+
+def _add_noise_in_place(rgb, depth, labels, noise: NoiseModel, rng):
+    """add_noise on `depth` and `labels` themselves (the caller's fresh
+    arrays): the same draws in the same order, so the same bits, with fewer
+    temporary images."""
     valid = np.isfinite(depth)
     z = depth[valid]
     depth[valid] = z + rng.normal(0.0, 1.0, z.shape) * noise.sigma(z)
-    rgbf = rgb.astype(np.float64) / 255.0
     if noise.colour_sigma > 0:
-        rgbf = rgbf + rng.normal(0.0, noise.colour_sigma, rgbf.shape)
+        # noise + rgb / 255 is the same sum as rgb / 255 + noise (IEEE addition commutes)
+        rgbf = rng.normal(0.0, noise.colour_sigma, rgb.shape)
+        rgbf += rgb / 255.0
+    else:
+        rgbf = rgb / 255.0
     if noise.speckle > 0:
         idx = np.flatnonzero(valid)
         picked = idx[rng.random(idx.size) < noise.speckle]
@@ -355,5 +378,6 @@ def add_noise(rgb, depth, labels, noise: NoiseModel, rng):
         flat_depth = depth.reshape(-1)
         flat_depth[picked] = np.maximum(flat_depth[picked] + jump, 0.01)
         labels.reshape(-1)[picked] = NOISE
-    rgb = (np.clip(rgbf, 0, 1) * 255).round().astype(np.uint8)
-    return rgb, depth, labels
+    np.clip(rgbf, 0, 1, out=rgbf)
+    rgbf *= 255
+    return np.rint(rgbf, out=rgbf).astype(np.uint8), depth, labels
