@@ -84,6 +84,13 @@ def cluster_options(p) -> None:
 
 
 
+def models_option(p) -> None:
+    """--models: the folders of the model folders a Gazebo world (--world FILE.world) names."""
+    p.add_argument("--models", nargs="+", metavar="DIR", default=[],
+                   help="with --world FILE.world (a Gazebo world): the folders holding its model folders, "
+                        "imported into a temporary folder for this command (GAZEBO_MODEL_PATH is searched after)")
+
+
 def _perception_commands(sub, common) -> None:
     """catalogue, perceive, capture, train (each run by its own module: cli/_catalogue.py, ...)."""
     p = sub.add_parser("catalogue", parents=[common], help="list (and check) the object catalogue")
@@ -96,6 +103,7 @@ def _perception_commands(sub, common) -> None:
     p.add_argument("--method", choices=("euclidean", "dbscan"), default="euclidean",
                    help="clustering method (default euclidean)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    models_option(p)
     p = sub.add_parser("capture", parents=[common], help="capture views of every catalogue object for training")
     p.add_argument("--samples-per-object", type=int, default=500, help="views per object (default 500)")
     p.add_argument("--out", default="out/capture", help="capture folder (default out/capture; not committed)")
@@ -123,11 +131,13 @@ def _recognition_commands(sub, common) -> None:
     p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
     p.add_argument("--out", default="out", help="folder for output_N.yaml (default out/)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    models_option(p)
     p = sub.add_parser("grade", parents=[common], help="grade a requests file against a world's ground truth")
     p.add_argument("file", help="an output_N.yaml")
     p.add_argument("--world", default="3", help="1, 2, 3, challenge or a world YAML file (default 3)")
     p.add_argument("--pick-list", default=None, help="pick list YAML (default: the world's own)")
     p.add_argument("--seed", type=int, default=0, help="seed of the render the visible points come from")
+    models_option(p)
     p = sub.add_parser("clutter", parents=[common], help="recognition accuracy against occlusion on random scenes")
     p.add_argument("--scenes", type=int, default=50, help="how many scenes (default 50)")
     p.add_argument("--seed", type=int, default=0, help="the series of scenes (default 0)")
@@ -156,6 +166,7 @@ def _run_commands(sub, common) -> None:
                    help="--clutter's scenes: spread (2.5 cm apart, default) or close (gaps of 0 to 1.5 cm)")
     p.add_argument("--workers", type=int, default=-1, help="processes for --clutter (default: one per core)")
     p.add_argument("--gui", action="store_true", help="open PyBullet's window (needs a display)")
+    models_option(p)
     cluster_options(p)
     p = sub.add_parser("import-models", parents=[common], help="Gazebo model folders or mesh files into a catalogue")
     p.add_argument("sources", nargs="+", help="Gazebo model folders (model.config, model.sdf) or OBJ/GLB/STL/DAE files")

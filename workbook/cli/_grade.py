@@ -3,7 +3,9 @@ from __future__ import annotations
 
 from ..recognition import ORIGINAL_TOLERANCE, grade
 from ._common import table
+from ._import import accepts_gazebo_world
 
+@accepts_gazebo_world
 def cmd_grade(args) -> dict:
     report = grade(args.file, args.world, seed=args.seed, catalogue=args.catalogue, pick_list=args.pick_list)
     if not args.json:

@@ -11,7 +11,9 @@ from ..perception import GridNormals, PerceptionParams, match_clusters, perceive
 from ..sim import Camera, build_scene, frame_to_cloud
 from ..view import plot_frame_and_cloud, save_figure
 from ._common import table
+from ._import import accepts_gazebo_world
 
+@accepts_gazebo_world
 def cmd_perceive(args) -> dict:
     params = PerceptionParams(cluster_method=args.method).validate()
     timings = {}

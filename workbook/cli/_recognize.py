@@ -11,7 +11,9 @@ from ..recognition import card_matches_catalogue, plan_requests, recognize, writ
 from ..sim import Camera, build_scene, frame_to_cloud
 from ..world import load_catalogue, load_world, world_pick_list
 from ._common import table
+from ._import import accepts_gazebo_world
 
+@accepts_gazebo_world
 def cmd_recognize(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
     world = load_world(args.world)

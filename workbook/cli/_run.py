@@ -12,7 +12,9 @@ from ..manipulation import PickParams
 from ..recognition import card_matches_catalogue
 from ..world import load_catalogue, load_world, world_pick_list
 from ._common import backend, jsonable, table
+from ._import import accepts_gazebo_world
 
+@accepts_gazebo_world
 def cmd_run(args) -> dict:
     catalogue = load_catalogue(args.catalogue)
     classifier = load_model(args.model or DEFAULT_MODEL)

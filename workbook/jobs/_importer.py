@@ -14,7 +14,8 @@ or, as a plain file with `--size`, GLB (`_mesh_files`); each is written as
 OBJ + PNG in a folder per object beside the output catalogue. Each object is
 then settled alone on the table and, if it tips, its centre of mass and
 collision shape are changed until it stands (`_import_physics`); the report
-lists, per object, every change and why. Nothing is written until every
+lists, per object, every change and why, and whether the shape it collides
+as fits the PR2's open gripper (`_import_grip`). Nothing is written until every
 input is read; the converted files and the catalogue are built and checked
 in a scratch folder beside the output and moved into place only once they
 load and settle, so a refusal leaves nothing behind. Every file a model
@@ -31,6 +32,7 @@ import yaml
 from ..world import load_catalogue
 from ..base import WorkbookError, atomic_write, atomic_write_text, check_out_file
 from ._gazebo_folder import read_gazebo_folder
+from ._import_grip import gripper_fit
 from ._import_physics import settle_imported
 from ._imported import Furniture, read_plain_mesh
 
@@ -100,7 +102,11 @@ def _build_and_settle(out: Path, imported: list) -> list:
         atomic_write_text(folder / f"{item.name}.obj", item.obj_text)
         if item.png is not None:
             atomic_write(folder / f"{item.name}.png", lambda tmp, data=item.png: Path(tmp).write_bytes(data))
-    return settle_imported(out, imported, _write_catalogue)
+    reports = settle_imported(out, imported, _write_catalogue)
+    catalogue = load_catalogue(out)
+    for item in imported:
+        item.report["gripper"] = gripper_fit(catalogue[item.name]).as_dict()
+    return reports
 
 
 def _write_catalogue(out: Path, imported: list):
