@@ -88,7 +88,7 @@ def _check_gazebo_options(args) -> bool:
                             field="--catalogue")
     if not Path(args.world).is_file():
         raise WorkbookError("no such Gazebo world file", file=args.world, field="--world")
-    if hasattr(args, "pick_list") and args.pick_list is None and args.command != "perceive":
+    if hasattr(args, "pick_list") and args.pick_list is None:
         raise WorkbookError("a Gazebo world names no pick list: give one with --pick-list (the original "
                             "exercise's pick_list_N.yaml loads as it is)", field="--pick-list")
     return True
@@ -108,19 +108,27 @@ def accepts_gazebo_world(command):
         if not _check_gazebo_options(args):
             return command(args)
         out = getattr(args, "out", None)
+        made = out is not None and not Path(out).exists()
         if out is not None:
             Path(out).mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=out, prefix=".gazebo-world-") as folder:
-            imported = import_world(args.world, args.models, Path(folder) / "imported", pick_list=args.pick_list
-                                    if hasattr(args, "pick_list") else None)
-            if not args.json:
-                for r in imported["objects"]:
-                    print_object(r)
-                print(f"imported {args.world}: objects {', '.join(p['name'] for p in imported['placed'])}; tables "
-                      f"{', '.join(imported['tables'])}; drop boxes {', '.join(imported['boxes'])}"
-                      + "".join(f"\n    not used: {line}" for line in imported["not_used"]))
-            inner = argparse.Namespace(**{**vars(args), "world": imported["world"],
-                                          "catalogue": imported["catalogue"]})
-            result = command(inner)
+        try:
+            with tempfile.TemporaryDirectory(dir=out, prefix=".gazebo-world-") as folder:
+                imported = import_world(args.world, args.models, Path(folder) / "imported",
+                                        pick_list=getattr(args, "pick_list", None))
+                result = _run_imported(command, args, imported)
+        finally:
+            if made and not any(Path(out).iterdir()):   # refused: no empty --out left behind
+                Path(out).rmdir()
         return {**result, "imported": _import_summary(args.world, imported)}
     return run
+
+
+def _run_imported(command, args, imported: dict) -> dict:
+    """Say what the import mapped (unless --json), then run `command` on the imported world and catalogue."""
+    if not args.json:
+        for r in imported["objects"]:
+            print_object(r)
+        print(f"imported {args.world}: objects {', '.join(p['name'] for p in imported['placed'])}; tables "
+              f"{', '.join(imported['tables'])}; drop boxes {', '.join(imported['boxes'])}"
+              + "".join(f"\n    not used: {line}" for line in imported["not_used"]))
+    return command(argparse.Namespace(**{**vars(args), "world": imported["world"], "catalogue": imported["catalogue"]}))
