@@ -5,7 +5,9 @@ cylinder, its centre of mass in the object's frame); a link drawn by an SDF
 box, cylinder or sphere becomes the catalogue's own shape of that size, its
 texture recipe coloured as the visual's material (or the folder's texture
 image) is. A model more than MAX_OBJECT_EXTENT across is furniture: a table
-if it is static with a flat top, else refused with its reason.
+if it is static with a flat top (of its SDF boxes and cylinders, else of its
+mesh: `_import_furniture`), else refused with its reason; a static model
+that is an open box (of SDF boxes, or a mesh) is a container.
 """
 from __future__ import annotations
 
@@ -20,11 +22,11 @@ from ..world import (COM_MARGIN, MAX_EXTENT, centre_of_mass, check_image, elemen
 from ..base import WorkbookError
 from ._imported import (DEFAULT_MASS, Furniture, Imported, converted, mesh_centre_of_mass, object_offset,
     plain_name)
+from ._import_furniture import FLAT_TOP_AREA, mesh_open_container, mesh_table_top
 from ._mesh_files import folder_texture, read_mesh
 
 MAX_OBJECT_EXTENT = 0.5   # metres: a model larger than this across is furniture, not an object the PR2 picks
 COM_EDGE = 0.001          # metres: a centre of mass nearer the mesh's bounding box than this is at its edge
-FLAT_TOP_AREA = 0.04      # m^2: a table's top is a box or cylinder collision at least this large seen from above
 
 
 def read_gazebo_folder(folder: Path):
@@ -50,13 +52,15 @@ def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None, root=N
     else:
         lo, hi = _primitive_bounds([g for _, g in visuals])
     container = open_container(link, sdf) if is_static(model) else None
+    if container is None and is_static(model) and chosen[1].kind == "mesh":
+        container = mesh_open_container(mesh, element_pose(link, sdf, "link"))
     if container is not None:
         centre, top, size = container
         return Furniture(name, str(folder), "container", f"static, open at the top {top:.3f} m high, {size[0]:.2f} x "
                          f"{size[1]:.2f} x {size[2]:.2f} m: a drop box", round(top, 4),
                          tuple(round(float(v), 4) for v in size), skipped, tuple(round(float(c), 4) for c in centre))
     if (hi - lo).max() > MAX_OBJECT_EXTENT and (chosen[1].kind != "mesh" or (hi - lo).max() <= MAX_EXTENT):
-        return _furniture(name, folder, sdf, model, link, lo, hi, skipped)
+        return _furniture(name, folder, sdf, model, link, lo, hi, skipped, mesh if chosen[1].kind == "mesh" else None)
     if chosen[1].kind == "mesh":
         item = _mesh_object(name, folder, sdf, link, mesh, image, mass)
     else:
@@ -220,10 +224,13 @@ def open_container(link, sdf: Path):
     return tuple((lo[:2] + hi[:2]) / 2), float(hi[2]), tuple(size)
 
 
-def _furniture(name, folder: Path, sdf: Path, model, link, lo, hi, skipped) -> Furniture:
-    """A model too large to pick: a table if static with a flat top at its highest point, else refused."""
+def _furniture(name, folder: Path, sdf: Path, model, link, lo, hi, skipped, mesh=None) -> Furniture:
+    """A model too large to pick: a table if static with a flat top at its highest point (of its SDF boxes
+    and cylinders, else of its `mesh`), else refused."""
     extent = float((hi - lo).max())
     top = table_top(link, sdf)
+    if top is None and mesh is not None:
+        top = mesh_table_top(mesh, element_pose(link, sdf, "link"))
     if is_static(model) and top is not None and top[0] >= element_pose(link, sdf, "link")[2, 3] + hi[2] - 0.03:
         height, size, centre = top
         return Furniture(name, str(folder), "table", f"static, with a flat top {height:.3f} m high, {size[0]:.2f} x "

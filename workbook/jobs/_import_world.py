@@ -8,7 +8,8 @@ the --models folders, then in GAZEBO_MODEL_PATH's), is read as import-models
 reads a folder; its pose is the <state> block's if that names it (as Gazebo
 loads a saved world), else its own. Objects go into the catalogue, placed at
 their pose; a static table whose flat top is at a height the PR2 reaches
-(TABLE_HEIGHTS) becomes a table; drop boxes come from the original
+(TABLE_HEIGHTS) becomes a table (its top read from its SDF boxes or its mesh),
+any other static model is not placed; drop boxes come from the original
 exercise's dropbox.yaml (`dropbox:` a list of name, group, position) when it
 is given, else from static open containers (left of the robot: the left
 arm's, group red; right: the right arm's, green). The world frame is taken as the
@@ -24,7 +25,7 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from ..world import element_pose, line_of, load_boxes, load_pick_list, read_xml, sdf_link
+from ..world import element_pose, is_static, line_of, load_boxes, load_pick_list, read_xml, sdf_link
 from ..base import WorkbookError, FileContext, check_out_file, load_yaml, parse_mapping, parse_vector, valid_name
 from ._gazebo_folder import read_model
 from ._imported import Furniture
@@ -211,6 +212,10 @@ def import_world(world, models, out, dropbox=None, pick_list=None) -> dict:
                               f"to {TABLE_HEIGHTS[1]:g} m the PR2 picks from")
             else:
                 unused.append(f"{name}: {item.reason}")
+            continue
+        if is_static(model):
+            unused.append(f"{name}: static (Gazebo holds it where it stands), so not an object the PR2 picks, and "
+                          "neither a table nor an open container")
             continue
         objects[item.name] = item
         placements.append(_placement(item, T, link, sdf))
