@@ -45,6 +45,8 @@ def test_the_report_says_which_objects_fit_the_gripper_measured_on_what_they_col
     assert grip["beer"]["collides_as"] == "its cylinder"                 # the SDF's own radius, 0.055 m
     assert grip["bowl"]["collides_as"] == "its cylinder collision"       # the SDF's: solid, 19.6 cm across
     assert grip["drill"]["collides_as"] == grip["hammer"]["collides_as"] == "its box collision"
+    hammer = next(r for r in result["objects"] if r["name"] == "hammer")   # <static>true</static> in its SDF
+    assert any(line.startswith("static: the SDF holds it fixed") for line in hammer["adjustments"])
     text = cli("import-models", *(MODELS / f for f in FOLDERS), "--out", tmp_path / "catalogue.yaml")
     assert text.returncode == 0, text.stderr
     said = [line.strip() for line in text.stdout.splitlines() if "for the gripper" in line]

@@ -66,6 +66,9 @@ def read_model(folder: Path, sdf: Path, model, link, roots=(), name=None, root=N
     else:
         item = _primitive_object(name, folder, sdf, link, *chosen, mass)
     item.report["ignored"] = skipped
+    if is_static(model):   # a database folder may mark an object static; a catalogue object always moves
+        item.adjust("static: the SDF holds it fixed where it stands; imported as an object that moves, so that it "
+                    "can be picked (import-world does not place a static model as an object)")
     return item
 
 
