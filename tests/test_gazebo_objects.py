@@ -72,3 +72,20 @@ def test_all_eight_are_trained_on_and_recognised_and_those_that_fit_are_placed(i
     assert sorted(rows) == sorted([*FIT, "beer"]) and all(r["label_correct"] for r in rows.values())
     assert sorted(n for n, r in rows.items() if r["placed"]) == sorted(FIT)
     assert rows["beer"]["failure"] == "too wide to grasp" and ran["total"]["knocked_off"] == 0
+
+
+def test_the_narrowest_width_is_the_least_span_over_every_direction_whatever_the_turn():
+    import numpy as np
+
+    from workbook.jobs import narrowest_width
+    rng = np.random.default_rng(0)
+    for turn in (0.0, 0.5, 1.2):
+        c, s = np.cos(turn), np.sin(turn)
+        rectangle = rng.uniform(-0.5, 0.5, (400, 2)) * [0.3, 0.08]
+        rectangle = np.vstack([rectangle, [[0.15, 0.04], [-0.15, -0.04], [0.15, -0.04], [-0.15, 0.04]]])
+        assert narrowest_width(rectangle @ [[c, s], [-s, c]]) == pytest.approx(0.08, abs=1e-9)
+    angles = np.linspace(0.0, 2 * np.pi, 720, endpoint=False)
+    disc = 0.055 * np.column_stack([np.cos(angles), np.sin(angles)])
+    assert narrowest_width(disc) == pytest.approx(0.11, abs=1e-4)                 # the beer's diameter
+    triangle = np.array([[0.0, 0.0], [0.2, 0.0], [0.1, 0.1 * np.sqrt(3)]])        # equilateral: its height
+    assert narrowest_width(triangle) == pytest.approx(0.1 * np.sqrt(3), abs=1e-9)
