@@ -312,6 +312,16 @@ def model_only(points, distance, iterations, seed):
     return fit_plane_ransac(points, distance, iterations, seed)[0]
 
 
+@wrong("my_fit_plane", "returned_none", "returned None")
+def plane_none(points, distance, iterations, seed):
+    fit_plane_ransac(points, distance, iterations, seed)
+
+
+@wrong("my_fit_plane", "list_not_tuple", "you returned a list [model, inliers]")
+def pair_as_a_list(points, distance, iterations, seed):
+    return list(fit_plane_ransac(points, distance, iterations, seed))
+
+
 # --- 04 clusters from neighbour pairs ----------------------------------------------------------
 
 def components(points, tolerance):
@@ -428,6 +438,17 @@ def density(n, b):
 @wrong("my_normal_histogram", "rows_not_columns", "the components are the columns")
 def rows_not_columns(n, b):
     return np.concatenate([np.histogram(n[i], bins=b, range=(-1, 1))[0] for i in range(3)]) / 3
+
+
+@wrong("my_normal_histogram", "rows_not_columns", "the components are the columns")
+def rows_divided_by_n(n, b):
+    # The wrong axis, divided by N as the prose asks: each "component" is one normal's three numbers.
+    return np.concatenate([np.histogram(n[i], bins=b, range=(-1, 1))[0] for i in range(3)]) / len(n)
+
+
+@wrong("my_normal_histogram", "histogram_per_row", "the components are the columns")
+def histogram_of_each_row(n, b):
+    return np.concatenate([np.histogram(row, bins=b, range=(-1, 1))[0] for row in n]) / len(n)
 
 
 @wrong("my_normal_histogram", "abs_components", "do not take abs")

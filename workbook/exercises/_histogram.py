@@ -35,6 +35,16 @@ def _mistakes(normals, bins):
     ]
 
 
+def _same_shape(got: np.ndarray, wrong: np.ndarray) -> bool:
+    """Whether each component's histogram in `got` (3, bins) is that of
+    `wrong` (3, bins) times some positive factor: the bins of a known slip,
+    whatever it was divided by."""
+    gs, ws = got.sum(axis=1, keepdims=True), wrong.sum(axis=1, keepdims=True)
+    if np.any(gs <= 0) or np.any(ws <= 0):
+        return False
+    return bool(np.allclose(got / gs, wrong / ws, rtol=0, atol=1e-9))
+
+
 def grade_normal_histogram(fn) -> bool:
     """Grade a learner's `fn(normals, bins) -> (3 * bins,)`: the histograms of
     the x, y and z components of (N, 3) unit normals over [-1, 1], each
@@ -53,6 +63,10 @@ def grade_normal_histogram(fn) -> bool:
         if got.shape == (bins,):
             raise ExerciseFailed("one histogram per component: x, y and z each get `bins` bins (3 * bins in all)",
                                  "one_histogram")
+        if got.size == n * bins:
+            raise ExerciseFailed(f"you made one histogram per normal ({n} of them): the components are the columns, "
+                                 "normals[:, 0] is every normal's x; `for row in normals` walks the rows",
+                                 "histogram_per_row")
         if got.shape != expected.shape:
             raise ExerciseFailed(f"expected {3 * bins} numbers (3 components x {bins} bins), got {got.size}",
                                  "wrong_length")
@@ -69,6 +83,9 @@ def grade_normal_histogram(fn) -> bool:
             raise ExerciseFailed("normalise by the sum, not by the largest bin", "normalised_by_max")
         for mistake, wrong, hint in _mistakes(normals, bins):
             if np.allclose(got, wrong, rtol=0, atol=1e-9):
+                raise ExerciseFailed(hint, mistake)
+        for mistake, wrong, hint in _mistakes(normals, bins):   # the same slip, divided by something else too
+            if _same_shape(per, wrong.reshape(3, bins)):
                 raise ExerciseFailed(hint, mistake)
         raise ExerciseFailed(f"bin values differ: expected {np.round(expected[:bins], 4).tolist()} for x, "
                              f"got {np.round(got[:bins], 4).tolist()}", "other")

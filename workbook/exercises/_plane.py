@@ -27,8 +27,14 @@ def _plane_case(seed: int, noise: float = 0.002):
 
 
 def _check_output(out, n):
+    if out is None:
+        raise ExerciseFailed("your function returned None: end it with `return model, inliers`", "returned_none")
+    if isinstance(out, list) and len(out) == 2:
+        raise ExerciseFailed("you returned a list [model, inliers]: return the pair as a tuple, "
+                             "`return model, inliers`, as fit_plane_ransac does", "list_not_tuple")
     if not (isinstance(out, tuple) and len(out) == 2):
-        raise ExerciseFailed("return a pair: (model, inliers)", "not_a_pair")
+        got = f"a tuple of {len(out)}" if isinstance(out, tuple) else f"one {type(out).__name__}"
+        raise ExerciseFailed(f"return a pair, (model, inliers), not {got}", "not_a_pair")
     try:
         model, inliers = np.asarray(out[0], dtype=float).ravel(), np.asarray(out[1])
     except (TypeError, ValueError):
