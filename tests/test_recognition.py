@@ -145,7 +145,7 @@ def test_recognize_cli_json_and_grade_cli(tmp_path):
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert [c["label"] for c in result["clusters"]] == [c["ground_truth"] for c in result["clusters"]]
-    assert all(0 < c["confidence"] <= 1 for c in result["clusters"]) and result["not_found"] == []
+    assert all(c["confidence"] >= 0.8 for c in result["clusters"]) and result["not_found"] == []   # the margin
     proc = subprocess.run([sys.executable, "-m", "workbook", "grade", str(tmp_path / "output_3.yaml"), "--world", "3",
                            "--json"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
@@ -215,9 +215,71 @@ def test_a_two_class_classifier_labels_every_cluster():
     pipeline = make_model("linear", 1.0).fit(X, y)
     classifier = Classifier(pipeline, ("hammer", "coke_can"))
     rows = np.array([[0.0] * 4, [1.0] * 4, [0.05] * 4])
-    labels, confidence, novelty = classifier.label_features(rows)
+    labels, margin, novelty = classifier.label_features(rows)
     assert labels == ["hammer", "coke_can", "hammer"]
-    assert confidence.shape == (3,) and np.all(confidence > 0.5) and np.all(np.isnan(novelty))
+    values = pipeline.decision_function(rows)            # > 0 for coke_can: the margin is its size, for the winner
+    np.testing.assert_allclose(margin, np.abs(values))
+    assert np.all(margin > 0) and np.all(np.isnan(novelty))
+
+
+# --- the margin (issue 31, Build 6) ------------------------------------------------------------
+
+def test_the_margin_is_the_winners_smallest_decision_value_against_each_rival():
+    """An SVC of n classes is n(n-1)/2 binary SVMs, one per pair; each is
+    trained here on its own, and the margin must be the smallest of the
+    winner's decision values against the others (sign turned so that > 0
+    favours the winner)."""
+    from workbook.learning import svm_margins
+    rng = np.random.default_rng(1)
+    centres = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 1.8], [1.0, -1.8]])
+    X = np.vstack([c + rng.normal(0, 0.6, (40, 2)) for c in centres])
+    y = np.repeat(np.arange(4), 40)
+    from sklearn.svm import SVC
+    svm = SVC(kernel="linear", C=1.0).fit(X, y)
+    rows = rng.uniform(-1, 3, (200, 2))
+    winner, margin = svm_margins(svm, rows)
+    np.testing.assert_array_equal(winner, svm.predict(rows))
+    against = np.full((len(rows), 4, 4), np.inf)
+    for a in range(4):
+        for b in range(a + 1, 4):
+            pair = SVC(kernel="linear", C=1.0).fit(X[(y == a) | (y == b)], y[(y == a) | (y == b)])
+            d = pair.decision_function(rows)             # > 0 for b
+            against[:, b, a], against[:, a, b] = d, -d
+    np.testing.assert_allclose(margin, against[np.arange(len(rows)), winner].min(axis=1), atol=1e-4)
+    assert (margin < 0.5).any() and (margin > 1).any()    # rows near a boundary and rows beyond the margin
+
+
+def test_correct_labels_of_worlds_1_to_3_have_margins_clearly_above_wrong_ones(recognitions):
+    """Every cluster of worlds 1-3 is labelled right, so the wrong labels
+    come from pieces of those same clusters: for 20 seeds, each cluster cut
+    by a vertical plane of random direction to 10-40% of its points, as a
+    neighbour hiding most of it would leave it (learning.partial_views).
+    Measured: whole clusters 0.85 to 1.13; 28 of the 320 pieces labelled
+    wrong, median margin 0.44, 21 of them below every whole cluster's; under
+    0.5, 17 of 37 pieces wrong; at 0.75 or more, 8 of 246."""
+    from workbook.learning import partial_views
+    classifier = default_classifier()
+    whole, pieces = [], []
+    for world, rec in recognitions.items():
+        with build_scene(world) as scene:
+            cloud = frame_to_cloud(Camera.from_scene(scene).render(seed=0))
+        truth = [m.object for m in match_clusters(rec.perception, cloud)]
+        assert rec.labels == truth
+        whole.extend(rec.confidence)
+        for seed in range(20):
+            keep = partial_views(rec.perception.clusters, seed, (0.1, 0.4))
+            labels, margin, _ = classifier.label([c.select(k) for c, k in zip(rec.perception.clusters, keep)])
+            pieces.extend((label == t, m) for label, t, m in zip(labels, truth, margin)
+                          if label != UNKNOWN)
+    whole = np.array(whole)
+    right = np.array([m for ok, m in pieces if ok])
+    wrong = np.array([m for ok, m in pieces if not ok])
+    assert whole.min() >= 0.8 and len(wrong) >= 10
+    assert np.median(wrong) <= 0.5 < np.median(right)
+    assert np.mean(wrong < whole.min()) >= 2 / 3
+    low, high = np.r_[right, wrong] < 0.5, np.r_[right, wrong] >= 0.75
+    is_wrong = np.r_[np.zeros(len(right), bool), np.ones(len(wrong), bool)]
+    assert is_wrong[low].mean() >= 0.3 and is_wrong[high].mean() <= 0.05
 
 
 # --- fragments (issue 16, Build 2) ----------------------------------------------------------

@@ -5,7 +5,8 @@
 * `fit_novelty`, `nearest_reference`, `NoveltyTest`: the unknown-object
   test, colour histograms against reference views of the predicted class;
 * `Classifier`: a fitted pipeline with its classes, its feature
-  configuration, its unknown-object test and its card; it labels clusters;
+  configuration, its unknown-object test and its card; it labels clusters,
+  each with the SVM's margin (`svm_margins`);
 * `load_model` / `save_model`: a Classifier from and to its files (the
   skops model, the JSON card and the unknown-object reference beside it;
   the checks of untrusted files are in `workbook.learning`).
@@ -15,6 +16,7 @@ The study that chooses the kernel and C, and `train`, are in
 """
 from __future__ import annotations
 
+import copy
 import functools
 from dataclasses import dataclass, field, replace
 
@@ -162,10 +164,30 @@ class NoveltyTest:
 
 # --- the classifier ------------------------------------------------------------------------
 
-def _softmax(values: np.ndarray) -> np.ndarray:
-    z = values - values.max(axis=1, keepdims=True)
-    e = np.exp(z)
-    return e / e.sum(axis=1, keepdims=True)
+def svm_margins(svm, Z: np.ndarray) -> tuple:
+    """(winner (K,), margin (K,)) for scaled feature rows Z (K, D) and a
+    fitted SVC `svm`. The winner is the SVM's own label (an SVC's: the class
+    with the highest one-against-one vote score). Its margin is the smallest of its
+    one-against-one decision values against each other class: 0 on the
+    boundary with its closest rival, 1 on the edge of the margin the SVM was
+    trained to keep, negative where it lost that duel and won on votes.
+    Without one-against-one duels (LinearSVC: one against the rest), half
+    the gap between the two highest scores, which is 1 on the margins' edges too."""
+    scores = np.asarray(svm.decision_function(Z))
+    if scores.ndim == 1:  # two classes: one decision value per cluster, > 0 for the second class
+        scores = np.column_stack([-scores, scores])
+    winner, n, rows = scores.argmax(axis=1), scores.shape[1], np.arange(len(Z))
+    if n == 2:           # one duel: its decision value, on the winner's side
+        return winner, scores[rows, winner]
+    if not hasattr(svm, "decision_function_shape"):
+        top = np.sort(scores, axis=1)
+        return winner, (top[:, -1] - top[:, -2]) / 2
+    pairwise = copy.copy(svm).set_params(decision_function_shape="ovo")   # the fitted SVC, read as duels
+    duels = np.asarray(pairwise.decision_function(Z)).reshape(len(Z), -1)   # (K, n(n-1)/2): > 0 for i in (i, j)
+    i, j = np.triu_indices(n, 1)                                          # libsvm's order of the pairs
+    against = np.full((len(Z), n, n), np.inf)                             # against[k, a, b]: a's value against b
+    against[:, i, j], against[:, j, i] = duels, -duels
+    return winner, against[rows, winner].min(axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,24 +205,22 @@ class Classifier:
     card: dict = field(default_factory=dict, repr=False)
 
     def label_features(self, X: np.ndarray) -> tuple:
-        """(labels (K,), confidence (K,), novelty (K,)) for feature rows X (K, D).
-        The SVM gives the label and, through the softmax of its class scores,
-        the confidence; a row whose colours are farther than the unknown-object
+        """(labels (K,), margin (K,), novelty (K,)) for feature rows X (K, D).
+        The SVM gives the label and its margin (see `svm_margins`: about 1 or
+        more when the cluster lies as far on its class's side of every
+        boundary as the training views were kept, near 0 when one other class
+        nearly won); a row whose colours are farther than the unknown-object
         test's threshold from every reference view of that class is labelled
         UNKNOWN instead. `novelty` is that distance (NaN without the test)."""
         if len(X) == 0:
             return [], np.zeros(0), np.zeros(0)
-        scores = np.asarray(self.pipeline.decision_function(X))
-        if scores.ndim == 1:  # two classes: one decision value per cluster, > 0 for the second class
-            scores = np.column_stack([-scores, scores])
-        probs = _softmax(scores)
-        best = probs.argmax(axis=1)
+        best, margin = svm_margins(self.pipeline[-1], self.pipeline[:-1].transform(X))
         labels = [self.classes[i] for i in best]
         novelty = np.full(len(best), np.nan)
         if self.novelty is not None:
             novelty = self.novelty.distances(colour_part(X, self.features), best)
             labels = [UNKNOWN if d > self.novelty.threshold else label for label, d in zip(labels, novelty)]
-        return labels, probs[np.arange(len(best)), best], novelty
+        return labels, margin, novelty
 
     def label(self, clusters) -> tuple:
         """(labels (K,), confidence (K,), novelty (K,)) for a list of K

@@ -4,9 +4,12 @@
     requests = plan_requests(rec, pick_list, boxes, test_scene_num)
     write_requests(requests, "out/output_3.yaml")
 
-Each cluster gets the model's label and a confidence: the softmax of the
-SVC's per-class scores, which scikit-learn builds from its one-vs-one votes
-(a score in [0, 1], not a calibrated probability). Fragments (small pieces
+Each cluster gets the model's label and, as its confidence, the SVM's
+margin (`workbook.learning.svm_margins`): the smallest of the winning
+class's one-against-one decision values, about 1 or more for a cluster as
+clearly on its class's side as the training views, near 0 or below when
+another class nearly won (a distance in the SVM's units, not a
+probability). Fragments (small pieces
 segmentation cut off an object) first join their object's cluster or are
 dropped (`workbook.recognition`). The pick pose is the cluster's centroid
 (the centre of its raw points, metres, world frame); the place pose is a
@@ -42,7 +45,7 @@ SLOT_MARGIN = 0.08  # metres between the outer place slots and a box's walls
 
 @dataclass
 class Recognition:
-    """`labels` (K,) object names (or UNKNOWN), `confidence` (K,),
+    """`labels` (K,) object names (or UNKNOWN), `confidence` (K,) the SVM's margin for each,
     `centroids` (K, 3) metres, world frame, one per cluster of `perception`
     (what perception found: its `clusters` and `centroids`); `classes` the
     classifier's objects; `novelty` (K,) the unknown-object test's distance

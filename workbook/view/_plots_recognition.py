@@ -143,7 +143,8 @@ def plot_novelty(names, distance, threshold: float, confidence=None, known=None,
     """The unknown-object test, one horizontal bar per cluster: its
     `distance` (K,) to the nearest reference view of the class it was given,
     against the `threshold` (a dashed line; farther is "unknown"), and, given
-    `confidence` (K,), its softmax confidence beside it. `known` (K,) bool
+    `confidence` (K,), the SVM's margin for its label beside it (see
+    learning.svm_margins; dotted lines at 0, a boundary, and 1, the margin's edge). `known` (K,) bool
     colours the bars: True for objects in the catalogue (blue), False for
     the others (orange). `names` (K,) labels the bars."""
     names = [str(n) for n in names]
@@ -161,7 +162,7 @@ def plot_novelty(names, distance, threshold: float, confidence=None, known=None,
     y = np.arange(len(names))
     values = [distance] if confidence is None else [np.asarray(confidence, dtype=float), distance]
     titles = ["distance to the nearest reference view"] if confidence is None else \
-        ["softmax confidence of the SVM's label", "distance to the nearest reference view"]
+        ["the SVM's margin for its label", "distance to the nearest reference view"]
     for ax, v, title in zip(axes, values, titles):
         ax.barh(y, v, color=colours)
         ax.set_title(title, fontsize=10)
@@ -172,8 +173,11 @@ def plot_novelty(names, distance, threshold: float, confidence=None, known=None,
     axes[-1].text(threshold, len(names) - 0.4, f" threshold {threshold:.2f}", va="top", fontsize=8)
     axes[-1].set_xlabel("L1 distance between colour histograms (0 to 6)")
     if confidence is not None:
-        axes[0].set_xlim(0, 1)
-        axes[0].set_xlabel("confidence")
+        for edge in (0.0, 1.0):
+            axes[0].axvline(edge, ls=":", c="grey", lw=1)
+        margins = np.r_[0.0, 1.5, values[0]]
+        axes[0].set_xlim(margins.min() - 0.05, margins.max() + 0.05)
+        axes[0].set_xlabel("margin (0: on a boundary, 1: on the margin's edge)")
     axes[0].legend(handles=[Patch(color="tab:blue", label="in the catalogue"),
                             Patch(color="tab:orange", label="not in the catalogue")], fontsize=8, loc="lower right")
     fig.tight_layout()
