@@ -979,3 +979,24 @@ def test_graders_other_checks(exercise, fn, mistake):
     with pytest.raises(ExerciseFailed) as exc:
         grader(exercise)(fn)
     assert exc.value.mistake == mistake, str(exc.value)
+
+
+NOTEBOOK_PATHS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+
+
+@pytest.mark.parametrize("path", NOTEBOOK_PATHS, ids=lambda p: p.name)
+def test_the_exercise_is_the_notebook_s_last_part(path):
+    """A notebook's main line ends with its exercise: from the '### Exercise'
+    heading on, no section of the lesson follows, only 'What's next' as the
+    main line's last cell; an optional part ('## Going further') may follow
+    it (issue 31, Build 8)."""
+    import json
+    cells = json.loads(path.read_text())["cells"]
+    text = ["".join(c["source"]) if c["cell_type"] == "markdown" else "" for c in cells]
+    further = [i for i, t in enumerate(text) if t.startswith("## Going further")]
+    main = text[:further[0]] if further else text
+    starts = [i for i, t in enumerate(main) if t.startswith("### Exercise")]
+    assert len(starts) == 1, f"{path.name}: {len(starts)} '### Exercise' headings in the main line"
+    headings = [line for t in main[starts[0]:] for line in t.splitlines() if line.startswith("## ")]
+    assert headings in ([], ["## What's next"]), (path.name, headings)
+    assert not headings or main[-1].startswith("## What's next"), f"{path.name}: 'What's next' is not last"
