@@ -1,12 +1,18 @@
 """The notebooks as a learner meets them: JupyterLab in headless Chromium.
 
-A JupyterLab server is started on a copy of notebooks 02 and 04 (quick
-mode), Chromium opens each one, runs it with Run All, then moves one slider
-by typing a value into its readout, as a learner would. Checked: no dialog
-opens, no cell fails (other than the graders of unsolved exercises, tagged
-`raises-exception`), every widget renders, the status line follows the
-slider, and the meshcat view is framed on the cloud. Only the processes the
-test started (the server, in its own session, and its kernels) are stopped.
+A JupyterLab server is started on a copy of every notebook in notebooks/
+(a glob: a new notebook is included when it lands), in quick mode. One
+Chromium opens each in turn, runs it with Run All, and then moves every
+slider to an end of its range with the keyboard, as a learner would, after
+the whole notebook has run. Checked: no dialog opens, no cell fails (other
+than the graders of unsolved exercises, tagged `raises-exception`), every
+widget renders, and each slider's move changes what its cell shows (the
+status line or the picture beside it: a slider whose callback fails after
+Run All moves its readout only). Notebooks 02 and 04 are checked further:
+their status lines follow a value typed into a readout, and the meshcat
+view is framed on the cloud. Each notebook's kernel is shut down before the
+next one opens. Only the processes the test started (the server, in its own
+session, and its kernels) are stopped.
 """
 import json
 import os
@@ -25,6 +31,8 @@ from conftest import headless_chromium
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 TOKEN = "workbook-browser-test"
+NOTEBOOK_NAMES = sorted(p.name for p in NOTEBOOKS.glob("*.ipynb"))
+RUN_ALL_SECONDS = 600   # the bound on one notebook's Run All, quick mode
 
 # Every code cell's output in the notebook, as JupyterLab's model holds it.
 OUTPUTS_JS = """
@@ -50,12 +58,15 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory):
-    """(base URL, folder) of a JupyterLab server on a copy of notebooks 02 and 04."""
+    """(base URL, folder) of a JupyterLab server on a copy of every notebook."""
     if not shutil.which("chromium") and not shutil.which("chromium-browser") and not os.environ.get("CI"):
         pytest.skip("Chromium is not installed (Debian: apt-get install chromium chromium-driver)")
-    root = tmp_path_factory.mktemp("lab")
-    for name in ("02_filtering.ipynb", "04_clustering.ipynb"):
-        shutil.copy(NOTEBOOKS / name, root / name)
+    root = tmp_path_factory.mktemp("lab") / "notebooks"      # beside it, tests/data: what notebook 12 reads
+    root.mkdir()
+    for path in NOTEBOOKS.glob("*.ipynb"):
+        shutil.copy(path, root / path.name)
+    (root.parent / "tests").mkdir()
+    (root.parent / "tests" / "data").symlink_to(NOTEBOOKS.parent / "tests" / "data")
     home = tmp_path_factory.mktemp("home")
     env = dict(os.environ, WORKBOOK_QUICK="1", JUPYTER_CONFIG_DIR=str(home / "config"),
                JUPYTER_RUNTIME_DIR=str(home / "runtime"), IPYTHONDIR=str(home / "ipython"),
@@ -103,7 +114,7 @@ def _wait(predicate, seconds: float, what: str, every: float = 0.5):
 
 def _run_all(browser, base: str, name: str) -> dict:
     """Open a notebook, Run All, wait for every code cell to finish; return OUTPUTS_JS's answer."""
-    browser.get(f"{base}/lab/tree/{name}?token={TOKEN}")
+    browser.get(f"{base}/lab/tree/{name}?token={TOKEN}&reset")   # reset: no earlier notebook's tab restored
     _wait(lambda: browser.execute_script(
         "const w = window.jupyterapp && window.jupyterapp.shell.currentWidget;"
         "return !!(w && w.sessionContext && w.sessionContext.session && w.sessionContext.session.kernel"
@@ -116,13 +127,13 @@ def _run_all(browser, base: str, name: str) -> dict:
         done = state["status"] == "idle" and all(c["count"] is not None for c in state["cells"])
         return state if done else None
     try:
-        state = _wait(finished, 420, f"Run All of {name}", every=1.0)
+        state = _wait(finished, RUN_ALL_SECONDS, f"Run All of {name}", every=1.0)
     except pytest.fail.Exception:
         state = browser.execute_script(OUTPUTS_JS)
         waiting = [c["index"] for c in state["cells"] if c["count"] is None]
         errors = [(c["index"], o.get("ename"), o.get("evalue")) for c in state["cells"] for o in c["outputs"]
                   if o["output_type"] == "error"]
-        pytest.fail(f"Run All of {name} did not finish in 420 s: kernel {state['status']}, code cells not run "
+        pytest.fail(f"Run All of {name} did not finish in {RUN_ALL_SECONDS} s: kernel {state['status']}, code cells not run "
                     f"{waiting[:5]}{'...' if len(waiting) > 5 else ''}, errors {errors}")
     assert all(c["count"] is not None for c in state["cells"]), "Run All stopped early"
     return state
@@ -246,39 +257,115 @@ def _check_framing(browser, tmp_path: Path, name: str):
                     f"{width:.0%} of its width, {height:.0%} of its height (need 50% of one); screenshot {shot}")
 
 
-def test_filtering_notebook_in_jupyterlab(lab, tmp_path):
-    base, _ = lab
-    browser = headless_chromium(1400, 1000)
-    try:
-        state = _run_all(browser, base, "02_filtering.ipynb")
-        _check_outputs(state, "02")
-        assert not browser.execute_script("return document.body.innerText.includes('Error displaying widget')")
-        assert len(browser.find_elements("css selector", ".widget-slider")) >= 4
-        status = _wait(lambda: _status_text(browser), 20, "the sliders' status line")
-        assert "leaf 7.5 mm" in status, status          # after Run All the output matches the slider
-        _check_framing(browser, tmp_path, "02")
-        _type_into_slider(browser, 0, "0.0150")
-        _wait(lambda: "leaf 15.0 mm" in _status_text(browser), 30, f"the status to follow the slider: "
-              f"{_status_text(browser)!r}")
-        assert browser.find_elements("css selector", ".widget-slider .widget-readout")[0].text.startswith("0.0150")
-    finally:
-        browser.quit()
+# What a slider's cell shows besides the slider: its labels' and HTML widgets' text, and its pictures.
+VIEW_JS = """
+const slider = document.querySelectorAll('.widget-slider')[arguments[0]];
+const area = slider.closest('.jp-OutputArea') || slider.closest('.jp-Cell');
+const parts = [];
+area.querySelectorAll('.widget-label, .widget-html-content, .widget-htmlmath-content').forEach(
+  e => { if (!e.closest('.widget-slider')) parts.push(e.textContent); });
+area.querySelectorAll('img').forEach(e => parts.push(e.src.length + ':' + e.src.slice(-80)));
+const target = slider.querySelector('.noUi-target').noUiSlider;   // the slider the readout belongs to
+const readout = slider.querySelector('.widget-readout');
+return {view: parts.join(' | '), now: String(target.get()), at_max: Number(target.get()) >= target.options.range.max,
+        min: target.options.range.min, max: target.options.range.max,
+        readout: readout ? (readout.value || readout.textContent) : '',
+        name: (slider.querySelector('.widget-label') || slider).textContent.trim().slice(0, 40)};
+"""
 
 
-def test_clustering_notebook_in_jupyterlab(lab, tmp_path):
-    base, _ = lab
-    browser = headless_chromium(1400, 1000)
+@pytest.fixture(scope="module")
+def browser():
+    """One headless Chromium for every notebook (starting one costs seconds of CPU each time)."""
+    driver = headless_chromium(1400, 1000)
+    yield driver
+    driver.quit()
+
+
+def _shut_down(browser, base: str):
+    """Close the notebook's tab and shut its kernel down, so the next notebook
+    runs with the cores and memory to itself."""
     try:
-        state = _run_all(browser, base, "04_clustering.ipynb")
-        _check_outputs(state, "04")
+        browser.execute_script("window.jupyterapp && window.jupyterapp.commands.execute('application:close-all');")
+    except Exception:   # the page may be gone with a failed test; the sessions below are shut down anyway
+        pass
+    sessions = json.loads(urllib.request.urlopen(f"{base}/api/sessions?token={TOKEN}", timeout=30).read())
+    for session in sessions:
+        request = urllib.request.Request(f"{base}/api/sessions/{session['id']}?token={TOKEN}", method="DELETE")
+        urllib.request.urlopen(request, timeout=30).read()
+
+
+def _move_every_slider(browser, name: str) -> int:
+    """Move each slider of the notebook to an end of its range with the
+    keyboard (End, or Home for one already at its maximum), one at a time,
+    and wait for its cell's labels or pictures to change and the kernel to
+    be idle again. Returns the number of sliders moved."""
+    from selenium.webdriver.common.keys import Keys
+    count = len(browser.find_elements("css selector", ".widget-slider"))
+    for i in range(count):
+        before = browser.execute_script(VIEW_JS, i)
+        key = Keys.HOME if before["at_max"] else Keys.END
+        handle = browser.find_elements("css selector", ".widget-slider")[i].find_element("css selector", ".noUi-handle")
+        browser.execute_script("arguments[0].scrollIntoView({block: 'center'}); arguments[0].focus();", handle)
+        handle.send_keys(key)
+
+        def changed():
+            now = browser.execute_script(VIEW_JS, i)
+            moved = now["now"] != before["now"] and now["readout"] != before["readout"]
+            return now if moved and now["view"] != before["view"] else None
+        try:
+            _wait(changed, 120, f"{name}'s slider {i} ({before['name']!r}) to change its cell", every=1.0)
+        except pytest.fail.Exception:
+            now = browser.execute_script(VIEW_JS, i)
+            pytest.fail(f"{name}: slider {i} ({before['name']!r}) moved from {before['readout']} to {now['readout']} "
+                        f"(range {before['min']} to {before['max']}) but its cell still shows {now['view'][:200]!r}")
+        _wait(lambda: browser.execute_script(OUTPUTS_JS)["status"] == "idle", 120, f"{name}'s kernel after slider {i}")
+    state = browser.execute_script(OUTPUTS_JS)
+    _check_outputs(state, name)
+    return count
+
+
+def _filtering_checks(browser, tmp_path):
+    """02: the status line matches the slider after Run All and follows a typed value; the view is framed."""
+    assert len(browser.find_elements("css selector", ".widget-slider")) >= 4
+    status = _wait(lambda: _status_text(browser), 20, "the sliders' status line")
+    assert "leaf 7.5 mm" in status, status          # after Run All the output matches the slider
+    _check_framing(browser, tmp_path, "02")
+    _type_into_slider(browser, 0, "0.0150")
+    _wait(lambda: "leaf 15.0 mm" in _status_text(browser), 30, f"the status to follow the slider: "
+          f"{_status_text(browser)!r}")
+    assert browser.find_elements("css selector", ".widget-slider .widget-readout")[0].text.startswith("0.0150")
+
+
+def _clustering_checks(browser, tmp_path):
+    """04: the controls' status line, the framed view, and a 6 cm tolerance merging neighbours."""
+    status = _wait(lambda: _status_text(browser), 20, "the controls' status line")
+    assert "euclidean, tolerance 12.5 mm" in status and ": 8 clusters" in status, status
+    _check_framing(browser, tmp_path, "04")
+    _type_into_slider(browser, 0, "0.0600")
+    _wait(lambda: "tolerance 60.0 mm" in _status_text(browser), 30,
+          f"the status to follow the slider: {_status_text(browser)!r}")
+    merged = int(_status_text(browser).split(": ")[1].split()[0])
+    assert merged < 8, _status_text(browser)     # a 6 cm tolerance merges neighbours
+
+
+FURTHER_CHECKS = {"02_filtering.ipynb": _filtering_checks, "04_clustering.ipynb": _clustering_checks}
+
+
+def test_every_notebook_is_listed():
+    assert len(NOTEBOOK_NAMES) >= 11 and {"02_filtering.ipynb", "04_clustering.ipynb"} <= set(NOTEBOOK_NAMES)
+
+
+@pytest.mark.parametrize("name", NOTEBOOK_NAMES)
+def test_run_all_then_move_every_slider(lab, browser, tmp_path, name):
+    base, _ = lab
+    try:
+        state = _run_all(browser, base, name)
+        _check_outputs(state, name)
         assert not browser.execute_script("return document.body.innerText.includes('Error displaying widget')")
-        status = _wait(lambda: _status_text(browser), 20, "the controls' status line")
-        assert "euclidean, tolerance 12.5 mm" in status and ": 8 clusters" in status, status
-        _check_framing(browser, tmp_path, "04")
-        _type_into_slider(browser, 0, "0.0600")
-        _wait(lambda: "tolerance 60.0 mm" in _status_text(browser), 30,
-              f"the status to follow the slider: {_status_text(browser)!r}")
-        merged = int(_status_text(browser).split(": ")[1].split()[0])
-        assert merged < 8, _status_text(browser)     # a 6 cm tolerance merges neighbours
+        if name in FURTHER_CHECKS:
+            FURTHER_CHECKS[name](browser, tmp_path)
+        moved = _move_every_slider(browser, name)
+        print(f"{name}: {moved} sliders moved")
     finally:
-        browser.quit()
+        _shut_down(browser, base)
