@@ -314,6 +314,16 @@ def model_only(points, distance, iterations, seed):
     return fit_plane_ransac(points, distance, iterations, seed)[0]
 
 
+@wrong("my_fit_plane", "returned_none", "returned None")
+def plane_none(points, distance, iterations, seed):
+    fit_plane_ransac(points, distance, iterations, seed)
+
+
+@wrong("my_fit_plane", "list_not_tuple", "you returned a list [model, inliers]")
+def pair_as_a_list(points, distance, iterations, seed):
+    return list(fit_plane_ransac(points, distance, iterations, seed))
+
+
 # --- 04 clusters from neighbour pairs ----------------------------------------------------------
 
 def components(points, tolerance):
@@ -430,6 +440,17 @@ def density(n, b):
 @wrong("my_normal_histogram", "rows_not_columns", "the components are the columns")
 def rows_not_columns(n, b):
     return np.concatenate([np.histogram(n[i], bins=b, range=(-1, 1))[0] for i in range(3)]) / 3
+
+
+@wrong("my_normal_histogram", "rows_not_columns", "the components are the columns")
+def rows_divided_by_n(n, b):
+    # The wrong axis, divided by N as the prose asks: each "component" is one normal's three numbers.
+    return np.concatenate([np.histogram(n[i], bins=b, range=(-1, 1))[0] for i in range(3)]) / len(n)
+
+
+@wrong("my_normal_histogram", "histogram_per_row", "the components are the columns")
+def histogram_of_each_row(n, b):
+    return np.concatenate([np.histogram(row, bins=b, range=(-1, 1))[0] for row in n]) / len(n)
 
 
 @wrong("my_normal_histogram", "abs_components", "do not take abs")
@@ -1045,3 +1066,24 @@ def test_graders_other_checks(exercise, fn, mistake):
     with pytest.raises(ExerciseFailed) as exc:
         grader(exercise)(fn)
     assert exc.value.mistake == mistake, str(exc.value)
+
+
+NOTEBOOK_PATHS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+
+
+@pytest.mark.parametrize("path", NOTEBOOK_PATHS, ids=lambda p: p.name)
+def test_the_exercise_is_the_notebook_s_last_part(path):
+    """A notebook's main line ends with its exercise: from the '### Exercise'
+    heading on, no section of the lesson follows, only 'What's next' as the
+    main line's last cell; an optional part ('## Going further') may follow
+    it (issue 31, Build 8)."""
+    import json
+    cells = json.loads(path.read_text())["cells"]
+    text = ["".join(c["source"]) if c["cell_type"] == "markdown" else "" for c in cells]
+    further = [i for i, t in enumerate(text) if t.startswith("## Going further")]
+    main = text[:further[0]] if further else text
+    starts = [i for i, t in enumerate(main) if t.startswith("### Exercise")]
+    assert len(starts) == 1, f"{path.name}: {len(starts)} '### Exercise' headings in the main line"
+    headings = [line for t in main[starts[0]:] for line in t.splitlines() if line.startswith("## ")]
+    assert headings in ([], ["## What's next"]), (path.name, headings)
+    assert not headings or main[-1].startswith("## What's next"), f"{path.name}: 'What's next' is not last"
