@@ -74,7 +74,7 @@ def test_every_catalogue_object_is_recognised_and_no_distractor_gets_a_catalogue
             assert label == UNKNOWN, (t, label)
         else:
             assert label == t, (t, label)
-    # the softmax confidence alone could not have told them apart
+    # the margin alone could not have told them apart
     dconf = [c for t, c in zip(truth, confidence) if t in distractors]
     oconf = [c for t, c in zip(truth, confidence) if t not in distractors]
     assert max(dconf) > min(oconf)

@@ -855,7 +855,6 @@ def colour_grid_channels_last(points, colors, cells):
     return np.moveaxis(_cell_means(_grid_index(points, cells), colors, cells), 0, -1)
 
 
-CASES = [(ex, fn, mistake, hint) for ex in WRONG for fn, mistake, hint in WRONG[ex]]
 _FAILURES = {}
 
 
@@ -923,6 +922,10 @@ def pose_angles_negated(pose):
 def pose_as_a_3x4(pose):
     x, y, z, r, p, w = pose
     return _transform(_rot(2, w) @ _rot(1, p) @ _rot(0, r), [x, y, z])[:3]
+
+
+# every wrong answer above, registered by @wrong (this line comes after the last of them)
+CASES = [(ex, fn, mistake, hint) for ex in WRONG for fn, mistake, hint in WRONG[ex]]
 
 
 def test_every_exercise_has_six_wrong_answers_with_their_own_hints():

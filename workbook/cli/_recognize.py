@@ -37,7 +37,7 @@ def cmd_recognize(args) -> dict:
     if not args.json:
         print(table([[i, c["label"], f"{c['confidence']:.2f}", c["ground_truth"] or "-",
                       "(" + ", ".join(f"{v:.3f}" for v in c["centroid"]) + ")"] for i, c in enumerate(clusters)],
-                    ["cluster", "label", "confidence", "ground truth", "centroid (m)"]))
+                    ["cluster", "label", "margin", "ground truth", "centroid (m)"]))
         if rec.fragments:
             print(f"{len(rec.fragments)} fragments: " + ", ".join(f"{f['points']} points ({f['label']}) {f['fate']}"
                                                           for f in rec.fragments))

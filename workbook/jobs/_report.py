@@ -115,7 +115,7 @@ class PickRecord:
 @dataclass(frozen=True)
 class SeenCluster:
     """One cluster of the job's view: the label recognition gave it, the true
-    object under most of its points (None for none), the label's confidence
+    object under most of its points (None for none), the label's confidence (the SVM's margin, see learning.svm_margins)
     and the centroid (x, y, z) m, rounded to 4 places."""
 
     label: str
