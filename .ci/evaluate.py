@@ -104,6 +104,13 @@ def workbook(args, env: dict) -> dict:
     return json.loads(done.stdout)
 
 
+def kept(result: dict, path: Path) -> dict:
+    """`result` (a command's whole JSON, its records included), also written to `path`, so that two runs
+    can be compared record by record afterwards."""
+    path.write_text(json.dumps(result, indent=1) + "\n")
+    return result
+
+
 def header() -> dict:
     """The commit, the machine and the date the report is of."""
     def git(*args):
@@ -131,7 +138,8 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("WORKBOOK_QUICK", None)   # the README's figures are full mode's
-    steps = {name: (lambda a=a, f=f: f(workbook(a, env)), ["python", "-m", "workbook", *a, "--json"])
+    steps = {name: (lambda a=a, f=f, name=name: f(kept(workbook(a, env), out / f"{name}.json")),
+                    ["python", "-m", "workbook", *a, "--json"])
              for name, (a, f) in evaluations(out).items()}
     steps["imported_scans_worlds_1_3"] = (lambda: imported_scans(out, env), ["(see imported_scans)"])
     report = {**header(), "evaluations": {}}
