@@ -30,6 +30,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = (0, 1, 2)
+SLICES = {"spread": 6, "close": 8}   # each clutter family's CI slice: its first scenes (tests/test_clutter.py)
+sys.path.insert(0, str(ROOT))        # the package of this checkout, for its figures' rules
 
 
 def well_visible(out: dict) -> dict:
@@ -41,10 +43,17 @@ def well_visible(out: dict) -> dict:
 
 
 def picks(out: dict) -> dict:
-    """`run --clutter`'s figures: placed of the recognised and pickable, and what the picks disturbed."""
+    """`run --clutter`'s figures: placed of the recognised and pickable, and what the picks disturbed; and
+    the same figures of the family's CI slice (its first SLICES[family] scenes, whose records are the
+    same whichever run they are part of), by the package's own rule (jobs.pick_figures)."""
+    from workbook.jobs import pick_figures
     keys = ("objects", "recognised", "pickable", "placed", "rate", "knocked_off", "picks_knocking_a_neighbour_off",
             "picks_toppling_a_neighbour")
-    return {k: out[k] for k in keys}
+    first = SLICES[out["family"]]
+    if len({r["scene"] for r in out["records"]}) != out["scenes"]:
+        raise ValueError("the run's records do not cover its scenes")
+    return {**{k: out[k] for k in keys},
+            "slice": {"scenes": first, **pick_figures([r for r in out["records"] if r["scene"] < first])}}
 
 
 def worlds(out: dict) -> dict:
@@ -129,13 +138,39 @@ def header() -> dict:
             "versions": {p: version(p) for p in ("numpy", "scipy", "scikit-learn", "skops", "open3d", "pybullet")}}
 
 
+def write_report(report: dict, out: Path) -> None:
+    with tempfile.NamedTemporaryFile("w", dir=out, delete=False, suffix=".tmp") as tmp:
+        json.dump(report, tmp, indent=2)
+        tmp.write("\n")
+    os.replace(tmp.name, out / "report.json")
+
+
+def refigure(out: Path) -> int:
+    """Take each evaluation's figures again from the command output kept beside the report (nothing is
+    run again: the header still names the commit, machine and date of the measurement), with this
+    checkout's rules; the report says which commit took them ("figured_at")."""
+    report = json.loads((out / "report.json").read_text())
+    for name, (_, figures) in evaluations(out).items():
+        kept_file = out / f"{name}.json"
+        if name in report["evaluations"] and kept_file.exists():
+            report["evaluations"][name]["figures"] = figures(json.loads(kept_file.read_text()))
+    report["figured_at"] = header()["commit"]
+    write_report(report, out)
+    print(out / "report.json")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="run the README's evaluations; write one report")
     parser.add_argument("--out", default=str(ROOT / "out" / "evaluation"), help="folder for the report and outputs")
     parser.add_argument("--only", nargs="*", default=None, help="run only these evaluations (names as in the report)")
+    parser.add_argument("--refigure", action="store_true",
+                        help="run nothing: take the figures again from the outputs kept in --out")
     args = parser.parse_args(argv)
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    if args.refigure:
+        return refigure(out)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("WORKBOOK_QUICK", None)   # the README's figures are full mode's
     steps = {name: (lambda a=a, f=f, name=name: f(kept(workbook(a, env), out / f"{name}.json")),
@@ -154,9 +189,7 @@ def main(argv=None) -> int:
             entry = {"error": str(exc)}
         entry.update(command=" ".join(command), seconds=round(time.perf_counter() - t0, 1))
         report["evaluations"][name] = entry
-        with tempfile.NamedTemporaryFile("w", dir=out, delete=False, suffix=".tmp") as tmp:   # after each step
-            json.dump(report, tmp, indent=2)
-        os.replace(tmp.name, out / "report.json")
+        write_report(report, out)   # after each step
         print(f"  {json.dumps(entry.get('figures', entry.get('error')))}", file=sys.stderr, flush=True)
     print(out / "report.json")
     return 1 if any("error" in e for e in report["evaluations"].values()) else 0

@@ -2,13 +2,14 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from workbook.cli import CLUTTER_FAMILIES
 from workbook.jobs import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
-    pick_pose_accuracy, run_clutter)
+    failures_by_kind, pick_figures, pick_pose_accuracy, picks_disturbing, run_clutter, run_clutter_picks)
 from workbook import quick
 from workbook.base import WorkbookError
 
@@ -181,3 +182,57 @@ def test_pick_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster():
     assert len({r["scene"] for r in first["records"]}) == scenes
     for name, summary in runs.items():
         assert summary == first, name
+
+
+def test_run_clutters_figures_count_failures_by_their_kind():
+    """Issue 27: the pick figures count failures by their FailureKind (records keep the kinds' names, so
+    that a record read back from the JSON counts the same), never by the failure's text; a name that is no
+    kind is refused, not counted as none."""
+    from workbook.manipulation import Failure, FailureKind as K
+
+    def record(failure=None, disturbed=(), **fields):
+        return {"recognised": True, "pickable": True, "placed": failure is None, "knocked_off": False,
+                "failure": failure, "failure_kind": failure.kind.name if failure else None,
+                "disturbed": [str(f) for f in disturbed], "disturbed_kinds": [f.kind.name for f in disturbed],
+                **fields}
+    knocked, toppled = Failure(K.KNOCKED_NEIGHBOUR, "soap"), Failure(K.TOPPLED_NEIGHBOUR, "glue")
+    misleading = Failure(K.TOPPLED_NEIGHBOUR, "knocked eraser off the table")   # its text reads as the other kind
+    records = [record(), record(knocked, [knocked, toppled]), record(misleading, [misleading]),
+               record(Failure(K.NO_GRASP, "top: toppled over"), knocked_off=True),
+               record(Failure(K.NO_GRASP, "side: unreachable")), record(recognised=False, placed=False),
+               record(pickable=False, placed=False)]
+    figures = pick_figures(records)
+    assert (figures["picks_knocking_a_neighbour_off"], figures["picks_toppling_a_neighbour"]) == (1, 2)
+    assert (figures["objects"], figures["recognised"], figures["pickable"], figures["placed"]) == (7, 6, 5, 1)
+    assert figures["knocked_off"] == 1 and figures["rate"] == pytest.approx(1 / 5)
+    assert list(failures_by_kind(records).items()) == [("NO_GRASP", 2), ("KNOCKED_NEIGHBOUR", 1),
+                                                       ("TOPPLED_NEIGHBOUR", 1)]   # the enum's order
+    assert pick_figures(json.loads(json.dumps(records, default=str))) == figures   # as read back from --json
+    with pytest.raises(KeyError):
+        picks_disturbing([record(disturbed_kinds=["KNOCKED_NEIGHBOURS"])], K.KNOCKED_NEIGHBOUR)
+
+
+# The committed evaluation (`make evaluate`, docs/evaluation/report.json): the README quotes its figures
+# (tests/test_evaluation.py checks that it does); the CI slices below assert them.
+REPORT = Path(__file__).resolve().parents[1] / "docs" / "evaluation" / "report.json"
+SLICE_TOLERANCE = 1   # objects: another processor's floating-point paths may move one object across a threshold
+
+
+def measured(name: str) -> dict:
+    """The committed report's figures of the evaluation `name`."""
+    return json.loads(REPORT.read_text())["evaluations"][name]["figures"]
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_each_familys_ci_slice_of_pick_and_place_places_knocks_off_and_topples_as_the_evaluation_measured(family):
+    """Issue 28: pick-and-place on each family's CI slice (its first scenes; 6 spread, 8 close), with every
+    figure the README states for it (placed of the recognised and pickable, objects knocked off the table,
+    picks that knocked a neighbour off or toppled one) at the committed evaluation's value, within
+    SLICE_TOLERANCE objects. The slice's records are the same as in the evaluation's 50-scene run (the
+    records of a scene do not depend on the run it is part of)."""
+    expected = measured(f"pick_and_place_{family}_50")["slice"]
+    summary = run_clutter_picks(expected["scenes"], seed=0, family=family)
+    figures = pick_figures(summary["records"])
+    for key in ("objects", "recognised", "pickable", "placed", "knocked_off", "picks_knocking_a_neighbour_off",
+                "picks_toppling_a_neighbour"):
+        assert abs(figures[key] - expected[key]) <= SLICE_TOLERANCE, (key, figures, expected)

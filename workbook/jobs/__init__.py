@@ -5,7 +5,7 @@ The public names are imported from the private modules below on first use.
 from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
-    '_clutter': ['CLEARANCE', 'CLOSE_GAPS', 'FAMILIES', 'VISIBILITY_BINS', 'accuracy_by_visibility', 'check_family', 'clutter_pick_scene', 'clutter_scene', 'fill_clutter', 'nearest_gaps', 'pick_pose_accuracy', 'pickable_objects', 'run_clutter', 'run_clutter_picks', 'true_grasp_axes'],
+    '_clutter': ['CLEARANCE', 'CLOSE_GAPS', 'FAMILIES', 'VISIBILITY_BINS', 'accuracy_by_visibility', 'check_family', 'clutter_pick_scene', 'clutter_scene', 'failures_by_kind', 'fill_clutter', 'nearest_gaps', 'pick_figures', 'pick_pose_accuracy', 'pickable_objects', 'picks_disturbing', 'run_clutter', 'run_clutter_picks', 'true_grasp_axes'],
     '_gazebo_folder': ['COM_EDGE', 'MAX_OBJECT_EXTENT', 'read_gazebo_folder', 'read_model', 'table_top'],
     '_import_world': ['BOX_SIZE', 'TABLE_HEIGHTS', 'import_world', 'read_dropbox'],
     '_import_physics': ['STAND_DEGREES', 'settle_imported'],

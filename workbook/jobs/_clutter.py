@@ -22,6 +22,7 @@ reach, and whether each ended in the right box.
 from __future__ import annotations
 
 import warnings
+from collections import Counter
 
 import numpy as np
 import pybullet as pb
@@ -32,7 +33,7 @@ from ..learning import CaptureConfig, chunk_scene, random_pose, load_model
 from ..world import Catalogue, load_catalogue, PickItem, PickList, Placement, load_world
 from ..base import DEFAULT_MODEL, WorkbookError, Backend, exit_with_parent, worker_path
 from ..geometry import footprint, rpy_matrix
-from ..manipulation import Grasp, tool_frame, PickParams
+from ..manipulation import FailureKind, Grasp, tool_frame, PickParams
 from ..perception import match_clusters
 from ..recognition import recognize
 from ._sorting import run_scene
@@ -320,8 +321,9 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
             records.append({"scene": index, "family": family, "object": item.name, "recognised": row is not None,
                             "pickable": pickable[item.name], "placed": bool(row and row["placed"]),
                             "failure": row["failure"] if row else None,
+                            "failure_kind": row["failure"].kind.name if row and row["failure"] else None,
                             "knocked_off": item.name in report["knocked_off"],
-                            # what the pick requested by this name did to its neighbours (sorting.disturbed)
+                            # what the pick requested by this name did to its neighbours (judge.disturbed)
                             "disturbed": [str(f) for f in named[item.name]["disturbed"]] if item.name in named else [],
                             "disturbed_kinds": [f.kind.name for f in named[item.name]["disturbed"]]
                             if item.name in named else []})
@@ -345,11 +347,39 @@ def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_
     with backend.session() as run:
         by_scene = dict(run(clutter_pick_scene, tasks, desc="clutter picks", unit="scene", progress=progress))
     records = [r for i in range(scenes) for r in by_scene[i]]
+    return {"scenes": scenes, "seed": seed, "family": family, **pick_figures(records),
+            "failures": failures_by_kind(records), "assist": assist, "records": records}
+
+
+def _kinds(names) -> list:
+    """The FailureKinds named (a record keeps its failures' kinds by name, so that it reads back from
+    JSON the same); a name that is no kind is an error, not a kind counted as none."""
+    return [FailureKind[name] for name in names]
+
+
+def picks_disturbing(records, kind: FailureKind) -> int:
+    """How many of the records' picks disturbed a neighbour as `kind` says
+    (KNOCKED_NEIGHBOUR or TOPPLED_NEIGHBOUR): by the kinds of the failures
+    in their `disturbed_kinds`, compared as FailureKinds, never as text."""
+    return sum(kind in _kinds(r["disturbed_kinds"]) for r in records)
+
+
+def failures_by_kind(records) -> dict:
+    """FailureKind name -> how many records' picks failed so (their
+    `failure_kind`), in the enum's order; kinds none failed with are left out."""
+    counts = Counter(_kinds(r["failure_kind"] for r in records if r["failure_kind"] is not None))
+    return {kind.name: counts[kind] for kind in FailureKind if counts[kind]}
+
+
+def pick_figures(records) -> dict:
+    """run --clutter's figures from its records (clutter_pick_scene's, of
+    any scenes, or the same read back from its JSON): objects, recognised,
+    pickable (of the recognised), placed of those and the rate, objects
+    knocked off the table, picks that knocked a neighbour off or toppled one."""
     eligible = [r for r in records if r["recognised"] and r["pickable"]]
     placed = sum(r["placed"] for r in eligible)
-    return {"scenes": scenes, "seed": seed, "family": family, "objects": len(records),
-            "knocked_off": sum(r["knocked_off"] for r in records),
-            "picks_knocking_a_neighbour_off": sum("KNOCKED_NEIGHBOUR" in r["disturbed_kinds"] for r in records),
-            "picks_toppling_a_neighbour": sum("TOPPLED_NEIGHBOUR" in r["disturbed_kinds"] for r in records),
+    return {"objects": len(records), "knocked_off": sum(r["knocked_off"] for r in records),
+            "picks_knocking_a_neighbour_off": picks_disturbing(records, FailureKind.KNOCKED_NEIGHBOUR),
+            "picks_toppling_a_neighbour": picks_disturbing(records, FailureKind.TOPPLED_NEIGHBOUR),
             "recognised": sum(r["recognised"] for r in records), "pickable": len(eligible), "placed": placed,
-            "rate": placed / len(eligible) if eligible else 0.0, "assist": assist, "records": records}
+            "rate": placed / len(eligible) if eligible else 0.0}
