@@ -34,12 +34,33 @@ SLICES = {"spread": 6, "close": 8}   # each clutter family's CI slice: its first
 sys.path.insert(0, str(ROOT))        # the package of this checkout, for its figures' rules
 
 
+def holdout_tolerance(records, counted, hit, resamples: int = 2000) -> float:
+    """The tolerance (percentage points) a run on another 50 scenes should land within: three standard
+    deviations of the rate (hits among the counted records) over `resamples` resamplings of the run's
+    scenes with replacement (a generator seeded 0), rounded up to half a point. Resampling whole scenes
+    keeps what the objects of one scene share (their neighbours, their light)."""
+    import numpy as np
+    scenes = sorted({r["scene"] for r in records})
+    index = {s: k for k, s in enumerate(scenes)}
+    counts, hits = np.zeros(len(scenes)), np.zeros(len(scenes))
+    for r in records:
+        if counted(r):
+            counts[index[r["scene"]]] += 1
+            hits[index[r["scene"]]] += bool(hit(r))
+    draws = np.random.default_rng(0).integers(len(scenes), size=(resamples, len(scenes)))
+    rates = hits[draws].sum(axis=1) / np.maximum(counts[draws].sum(axis=1), 1)
+    return float(np.ceil(2 * 3 * 100 * rates.std()) / 2)
+
+
 def well_visible(out: dict) -> dict:
-    """`clutter`'s figures: objects at least half visible, labelled right, and pick poses within 2 cm."""
+    """`clutter`'s figures: objects at least half visible, labelled right, and pick poses within 2 cm;
+    the hold-out tolerance of the first."""
     row = next(r for r in out["rows"] if r.get("summary"))
     pick = out["pick_pose"]
     return {"objects": row["objects"], "correct": row["correct"], "accuracy": row["accuracy"],
-            "pick_within_2cm": pick["within"], "pick_objects": pick["objects"], "pick_share": pick["share"]}
+            "pick_within_2cm": pick["within"], "pick_objects": pick["objects"], "pick_share": pick["share"],
+            "holdout_tolerance_points": holdout_tolerance(out["records"], lambda r: r["visible"] >= 0.5,
+                                                          lambda r: r["correct"])}
 
 
 def picks(out: dict) -> dict:
@@ -53,6 +74,8 @@ def picks(out: dict) -> dict:
     if len({r["scene"] for r in out["records"]}) != out["scenes"]:
         raise ValueError("the run's records do not cover its scenes")
     return {**{k: out[k] for k in keys},
+            "holdout_tolerance_points": holdout_tolerance(out["records"], lambda r: r["recognised"] and r["pickable"],
+                                                          lambda r: r["placed"]),
             "slice": {"scenes": first, **pick_figures([r for r in out["records"] if r["scene"] < first])}}
 
 
