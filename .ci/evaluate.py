@@ -1,19 +1,22 @@
 """`make evaluate`: run the evaluations whose figures the README quotes and
 write them, with the commit, the machine and the date, to one report file.
 
-    python .ci/evaluate.py [--out out/evaluation] [--only NAME ...]
+    python .ci/evaluate.py [--out out/evaluation] [--only NAME ...] [--resume | --refigure]
 
 Each evaluation is a command a user can type (`python -m workbook ... --json`),
 run one after another in its own process (the machine is shared: the
-commands' own workers are the parallelism). The report, `report.json` in
---out, holds for each evaluation the command, its figures (`figures`, the
-numbers the README states) and its seconds; its header holds the commit
-(and whether the tree was clean), the processor, the core count, the
-pinned libraries' versions and the UTC date. The whole run is estimated at
-under an hour on the 2-core reference machine (not yet timed end to end:
-the two 50-scene pick-and-place runs, about 20 minutes each, dominate); a
-failed command is recorded with its exit status and last error line, and
-the others still run.
+commands' own workers are the parallelism); its whole JSON output is kept
+beside the report (NAME.json). The report, `report.json` in --out, holds for
+each evaluation the command, its figures (`figures`, the numbers the README
+states, with each clutter family's CI slice and each 50-scene rate's
+hold-out tolerance) and its seconds; its header holds the commit (and
+whether the tree was clean), the processor, the core count, the pinned
+libraries' versions and the UTC date. A failed command is recorded with its
+exit status and last error line, and the others still run. `--resume` keeps
+what a report already holds and runs the rest (each evaluation added names
+its own commit and date); `--refigure` runs nothing and takes the figures
+again from the kept outputs. The committed report is
+docs/evaluation/report.json (docs/evaluation.md says how it is renewed).
 """
 from __future__ import annotations
 
@@ -189,6 +192,8 @@ def main(argv=None) -> int:
     parser.add_argument("--only", nargs="*", default=None, help="run only these evaluations (names as in the report)")
     parser.add_argument("--refigure", action="store_true",
                         help="run nothing: take the figures again from the outputs kept in --out")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the evaluations the report in --out already holds; run the others")
     args = parser.parse_args(argv)
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -200,9 +205,12 @@ def main(argv=None) -> int:
                     ["python", "-m", "workbook", *a, "--json"])
              for name, (a, f) in evaluations(out).items()}
     steps["imported_scans_worlds_1_3"] = (lambda: imported_scans(out, env), ["(see imported_scans)"])
-    report = {**header(), "evaluations": {}}
+    now = header()
+    report = {**now, "evaluations": {}}
+    if args.resume and (out / "report.json").exists():   # each evaluation added names its own commit and date
+        report = json.loads((out / "report.json").read_text())
     for name, (run, command) in steps.items():
-        if args.only is not None and name not in args.only:
+        if args.only is not None and name not in args.only or "figures" in report["evaluations"].get(name, {}):
             continue
         print(f"{name}: {' '.join(command)}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
@@ -211,6 +219,8 @@ def main(argv=None) -> int:
         except (RuntimeError, subprocess.CalledProcessError, KeyError, ValueError) as exc:
             entry = {"error": str(exc)}
         entry.update(command=" ".join(command), seconds=round(time.perf_counter() - t0, 1))
+        if now["commit"] != report["commit"] or now["date"][:10] != report["date"][:10]:
+            entry.update(commit=now["commit"], clean=now["clean"], date=now["date"])
         report["evaluations"][name] = entry
         write_report(report, out)   # after each step
         print(f"  {json.dumps(entry.get('figures', entry.get('error')))}", file=sys.stderr, flush=True)

@@ -49,11 +49,15 @@ def test_the_committed_report_measured_every_evaluation_at_a_commit_of_this_hist
     assert set(report["evaluations"]) == names
     failed = {n: e["error"] for n, e in report["evaluations"].items() if "figures" not in e}
     assert not failed, failed
-    assert re.fullmatch(r"[0-9a-f]{40}", report["commit"]) and report["clean"]
-    assert report["machine"]["cores"] >= 1 and report["machine"]["processor"] and report["date"].endswith("+00:00")
+    assert report["machine"]["cores"] >= 1 and report["machine"]["processor"]
+    commits = {report["commit"]} | {e["commit"] for e in report["evaluations"].values() if "commit" in e}
+    for entry in [report, *report["evaluations"].values()]:   # an evaluation added by --resume names its own
+        assert entry.get("clean", True) and entry.get("date", report["date"]).endswith("+00:00"), entry
+    assert all(re.fullmatch(r"[0-9a-f]{40}", c) for c in commits), commits
     if shutil.which("git") and (ROOT / ".git").exists():
-        ancestor = subprocess.run(["git", "merge-base", "--is-ancestor", report["commit"], "HEAD"], cwd=ROOT)
-        assert ancestor.returncode == 0, f"the report's commit {report['commit']} is not in this branch's history"
+        for commit in commits:
+            ancestor = subprocess.run(["git", "merge-base", "--is-ancestor", commit, "HEAD"], cwd=ROOT)
+            assert ancestor.returncode == 0, f"the report's commit {commit} is not in this branch's history"
 
 
 def test_the_readme_states_every_figure_of_the_committed_report(report):
