@@ -14,6 +14,17 @@ from workbook import quick
 from workbook.base import WorkbookError
 
 
+# The committed evaluation (`make evaluate`, docs/evaluation/report.json): the README quotes its figures
+# (tests/test_evaluation.py checks that it does); the CI slices below assert them.
+REPORT = Path(__file__).resolve().parents[1] / "docs" / "evaluation" / "report.json"
+SLICE_TOLERANCE = 1   # objects: another processor's floating-point paths may move one object across a threshold
+
+
+def measured(name: str) -> dict:
+    """The committed report's figures of the evaluation `name`."""
+    return json.loads(REPORT.read_text())["evaluations"][name]["figures"]
+
+
 def test_a_scene_is_the_same_for_the_same_seed_and_holds_3_to_8_objects():
     a, b = clutter_scene(4, seed=7), clutter_scene(4, seed=7)
     assert a == b
@@ -30,14 +41,20 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-# The README's clutter figures (series 0, 50 scenes each) and the tolerance they are asserted with: other
-# processors take other floating-point paths in the libraries (README, "Scaling out"), which can move an
-# object or two across a threshold, so each rate may differ from the README's by RATE_TOLERANCE (1.5
-# percentage points, about 4 of the 270 objects) and each count of objects by COUNT_TOLERANCE of it (2%).
-SPREAD = {"correct": 268, "objects": 273, "within_2cm": 264}   # 98.2% labelled; 98.5% of those within 2 cm
-CLOSE = {"correct": 261, "objects": 265, "within_2cm": 256}    # 98.5% labelled; 98.1% of those within 2 cm
+# The clutter figures (series 0, 50 scenes each) are the committed evaluation's (docs/evaluation/report.json,
+# which the README quotes: tests/test_evaluation.py), asserted with a tolerance: other processors take other
+# floating-point paths in the libraries, which can move an object or two across a threshold, so each rate
+# may differ from the report's by RATE_TOLERANCE (1.5 percentage points, about 4 of the 270 objects) and
+# each count of objects by COUNT_TOLERANCE of it (2%).
 RATE_TOLERANCE = 0.015
 COUNT_TOLERANCE = 0.02
+EXAMPLE = {"correct": 268, "objects": 273, "within_2cm": 264}   # figures for the check's own test
+
+
+def evaluated(family: str) -> dict:
+    """The committed evaluation's recognition figures of `family`'s 50 scenes."""
+    f = measured(f"recognition_{family}_50")
+    return {"correct": f["correct"], "objects": f["objects"], "within_2cm": f["pick_within_2cm"]}
 
 
 def assert_readme_figures(records, readme):
@@ -53,33 +70,33 @@ def assert_readme_figures(records, readme):
     assert pick["share"] == pytest.approx(readme["within_2cm"] / readme["correct"], abs=RATE_TOLERANCE), pick
 
 
-def test_the_spread_series_0_labels_98_2_percent_of_its_well_visible_objects_and_98_5_percent_of_pick_poses_within_2_cm():
-    # the README's series 0; about 10 s on two cores, so quick mode runs it too. 96.0% with Euclidean
-    # clustering; 97.1% with the edge-aware segmentation (s16); 98.2% with its seam test (Comparator.seams)
+def test_the_spread_series_0_labels_its_well_visible_objects_and_places_pick_poses_at_the_evaluations_rates():
+    # series 0; about 10 s on two cores, so quick mode runs it too. 96.0% with Euclidean clustering; 97.1%
+    # with the edge-aware segmentation (s16); 98.2% with its seam test (Comparator.seams)
     records = run_clutter(50, seed=0)
-    assert_readme_figures(records, SPREAD)
+    assert_readme_figures(records, evaluated("spread"))
     assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
 
 
-def test_the_close_family_labels_98_5_percent_of_its_well_visible_objects_and_98_1_percent_of_pick_poses_within_2_cm():
+def test_the_close_family_labels_its_well_visible_objects_and_places_pick_poses_at_the_evaluations_rates():
     # Issue 16's figure, all 50 scenes of the close family (`clutter --scenes 50 --family close`; about
     # 40 s on two cores). Euclidean clustering labelled 74.0% right, the edge-aware segmentation 92.1%
     # (its misses: pairs 0.2-3.3 mm apart, one segment); with its seam test 261 of 265 (98.5%).
-    assert_readme_figures(run_clutter(50, seed=0, family="close"), CLOSE)
+    assert_readme_figures(run_clutter(50, seed=0, family="close"), evaluated("close"))
 
 
 def test_the_readme_figures_check_fails_on_a_rate_outside_the_tolerance():
-    """The check above can fail: records with 5 of the spread family's 268 right ones wrong (1.8
-    points below) are refused, and 3 wrong (1.1 points) pass."""
+    """The check above can fail: records with 5 of 268 right ones wrong (1.8 points below) are
+    refused, and 3 wrong (1.1 points) pass."""
     def records(wrong):
-        right = [{"visible": 1.0, "correct": True, "pick_error": 0.0}] * (SPREAD["within_2cm"] - wrong)
-        far = [{"visible": 1.0, "correct": True, "pick_error": 0.05}] * (SPREAD["correct"] - SPREAD["within_2cm"])
-        missed = [{"visible": 1.0, "correct": False, "pick_error": None}] * (SPREAD["objects"] - SPREAD["correct"] + wrong)
+        right = [{"visible": 1.0, "correct": True, "pick_error": 0.0}] * (EXAMPLE["within_2cm"] - wrong)
+        far = [{"visible": 1.0, "correct": True, "pick_error": 0.05}] * (EXAMPLE["correct"] - EXAMPLE["within_2cm"])
+        missed = [{"visible": 1.0, "correct": False, "pick_error": None}] * (EXAMPLE["objects"] - EXAMPLE["correct"] + wrong)
         return right + far + missed
-    assert_readme_figures(records(0), SPREAD)
-    assert_readme_figures(records(3), SPREAD)
+    assert_readme_figures(records(0), EXAMPLE)
+    assert_readme_figures(records(3), EXAMPLE)
     with pytest.raises(AssertionError):
-        assert_readme_figures(records(5), SPREAD)
+        assert_readme_figures(records(5), EXAMPLE)
 
 
 def test_clutter_cli(tmp_path):
@@ -210,17 +227,6 @@ def test_run_clutters_figures_count_failures_by_their_kind():
     assert pick_figures(json.loads(json.dumps(records, default=str))) == figures   # as read back from --json
     with pytest.raises(KeyError):
         picks_disturbing([record(disturbed_kinds=["KNOCKED_NEIGHBOURS"])], K.KNOCKED_NEIGHBOUR)
-
-
-# The committed evaluation (`make evaluate`, docs/evaluation/report.json): the README quotes its figures
-# (tests/test_evaluation.py checks that it does); the CI slices below assert them.
-REPORT = Path(__file__).resolve().parents[1] / "docs" / "evaluation" / "report.json"
-SLICE_TOLERANCE = 1   # objects: another processor's floating-point paths may move one object across a threshold
-
-
-def measured(name: str) -> dict:
-    """The committed report's figures of the evaluation `name`."""
-    return json.loads(REPORT.read_text())["evaluations"][name]["figures"]
 
 
 @pytest.mark.parametrize("family", FAMILIES)
