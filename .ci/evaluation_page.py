@@ -22,48 +22,71 @@ def _pct(rate: float) -> str:
     return f"{100 * rate:.1f}%"
 
 
-def _figures(report: dict, name: str) -> dict:
-    entry = report["evaluations"][name]
-    if "figures" not in entry:
-        raise ValueError(f"the report's {name} failed: {entry.get('error')}")
-    return entry["figures"]
+def _measured(report: dict, name: str) -> dict | None:
+    """The figures of evaluation `name`, or None if the report has none (not run, or failed)."""
+    return report["evaluations"].get(name, {}).get("figures")
+
+
+def _recognition(rec: dict) -> str:
+    sp, cl = rec["spread"], rec["close"]
+    return (f"On the 50 scenes of clutter series 0, {sp['correct']} of the {sp['objects']} objects at least half "
+            f"visible are labelled right in the spread family ({_pct(sp['accuracy'])}) and {cl['correct']} of "
+            f"{cl['objects']} in the close family ({_pct(cl['accuracy'])}).")
+
+
+def _picks(pick: dict) -> str:
+    sp, cl = pick["spread"], pick["close"]
+    return (f"Pick-and-place on the same scenes places {sp['placed']} of the {sp['pickable']} recognised objects "
+            f"within reach in the spread family ({_pct(sp['rate'])}) and {cl['placed']} of {cl['pickable']} in "
+            f"the close family ({_pct(cl['rate'])}); {sp['picks_knocking_a_neighbour_off']} and "
+            f"{cl['picks_knocking_a_neighbour_off']} picks knocked a neighbour off the table, "
+            f"{sp['picks_toppling_a_neighbour']} and {cl['picks_toppling_a_neighbour']} toppled one.")
+
+
+def _slice(family: str, s: dict) -> str:
+    return (f"CI runs the {family} family's first {s['scenes']} scenes and asserts their figures within one "
+            f"object: {s['placed']} of {s['pickable']} placed; objects knocked off the table: {s['knocked_off']}; "
+            f"picks knocking a neighbour off: {s['picks_knocking_a_neighbour_off']}; picks toppling one: "
+            f"{s['picks_toppling_a_neighbour']}.")
+
+
+def _tolerance(family: str, rec: dict, pick: dict) -> str:
+    return (f"A run on another 50 scenes of the {family} family should land within "
+            f"{rec['holdout_tolerance_points']} percentage points of its recognition rate and "
+            f"{pick['holdout_tolerance_points']} of its pick-and-place rate (three standard deviations of each "
+            f"rate over the scenes).")
+
+
+def _worlds(worlds: list, challenge: dict, scans: dict) -> str:
+    placed = ", ".join("{placed} of {requested}".format(**w) for w in worlds)
+    knocked = ", ".join(str(w["knocked_off"]) for w in worlds)
+    return (f"Worlds 1 to 3 place {placed} of the requested objects with seeds 0, 1 and 2 ({knocked} knocked "
+            f"off the table); the challenge world places {challenge['placed']} of {challenge['requested']}; the "
+            f"imported scans, cross-validated at {scans['cv_accuracy']:.3f}, place {scans['placed']} of "
+            f"{scans['requested']} in worlds 1 to 3.")
 
 
 def sentences(report: dict) -> list:
-    """The README's sentences quoting the report, each a figure as measured."""
-    rec = {f: _figures(report, f"recognition_{f}_50") for f in ("spread", "close")}
-    pick = {f: _figures(report, f"pick_and_place_{f}_50") for f in ("spread", "close")}
-    sp, cl = pick["spread"], pick["close"]
-    s, c = sp["slice"], cl["slice"]
-    out = [
-        f"On the 50 scenes of clutter series 0, {rec['spread']['correct']} of the {rec['spread']['objects']} "
-        f"objects at least half visible are labelled right in the spread family "
-        f"({_pct(rec['spread']['accuracy'])}) and {rec['close']['correct']} of {rec['close']['objects']} in the "
-        f"close family ({_pct(rec['close']['accuracy'])}).",
-        f"Pick-and-place on the same scenes places {sp['placed']} of the {sp['pickable']} recognised objects "
-        f"within reach in the spread family ({_pct(sp['rate'])}) and {cl['placed']} of {cl['pickable']} in the "
-        f"close family ({_pct(cl['rate'])}); {sp['picks_knocking_a_neighbour_off']} and "
-        f"{cl['picks_knocking_a_neighbour_off']} picks knocked a neighbour off the table, "
-        f"{sp['picks_toppling_a_neighbour']} and {cl['picks_toppling_a_neighbour']} toppled one.",
-        f"CI runs each family's first scenes and asserts these figures within one object: the spread family's "
-        f"first {s['scenes']} place {s['placed']} of {s['pickable']}, with {s['knocked_off']} objects knocked off "
-        f"the table, {s['picks_knocking_a_neighbour_off']} picks knocking a neighbour off and "
-        f"{s['picks_toppling_a_neighbour']} toppling one; the close family's first {c['scenes']} place "
-        f"{c['placed']} of {c['pickable']}, with {c['knocked_off']}, {c['picks_knocking_a_neighbour_off']} and "
-        f"{c['picks_toppling_a_neighbour']}.",
-        f"A run on another 50 scenes should land within {rec['spread']['holdout_tolerance_points']} percentage "
-        f"points of the spread family's recognition rate and {rec['close']['holdout_tolerance_points']} of the "
-        f"close family's, and within {sp['holdout_tolerance_points']} and {cl['holdout_tolerance_points']} of "
-        f"their pick-and-place rates (three standard deviations of each rate over the scenes).",
-    ]
-    worlds = [_figures(report, f"worlds_1_3_seed_{seed}") for seed in (0, 1, 2)]
-    challenge, scans = _figures(report, "challenge"), _figures(report, "imported_scans_worlds_1_3")
-    placed = ", ".join("{placed} of {requested}".format(**w) for w in worlds)
-    knocked = ", ".join(str(w["knocked_off"]) for w in worlds)
-    out.append(f"Worlds 1 to 3 place {placed} of the requested objects with seeds 0, 1 and 2 ({knocked} "
-               f"knocked off the table); the challenge world places {challenge['placed']} of "
-               f"{challenge['requested']}; the imported scans, cross-validated at {scans['cv_accuracy']:.3f}, "
-               f"place {scans['placed']} of {scans['requested']} in worlds 1 to 3.")
+    """The README's sentences quoting the report, each a figure as measured; a sentence whose
+    evaluations the report does not hold is left out (see `unmeasured`)."""
+    def get(*names):
+        figures = [_measured(report, n) for n in names]
+        return None if any(f is None for f in figures) else figures
+    out = []
+    rec, pick = get("recognition_spread_50", "recognition_close_50"), get("pick_and_place_spread_50",
+                                                                           "pick_and_place_close_50")
+    if rec:
+        out.append(_recognition(dict(zip(("spread", "close"), rec))))
+    if pick:
+        out.append(_picks(dict(zip(("spread", "close"), pick))))
+    for family in ("spread", "close"):
+        both = get(f"recognition_{family}_50", f"pick_and_place_{family}_50")
+        if both:
+            out += [_slice(family, both[1]["slice"]), _tolerance(family, *both)]
+    rest = get("worlds_1_3_seed_0", "worlds_1_3_seed_1", "worlds_1_3_seed_2", "challenge",
+               "imported_scans_worlds_1_3")
+    if rest:
+        out.append(_worlds(rest[:3], *rest[3:]))
     machine = report["machine"]
     out.append(f"These figures are those of docs/evaluation/report.json (`make evaluate` at commit "
                f"{report['commit'][:7]}, on {machine['cores']} cores of an {machine['processor']}, "
@@ -71,9 +94,14 @@ def sentences(report: dict) -> list:
     return out
 
 
-def page(report: dict) -> str:
-    """docs/evaluation.md: what `make evaluate` measured, the sentences the README quotes, and each
-    evaluation's command, figures and time."""
+def unmeasured(report: dict, names) -> list:
+    """Of the evaluations `names`, those the report holds no figures of."""
+    return [n for n in names if _measured(report, n) is None]
+
+
+def page(report: dict, names) -> str:
+    """docs/evaluation.md: what `make evaluate` measured (of the evaluations `names`), the sentences the
+    README quotes, and each evaluation's command, figures and time."""
     lines = ["# The evaluation", "",
              "`make evaluate` (`.ci/evaluate.py`) runs, one after another in full mode, the commands whose",
              "figures the README quotes, and writes their figures with the commit, the machine and the date",
@@ -87,6 +115,10 @@ def page(report: dict) -> str:
              "then change the README's sentences to the new ones below, and commit the three.", "",
              "## What the README says", ""]
     lines += [f"* {s}" for s in sentences(report)]
+    missing = unmeasured(report, names)
+    if missing:
+        lines += ["", "Not measured in this report (not run, or failed): " + ", ".join(f"`{n}`" for n in missing)
+                  + ". Their figures in these pages are not yet a committed measurement."]
     lines += ["", "## Each evaluation", "",
               f"Commit `{report['commit']}`{'' if report.get('clean') else ' (with changes not committed)'}, "
               f"{report['machine']['processor']}, {report['machine']['cores']} cores, "
@@ -103,5 +135,13 @@ def page(report: dict) -> str:
     return "\n".join(lines)
 
 
+def evaluation_names() -> list:
+    """The evaluations `make evaluate` runs, by name (.ci/evaluate.py)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from evaluate import evaluations
+    return [*evaluations(Path("out")), "imported_scans_worlds_1_3"]
+
+
 if __name__ == "__main__":
-    print(page(json.loads(Path(sys.argv[1] if len(sys.argv) > 1 else REPORT).read_text())), end="")
+    report = json.loads(Path(sys.argv[1] if len(sys.argv) > 1 else REPORT).read_text())
+    print(page(report, evaluation_names()), end="")

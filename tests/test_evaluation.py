@@ -44,9 +44,8 @@ def unquoted(sentences, text: str) -> list:
 
 
 def test_the_committed_report_measured_every_evaluation_at_a_commit_of_this_history(report):
-    evaluate = _ci_module("evaluate")
-    names = set(evaluate.evaluations(Path("out"))) | {"imported_scans_worlds_1_3"}
-    assert set(report["evaluations"]) == names
+    names = _ci_module("evaluation_page").evaluation_names()
+    assert set(report["evaluations"]) == set(names), f"not measured: {set(names) - set(report['evaluations'])}"
     failed = {n: e["error"] for n, e in report["evaluations"].items() if "figures" not in e}
     assert not failed, failed
     assert report["machine"]["cores"] >= 1 and report["machine"]["processor"]
@@ -73,7 +72,8 @@ def test_the_check_finds_a_figure_that_differs_by_one():
 
 
 def test_the_evaluation_page_is_made_from_the_committed_report(report):
-    page = _ci_module("evaluation_page").page(report)
+    module = _ci_module("evaluation_page")
+    page = module.page(report, module.evaluation_names())
     assert (ROOT / "docs" / "evaluation.md").read_text() == page, \
         "docs/evaluation.md is not the committed report's: python .ci/evaluation_page.py > docs/evaluation.md"
 
