@@ -27,7 +27,7 @@ from collections import Counter
 import numpy as np
 import pybullet as pb
 
-from ..sim import (NO_NOISE, Camera, frame_to_cloud, shape_vertices, aabb_corners, build_scene, object_body,
+from ..sim import (NO_NOISE, Camera, Robot, frame_to_cloud, shape_vertices, aabb_corners, build_scene, object_body,
     object_shapes)
 from ..learning import CaptureConfig, chunk_scene, random_pose, load_model
 from ..world import Catalogue, load_catalogue, PickItem, PickList, Placement, load_world
@@ -258,6 +258,16 @@ def true_grasp_axes(spec, quaternion):
     return float(size[i]), axis / max(np.linalg.norm(axis), 1e-9)
 
 
+def _kinematic_copy(robot: Robot) -> Robot:
+    """A copy of `robot` in a PyBullet client of its own (close it with
+    `pb.disconnect(copy.client)`), every joint where the robot's is: for
+    inverse kinematics that must not touch the scene's physics."""
+    copy = Robot.load(pb.connect(pb.DIRECT), base_yaw=robot.base_yaw(), torso=robot.torso())
+    for j, state in zip(robot.movable(), pb.getJointStates(robot.body, robot.movable(), physicsClientId=robot.client)):
+        pb.resetJointState(copy.body, j, state[0], 0.0, physicsClientId=copy.client)
+    return copy
+
+
 def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickParams) -> dict:
     """name -> whether the object could be picked as it lies, decided from
     the scene alone before any pick (so every method compared, with or
@@ -266,12 +276,11 @@ def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickP
     (position, quaternion); `boxes`: name -> its AABB) within the reach of
     its arm (`sides`: name -> 'left' or 'right'), one way round or the
     other. The IK is bounded by its own counts and draws its random starts
-    from a generator seeded 0; the robot's joints (positions and
-    velocities) are put back as they were, so the picks that follow run
-    on the same physics."""
-    robot = scene.robot
-    joints = [j for side in ("left", "right") for j in robot.arm_indices(side)]
-    saved = pb.getJointStates(robot.body, joints, physicsClientId=scene.client)
+    from a generator seeded 0. It runs on a kinematic copy of the robot in
+    a client of its own, so the scene's physics is never touched: moving
+    the scene's arm through the IK's trials and back changed what the picks
+    that followed did (close scene 2's sticky notes ended off the table)."""
+    robot = _kinematic_copy(scene.robot)
     out = {}
     try:
         for name, side in sides.items():
@@ -283,8 +292,7 @@ def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickP
                                  rng=np.random.default_rng(0)) is not None for sign in (1.0, -1.0))
             out[name] = bool(reach and width <= params.grasp.max_opening)
     finally:
-        for j, state in zip(joints, saved):
-            pb.resetJointState(robot.body, j, state[0], state[1], physicsClientId=scene.client)
+        pb.disconnect(robot.client)
     return out
 
 
