@@ -146,7 +146,8 @@ def test_the_pickable_objects_are_decided_from_the_scene_before_any_pick():
     """run --clutter's denominator: which objects could be picked is decided from the scene as built,
     before any pick (jobs.pickable_objects), so it is the same whichever method then picks. Checked:
     on a scene built afresh and never picked, pickable_objects gives the records' pickable of a run with
-    grasp assist on, and leaves the robot's joints exactly as they were, so the picks run on the same physics."""
+    grasp assist on, and leaves the robot's joints exactly as they were (that the picks that follow are
+    the same is the next test's)."""
     import pybullet as pb
     from workbook.jobs import clutter_pick_scene, fill_clutter, pickable_objects
     from workbook.manipulation import PickParams
@@ -242,3 +243,39 @@ def test_each_familys_ci_slice_of_pick_and_place_places_knocks_off_and_topples_a
     for key in ("objects", "recognised", "pickable", "placed", "knocked_off", "picks_knocking_a_neighbour_off",
                 "picks_toppling_a_neighbour"):
         assert abs(figures[key] - expected[key]) <= SLICE_TOLERANCE, (key, figures, expected)
+
+
+def _close_scene_2_picked(check_reach_first: bool):
+    """Close clutter scene 2 (series 0) built and picked as run --clutter does, with or without deciding
+    first which objects are pickable (jobs.pickable_objects): each request's (object, placed, failure)
+    and the objects knocked off the table."""
+    import pybullet as pb
+    from workbook.base import DEFAULT_MODEL
+    from workbook.jobs import fill_clutter, pickable_objects, run_scene
+    from workbook.learning import load_model
+    from workbook.manipulation import PickParams
+    from workbook.sim import build_scene
+    from workbook.world import PickItem, PickList, load_catalogue, load_world
+    catalogue, world = load_catalogue(), load_world(1)
+    world.objects, world.name = [], "clutter2"
+    with build_scene(world, catalogue, settle=0.0) as scene:
+        placed, _ = fill_clutter(scene, catalogue, 2, 0, "close")
+        groups = {b.arm: b.group for b in world.boxes}
+        poses = {n: scene.object_pose(n) for n in placed}
+        boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}
+        items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
+        if check_reach_first:
+            sides = {item.name: "left" if item.group == groups["left"] else "right" for item in items}
+            pickable_objects(scene, sides, poses, boxes, PickParams())
+        report = run_scene(scene, pick_list=PickList(world.test_scene_num, items, path=None),
+                           classifier=load_model(DEFAULT_MODEL), seed=2, params=PickParams())
+    return [(r["object"], r["placed"], str(r["failure"])) for r in report["rows"]], report["knocked_off"]
+
+
+def test_deciding_what_is_pickable_leaves_the_picks_that_follow_as_they_were():
+    """Issue 28: a clutter figure moved when the pickable count came to be decided before the picks: the
+    reach IK moved the scene's own arm through its trials and back, and though the joints were put back,
+    close scene 2's sticky notes then ended off the table instead of in their box (close 50 scenes: 206
+    of 238 placed became 205). The IK now runs on a kinematic copy of the robot; the picks are the same
+    with the check made first as without it."""
+    assert _close_scene_2_picked(check_reach_first=True) == _close_scene_2_picked(check_reach_first=False)
