@@ -12,9 +12,10 @@
 #               mode, where missing), the API reference; warnings are errors, and every
 #               relative link of README.md, docs/ and the site must resolve (tests/test_docs.py)
 #   make bench  run the benchmarks in bench/
-#   make evaluate  run the evaluations the README quotes (full mode; estimated under 1 h on 2 cores)
-#               and write their figures, the commit, the machine and the date to
-#               out/evaluation/report.json (.ci/evaluate.py)
+#   make evaluate  run the evaluations the README quotes (full mode; 44 min on the 2-core machine
+#               while others used it, 2026-12-24) and write their figures, the commit, the machine
+#               and the date to out/evaluation/report.json (.ci/evaluate.py); the committed one is
+#               docs/evaluation/report.json (docs/evaluation.md says how to renew it)
 #   make strip  strip notebook outputs before committing (keeps nbval's checked cells)
 #   make test-wheel  build the wheel, install it in a fresh venv, run it from an empty folder
 
