@@ -119,6 +119,14 @@ def page(report: dict, names) -> str:
     if missing:
         lines += ["", "Not measured in this report (not run, or failed): " + ", ".join(f"`{n}`" for n in missing)
                   + ". Their figures in these pages are not yet a committed measurement."]
+    lines += ["", "## Runs that agree", "",
+              "A clutter scene's records do not depend on the run it is part of: the same on 1 worker, 2",
+              "workers and a Dask local cluster (`tests/test_clutter.py`), in either order in one process",
+              "under another hash seed on a core shared with a busy process (`tests/test_determinism.py`).",
+              "Deciding which objects are pickable does not change the picks that follow (it runs on a copy",
+              "of the robot in a PyBullet client of its own; on the scene's own robot it once moved close",
+              "scene 2's sticky notes off the table: `tests/test_clutter.py`). A CI slice's records are the",
+              "same as those scenes' in the 50-scene run, so its figures are taken from that run's records."]
     lines += ["", "## Each evaluation", "",
               f"Commit `{report['commit']}`{'' if report.get('clean') else ' (with changes not committed)'}, "
               f"{report['machine']['processor']}, {report['machine']['cores']} cores, "
