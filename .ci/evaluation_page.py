@@ -88,9 +88,11 @@ def sentences(report: dict) -> list:
     if rest:
         out.append(_worlds(rest[:3], *rest[3:]))
     machine = report["machine"]
-    out.append(f"These figures are those of docs/evaluation/report.json (`make evaluate` at commit "
-               f"{report['commit'][:7]}, on {machine['cores']} cores of an {machine['processor']}, "
-               f"{report['date'][:10]}).")
+    commits = list(dict.fromkeys([report["commit"][:7]] + [e["commit"][:7] for e in report["evaluations"].values()
+                                                            if "commit" in e]))   # --resume adds its own
+    at = f"commit {commits[0]}" if len(commits) == 1 else f"commits {', '.join(commits[:-1])} and {commits[-1]}"
+    out.append(f"These figures are those of docs/evaluation/report.json (`make evaluate` at {at}, on "
+               f"{machine['cores']} cores of an {machine['processor']}, {report['date'][:10]}).")
     return out
 
 
