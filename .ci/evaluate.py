@@ -1,19 +1,22 @@
 """`make evaluate`: run the evaluations whose figures the README quotes and
 write them, with the commit, the machine and the date, to one report file.
 
-    python .ci/evaluate.py [--out out/evaluation] [--only NAME ...]
+    python .ci/evaluate.py [--out out/evaluation] [--only NAME ...] [--resume | --refigure]
 
 Each evaluation is a command a user can type (`python -m workbook ... --json`),
 run one after another in its own process (the machine is shared: the
-commands' own workers are the parallelism). The report, `report.json` in
---out, holds for each evaluation the command, its figures (`figures`, the
-numbers the README states) and its seconds; its header holds the commit
-(and whether the tree was clean), the processor, the core count, the
-pinned libraries' versions and the UTC date. The whole run is estimated at
-under an hour on the 2-core reference machine (not yet timed end to end:
-the two 50-scene pick-and-place runs, about 20 minutes each, dominate); a
-failed command is recorded with its exit status and last error line, and
-the others still run.
+commands' own workers are the parallelism); its whole JSON output is kept
+beside the report (NAME.json). The report, `report.json` in --out, holds for
+each evaluation the command, its figures (`figures`, the numbers the README
+states, with each clutter family's CI slice and each 50-scene rate's
+hold-out tolerance) and its seconds; its header holds the commit (and
+whether the tree was clean), the processor, the core count, the pinned
+libraries' versions and the UTC date. A failed command is recorded with its
+exit status and last error line, and the others still run. `--resume` keeps
+what a report already holds and runs the rest (each evaluation added names
+its own commit and date); `--refigure` runs nothing and takes the figures
+again from the kept outputs. The committed report is
+docs/evaluation/report.json (docs/evaluation.md says how it is renewed).
 """
 from __future__ import annotations
 
@@ -30,21 +33,53 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = (0, 1, 2)
+SLICES = {"spread": 6, "close": 8}   # each clutter family's CI slice: its first scenes (tests/test_clutter.py)
+sys.path.insert(0, str(ROOT))        # the package of this checkout, for its figures' rules
+
+
+def holdout_tolerance(records, counted, hit, resamples: int = 2000) -> float:
+    """The tolerance (percentage points) a run on another 50 scenes should land within: three standard
+    deviations of the rate (hits among the counted records) over `resamples` resamplings of the run's
+    scenes with replacement (a generator seeded 0), rounded up to half a point. Resampling whole scenes
+    keeps what the objects of one scene share (their neighbours, their light)."""
+    import numpy as np
+    scenes = sorted({r["scene"] for r in records})
+    index = {s: k for k, s in enumerate(scenes)}
+    counts, hits = np.zeros(len(scenes)), np.zeros(len(scenes))
+    for r in records:
+        if counted(r):
+            counts[index[r["scene"]]] += 1
+            hits[index[r["scene"]]] += bool(hit(r))
+    draws = np.random.default_rng(0).integers(len(scenes), size=(resamples, len(scenes)))
+    rates = hits[draws].sum(axis=1) / np.maximum(counts[draws].sum(axis=1), 1)
+    return float(np.ceil(2 * 3 * 100 * rates.std()) / 2)
 
 
 def well_visible(out: dict) -> dict:
-    """`clutter`'s figures: objects at least half visible, labelled right, and pick poses within 2 cm."""
+    """`clutter`'s figures: objects at least half visible, labelled right, and pick poses within 2 cm;
+    the hold-out tolerance of the first."""
     row = next(r for r in out["rows"] if r.get("summary"))
     pick = out["pick_pose"]
     return {"objects": row["objects"], "correct": row["correct"], "accuracy": row["accuracy"],
-            "pick_within_2cm": pick["within"], "pick_objects": pick["objects"], "pick_share": pick["share"]}
+            "pick_within_2cm": pick["within"], "pick_objects": pick["objects"], "pick_share": pick["share"],
+            "holdout_tolerance_points": holdout_tolerance(out["records"], lambda r: r["visible"] >= 0.5,
+                                                          lambda r: r["correct"])}
 
 
 def picks(out: dict) -> dict:
-    """`run --clutter`'s figures: placed of the recognised and pickable, and what the picks disturbed."""
+    """`run --clutter`'s figures: placed of the recognised and pickable, and what the picks disturbed; and
+    the same figures of the family's CI slice (its first SLICES[family] scenes, whose records are the
+    same whichever run they are part of), by the package's own rule (jobs.pick_figures)."""
+    from workbook.jobs import pick_figures
     keys = ("objects", "recognised", "pickable", "placed", "rate", "knocked_off", "picks_knocking_a_neighbour_off",
             "picks_toppling_a_neighbour")
-    return {k: out[k] for k in keys}
+    first = SLICES[out["family"]]
+    if len({r["scene"] for r in out["records"]}) != out["scenes"]:
+        raise ValueError("the run's records do not cover its scenes")
+    return {**{k: out[k] for k in keys},
+            "holdout_tolerance_points": holdout_tolerance(out["records"], lambda r: r["recognised"] and r["pickable"],
+                                                          lambda r: r["placed"]),
+            "slice": {"scenes": first, **pick_figures([r for r in out["records"] if r["scene"] < first])}}
 
 
 def worlds(out: dict) -> dict:
@@ -104,6 +139,13 @@ def workbook(args, env: dict) -> dict:
     return json.loads(done.stdout)
 
 
+def kept(result: dict, path: Path) -> dict:
+    """`result` (a command's whole JSON, its records included), also written to `path`, so that two runs
+    can be compared record by record afterwards."""
+    path.write_text(json.dumps(result, indent=1) + "\n")
+    return result
+
+
 def header() -> dict:
     """The commit, the machine and the date the report is of."""
     def git(*args):
@@ -122,21 +164,53 @@ def header() -> dict:
             "versions": {p: version(p) for p in ("numpy", "scipy", "scikit-learn", "skops", "open3d", "pybullet")}}
 
 
+def write_report(report: dict, out: Path) -> None:
+    with tempfile.NamedTemporaryFile("w", dir=out, delete=False, suffix=".tmp") as tmp:
+        json.dump(report, tmp, indent=2)
+        tmp.write("\n")
+    os.replace(tmp.name, out / "report.json")
+
+
+def refigure(out: Path) -> int:
+    """Take each evaluation's figures again from the command output kept beside the report (nothing is
+    run again: the header still names the commit, machine and date of the measurement), with this
+    checkout's rules; the report says which commit took them ("figured_at")."""
+    report = json.loads((out / "report.json").read_text())
+    for name, (_, figures) in evaluations(out).items():
+        kept_file = out / f"{name}.json"
+        if name in report["evaluations"] and kept_file.exists():
+            report["evaluations"][name]["figures"] = figures(json.loads(kept_file.read_text()))
+    report["figured_at"] = header()["commit"]
+    write_report(report, out)
+    print(out / "report.json")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="run the README's evaluations; write one report")
     parser.add_argument("--out", default=str(ROOT / "out" / "evaluation"), help="folder for the report and outputs")
     parser.add_argument("--only", nargs="*", default=None, help="run only these evaluations (names as in the report)")
+    parser.add_argument("--refigure", action="store_true",
+                        help="run nothing: take the figures again from the outputs kept in --out")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the evaluations the report in --out already holds; run the others")
     args = parser.parse_args(argv)
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    if args.refigure:
+        return refigure(out)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     env.pop("WORKBOOK_QUICK", None)   # the README's figures are full mode's
-    steps = {name: (lambda a=a, f=f: f(workbook(a, env)), ["python", "-m", "workbook", *a, "--json"])
+    steps = {name: (lambda a=a, f=f, name=name: f(kept(workbook(a, env), out / f"{name}.json")),
+                    ["python", "-m", "workbook", *a, "--json"])
              for name, (a, f) in evaluations(out).items()}
     steps["imported_scans_worlds_1_3"] = (lambda: imported_scans(out, env), ["(see imported_scans)"])
-    report = {**header(), "evaluations": {}}
+    now = header()
+    report = {**now, "evaluations": {}}
+    if args.resume and (out / "report.json").exists():   # each evaluation added names its own commit and date
+        report = json.loads((out / "report.json").read_text())
     for name, (run, command) in steps.items():
-        if args.only is not None and name not in args.only:
+        if args.only is not None and name not in args.only or "figures" in report["evaluations"].get(name, {}):
             continue
         print(f"{name}: {' '.join(command)}", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
@@ -145,10 +219,10 @@ def main(argv=None) -> int:
         except (RuntimeError, subprocess.CalledProcessError, KeyError, ValueError) as exc:
             entry = {"error": str(exc)}
         entry.update(command=" ".join(command), seconds=round(time.perf_counter() - t0, 1))
+        if now["commit"] != report["commit"] or now["date"][:10] != report["date"][:10]:
+            entry.update(commit=now["commit"], clean=now["clean"], date=now["date"])
         report["evaluations"][name] = entry
-        with tempfile.NamedTemporaryFile("w", dir=out, delete=False, suffix=".tmp") as tmp:   # after each step
-            json.dump(report, tmp, indent=2)
-        os.replace(tmp.name, out / "report.json")
+        write_report(report, out)   # after each step
         print(f"  {json.dumps(entry.get('figures', entry.get('error')))}", file=sys.stderr, flush=True)
     print(out / "report.json")
     return 1 if any("error" in e for e in report["evaluations"].values()) else 0

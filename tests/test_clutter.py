@@ -2,15 +2,27 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from workbook.cli import CLUTTER_FAMILIES
 from workbook.jobs import (CLEARANCE, CLOSE_GAPS, FAMILIES, accuracy_by_visibility, clutter_scene,
-    pick_pose_accuracy, run_clutter)
+    failures_by_kind, pick_figures, pick_pose_accuracy, picks_disturbing, run_clutter, run_clutter_picks)
 from workbook import quick
 from workbook.base import WorkbookError
+
+
+# The committed evaluation (`make evaluate`, docs/evaluation/report.json): the README quotes its figures
+# (tests/test_evaluation.py checks that it does); the CI slices below assert them.
+REPORT = Path(__file__).resolve().parents[1] / "docs" / "evaluation" / "report.json"
+SLICE_TOLERANCE = 1   # objects: another processor's floating-point paths may move one object across a threshold
+
+
+def measured(name: str) -> dict:
+    """The committed report's figures of the evaluation `name`."""
+    return json.loads(REPORT.read_text())["evaluations"][name]["figures"]
 
 
 def test_a_scene_is_the_same_for_the_same_seed_and_holds_3_to_8_objects():
@@ -29,14 +41,20 @@ def test_accuracy_by_visibility_bins_the_records():
     assert rows[-1]["summary"] and rows[-1]["accuracy"] == 0.75
 
 
-# The README's clutter figures (series 0, 50 scenes each) and the tolerance they are asserted with: other
-# processors take other floating-point paths in the libraries (README, "Scaling out"), which can move an
-# object or two across a threshold, so each rate may differ from the README's by RATE_TOLERANCE (1.5
-# percentage points, about 4 of the 270 objects) and each count of objects by COUNT_TOLERANCE of it (2%).
-SPREAD = {"correct": 268, "objects": 273, "within_2cm": 264}   # 98.2% labelled; 98.5% of those within 2 cm
-CLOSE = {"correct": 261, "objects": 265, "within_2cm": 256}    # 98.5% labelled; 98.1% of those within 2 cm
+# The clutter figures (series 0, 50 scenes each) are the committed evaluation's (docs/evaluation/report.json,
+# which the README quotes: tests/test_evaluation.py), asserted with a tolerance: other processors take other
+# floating-point paths in the libraries, which can move an object or two across a threshold, so each rate
+# may differ from the report's by RATE_TOLERANCE (1.5 percentage points, about 4 of the 270 objects) and
+# each count of objects by COUNT_TOLERANCE of it (2%).
 RATE_TOLERANCE = 0.015
 COUNT_TOLERANCE = 0.02
+EXAMPLE = {"correct": 268, "objects": 273, "within_2cm": 264}   # figures for the check's own test
+
+
+def evaluated(family: str) -> dict:
+    """The committed evaluation's recognition figures of `family`'s 50 scenes."""
+    f = measured(f"recognition_{family}_50")
+    return {"correct": f["correct"], "objects": f["objects"], "within_2cm": f["pick_within_2cm"]}
 
 
 def assert_readme_figures(records, readme):
@@ -52,33 +70,33 @@ def assert_readme_figures(records, readme):
     assert pick["share"] == pytest.approx(readme["within_2cm"] / readme["correct"], abs=RATE_TOLERANCE), pick
 
 
-def test_the_spread_series_0_labels_98_2_percent_of_its_well_visible_objects_and_98_5_percent_of_pick_poses_within_2_cm():
-    # the README's series 0; about 10 s on two cores, so quick mode runs it too. 96.0% with Euclidean
-    # clustering; 97.1% with the edge-aware segmentation (s16); 98.2% with its seam test (Comparator.seams)
+def test_the_spread_series_0_labels_its_well_visible_objects_and_places_pick_poses_at_the_evaluations_rates():
+    # series 0; about 10 s on two cores, so quick mode runs it too. 96.0% with Euclidean clustering; 97.1%
+    # with the edge-aware segmentation (s16); 98.2% with its seam test (Comparator.seams)
     records = run_clutter(50, seed=0)
-    assert_readme_figures(records, SPREAD)
+    assert_readme_figures(records, evaluated("spread"))
     assert any(r["visible"] < 0.9 for r in records)  # some objects are hidden in part
 
 
-def test_the_close_family_labels_98_5_percent_of_its_well_visible_objects_and_98_1_percent_of_pick_poses_within_2_cm():
+def test_the_close_family_labels_its_well_visible_objects_and_places_pick_poses_at_the_evaluations_rates():
     # Issue 16's figure, all 50 scenes of the close family (`clutter --scenes 50 --family close`; about
     # 40 s on two cores). Euclidean clustering labelled 74.0% right, the edge-aware segmentation 92.1%
     # (its misses: pairs 0.2-3.3 mm apart, one segment); with its seam test 261 of 265 (98.5%).
-    assert_readme_figures(run_clutter(50, seed=0, family="close"), CLOSE)
+    assert_readme_figures(run_clutter(50, seed=0, family="close"), evaluated("close"))
 
 
 def test_the_readme_figures_check_fails_on_a_rate_outside_the_tolerance():
-    """The check above can fail: records with 5 of the spread family's 268 right ones wrong (1.8
-    points below) are refused, and 3 wrong (1.1 points) pass."""
+    """The check above can fail: records with 5 of 268 right ones wrong (1.8 points below) are
+    refused, and 3 wrong (1.1 points) pass."""
     def records(wrong):
-        right = [{"visible": 1.0, "correct": True, "pick_error": 0.0}] * (SPREAD["within_2cm"] - wrong)
-        far = [{"visible": 1.0, "correct": True, "pick_error": 0.05}] * (SPREAD["correct"] - SPREAD["within_2cm"])
-        missed = [{"visible": 1.0, "correct": False, "pick_error": None}] * (SPREAD["objects"] - SPREAD["correct"] + wrong)
+        right = [{"visible": 1.0, "correct": True, "pick_error": 0.0}] * (EXAMPLE["within_2cm"] - wrong)
+        far = [{"visible": 1.0, "correct": True, "pick_error": 0.05}] * (EXAMPLE["correct"] - EXAMPLE["within_2cm"])
+        missed = [{"visible": 1.0, "correct": False, "pick_error": None}] * (EXAMPLE["objects"] - EXAMPLE["correct"] + wrong)
         return right + far + missed
-    assert_readme_figures(records(0), SPREAD)
-    assert_readme_figures(records(3), SPREAD)
+    assert_readme_figures(records(0), EXAMPLE)
+    assert_readme_figures(records(3), EXAMPLE)
     with pytest.raises(AssertionError):
-        assert_readme_figures(records(5), SPREAD)
+        assert_readme_figures(records(5), EXAMPLE)
 
 
 def test_clutter_cli(tmp_path):
@@ -128,7 +146,8 @@ def test_the_pickable_objects_are_decided_from_the_scene_before_any_pick():
     """run --clutter's denominator: which objects could be picked is decided from the scene as built,
     before any pick (jobs.pickable_objects), so it is the same whichever method then picks. Checked:
     on a scene built afresh and never picked, pickable_objects gives the records' pickable of a run with
-    grasp assist on, and leaves the robot's joints exactly as they were, so the picks run on the same physics."""
+    grasp assist on, and leaves the robot's joints exactly as they were (that the picks that follow are
+    the same is the next test's)."""
     import pybullet as pb
     from workbook.jobs import clutter_pick_scene, fill_clutter, pickable_objects
     from workbook.manipulation import PickParams
@@ -181,3 +200,82 @@ def test_pick_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster():
     assert len({r["scene"] for r in first["records"]}) == scenes
     for name, summary in runs.items():
         assert summary == first, name
+
+
+def test_run_clutters_figures_count_failures_by_their_kind():
+    """Issue 27: the pick figures count failures by their FailureKind (records keep the kinds' names, so
+    that a record read back from the JSON counts the same), never by the failure's text; a name that is no
+    kind is refused, not counted as none."""
+    from workbook.manipulation import Failure, FailureKind as K
+
+    def record(failure=None, disturbed=(), **fields):
+        return {"recognised": True, "pickable": True, "placed": failure is None, "knocked_off": False,
+                "failure": failure, "failure_kind": failure.kind.name if failure else None,
+                "disturbed": [str(f) for f in disturbed], "disturbed_kinds": [f.kind.name for f in disturbed],
+                **fields}
+    knocked, toppled = Failure(K.KNOCKED_NEIGHBOUR, "soap"), Failure(K.TOPPLED_NEIGHBOUR, "glue")
+    misleading = Failure(K.TOPPLED_NEIGHBOUR, "knocked eraser off the table")   # its text reads as the other kind
+    records = [record(), record(knocked, [knocked, toppled]), record(misleading, [misleading]),
+               record(Failure(K.NO_GRASP, "top: toppled over"), knocked_off=True),
+               record(Failure(K.NO_GRASP, "side: unreachable")), record(recognised=False, placed=False),
+               record(pickable=False, placed=False)]
+    figures = pick_figures(records)
+    assert (figures["picks_knocking_a_neighbour_off"], figures["picks_toppling_a_neighbour"]) == (1, 2)
+    assert (figures["objects"], figures["recognised"], figures["pickable"], figures["placed"]) == (7, 6, 5, 1)
+    assert figures["knocked_off"] == 1 and figures["rate"] == pytest.approx(1 / 5)
+    assert list(failures_by_kind(records).items()) == [("NO_GRASP", 2), ("KNOCKED_NEIGHBOUR", 1),
+                                                       ("TOPPLED_NEIGHBOUR", 1)]   # the enum's order
+    assert pick_figures(json.loads(json.dumps(records, default=str))) == figures   # as read back from --json
+    with pytest.raises(KeyError):
+        picks_disturbing([record(disturbed_kinds=["KNOCKED_NEIGHBOURS"])], K.KNOCKED_NEIGHBOUR)
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_each_familys_ci_slice_of_pick_and_place_places_knocks_off_and_topples_as_the_evaluation_measured(family):
+    """Issue 28: pick-and-place on each family's CI slice (its first scenes; 6 spread, 8 close), with every
+    figure the README states for it (placed of the recognised and pickable, objects knocked off the table,
+    picks that knocked a neighbour off or toppled one) at the committed evaluation's value, within
+    SLICE_TOLERANCE objects. The slice's records are the same as in the evaluation's 50-scene run (the
+    records of a scene do not depend on the run it is part of)."""
+    expected = measured(f"pick_and_place_{family}_50")["slice"]
+    summary = run_clutter_picks(expected["scenes"], seed=0, family=family)
+    figures = pick_figures(summary["records"])
+    for key in ("objects", "recognised", "pickable", "placed", "knocked_off", "picks_knocking_a_neighbour_off",
+                "picks_toppling_a_neighbour"):
+        assert abs(figures[key] - expected[key]) <= SLICE_TOLERANCE, (key, figures, expected)
+
+
+def _close_scene_2_picked(check_reach_first: bool):
+    """Close clutter scene 2 (series 0) built and picked as run --clutter does, with or without deciding
+    first which objects are pickable (jobs.pickable_objects): each request's (object, placed, failure)
+    and the objects knocked off the table."""
+    import pybullet as pb
+    from workbook.base import DEFAULT_MODEL
+    from workbook.jobs import fill_clutter, pickable_objects, run_scene
+    from workbook.learning import load_model
+    from workbook.manipulation import PickParams
+    from workbook.sim import build_scene
+    from workbook.world import PickItem, PickList, load_catalogue, load_world
+    catalogue, world = load_catalogue(), load_world(1)
+    world.objects, world.name = [], "clutter2"
+    with build_scene(world, catalogue, settle=0.0) as scene:
+        placed, _ = fill_clutter(scene, catalogue, 2, 0, "close")
+        groups = {b.arm: b.group for b in world.boxes}
+        poses = {n: scene.object_pose(n) for n in placed}
+        boxes = {n: pb.getAABB(scene.bodies[n], physicsClientId=scene.client) for n in placed}
+        items = [PickItem(n, groups["left" if poses[n][0][1] > 0 else "right"]) for n in placed]
+        if check_reach_first:
+            sides = {item.name: "left" if item.group == groups["left"] else "right" for item in items}
+            pickable_objects(scene, sides, poses, boxes, PickParams())
+        report = run_scene(scene, pick_list=PickList(world.test_scene_num, items, path=None),
+                           classifier=load_model(DEFAULT_MODEL), seed=2, params=PickParams())
+    return [(r["object"], r["placed"], str(r["failure"])) for r in report["rows"]], report["knocked_off"]
+
+
+def test_deciding_what_is_pickable_leaves_the_picks_that_follow_as_they_were():
+    """Issue 28: a clutter figure moved when the pickable count came to be decided before the picks: the
+    reach IK moved the scene's own arm through its trials and back, and though the joints were put back,
+    close scene 2's sticky notes then ended off the table instead of in their box (close 50 scenes: 206
+    of 238 placed became 205). The IK now runs on a kinematic copy of the robot; the picks are the same
+    with the check made first as without it."""
+    assert _close_scene_2_picked(check_reach_first=True) == _close_scene_2_picked(check_reach_first=False)

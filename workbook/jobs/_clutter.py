@@ -22,17 +22,18 @@ reach, and whether each ended in the right box.
 from __future__ import annotations
 
 import warnings
+from collections import Counter
 
 import numpy as np
 import pybullet as pb
 
-from ..sim import (NO_NOISE, Camera, frame_to_cloud, shape_vertices, aabb_corners, build_scene, object_body,
+from ..sim import (NO_NOISE, Camera, Robot, frame_to_cloud, shape_vertices, aabb_corners, build_scene, object_body,
     object_shapes)
 from ..learning import CaptureConfig, chunk_scene, random_pose, load_model
 from ..world import Catalogue, load_catalogue, PickItem, PickList, Placement, load_world
 from ..base import DEFAULT_MODEL, WorkbookError, Backend, exit_with_parent, worker_path
 from ..geometry import footprint, rpy_matrix
-from ..manipulation import Grasp, tool_frame, PickParams
+from ..manipulation import FailureKind, Grasp, tool_frame, PickParams
 from ..perception import match_clusters
 from ..recognition import recognize
 from ._sorting import run_scene
@@ -257,6 +258,16 @@ def true_grasp_axes(spec, quaternion):
     return float(size[i]), axis / max(np.linalg.norm(axis), 1e-9)
 
 
+def _kinematic_copy(robot: Robot) -> Robot:
+    """A copy of `robot` in a PyBullet client of its own (close it with
+    `pb.disconnect(copy.client)`), every joint where the robot's is: for
+    inverse kinematics that must not touch the scene's physics."""
+    copy = Robot.load(pb.connect(pb.DIRECT), base_yaw=robot.base_yaw(), torso=robot.torso())
+    for j, state in zip(robot.movable(), pb.getJointStates(robot.body, robot.movable(), physicsClientId=robot.client)):
+        pb.resetJointState(copy.body, j, state[0], 0.0, physicsClientId=copy.client)
+    return copy
+
+
 def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickParams) -> dict:
     """name -> whether the object could be picked as it lies, decided from
     the scene alone before any pick (so every method compared, with or
@@ -265,12 +276,11 @@ def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickP
     (position, quaternion); `boxes`: name -> its AABB) within the reach of
     its arm (`sides`: name -> 'left' or 'right'), one way round or the
     other. The IK is bounded by its own counts and draws its random starts
-    from a generator seeded 0; the robot's joints (positions and
-    velocities) are put back as they were, so the picks that follow run
-    on the same physics."""
-    robot = scene.robot
-    joints = [j for side in ("left", "right") for j in robot.arm_indices(side)]
-    saved = pb.getJointStates(robot.body, joints, physicsClientId=scene.client)
+    from a generator seeded 0. It runs on a kinematic copy of the robot in
+    a client of its own, so the scene's physics is never touched: moving
+    the scene's arm through the IK's trials and back changed what the picks
+    that followed did (close scene 2's sticky notes ended off the table)."""
+    robot = _kinematic_copy(scene.robot)
     out = {}
     try:
         for name, side in sides.items():
@@ -282,8 +292,7 @@ def pickable_objects(scene, sides: dict, poses: dict, boxes: dict, params: PickP
                                  rng=np.random.default_rng(0)) is not None for sign in (1.0, -1.0))
             out[name] = bool(reach and width <= params.grasp.max_opening)
     finally:
-        for j, state in zip(joints, saved):
-            pb.resetJointState(robot.body, j, state[0], state[1], physicsClientId=scene.client)
+        pb.disconnect(robot.client)
     return out
 
 
@@ -320,8 +329,9 @@ def clutter_pick_scene(index: int, seed: int, catalogue_path=None, model_path=No
             records.append({"scene": index, "family": family, "object": item.name, "recognised": row is not None,
                             "pickable": pickable[item.name], "placed": bool(row and row.placed),
                             "failure": row.failure if row else None,
+                            "failure_kind": row.failure.kind.name if row and row.failure else None,
                             "knocked_off": item.name in report.knocked_off,
-                            # what the pick requested by this name did to its neighbours (sorting.disturbed)
+                            # what the pick requested by this name did to its neighbours (judge.disturbed)
                             "disturbed": [str(f) for f in named[item.name].disturbed] if item.name in named else [],
                             "disturbed_kinds": [f.kind.name for f in named[item.name].disturbed]
                             if item.name in named else []})
@@ -345,11 +355,39 @@ def run_clutter_picks(scenes: int = 50, seed: int = 0, *, catalogue=None, model_
     with backend.session() as run:
         by_scene = dict(run(clutter_pick_scene, tasks, desc="clutter picks", unit="scene", progress=progress))
     records = [r for i in range(scenes) for r in by_scene[i]]
+    return {"scenes": scenes, "seed": seed, "family": family, **pick_figures(records),
+            "failures": failures_by_kind(records), "assist": assist, "records": records}
+
+
+def _kinds(names) -> list:
+    """The FailureKinds named (a record keeps its failures' kinds by name, so that it reads back from
+    JSON the same); a name that is no kind is an error, not a kind counted as none."""
+    return [FailureKind[name] for name in names]
+
+
+def picks_disturbing(records, kind: FailureKind) -> int:
+    """How many of the records' picks disturbed a neighbour as `kind` says
+    (KNOCKED_NEIGHBOUR or TOPPLED_NEIGHBOUR): by the kinds of the failures
+    in their `disturbed_kinds`, compared as FailureKinds, never as text."""
+    return sum(kind in _kinds(r["disturbed_kinds"]) for r in records)
+
+
+def failures_by_kind(records) -> dict:
+    """FailureKind name -> how many records' picks failed so (their
+    `failure_kind`), in the enum's order; kinds none failed with are left out."""
+    counts = Counter(_kinds(r["failure_kind"] for r in records if r["failure_kind"] is not None))
+    return {kind.name: counts[kind] for kind in FailureKind if counts[kind]}
+
+
+def pick_figures(records) -> dict:
+    """run --clutter's figures from its records (clutter_pick_scene's, of
+    any scenes, or the same read back from its JSON): objects, recognised,
+    pickable (of the recognised), placed of those and the rate, objects
+    knocked off the table, picks that knocked a neighbour off or toppled one."""
     eligible = [r for r in records if r["recognised"] and r["pickable"]]
     placed = sum(r["placed"] for r in eligible)
-    return {"scenes": scenes, "seed": seed, "family": family, "objects": len(records),
-            "knocked_off": sum(r["knocked_off"] for r in records),
-            "picks_knocking_a_neighbour_off": sum("KNOCKED_NEIGHBOUR" in r["disturbed_kinds"] for r in records),
-            "picks_toppling_a_neighbour": sum("TOPPLED_NEIGHBOUR" in r["disturbed_kinds"] for r in records),
+    return {"objects": len(records), "knocked_off": sum(r["knocked_off"] for r in records),
+            "picks_knocking_a_neighbour_off": picks_disturbing(records, FailureKind.KNOCKED_NEIGHBOUR),
+            "picks_toppling_a_neighbour": picks_disturbing(records, FailureKind.TOPPLED_NEIGHBOUR),
             "recognised": sum(r["recognised"] for r in records), "pickable": len(eligible), "placed": placed,
-            "rate": placed / len(eligible) if eligible else 0.0, "assist": assist, "records": records}
+            "rate": placed / len(eligible) if eligible else 0.0}
