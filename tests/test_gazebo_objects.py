@@ -2,12 +2,10 @@
 they are) import and stand, the report says which fit the PR2's open gripper, all eight are captured and
 trained on (cross-validated accuracy printed) and recognised on a table, and those that fit are picked and
 placed; a request for one that does not fit is reported as too wide, not faked."""
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from workbook_cli import cli, ok_json
 
 DATA = Path(__file__).parent / "data"
 MODELS = DATA / "real_models"
@@ -15,16 +13,6 @@ FOLDERS = ["beer", "bowl", "coke_can", "cordless_drill", "cricket_ball", "hammer
 FIT = {"coke_can": 6.7, "cricket_ball": 7.5, "plastic_cup": 7.3, "wood_cube_5cm": 5.0}   # cm at the narrowest
 TOO_WIDE = {"beer": 11.0, "bowl": 19.6, "drill": 18.5, "hammer": 13.0}
 SAMPLES = 20   # views per object; the same in quick and full mode, so that both runs pick with the same model
-
-
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "workbook", *map(str, args)], capture_output=True, text=True,
-                          timeout=1800)
-
-
-def ok_json(run) -> dict:
-    assert run.returncode == 0, run.stderr
-    return json.loads(run.stdout)
 
 
 @pytest.fixture(scope="module")

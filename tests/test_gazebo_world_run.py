@@ -3,12 +3,10 @@
 the SDF specification: four Gazebo database objects (tests/data/real_models, as they are) by <include> on a
 static table, and two static bins open at the top, which become the drop boxes; its pick list is in the
 original exercise's format. The model is trained on the objects as import-world imports them from it."""
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from workbook_cli import cli, ok_json
 
 from workbook import quick
 
@@ -18,16 +16,6 @@ PICKS = DATA / "gazebo_world" / "sorting_pick_list.yaml"
 MODELS = DATA / "real_models"
 OBJECTS = ["coke_can", "cricket_ball", "plastic_cup", "wood_cube_5cm"]
 SAMPLES = 20 if quick() else 60   # views per object the model is trained on
-
-
-def cli(*args):
-    return subprocess.run([sys.executable, "-m", "workbook", *map(str, args)], capture_output=True, text=True,
-                          timeout=1800)
-
-
-def ok_json(run) -> dict:
-    assert run.returncode == 0, run.stderr
-    return json.loads(run.stdout)
 
 
 @pytest.fixture(scope="module")
