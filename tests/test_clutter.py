@@ -269,7 +269,7 @@ def _close_scene_2_picked(check_reach_first: bool):
             pickable_objects(scene, sides, poses, boxes, PickParams())
         report = run_scene(scene, pick_list=PickList(world.test_scene_num, items, path=None),
                            classifier=load_model(DEFAULT_MODEL), seed=2, params=PickParams())
-    return [(r["object"], r["placed"], str(r["failure"])) for r in report["rows"]], report["knocked_off"]
+    return [(r.object, r.placed, str(r.failure)) for r in report.rows], list(report.knocked_off)
 
 
 def test_deciding_what_is_pickable_leaves_the_picks_that_follow_as_they_were():
