@@ -29,6 +29,7 @@ and runs them with one BLAS thread; neither changes a stored byte.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import os
 import time
@@ -108,15 +109,16 @@ class CaptureConfig:
 
 # --- one chunk's scene ---------------------------------------------------------------------
 
-_PARSED = {}   # this process's parsed files, reused by its later chunks (_parsed_world, _parsed_catalogue)
+@functools.lru_cache(maxsize=8)
+def _world_parsed(key):
+    """World 1, parsed once per `key` (its files' paths, sizes and modification times) in this process."""
+    return load_world(1)
 
 
-def _remember(key, parse):
-    if key not in _PARSED:
-        if len(_PARSED) > 8:
-            _PARSED.clear()
-        _PARSED[key] = parse()
-    return _PARSED[key]
+@functools.lru_cache(maxsize=8)
+def _catalogue_parsed(path: str | None, version: str) -> Catalogue:
+    """The catalogue at `path`, parsed once per `version` in this process."""
+    return load_catalogue(path)
 
 
 def _parsed_world():
@@ -125,11 +127,11 @@ def _parsed_world():
     world file, the layout and the boxes); a copy each time, since
     chunk_scene changes it."""
     try:
-        key = ("world",) + tuple((str(f), os.stat(f).st_size, os.stat(f).st_mtime_ns)
-                                 for f in (world_path(1), LAYOUT_FILE, BOXES_FILE))
+        key = tuple((str(f), os.stat(f).st_size, os.stat(f).st_mtime_ns)
+                    for f in (world_path(1), LAYOUT_FILE, BOXES_FILE))
     except OSError:
         return load_world(1)   # let it say what is wrong with the file
-    return copy.deepcopy(_remember(key, lambda: load_world(1)))
+    return copy.deepcopy(_world_parsed(key))
 
 
 def _parsed_catalogue(path, version: str | None):
@@ -139,7 +141,7 @@ def _parsed_catalogue(path, version: str | None):
     mesh is read again). Without a version, parsed anew."""
     if version is None:
         return load_catalogue(path)
-    return _remember(("catalogue", str(path), version), lambda: load_catalogue(path))
+    return _catalogue_parsed(None if path is None else str(path), version)
 
 
 def chunk_scene(catalogue, mode: str = "table"):
@@ -268,18 +270,16 @@ def capture_settings(config: CaptureConfig | None = None, samples_per_object: in
     once: `config` or the settings it holds (samples_per_object, seed, mode),
     `backend` or `workers`. Given both, WorkbookError names the setting
     (neither is chosen over the other)."""
-    given = [n for n, v in (("samples_per_object", samples_per_object), ("seed", seed), ("mode", mode))
-             if v is not None]
+    given = {n: v for n, v in (("samples_per_object", samples_per_object), ("seed", seed), ("mode", mode))
+             if v is not None}
     if config is not None and given:
-        raise WorkbookError(f"given both config and {given[0]}: give {given[0]} in the config "
-                            f"(CaptureConfig({given[0]}=...)) or leave config out", field=given[0])
+        name = next(iter(given))
+        raise WorkbookError(f"given both config and {name}: give {name} in the config "
+                            f"(CaptureConfig({name}=...)) or leave config out", field=name)
     if backend is not None and workers is not None:
         raise WorkbookError("given both backend and workers: give workers in the backend (Backend(workers=...)) "
                             "or leave backend out", field="workers")
-    defaults = CaptureConfig()
-    config = config or CaptureConfig(samples_per_object=defaults.samples_per_object if samples_per_object is None
-                                     else samples_per_object, seed=defaults.seed if seed is None else seed,
-                                     mode=defaults.mode if mode is None else mode)
+    config = config or CaptureConfig(**given)
     return config, backend or Backend(workers=-1 if workers is None else workers)
 
 
