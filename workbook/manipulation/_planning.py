@@ -58,7 +58,7 @@ class Planner:
         self.client = pb.connect(pb.DIRECT)
         self.voxel, self.margin = voxel, margin
         self.rng = np.random.default_rng(seed)
-        self.robot = Robot.load(self.client, base_yaw=base_yaw, torso=world.robot.torso_lift)
+        self.robot = Robot.load(self.client, base_yaw=base_yaw, torso=world.robot.torso_lift, kinematic=True)
         self.furniture = {f"table:{name}": table_body(self.client, t) for name, t in world.tables.items()}
         self.furniture.update({f"box:{b.name}": drop_box_body(self.client, b) for b in world.boxes})
         self.map_bodies: dict = {}      # name -> list of body ids
@@ -67,6 +67,7 @@ class Planner:
         self._obstacle_table = None     # _obstacles(), made again after each set_map
         self.arm_pairs = {side: self._arm_links(side) for side in ARMS}   # side -> (arm links, self-collision pairs)
         self.self_pairs_index = {side: self._pair_index(side) for side in ARMS}
+        self._still: dict = {}          # side -> (the robot's moves it was boxed at, (S, 2, 3) boxes of its still links)
         self.held: Held | None = None
         self._held_body = None
         self.checks = 0
@@ -161,8 +162,8 @@ class Planner:
         # broad phase: only obstacles whose bounding box comes within the margin of the arm's (and the held
         # object's), all of them tested at once
         links, pair_index = self.self_pairs_index[side]
-        link_boxes = np.array([pb.getAABB(r.body, link, physicsClientId=self.client) for link in links])  # (L, 2, 3)
-        arm_boxes = link_boxes[:len(arm)]                   # the arm's links come first
+        arm_boxes = np.array([pb.getAABB(r.body, link, physicsClientId=self.client) for link in links[:len(arm)]])
+        link_boxes = np.concatenate([arm_boxes, self._still_boxes(side, links[len(arm):])])   # (L, 2, 3): arm first
         lo, hi = arm_boxes[:, 0].min(axis=0), arm_boxes[:, 1].max(axis=0)
         if self._held_body is not None:
             held_lo, held_hi = pb.getAABB(self._held_body, physicsClientId=self.client)
@@ -198,6 +199,17 @@ class Planner:
         return any(pb.getClosestPoints(self.robot.body, self.robot.body, 0.0, linkIndexA=pairs[k][0],
                                        linkIndexB=pairs[k][1], physicsClientId=self.client)
                    for k in np.flatnonzero(~apart).tolist())
+
+    def _still_boxes(self, side, links) -> np.ndarray:
+        """(S, 2, 3) the bounding boxes of `links`, the body's and the other arm's, which a check of arm `side`
+        does not move: asked of PyBullet again only once the robot's body or that other arm was set since."""
+        r = self.robot
+        moves = (r.moves["body"], *(r.moves[s] for s in ARMS if s != side))
+        kept = self._still.get(side)
+        if kept is None or kept[0] != moves:
+            kept = self._still[side] = (moves, np.array([pb.getAABB(r.body, link, physicsClientId=self.client)
+                                                         for link in links]).reshape(-1, 2, 3))
+        return kept[1]
 
     def _pair_index(self, side) -> tuple:
         """(arm `side`'s links, then its self-collision pairs' other links; (P, 2) each pair's rows in them)."""

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import _rotation_cy as _quat   # the compiled quaternion routines behind Rotation
 
 from ..base import WorkbookError
 from ..world import (ARM_JOINTS, ARMS, BASE_JOINT, FINGER_OFFSET, FINGER_PAD, FINGER_TRAVEL, TORSO_JOINT,
@@ -32,6 +32,21 @@ IK_SEEDS = 20                 # starts: the given seed, PyBullet's guess, the cu
 CONTINUOUS_RANGE = np.pi      # continuous joints are searched within +/- this
 FINGER_FRICTION = 1.2
 SPEED_FRACTION = 0.5          # trajectories run at this fraction of each joint's velocity limit
+_ZERO_ARM = [[0.0]] * 7       # the arm's joint velocities after a teleport
+_DAMPING_6 = IK_DAMPING ** 2 * np.eye(6)
+
+
+def rotation_error(target, current) -> np.ndarray:
+    """(3,) the rotation vector (rad) that turns orientation `current` into
+    `target` (each a quaternion x, y, z, w, (1, 4) float64, normalised or
+    not): the same bits as `(Rotation.from_quat(target) *
+    Rotation.from_quat(current).inv()).as_rotvec()`, the same compiled
+    routines called without the class's checks and copies (a third of the
+    time; the IK asks this at every step)."""
+    t = _quat.from_quat(target, normalize=True, copy=True, scalar_first=False)
+    c = _quat.inv(_quat.from_quat(current, normalize=True, copy=True, scalar_first=False))
+    turn = _quat.from_quat(_quat.compose_quat(t, c), normalize=True, copy=False, scalar_first=False)
+    return np.asarray(_quat.as_rotvec(turn, degrees=False)[0])
 
 
 def quat_angle(q1, q2) -> float:
@@ -58,15 +73,24 @@ class Robot:
     velocity: dict = field(default_factory=dict)
     effort: dict = field(default_factory=dict)
     movable_joints: list = field(init=False)   # the joints that are not fixed, found once when it is made
+    # side -> times the arm or its fingers were set, "body" -> times the whole robot was (see `reset`): the planner
+    # keeps the bounding boxes of the links a check does not move while the counts of the others stay the same
+    moves: dict = field(init=False)
+    _arm_index: dict = field(init=False, repr=False)    # side -> its joints' indices in ARM_JOINTS order
+    kinematic: bool = False     # a copy whose physics never steps (the planner's): see `set_arm`
 
     def __post_init__(self):
+        self.moves = {side: 0 for side in (*ARMS, "body")}
+        self._arm_index = {side: [self.joints[f"{side}_{j}_joint"] for j in ARM_JOINTS] for side in ARMS}
         self.movable_joints = [i for i in range(pb.getNumJoints(self.body, physicsClientId=self.client))
                                if pb.getJointInfo(self.body, i, physicsClientId=self.client)[2] != pb.JOINT_FIXED]
 
     @classmethod
-    def load(cls, client: int, *, base_yaw: float = 0.0, torso: float = TORSO_LIMITS[0]) -> "Robot":
+    def load(cls, client: int, *, base_yaw: float = 0.0, torso: float = TORSO_LIMITS[0],
+             kinematic: bool = False) -> "Robot":
         """Load `data/pr2.urdf` with a fixed base, arms at `HOME`, the base
-        turned by `base_yaw` (rad) and the torso joint at `torso` (m)."""
+        turned by `base_yaw` (rad) and the torso joint at `torso` (m);
+        `kinematic`: a copy for planning whose physics is never stepped."""
         body = pb.loadURDF(str(URDF_PATH), useFixedBase=True, flags=pb.URDF_USE_INERTIA_FROM_FILE,
                            physicsClientId=client)
         if body < 0:
@@ -76,7 +100,7 @@ class Robot:
             info = pb.getJointInfo(body, i, physicsClientId=client)
             joints[info[1].decode()] = i
             links[info[12].decode()] = i
-        robot = cls(client, body, joints, links)
+        robot = cls(client, body, joints, links, kinematic=kinematic)
         for side in ARMS:
             spec = arm_joints(side)
             robot.lower[side] = np.array([-CONTINUOUS_RANGE if j.lower is None else j.lower for j in spec])
@@ -100,7 +124,7 @@ class Robot:
 
     # -- joints --------------------------------------------------------------------------------
     def arm_indices(self, side: str) -> list:
-        return [self.joints[f"{side}_{j}_joint"] for j in ARM_JOINTS]
+        return list(self._arm_index[side])
 
     def finger_joints(self, side: str) -> list:
         return [self.joints[f"{side}_left_finger_joint"], self.joints[f"{side}_right_finger_joint"]]
@@ -118,6 +142,7 @@ class Robot:
         """Put the robot in a configuration at once (no physics): the base
         turn, the torso, both arms (`arms`: side -> (7,), default `HOME`),
         grippers open. Motors are set to hold it."""
+        self.moves["body"] += 1
         self._reset_joint(self.joints[BASE_JOINT], base_yaw, hold=True)
         self._reset_joint(self.joints[TORSO_JOINT], torso, hold=True)
         for head in ("head_pan_joint", "head_tilt_joint"):
@@ -136,8 +161,16 @@ class Robot:
                                      physicsClientId=self.client)
 
     def set_arm(self, side: str, q):
-        """Teleport one arm to `q` (7,) rad: for planning, not for the simulation of a motion."""
-        for index, value in zip(self.arm_indices(side), q):
+        """Teleport one arm to `q` (7,) rad: for planning, not for the simulation of a motion.
+        A kinematic copy's seven joints are set in one call (the same positions and poses); a simulated
+        robot's one joint at a time, as always (PyBullet's one call leaves the physics that follows
+        different in its last bits, seen in the main job's snapshots)."""
+        self.moves[side] += 1
+        if self.kinematic:
+            pb.resetJointStatesMultiDof(self.body, self._arm_index[side], [[float(v)] for v in q],
+                                        targetVelocities=_ZERO_ARM, physicsClientId=self.client)
+            return
+        for index, value in zip(self._arm_index[side], q):
             pb.resetJointState(self.body, index, float(value), 0.0, physicsClientId=self.client)
 
     def hold_arm(self, side: str, q):
@@ -198,7 +231,7 @@ class Robot:
         """
         position = np.asarray(position, float)
         quaternion = np.asarray(quaternion, float)
-        target_rot = Rotation.from_quat(quaternion)
+        target = quaternion.reshape(1, 4)
         start = self.arm_configuration(side)
         rng = rng if rng is not None else np.random.default_rng(0)
         lo, hi = self.lower[side], self.upper[side]
@@ -217,14 +250,14 @@ class Robot:
                     self.set_arm(side, q)
                     p, r = self.tool_pose(side)
                     e_pos = position - p
-                    e_rot = (target_rot * Rotation.from_quat(r).inv()).as_rotvec()
+                    e_rot = rotation_error(target, r.reshape(1, 4))
                     if np.linalg.norm(e_pos) <= 0.8 * IK_POSITION_TOL and np.linalg.norm(e_rot) <= 0.8 * IK_ANGLE_TOL:
                         return q
                     full[slots] = q
                     jt, jr = pb.calculateJacobian(self.body, tool, [0.0, 0.0, 0.0], full.tolist(), zeros, zeros,
                                                   physicsClientId=self.client)
-                    J = np.vstack([np.array(jt)[:, slots], np.array(jr)[:, slots]])
-                    dq = J.T @ np.linalg.solve(J @ J.T + IK_DAMPING ** 2 * np.eye(6), np.r_[e_pos, e_rot])
+                    J = np.array((*jt, *jr))[:, slots]
+                    dq = J.T @ np.linalg.solve(J @ J.T + _DAMPING_6, np.concatenate((e_pos, e_rot)))
                     step = np.abs(dq).max()
                     if step > IK_MAX_STEP:
                         dq *= IK_MAX_STEP / step
@@ -292,6 +325,7 @@ class Robot:
 
     def set_fingers(self, side: str, opening: float | None = None):
         """Teleport the fingers to `opening` (m apart; None: wide open): for planning."""
+        self.moves[side] += 1
         for finger in self.finger_joints(side):
             pb.resetJointState(self.body, finger, self.finger_position(opening), 0.0, physicsClientId=self.client)
 
