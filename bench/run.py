@@ -13,20 +13,33 @@
    Prints the mean microseconds of processor time per check (and of wall
    time, which other processes on a shared machine inflate) and the ratio.
 
-Exits 1 if the two checks disagree on any configuration, or if the job
-does not place all 16 objects: a timing is only worth printing for the same
-answers and the work done.
+`--against DIR`: instead of 1., the main job of this checkout and of the
+package `workbook_main` in DIR (another checkout's `workbook`, renamed: see
+bench/_against.py) side by side in this process, alternating, `--repeats`
+rounds (each round runs both, the first of them swapped from round to
+round); prints each side's median processor time (`time.process_time`,
+which other programs on a shared machine hardly inflate) and wall time,
+the ratios (DIR's over ours) and the load average.
 
-    python bench/run.py [--checks N] [--skip-job] [--json]
+Exits 1 if the two checks disagree on any configuration, or if the job
+does not place all 16 objects, or (with --against) unless every run of
+both places 16 of 16 and writes the same files (output_1..3.yaml and the
+three snapshots, byte for byte) and the same reports but for their
+seconds and paths: a timing is only worth printing for the same answers
+and the work done.
+
+    python bench/run.py [--checks N] [--skip-job] [--against DIR [--repeats R]] [--json]
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pybullet as pb
@@ -35,6 +48,9 @@ from workbook import quick
 from workbook.manipulation import Picker, perception_map
 from workbook.sim import build_scene
 from workbook.jobs import run_world
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))   # bench/ itself, for its helper when loaded by path
+from _against import their  # noqa: E402
 
 BUDGET_S = 180.0
 # The checks' clocks: this thread's processor time (PyBullet's DIRECT client computes in it), which the
@@ -67,14 +83,93 @@ def baseline_check(planner, side, q, bodies) -> bool:
                                        physicsClientId=planner.client) for a, b in self_pairs)
 
 
+WORLDS = (1, 2, 3)
+_PER_RUN = ("seconds", "snapshot", "requests_file")   # what may differ between two runs of the same job
+
+
+def _outcome(value):
+    """A report's JSON without the keys of _PER_RUN (its seconds and file paths), at every depth."""
+    if isinstance(value, dict):
+        return {k: _outcome(v) for k, v in value.items() if k not in _PER_RUN}
+    if isinstance(value, list):
+        return [_outcome(v) for v in value]
+    return value
+
+
+def timed_job(run) -> dict:
+    """The main job on worlds 1-3 with `run` (a `run_world`) into a fresh folder: its processor and wall
+    seconds, what it placed, the reports' outcomes and the bytes of every file it wrote."""
+    with tempfile.TemporaryDirectory() as tmp:
+        c0, t0 = time.process_time(), time.perf_counter()
+        reports = [run(w, out_dir=tmp) for w in WORLDS]
+        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+        files = {p.name: p.read_bytes() for p in sorted(Path(tmp).iterdir())}
+    return {"cpu": cpu, "wall": wall, "placed": sum(r.placed_correctly for r in reports),
+            "requested": sum(r.requested for r in reports), "outcome": _outcome([r.to_json() for r in reports]),
+            "files": files}
+
+
+def against(folder: str, repeats: int) -> dict:
+    """Ours and `folder`'s main job side by side (see the module docstring): medians, ratios and checks."""
+    theirs = their(folder, "jobs").run_world
+    # both sides' models loaded before the first timing (each package keeps its own)
+    their(folder, "recognition").default_classifier()
+    from workbook.recognition import default_classifier
+    default_classifier()
+    load = [os.getloadavg()[0]]
+    runs = {"ours": [], "theirs": []}
+    for k in range(repeats):
+        for who in (("ours", "theirs") if k % 2 == 0 else ("theirs", "ours")):
+            runs[who].append(timed_job(run_world if who == "ours" else theirs))
+            load.append(os.getloadavg()[0])
+    every = runs["ours"] + runs["theirs"]
+    first = every[0]
+    out = {"repeats": repeats, "against": folder, "load_average": [round(x, 2) for x in load],
+           "all_placed": all(r["placed"] == r["requested"] for r in every),
+           "placed": [f"{r['placed']}/{r['requested']}" for r in every],
+           "same_files": all(r["files"] == first["files"] for r in every), "files": sorted(first["files"]),
+           "same_reports": all(r["outcome"] == first["outcome"] for r in every)}
+    for who, rs in runs.items():
+        out[who] = {"cpu_s": round(statistics.median(r["cpu"] for r in rs), 2),
+                    "wall_s": round(statistics.median(r["wall"] for r in rs), 2),
+                    "cpu_each": [round(r["cpu"], 2) for r in rs], "wall_each": [round(r["wall"], 2) for r in rs]}
+    out["cpu_ratio"] = round(out["theirs"]["cpu_s"] / out["ours"]["cpu_s"], 2)
+    out["wall_ratio"] = round(out["theirs"]["wall_s"] / out["ours"]["wall_s"], 2)
+    out["ok"] = out["all_placed"] and out["same_files"] and out["same_reports"]
+    return out
+
+
+def print_against(a: dict):
+    print(f"main job, worlds 1-3, side by side with {a['against']} ({a['repeats']} rounds, alternating; "
+          f"load average {min(a['load_average']):.1f} to {max(a['load_average']):.1f}):")
+    for who in ("ours", "theirs"):
+        r = a[who]
+        print(f"  {who:6s}: processor {r['cpu_s']:.1f} s, wall {r['wall_s']:.1f} s "
+              f"(each run: {', '.join(map(str, r['cpu_each']))} s processor, {', '.join(map(str, r['wall_each']))} s wall)")
+    print(f"  ratio (theirs / ours): processor {a['cpu_ratio']:.2f}x, wall {a['wall_ratio']:.2f}x; placed "
+          f"{', '.join(a['placed'])}; files {'identical' if a['same_files'] else 'DIFFERENT'} "
+          f"({', '.join(a['files'])}); reports {'identical' if a['same_reports'] else 'DIFFERENT'} "
+          "but for seconds and paths")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checks", type=int, default=50 if quick() else 400)
     parser.add_argument("--skip-job", action="store_true", help="only the collision-check comparison")
+    parser.add_argument("--against", metavar="DIR", help="the main job side by side with DIR's workbook_main")
+    parser.add_argument("--repeats", type=int, default=1 if quick() else 2, help="rounds of --against")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}
-    if not args.skip_job:
+    if args.against and not args.skip_job:
+        out["against"] = against(args.against, args.repeats)
+        if not out["against"]["ok"]:
+            print("bench/run.py: the two main jobs did not both place every object with the same files and "
+                  "reports: no timing", file=sys.stderr)
+            if args.json:
+                print(json.dumps(out, indent=2))
+            return 1
+    elif not args.skip_job:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             reports = [run_world(w, out_dir=tmp) for w in (1, 2, 3)]
@@ -120,6 +215,8 @@ def main(argv=None):
     if args.json:
         print(json.dumps(out, indent=2))
         return int(failed)
+    if "against" in out:
+        print_against(out["against"])
     if "job" in out:
         j = out["job"]
         print(f"main job, worlds 1-3: {j['placed']}/{j['requested']} placed in {j['seconds']:.0f} s "
