@@ -19,8 +19,19 @@ def voxelize(points: np.ndarray, size: float = VOXEL, origin=(0.0, 0.0, 0.0)) ->
     if len(points) == 0:
         return np.zeros((0, 3))
     origin = np.asarray(origin, float)
-    keys = np.unique(np.floor((points - origin) / size).astype(np.int64), axis=0)
-    return origin + (keys + 0.5) * size
+    return origin + (unique_cells(np.floor((points - origin) / size).astype(np.int64)) + 0.5) * size
+
+
+def unique_cells(keys: np.ndarray) -> np.ndarray:
+    """The distinct rows of (N, 3) int64 grid `keys`, sorted by x, then y, then z: what `np.unique(keys,
+    axis=0)` gives, from one number per cell (its place in the keys' bounding block) sorted as a flat
+    array, which is several times faster than sorting rows."""
+    lo = keys.min(axis=0)
+    span = keys.max(axis=0) - lo + 1
+    code = np.unique(((keys[:, 0] - lo[0]) * span[1] + (keys[:, 1] - lo[1])) * span[2] + (keys[:, 2] - lo[2]))
+    yz, z = np.divmod(code, span[2])
+    x, y = np.divmod(yz, span[1])
+    return np.column_stack([x + lo[0], y + lo[1], z + lo[2]])
 
 
 def voxel_runs(centres: np.ndarray, size: float = VOXEL):
