@@ -203,13 +203,7 @@ class Picker:
                                                        np.hypot(p[0] - t.centre[0], p[1] - t.centre[1])))
 
     def _move(self, side, waypoints):
-        """Execute `waypoints` with arm `side`, its hold at the end cut short once the arm and the objects rest."""
-        self.robot.execute(self.scene, side, waypoints, at_rest=self._objects_at_rest)
-
-    def _objects_at_rest(self) -> bool:
-        """No object faster than `params.rest_speed` (m/s) nor `rest_spin` (rad/s): the judge's rest test."""
-        p, vs = self.params, (pb.getBaseVelocity(b, physicsClientId=self.scene.client) for b in self.scene.bodies.values())
-        return all(np.linalg.norm(v) <= p.rest_speed and np.linalg.norm(w) <= p.rest_spin for v, w in vs)
+        self.robot.execute(self.scene, side, waypoints)
 
     # -- one request ----------------------------------------------------------------------------
     def plan_pick(self, side: str, pick) -> PickPlan:

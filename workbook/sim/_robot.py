@@ -33,8 +33,6 @@ CONTINUOUS_RANGE = np.pi      # continuous joints are searched within +/- this
 FINGER_FRICTION = 1.2
 SPEED_FRACTION = 0.5          # trajectories run at this fraction of each joint's velocity limit
 _ZERO_ARM = [[0.0]] * 7       # the arm's joint velocities after a teleport
-ARM_REST_ERROR = 0.002        # rad: a joint this near its target, and
-ARM_REST_SPEED = 0.005        # rad/s: turning no faster, has come to rest (see `Robot.execute`)
 _DAMPING_6 = IK_DAMPING ** 2 * np.eye(6)
 
 
@@ -289,14 +287,9 @@ class Robot:
             out.append(a + s[:, None] * (b - a))
         return np.concatenate(out)
 
-    def execute(self, scene, side: str, waypoints, *, settle_steps: int = 60, on_step=None, at_rest=None) -> float:
+    def execute(self, scene, side: str, waypoints, *, settle_steps: int = 60, on_step=None) -> float:
         """Drive the arm through `waypoints` with position control (positions
-        and velocities of the timed trajectory) while the physics steps, then
-        hold the last configuration for `settle_steps` steps: fewer when
-        `at_rest` is given (a callable: whether what else the motion may have
-        set moving, the objects, has stopped) and, after a step of the hold,
-        it says so and the arm is at rest too (`arm_at_rest`). A count bounds
-        the hold, the physics' own state ends it, never the clock.
+        and velocities of the timed trajectory) while the physics steps.
         Returns the largest joint tracking error seen (rad)."""
         arm = self.arm_indices(side)
         forces = list(self.effort[side])
@@ -316,15 +309,7 @@ class Robot:
                 on_step()
             if k % 8 == 0:
                 worst = max(worst, float(np.max(np.abs(self.arm_configuration(side) - q))))
-            if at_rest is not None and k >= len(targets) - 1 and self.arm_at_rest(side, q) and at_rest():
-                break
         return worst
-
-    def arm_at_rest(self, side: str, q) -> bool:
-        """Whether arm `side` has come to rest at `q` (7,): every joint within ARM_REST_ERROR (rad) of it
-        and turning slower than ARM_REST_SPEED (rad/s), as the physics reports them."""
-        states = pb.getJointStates(self.body, self._arm_index[side], physicsClientId=self.client)
-        return all(abs(s[0] - t) <= ARM_REST_ERROR and abs(s[1]) <= ARM_REST_SPEED for s, t in zip(states, q))
 
     def gripper_opening(self, side: str) -> float:
         """Distance between the finger pads' inner faces, metres."""
