@@ -296,14 +296,15 @@ class Robot:
         dt = self.time_step()
         targets = self.trajectory(side, waypoints, dt)
         velocities = np.gradient(targets, dt, axis=0) if len(targets) > 1 else np.zeros_like(targets)
-        zero = [0.0] * 7
+        zero, kp, kd = [0.0] * 7, [0.3] * 7, [1.0] * 7
+        q_list, v_list = targets.tolist(), velocities.tolist()      # PyBullet's arguments, made once
         worst = 0.0
         for k in range(len(targets) + settle_steps):
-            q = targets[min(k, len(targets) - 1)]
-            v = velocities[k].tolist() if k < len(targets) else zero
-            pb.setJointMotorControlArray(self.body, arm, pb.POSITION_CONTROL, targetPositions=q.tolist(),
-                                         targetVelocities=v, forces=forces, positionGains=[0.3] * 7,
-                                         velocityGains=[1.0] * 7, physicsClientId=self.client)
+            i = min(k, len(targets) - 1)
+            q = targets[i]
+            pb.setJointMotorControlArray(self.body, arm, pb.POSITION_CONTROL, targetPositions=q_list[i],
+                                         targetVelocities=v_list[k] if k < len(targets) else zero, forces=forces,
+                                         positionGains=kp, velocityGains=kd, physicsClientId=self.client)
             scene.step_n(1)
             if on_step is not None:
                 on_step()
