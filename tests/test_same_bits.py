@@ -6,10 +6,8 @@ import pybullet as pb
 import pytest
 from scipy.spatial.transform import Rotation
 
-from workbook.manipulation import Planner
-from workbook.manipulation._collision_map import unique_cells
-from workbook.sim import HOME, Robot
-from workbook.sim._robot import rotation_error
+from workbook.manipulation import Planner, unique_cells
+from workbook.sim import HOME, Robot, rotation_error
 from workbook.world import load_world
 
 
