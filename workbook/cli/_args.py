@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..base import WorkbookError, excerpt, one_line, check_out_dir, check_out_file
+from ..base import Backend, WorkbookError, excerpt, one_line, check_out_dir, check_out_file
 
 DESCRIPTION = "`python -m workbook COMMAND`: the workbook's command line."
 
@@ -64,6 +64,7 @@ def check_args(args) -> None:
     if workers is not None and not (workers == -1 or 1 <= workers <= MAX_WORKERS):
         raise WorkbookError(f"expected a number of processes in [1, {MAX_WORKERS}], or -1 for one per core, "
                             f"got {excerpt(workers)}", field="--workers")
+    _check_cluster_options(args)
     for option, kind in OUTPUTS.get(args.command, ()):
         value = getattr(args, option, None)
         if value is None:
@@ -72,6 +73,20 @@ def check_args(args) -> None:
             check_out_dir(value, "--" + option)
         else:
             check_out_file(value, "--" + option, kind)
+
+
+def _check_cluster_options(args) -> None:
+    """Refuse --scheduler/--local-cluster where they do not apply, and check
+    those that do (a scheduler's address answers and has a worker) before the
+    commands' modules load: a wrong address is one line at once."""
+    if not hasattr(args, "local_cluster"):
+        return
+    if args.command == "run" and not args.clutter:
+        if args.scheduler or args.local_cluster is not None:
+            raise WorkbookError("only run --clutter N runs its scenes on Dask",
+                                field="--scheduler" if args.scheduler else "--local-cluster")
+        return                                  # $DASK_SCHEDULER_ADDRESS is not for one world's run
+    Backend.from_options(getattr(args, "workers", -1), args.scheduler, args.local_cluster).validate()
 
 
 def cluster_options(p) -> None:

@@ -25,9 +25,6 @@ def cmd_run(args) -> dict:
         raise WorkbookError(f"expected a seed >= 0, got {args.seed}", field="--seed")
     if args.workers == 0:
         raise WorkbookError("expected a number of processes, or -1 for one per core, not 0", field="--workers")
-    if not args.clutter and (args.scheduler or args.local_cluster is not None):
-        raise WorkbookError("only run --clutter N runs its scenes on Dask", field="--scheduler" if args.scheduler
-                            else "--local-cluster")
     if not args.clutter and args.family != "spread":
         raise WorkbookError("only run --clutter N takes a clutter family", field="--family")
     if args.pick_list is not None and (args.clutter or args.world == "all"):
