@@ -123,8 +123,8 @@ def page(report: dict, names) -> str:
                   + ". Their figures in these pages are not yet a committed measurement."]
     lines += ["", "## Runs that agree", "",
               "A clutter scene's records do not depend on the run it is part of: the same on 1 worker, 2",
-              "workers and a Dask local cluster (`tests/test_clutter.py`), in either order in one process",
-              "under another hash seed on a core shared with a busy process (`tests/test_determinism.py`).",
+              "workers and a Dask local cluster, and after another scene in one process under another hash",
+              "seed on a core shared with a busy process (`tests/test_clutter.py`).",
               "Deciding which objects are pickable does not change the picks that follow (it runs on a copy",
               "of the robot in a PyBullet client of its own; on the scene's own robot it once moved close",
               "scene 2's sticky notes off the table: `tests/test_clutter.py`). A CI slice's records are the",

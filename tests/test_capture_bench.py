@@ -2,7 +2,6 @@
 meshes and hand-written mesh entries with 2048-pixel textures side by side
 (the timings are the benchmark's to print, not the tests' to assert), and a
 texture bigger than the camera can use is drawn from a 512-pixel copy."""
-import importlib.util
 import json
 import os
 import subprocess
@@ -16,19 +15,6 @@ from PIL import Image
 from workbook.world import MAX_TEXTURE_SIDE, camera_texture
 
 BENCH = Path(__file__).resolve().parent.parent / "bench" / "capture.py"
-
-
-def test_the_capture_benchmark_runs_primitives_meshes_and_big_textures_side_by_side(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("bench_capture", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--samples-per-object", "2", "--workers", "1", "--out", str(tmp_path / "cap"), "--json"]) == 0
-    out = json.loads(capsys.readouterr().out)
-    for run in ("primitives", "meshes", "hand_written"):
-        assert out[run]["views"] + out[run]["missed"] == 16 and out[run]["ratio"] > 0 and out[run]["cpu_ratio"] > 0
-    assert out["primitives"]["ratio"] == out["primitives"]["cpu_ratio"] == 1.0 and out["hand_written_texture"] == 2048
-    assert all(t == [512, 512] for t in out["mesh_textures"]) and all(300 <= f <= 600 for f in out["mesh_faces"])
-    assert (tmp_path / "cap" / "capture.json").is_file()   # the primitives' capture, for bench/train.py
 
 
 def test_a_texture_over_512_pixels_is_drawn_from_a_cached_512_pixel_copy_and_a_small_one_as_it_is(tmp_path,
@@ -143,6 +129,9 @@ def baseline_copy(root: Path, edit=None) -> Path:
 
 @pytest.mark.parametrize("changed", [False, True], ids=["same code", "another settle time"])
 def test_capture_against_another_checkout_passes_on_the_same_data_and_fails_on_other_data(tmp_path, changed):
+    """bench/capture.py --against: the three captures side by side with a copy of this checkout (the
+    same data: exit 0, and each capture as check_the_three_captures says), or with a copy whose
+    settling time differs (other data: exit 1)."""
     edit = (lambda text: text.replace("settle: float = 0.25", "settle: float = 0.1")) if changed else None
     if changed:
         assert "settle: float = 0.25" in (REPO / "workbook" / "learning" / "_capture.py").read_text()
@@ -158,4 +147,16 @@ def test_capture_against_another_checkout_passes_on_the_same_data_and_fails_on_o
         assert not any(a["same_data"] for a in out["against"].values())
     else:
         assert run.returncode == 0, run.stderr
+        check_the_three_captures(out, tmp_path / "cap")
+
+
+def check_the_three_captures(out: dict, folder: Path) -> None:
+    """bench/capture.py's JSON: the primitives, the imported meshes and the hand-written entries with
+    2048-pixel textures each captured (2 views of 8 objects), the meshes' textures drawn at 512 pixels,
+    the primitives' capture kept in `folder` for bench/train.py."""
+    for run in ("primitives", "meshes", "hand_written"):
+        assert out[run]["views"] + out[run]["missed"] == 16 and out[run]["ratio"] > 0 and out[run]["cpu_ratio"] > 0
+    assert out["primitives"]["ratio"] == out["primitives"]["cpu_ratio"] == 1.0 and out["hand_written_texture"] == 2048
+    assert all(t == [512, 512] for t in out["mesh_textures"]) and all(300 <= f <= 600 for f in out["mesh_faces"])
+    assert (folder / "capture.json").is_file()
         assert all(a["same_data"] for a in out["against"].values())

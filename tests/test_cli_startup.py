@@ -43,7 +43,9 @@ def subcommands() -> dict:
 
 
 def test_every_parsed_command_has_a_function_and_every_function_a_parser():
+    from workbook.cli._dispatch import command
     assert set(subcommands()) == set(COMMANDS)
+    assert all(callable(command(name)) for name in COMMANDS)
 
 
 @pytest.mark.parametrize("argv, rc", [
@@ -60,7 +62,10 @@ def test_help_and_usage_errors_answer_without_the_heavy_libraries(argv, rc):
     assert got["loaded"] == [], f"{' '.join(argv)} loaded {got['loaded']}"
 
 
-def test_a_command_that_runs_does_load_them(tmp_path):
-    got = probe("catalogue", "--json")   # the probe itself sees them once a command runs
+def test_a_command_loads_what_it_needs_and_not_the_other_commands_modules(tmp_path):
+    """The probe sees a heavy library once a command that needs it runs (catalogue: Open3D, for the
+    meshes), and a command loads only its own module: catalogue leaves scikit-learn and Matplotlib
+    to the commands that learn and draw."""
+    got = probe("catalogue", "--json")
     assert got["rc"] == 0
-    assert got["loaded"] == sorted(HEAVY)
+    assert got["loaded"] == ["open3d"]

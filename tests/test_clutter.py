@@ -1,5 +1,7 @@
-"""Random clutter: seeded scenes, visible fractions, accuracy by visibility."""
+"""Random clutter: seeded scenes, visible fractions, accuracy by visibility,
+and pick-and-place on the families' CI slices, the same wherever it runs."""
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +25,20 @@ SLICE_TOLERANCE = 1   # objects: another processor's floating-point paths may mo
 def measured(name: str) -> dict:
     """The committed report's figures of the evaluation `name`."""
     return json.loads(REPORT.read_text())["evaluations"][name]["figures"]
+
+
+@pytest.fixture(scope="module")
+def close_slice() -> dict:
+    """run --clutter's pick-and-place on the close family's CI slice (its first scenes, as the committed
+    evaluation names them) on 2 joblib processes, run once for the tests below that read or compare it."""
+    from workbook.base import Backend
+    return run_clutter_picks(measured("pick_and_place_close_50")["slice"]["scenes"], seed=0, family="close",
+                             backend=Backend(workers=2))
+
+
+def as_text(records) -> list:
+    """Records as they read back from --json (each failure as its text)."""
+    return json.loads(json.dumps(records, default=str))
 
 
 def test_a_scene_is_the_same_for_the_same_seed_and_holds_3_to_8_objects():
@@ -171,7 +187,7 @@ def test_the_pickable_objects_are_decided_from_the_scene_before_any_pick():
 
 
 def _same_records_on_every_backend(job, scenes: int, **kwargs) -> dict:
-    """`job` (run_clutter or run_clutter_picks) on the same `scenes` with 1 joblib process, 2 joblib
+    """`job` (run_clutter) on the same `scenes` with 1 joblib process, 2 joblib
     processes and a Dask LocalCluster of 2 workers (each finishing its scenes in its own order, which the
     job puts back in scene order): backend name -> its result."""
     from workbook.base import Backend
@@ -189,17 +205,60 @@ def test_clutter_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster(
         assert records == first, name
 
 
-def test_pick_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster():
+def test_pick_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster(close_slice):
     """run --clutter's records (placed, failures, what each pick did to its neighbours; they hold no
     timing) on the same scenes are identical whichever backend ran them: the path where a 50-scene run
-    once differed in 8 scenes (README). Two close scenes in quick mode, six in full mode."""
-    from workbook.jobs import run_clutter_picks
+    once differed in 8 scenes (README). The close slice's first scenes on 2 processes (the fixture)
+    against the same scenes on 1 process and on a Dask LocalCluster of 2 workers; two scenes in quick
+    mode, six in full mode."""
+    from workbook.base import Backend
     scenes = 2 if quick() else 6
-    runs = _same_records_on_every_backend(run_clutter_picks, scenes, family="close")
-    first = runs["1 worker"]
-    assert len({r["scene"] for r in first["records"]}) == scenes
-    for name, summary in runs.items():
-        assert summary == first, name
+    on_two = [r for r in close_slice["records"] if r["scene"] < scenes]
+    assert {r["scene"] for r in on_two} == set(range(scenes))
+    for name, backend in {"1 worker": Backend(workers=1), "local cluster 2": Backend(local_cluster=2)}.items():
+        assert run_clutter_picks(scenes, seed=0, family="close", backend=backend)["records"] == on_two, name
+
+
+# Clutter pick-and-place, scene by scene in one process: what a worker carries from one scene to the next
+# (module caches, PyBullet's per-process file caches, the order of string sets under another hash seed)
+# must not reach the records, nor must the machine's load. Issue 28: a 50-scene spread run once differed
+# from two later runs in 8 scenes.
+SCENES = """
+import json, sys
+from workbook.jobs import clutter_pick_scene
+print(json.dumps({i: clutter_pick_scene(i, 0, family="close") for i in map(int, sys.argv[1:])}, default=str))
+"""
+
+
+def _scenes_in_one_process(order, hash_seed: int, core=None) -> dict:
+    """close clutter scenes `order` picked one after another in one fresh process (with PYTHONHASHSEED
+    `hash_seed`, pinned to `core` if given): scene -> its records (failures as their text)."""
+    pin = None if core is None else (lambda: os.sched_setaffinity(0, {core}))
+    proc = subprocess.run([sys.executable, "-c", SCENES, *map(str, order)], capture_output=True, text=True,
+                          env={**os.environ, "PYTHONHASHSEED": str(hash_seed)}, preexec_fn=pin, timeout=1200)
+    assert proc.returncode == 0, proc.stderr
+    return {int(k): v for k, v in json.loads(proc.stdout.splitlines()[-1]).items()}
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="needs os.sched_setaffinity (Linux)")
+def test_clutter_picks_are_the_same_after_another_scene_under_another_hash_seed_and_on_a_busy_core(close_slice):
+    """Close scenes 0 and 1: in the slice's run (2 worker processes under the test run's hash seeds,
+    scene 0 the first task of its process) and here in the order 1, 0 in one process (scene 0 after
+    another scene) under PYTHONHASHSEED=2, pinned to one core that a busy process shares: the same
+    records."""
+    core = min(os.sched_getaffinity(0))
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"],
+                            preexec_fn=lambda: os.sched_setaffinity(0, {core}))
+    try:
+        backward = _scenes_in_one_process([1, 0], hash_seed=2, core=core)
+        assert busy.poll() is None                     # the busy process was there all along
+    finally:
+        busy.kill()
+        busy.wait()
+    sliced = as_text(close_slice["records"])
+    assert set(backward) == {0, 1} and all(backward.values())
+    for scene in (0, 1):
+        assert backward[scene] == [r for r in sliced if r["scene"] == scene], scene
 
 
 def test_run_clutters_figures_count_failures_by_their_kind():
@@ -231,14 +290,16 @@ def test_run_clutters_figures_count_failures_by_their_kind():
 
 
 @pytest.mark.parametrize("family", FAMILIES)
-def test_each_familys_ci_slice_of_pick_and_place_places_knocks_off_and_topples_as_the_evaluation_measured(family):
+def test_each_familys_ci_slice_of_pick_and_place_places_knocks_off_and_topples_as_the_evaluation_measured(
+        family, request):
     """Issue 28: pick-and-place on each family's CI slice (its first scenes; 6 spread, 8 close), with every
     figure the README states for it (placed of the recognised and pickable, objects knocked off the table,
     picks that knocked a neighbour off or toppled one) at the committed evaluation's value, within
     SLICE_TOLERANCE objects. The slice's records are the same as in the evaluation's 50-scene run (the
     records of a scene do not depend on the run it is part of)."""
     expected = measured(f"pick_and_place_{family}_50")["slice"]
-    summary = run_clutter_picks(expected["scenes"], seed=0, family=family)
+    summary = (request.getfixturevalue("close_slice") if family == "close"
+               else run_clutter_picks(expected["scenes"], seed=0, family=family))
     figures = pick_figures(summary["records"])
     for key in ("objects", "recognised", "pickable", "placed", "knocked_off", "picks_knocking_a_neighbour_off",
                 "picks_toppling_a_neighbour"):

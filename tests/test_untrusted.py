@@ -748,11 +748,10 @@ def test_capture_checks_its_arguments_before_writing(tmp_path, capfd):
 # --- one place for errors --------------------------------------------------------------------
 
 def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
-    from workbook.cli import _dispatch as commands
 
     def broken(args):
         raise RuntimeError("something\nbroke")
-    monkeypatch.setitem(commands.COMMANDS, "catalogue", broken)
+    monkeypatch.setattr("workbook.cli._catalogue.cmd_catalogue", broken)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
     captured = capfd.readouterr()
@@ -764,13 +763,12 @@ def test_an_unexpected_error_is_one_line_saying_it_is_a_bug(monkeypatch, capfd):
 
 
 def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, capfd):
-    from workbook.cli import _dispatch as commands
 
     def noisy(args):
         os.write(1, b"WARNING from C\n")
         print("a Python print")
         return {"ok": 1}
-    monkeypatch.setitem(commands.COMMANDS, "catalogue", noisy)
+    monkeypatch.setattr("workbook.cli._catalogue.cmd_catalogue", noisy)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 0
     captured = capfd.readouterr()
@@ -779,8 +777,7 @@ def test_json_stdout_holds_only_json_whatever_c_libraries_print(monkeypatch, cap
 
 
 def test_a_value_that_is_not_json_is_never_printed_as_json(monkeypatch, capfd):
-    from workbook.cli import _dispatch as commands
-    monkeypatch.setitem(commands.COMMANDS, "catalogue", lambda args: {"x": float("nan")})
+    monkeypatch.setattr("workbook.cli._catalogue.cmd_catalogue", lambda args: {"x": float("nan")})
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 1
     assert capfd.readouterr().out == ""

@@ -59,7 +59,6 @@ def test_perceive_json_on_an_empty_table_lists_the_warning(empty_world, tmp_path
 
 
 def test_each_workbook_warning_is_one_line_once_and_library_warnings_only_with_debug(monkeypatch, capfd):
-    from workbook.cli import _dispatch as commands
 
     def warns(args):
         for _ in range(3):
@@ -67,7 +66,7 @@ def test_each_workbook_warning_is_one_line_once_and_library_warnings_only_with_d
         warnings.warn("a library's deprecation", DeprecationWarning)
         warnings.warn(WorkbookWarning("another"))
         return {"ok": 1}
-    monkeypatch.setitem(commands.COMMANDS, "catalogue", warns)
+    monkeypatch.setattr("workbook.cli._catalogue.cmd_catalogue", warns)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 0
     out, err = capfd.readouterr()
@@ -80,8 +79,7 @@ def test_each_workbook_warning_is_one_line_once_and_library_warnings_only_with_d
 
 
 def test_no_warnings_no_warnings_key(monkeypatch, capfd):
-    from workbook.cli import _dispatch as commands
-    monkeypatch.setitem(commands.COMMANDS, "catalogue", lambda args: {"ok": 1})
+    monkeypatch.setattr("workbook.cli._catalogue.cmd_catalogue", lambda args: {"ok": 1})
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 0
     out, err = capfd.readouterr()
@@ -89,12 +87,11 @@ def test_no_warnings_no_warnings_key(monkeypatch, capfd):
 
 
 def test_a_warning_before_an_error_is_still_said(monkeypatch, capfd):
-    from workbook.cli import _dispatch as commands
 
     def fails(args):
         warnings.warn(WorkbookWarning("on the way"))
         raise WorkbookError("bad input", field="x")
-    monkeypatch.setitem(commands.COMMANDS, "catalogue", fails)
+    monkeypatch.setattr("workbook.cli._catalogue.cmd_catalogue", fails)
     capfd.readouterr()
     assert main(["catalogue", "--json"]) == 2
     out, err = capfd.readouterr()

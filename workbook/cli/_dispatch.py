@@ -2,42 +2,41 @@
 and checked its arguments: the command's function, a user's catalogue
 checked to stand, stdout kept for the JSON alone.
 
-Importing this module loads the whole workbook (Open3D, scikit-learn,
-Matplotlib, PyBullet); `cli` imports it only when a command is to run.
+Each command's module is imported when that command runs, and only it:
+`catalogue` and the import commands do not load scikit-learn and skops,
+which the learning commands need (about 2 s of a run's start). `cli`
+imports this module only when a command is to run.
 """
 from __future__ import annotations
 
+import importlib
 import json
 
 from ..sim import check_stands
 from ..world import load_catalogue
-from ._capture import cmd_capture
-from ._catalogue import cmd_catalogue
-from ._clutter import cmd_clutter
 from ._common import jsonable, quiet_stdout
-from ._grade import cmd_grade
-from ._grade_notebooks import cmd_grade_notebooks
-from ._import import cmd_import_models, cmd_import_world
-from ._perceive import cmd_perceive
-from ._recognize import cmd_recognize
-from ._run import cmd_run
-from ._train import cmd_train
 
-# Each command's name (as cli_args declares it) and the function that runs it:
+# Each command's name (as cli_args declares it) and the module and function that run it:
 # args (argparse.Namespace) -> a JSON-able dict.
 COMMANDS = {
-    "catalogue": cmd_catalogue,
-    "perceive": cmd_perceive,
-    "capture": cmd_capture,
-    "train": cmd_train,
-    "recognize": cmd_recognize,
-    "grade": cmd_grade,
-    "clutter": cmd_clutter,
-    "run": cmd_run,
-    "import-models": cmd_import_models,
-    "import-world": cmd_import_world,
-    "grade-notebooks": cmd_grade_notebooks,
+    "catalogue": ("_catalogue", "cmd_catalogue"),
+    "perceive": ("_perceive", "cmd_perceive"),
+    "capture": ("_capture", "cmd_capture"),
+    "train": ("_train", "cmd_train"),
+    "recognize": ("_recognize", "cmd_recognize"),
+    "grade": ("_grade", "cmd_grade"),
+    "clutter": ("_clutter", "cmd_clutter"),
+    "run": ("_run", "cmd_run"),
+    "import-models": ("_import", "cmd_import_models"),
+    "import-world": ("_import", "cmd_import_world"),
+    "grade-notebooks": ("_grade_notebooks", "cmd_grade_notebooks"),
 }
+
+
+def command(name: str):
+    """The function that runs command `name`, its module imported now."""
+    module, function = COMMANDS[name]
+    return getattr(importlib.import_module(f"{__package__}.{module}"), function)
 
 
 def execute(args, as_json: bool, warned=()):
@@ -49,7 +48,7 @@ def execute(args, as_json: bool, warned=()):
     if getattr(args, "catalogue", None):
         check_stands(load_catalogue(args.catalogue))
     with quiet_stdout(as_json):
-        result = COMMANDS[args.command](args)
+        result = command(args.command)(args)
     if warned and isinstance(result, dict):
         result = {**result, "warnings": list(warned)}
     return json.dumps(result, indent=2, default=jsonable, allow_nan=False) if as_json else None
