@@ -28,6 +28,17 @@ On Dask, a worker that dies in the middle of a task (killed, out of memory,
 its machine gone) loses nothing but that task: the scheduler runs it again
 on another worker (the local cluster's nanny also restarts the dead one), up
 to `distributed.scheduler.allowed-failures` times (3 by default) per task.
+
+A run never mixes code: every process takes the digest of the package's
+files (`_code_digest`) as this module loads, which in a worker is before its
+task's module does, and each result comes back with the digest of the
+process that made it. The run is refused (a WorkbookError, before the
+caller sees that result) when a result's digest differs from the caller's
+(a worker started after the files changed: loky replaces a worker whose
+memory grew by 300 MB, a nanny restarts a Dask worker), when a worker's
+files changed while it loaded them, or when the caller's files differ from
+those it loaded, checked as the run starts and as each result arrives (data
+read by a task after a merge).
 """
 from __future__ import annotations
 
@@ -44,6 +55,7 @@ from pathlib import Path
 from joblib import Parallel, delayed
 from tqdm.auto import tqdm
 
+from ._code_digest import PACKAGE, code_digest, code_digest_now, files_changed
 from ._errors import WorkbookError
 from ._resources import DEFAULT_CATALOGUE, DEFAULT_MODEL
 
@@ -51,6 +63,8 @@ SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 CONNECT_TIMEOUT = 10  # seconds to wait for a scheduler to answer before refusing its address
 WORKER_CHECKS = 40    # times a scheduler is asked for its workers before one without any is refused
 CHECK_PAUSE = 0.25    # seconds between two asks: it spaces them; the count of answers decides
+
+code_digest()  # taken as this module loads: in a worker, before the module of its first task
 
 
 @dataclass(frozen=True)
@@ -134,7 +148,9 @@ class Backend:
         function that runs fn(*args) for each args in `tasks` on this backend
         and yields (index into tasks, result) as each finishes, with a tqdm
         progress bar. A local cluster is started here and closed (its worker
-        processes ended) on the way out, whatever happened."""
+        processes ended) on the way out, whatever happened. Refused if the
+        package's files are no longer those this process loaded."""
+        _check_here()
         if self.kind == "joblib":
             yield self._run_joblib
         elif self.kind == "scheduler":
@@ -155,7 +171,9 @@ class Backend:
         tasks = list(tasks)
         jobs = (delayed(_indexed)(fn, i, args) for i, args in enumerate(tasks))
         results = Parallel(n_jobs=self.workers, return_as="generator_unordered")(jobs)
-        yield from tqdm(results, total=len(tasks), desc=desc, unit=unit, disable=not progress)
+        for i, made_by, result in tqdm(results, total=len(tasks), desc=desc, unit=unit, disable=not progress):
+            _check_result(made_by)
+            yield i, result
 
 
 def has_a_worker(client, checks: int = WORKER_CHECKS, pause: float = CHECK_PAUSE) -> bool:
@@ -181,8 +199,59 @@ def worker_path(path) -> str | None:
     return None if path in (DEFAULT_CATALOGUE.resolve(), DEFAULT_MODEL.resolve()) else str(path)
 
 
+@dataclass(frozen=True)
+class MadeBy:
+    """Which process made a result (pid), with which code (its `code_digest`),
+    and whether its files stayed as they were while it loaded its task's
+    modules (`steady`)."""
+
+    pid: int
+    digest: str
+    steady: bool = True
+
+
+_MADE_BY = {}   # pid -> this process's MadeBy, made at its first task
+
+
+def _made_by() -> MadeBy:
+    """This process's MadeBy, made at its first task (the task's modules
+    loaded by then), once: its digest, and whether the files on disk still
+    hash to it."""
+    pid = os.getpid()
+    if pid not in _MADE_BY:
+        _MADE_BY[pid] = MadeBy(pid, code_digest(), code_digest_now() == code_digest())
+    return _MADE_BY[pid]
+
+
 def _indexed(fn, index, args):
-    return index, fn(*args)
+    """The task a worker runs: (index, MadeBy of this process, fn(*args))."""
+    return index, _made_by(), fn(*args)
+
+
+_AGAIN = "start it again once the files stay as they are, in a new process (a new command, a restarted kernel)"
+
+
+def _check_here(during: bool = False):
+    """Refuse a run in a process whose package files changed on disk since it loaded them."""
+    if files_changed():
+        when = "during the run" if during else "since this process loaded them"
+        raise WorkbookError(f"the package's files changed on disk {when} (a merge, an edit or a reinstall), so "
+                            f"its tasks would mix other code with this process's; the run is refused: {_AGAIN}",
+                            file=str(PACKAGE))
+
+
+def _check_result(made_by: MadeBy):
+    """Refuse a result made by other code than this process's, or after its files changed."""
+    if not made_by.steady:
+        raise WorkbookError(f"a worker's package files changed on disk while it loaded them (process "
+                            f"{made_by.pid}), so it may run a mix of two versions; the run is refused: {_AGAIN}",
+                            file=str(PACKAGE))
+    if made_by.digest != code_digest():
+        raise WorkbookError(f"a worker ran other code than this run started with: process {made_by.pid} had "
+                            f"package files of digest {made_by.digest[:12]}, this run {code_digest()[:12]} (they "
+                            "changed on disk during the run, or the worker has another version installed); the "
+                            f"run is refused: {_AGAIN}", file=str(PACKAGE))
+    _check_here(during=True)
 
 
 def _run_dask(client, fn, tasks, desc: str = "", unit: str = "task", progress: bool = False):
@@ -193,13 +262,15 @@ def _run_dask(client, fn, tasks, desc: str = "", unit: str = "task", progress: b
     tasks = list(tasks)
     pending = {}
     for i, args in enumerate(tasks):
-        future = client.submit(fn, *args, pure=False)
+        future = client.submit(_indexed, fn, i, args, pure=False)
         pending[future.key] = (i, future)
     try:
         with tqdm(total=len(tasks), desc=desc, unit=unit, disable=not progress) as bar:
-            for future, result in as_completed([f for _, f in pending.values()], with_results=True, loop=client.loop):
-                i, _ = pending.pop(future.key)
+            for future, (i, made_by, result) in as_completed([f for _, f in pending.values()], with_results=True,
+                                                              loop=client.loop):
+                pending.pop(future.key)
                 future.release()
+                _check_result(made_by)
                 bar.update()
                 yield i, result
     except KilledWorker as exc:
