@@ -63,6 +63,7 @@ EDIT_THEN_MAIN = textwrap.dedent('''
 # (LEAK_RESTART), as it does when a worker's memory grew by 300 MB, and the worker started in its place
 # imports the package as it is then: the code before the guard mixes the two versions in one run.
 EDITING_TASK = textwrap.dedent('''
+    import os
     from pathlib import Path
     from workbook.jobs import clutter_scene
 
@@ -71,10 +72,11 @@ EDITING_TASK = textwrap.dedent('''
         records = clutter_scene(index, 0)
         if index == 0:
             Path(target).write_text(Path(target).read_text() + Path(text).read_text())
-        return records
+        return os.getpid(), records
 ''')
 RUN_EDITING = textwrap.dedent('''
-    import json, os, sys
+    import json, os, sys, warnings
+    warnings.filterwarnings("ignore", message=".*tasks which were still being processed")   # joblib's, on the refusal
     from workbook.base import Backend, WorkbookError
     import editing_task
     target, text, scenes = sys.argv[1], sys.argv[2], int(sys.argv[3])
@@ -84,7 +86,8 @@ RUN_EDITING = textwrap.dedent('''
     except WorkbookError as exc:
         print(f"error: {exc}", file=sys.stderr)
         sys.exit(2)
-    print(json.dumps({"edited": [any(r.get("edited") for r in got[i]) for i in range(scenes)]}))
+    print(json.dumps({"pid": [got[i][0] for i in range(scenes)],
+                      "edited": [any(r.get("edited") for r in got[i][1]) for i in range(scenes)]}))
 ''')
 LEAK_RESTART = textwrap.dedent('''
     import os
@@ -138,7 +141,7 @@ def test_files_changed_during_a_run_whose_workers_restart_refuse_it(tmp_path):
     copy = copy_package(tmp_path / "copy")
     (copy / "editing_task.py").write_text(EDITING_TASK)
     (copy / "sitecustomize.py").write_text(LEAK_RESTART)
-    run = python(copy, "-c", RUN_EDITING, copy / "workbook/jobs/_clutter.py", copy / "edit.txt", 4,
+    run = python(copy, "-c", RUN_EDITING, copy / "workbook/jobs/_clutter.py", copy / "edit.txt", 6,
                  env={"WORKBOOK_TEST_LEAK_RESTART": "1"})
     refused_with(run, "the package's files changed on disk during the run")
 
