@@ -10,6 +10,12 @@ after the command's modules are imported and before its workers start; an
 edit made by the run's first task before it returns), never by a sleep.
 On the code before the guard, each of these runs completes with exit status
 0 and records made by two versions of the code.
+
+The spread run of 2026-12-23 that differed from two later runs in 8 of 50
+scenes was, as far as measured, one version throughout, an older one: the
+50 scenes run at 3389e11 (main's tree at 15:08) differ from those at 6a6f8c2
+(the later runs' code) in exactly 8 scenes, and no worker was replaced in a
+50-scene run (two pids, memory 84 MB at most over loky's first measure).
 """
 from __future__ import annotations
 
