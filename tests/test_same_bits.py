@@ -20,6 +20,19 @@ def test_the_rotation_error_is_scipys_to_the_last_bit():
         assert rotation_error(target.reshape(1, 4), current.reshape(1, 4)).tobytes() == plain.tobytes()
 
 
+def test_another_scipy_without_the_private_routines_gets_rotation_itself(monkeypatch):
+    from workbook.sim import _rotations
+
+    class Moved:                     # a scipy whose private routines take other arguments
+        def from_quat(self, *args, **kwargs):
+            raise TypeError("unexpected keyword argument 'scalar_first'")
+    assert _rotations._chosen() is _rotations._compiled      # this scipy: the compiled routines
+    monkeypatch.setattr(_rotations, "_quat", Moved())
+    assert _rotations._chosen() is _rotations._plain
+    monkeypatch.setattr(_rotations, "_quat", None)           # ... or none at all
+    assert _rotations._chosen() is _rotations._plain
+
+
 def test_the_distinct_cells_are_numpys_rows_in_numpys_order():
     rng = np.random.default_rng(4)
     for _ in range(200):

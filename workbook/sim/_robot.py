@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
-from scipy.spatial.transform import Rotation
 
 from ..base import WorkbookError
+from ._rotations import rotation_error
 from ..world import (ARM_JOINTS, ARMS, BASE_JOINT, FINGER_OFFSET, FINGER_PAD, FINGER_TRAVEL, TORSO_JOINT,
     TORSO_LIMITS, URDF_PATH, arm_joints)
 
@@ -34,47 +34,6 @@ FINGER_FRICTION = 1.2
 SPEED_FRACTION = 0.5          # trajectories run at this fraction of each joint's velocity limit
 _ZERO_ARM = [[0.0]] * 7       # the arm's joint velocities after a teleport
 _DAMPING_6 = IK_DAMPING ** 2 * np.eye(6)
-
-
-def _plain_rotation_error(target, current) -> np.ndarray:
-    return (Rotation.from_quat(target[0]) * Rotation.from_quat(current[0]).inv()).as_rotvec()
-
-
-def _compiled_rotation_error(target, current) -> np.ndarray:
-    t = _quat.from_quat(target, normalize=True, copy=True, scalar_first=False)
-    c = _quat.inv(_quat.from_quat(current, normalize=True, copy=True, scalar_first=False))
-    turn = _quat.from_quat(_quat.compose_quat(t, c), normalize=True, copy=False, scalar_first=False)
-    return np.asarray(_quat.as_rotvec(turn, degrees=False)[0])
-
-
-def _rotation_error_routine():
-    """The compiled quaternion routines behind scipy's Rotation, called
-    without the class's checks and copies (a third of the time), where this
-    scipy has them with the signatures used here and they give Rotation's
-    bits on a test pair; else Rotation itself. Those routines are scipy's
-    private module, which another scipy may move or change."""
-    global _quat
-    try:
-        from scipy.spatial.transform import _rotation_cy as _quat
-        pair = np.array([[0.1, -0.7, 0.3, 0.6]]), np.array([[0.2, 0.5, -0.1, 0.8]])
-        if _compiled_rotation_error(*pair).tobytes() == _plain_rotation_error(*pair).tobytes():
-            return _compiled_rotation_error
-    except Exception:   # noqa: BLE001 - any difference in the private API means the plain way
-        pass
-    return _plain_rotation_error
-
-
-_quat = None
-_ROTATION_ERROR = _rotation_error_routine()
-
-
-def rotation_error(target, current) -> np.ndarray:
-    """(3,) the rotation vector (rad) that turns orientation `current` into
-    `target` (each a quaternion x, y, z, w, (1, 4) float64, normalised or
-    not): `(Rotation.from_quat(target) * Rotation.from_quat(current).inv())
-    .as_rotvec()`, to the bit (the IK asks this at every step; see
-    `_rotation_error_routine`)."""
-    return _ROTATION_ERROR(target, current)
 
 
 def quat_angle(q1, q2) -> float:
