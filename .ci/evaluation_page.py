@@ -128,7 +128,13 @@ def page(report: dict, names) -> str:
               "Deciding which objects are pickable does not change the picks that follow (it runs on a copy",
               "of the robot in a PyBullet client of its own; on the scene's own robot it once moved close",
               "scene 2's sticky notes off the table: `tests/test_clutter.py`). A CI slice's records are the",
-              "same as those scenes' in the 50-scene run, so its figures are taken from that run's records."]
+              "same as those scenes' in the 50-scene run, so its figures are taken from that run's records.",
+              "", "A spread run on 2026-12-23 that once differed from two later runs in 8 of its 50 scenes did",
+              "not show a run depending on anything: it ran the code of 3389e11, main before that afternoon's",
+              "merges, and a 50-scene run at 3389e11 differs from one at the later runs' code",
+              "(6a6f8c2) in exactly 8 scenes (its records are lost, so the match is by count). A run now refuses",
+              "to go on, in one line, when the package's files change on disk under it or a worker runs other",
+              "code than the process that started it (`tests/test_run_same_code.py`)."]
     lines += ["", "## Each evaluation", "",
               f"Commit `{report['commit']}`{'' if report.get('clean') else ' (with changes not committed)'}, "
               f"{report['machine']['processor']}, {report['machine']['cores']} cores, "
