@@ -6,7 +6,7 @@ exit status 2, and writes nothing.
 Each test runs a copy of the package (its .py files, data/ and models/) in
 a temporary folder, so that it can change the copy's files at a chosen
 moment: the order of events is forced by the test's own steps (an edit made
-after the command's modules are imported and before its workers start; an
+after the command line has loaded and before its workers start; an
 edit made by the run's first task before it returns), never by a sleep.
 On the code before the guard, each of these runs completes with exit status
 0 and records made by two versions of the code.
@@ -50,9 +50,9 @@ EDIT = textwrap.dedent('''
         return [{**r, "edited": True} for r in _unedited[1](*args, **kwargs)]
 ''')
 
-# The command line as `python -m workbook` runs it, with the copy's files edited after the command's
-# modules are imported (main imports _dispatch, which imports every command's module, before it runs one)
-# and before the run starts its workers: as a merge into the checkout lands while a run is starting.
+# The command line as `python -m workbook` runs it, with the copy's files edited after the process has
+# loaded the command line (its digest taken) and before the run starts its workers: as a merge into the
+# checkout lands while a run is starting. (The command's own module loads when it runs, after the edit.)
 EDIT_THEN_MAIN = textwrap.dedent('''
     import sys
     from pathlib import Path
