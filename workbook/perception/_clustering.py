@@ -23,11 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 import open3d as o3d
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..base import WorkbookError
+from ._graph import components
 from ._organised import ImageNeighbours
 
 
@@ -65,9 +64,8 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
 
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """(n,) the connected component of each of n points joined by the pairs (i, j) (SciPy's csgraph)."""
-    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
+    """(n,) the connected component of each of n points joined by the pairs (i, j) (SciPy's csgraph: graph.components)."""
+    return components(n, i, j)
 
 
 def grid_clusters(cloud, tolerance: float, neighbours=None) -> np.ndarray:

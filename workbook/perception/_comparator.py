@@ -69,12 +69,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..geometry import Cloud
 from ..base import WorkbookError
+from ._graph import components
 from ._organised import RING, ImageNeighbours, grid_normals
 
 SEAM_PIECE = 100           # raw points: the least a colour seam may cut off (a smaller piece is a printed patch)
@@ -282,15 +281,9 @@ def _columns(values: np.ndarray) -> np.ndarray:
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """(n,) the connected component of each of n points joined by the pairs
-    (i, j) (SciPy's csgraph; numbered in the order of each component's
-    lowest point). The graph is built in csgraph's own format
-    (CSR, float64): the pairs sorted by i (a stable sort, which merges the
-    already sorted runs the image grid's and the k-d tree's pairs come in)."""
-    order = np.argsort(i, kind="stable")
-    start = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(i, minlength=n), out=start[1:])
-    graph = csr_matrix((np.ones(len(i)), np.asarray(j, dtype=np.int64)[order], start), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
+    (i, j), numbered in the order of each component's lowest point
+    (graph.components: SciPy's csgraph search, without its checks)."""
+    return components(n, i, j)
 
 
 def _ways_out(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
