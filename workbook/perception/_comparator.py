@@ -217,7 +217,7 @@ class Comparator:
         # rounds. A large piece takes no way out, so a patch between two objects joins one of them.
         a, b, between = a[~held], b[~held], between[~held]
         for _ in range(SEAM_ROUNDS):
-            p, q = np.r_[piece[a], piece[b]], np.r_[piece[b], piece[a]]   # the cut region pairs, both ways
+            p, q = np.concatenate([piece[a], piece[b]]), np.concatenate([piece[b], piece[a]])   # the cut region pairs, both ways
             small = size < SEAM_PIECE
             way = small[p] & (p != q)
             if not way.any():
@@ -225,9 +225,9 @@ class Comparator:
             pieces = len(size)
             code = p[way].astype(np.int64) * pieces + q[way]
             ways = np.unique(code)                                # each (piece, neighbour) once
-            leading = np.bincount(np.searchsorted(ways, code), np.r_[between, between][way], len(ways))   # cut pairs
+            leading = np.bincount(np.searchsorted(ways, code), np.concatenate([between, between])[way], len(ways))   # cut pairs
             order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
-            chosen = ways[order][np.r_[True, ways[order][1:] // pieces != ways[order][:-1] // pieces]]
+            chosen = ways[order][_run_starts(ways[order] // pieces)]
             merged = _ways_out(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
             piece, size = merged[piece], np.bincount(merged, size)
         whole = piece[region]                                   # the joined pairs' components, for segments
@@ -255,7 +255,7 @@ class Comparator:
                 break
             # Each small component picks one neighbour: the nearest large one, else the nearest small one.
             order = np.flatnonzero(leaving)[np.lexsort((dist[leaving], small[b[leaving]], a[leaving]))]
-            first = order[np.r_[True, a[order[1:]] != a[order[:-1]]]]
+            first = order[_run_starts(a[order])]
             # Every small component has one way out and a large one none, so no two large ones meet.
             merged = _ways_out(len(sizes), a[first], b[first])
             group, sizes = merged[group], np.bincount(merged, sizes)
@@ -277,6 +277,12 @@ def colour_change(lab: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 def _columns(values: np.ndarray) -> np.ndarray:
     """(3, N) contiguous columns of (N, 3) `values` (no copy if they are a transposed (3, N) array)."""
     return np.ascontiguousarray(np.asarray(values, dtype=float).T)
+
+
+def _run_starts(keys: np.ndarray) -> np.ndarray:
+    """(M,) True where a run of equal values of (M,) `keys` begins (the first is always True).
+    np.concatenate, not np.r_: that one parses its arguments in Python, tens of microseconds a call."""
+    return np.concatenate([[True], keys[1:] != keys[:-1]])
 
 
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:

@@ -264,7 +264,7 @@ def box_extents(points: np.ndarray, owner: np.ndarray, k: int, centres: np.ndarr
     axes = np.linalg.eigh(cov)[1]                                    # (k, 3, 3): columns each cluster's axes
     along = np.stack([centred[0] * axes[owner, 0, j] + centred[1] * axes[owner, 1, j]
                       + centred[2] * axes[owner, 2, j] for j in range(3)])   # (3, N): each point on its axes
-    starts = np.r_[0, np.cumsum(counts)[:-1]]
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     sides = np.maximum.reduceat(along, starts, axis=1) - np.minimum.reduceat(along, starts, axis=1)
     return -np.sort(-sides.T, axis=1)
 
