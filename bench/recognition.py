@@ -12,9 +12,18 @@ On one frame of each of worlds 1, 2 and 3, in one process, alternating:
   (matplotlib's rgb_to_hsv per point), then the same SVM and the same
   unknown-object test.
 
-Prints median milliseconds per frame and the ratio.
+Prints median milliseconds per frame (wall clock, and this thread's
+processor time of the process, all its threads, which other processes on a busy
+machine inflate far less)
+and the ratio.
 
-    python bench/recognition.py [--repeats N] [--json]
+`--against DIR`: also time `recognize` of another checkout in this process,
+alternating with ours (DIR holds that checkout's `workbook` package renamed
+`workbook_main`; see bench/_against.py), on the same three frames, and print
+theirs / ours per frame and over the three; the labels and centroids must
+be the same bits on both sides.
+
+    python bench/recognition.py [--repeats N] [--against DIR] [--json]
 """
 from __future__ import annotations
 
@@ -23,12 +32,14 @@ import json
 import statistics
 import sys
 import time
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from features import loop_features  # noqa: E402  (the baseline's per-point histograms)
+from _against import their  # noqa: E402
 
 from workbook import quick  # noqa: E402
 from workbook.sim import Camera, frame_to_cloud  # noqa: E402
@@ -57,9 +68,50 @@ def baseline(cloud, classifier, config):
     return [UNKNOWN if f else classifier.classes[i] for i, f in zip(predicted, far)], result.centroids
 
 
+def _timed(fn, *args) -> tuple:
+    """(fn(*args), wall ms, processor ms of the whole process: the baseline's Open3D normals run on several threads)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    out = fn(*args)
+    return out, 1000 * (time.perf_counter() - wall), 1000 * (time.process_time() - cpu)
+
+
+def against(folder, clouds: dict, classifier, repeats: int) -> dict:
+    """Ours and another checkout's `recognize` (package `workbook_main` in `folder`), alternating, per frame:
+    median wall and processor ms of each and theirs / ours; the labels and centroids compared bit for bit."""
+    theirs = their(folder, "recognition")
+    their_cloud = their(folder, "geometry").Cloud
+    their_classifier = theirs.default_classifier()
+    out = {}
+    for world, cloud in clouds.items():
+        copy = their_cloud(**{f.name: getattr(cloud, f.name) for f in fields(cloud)})
+        times = {"ours": ([], []), "theirs": ([], [])}
+        theirs.recognize(copy, their_classifier)   # warm up
+        for _ in range(repeats):
+            for who, fn, c, m in (("ours", recognize, cloud, classifier), ("theirs", theirs.recognize, copy,
+                                                                             their_classifier)):
+                rec, wall, cpu = _timed(fn, c, m)
+                times[who][0].append(wall)
+                times[who][1].append(cpu)
+                got = (who, rec.labels, rec.centroids.tobytes())
+                if who == "ours":
+                    ours_got = got
+                elif got[1:] != ours_got[1:]:
+                    raise SystemExit(f"world {world}: {folder} labels or centroids differ from ours")
+        row = {f"{who}_{kind}_ms": round(statistics.median(t[k]), 2)
+               for who, t in times.items() for k, kind in ((0, "wall"), (1, "cpu"))}
+        row["theirs_over_ours_wall"] = round(row["theirs_wall_ms"] / row["ours_wall_ms"], 2)
+        row["theirs_over_ours_cpu"] = round(row["theirs_cpu_ms"] / row["ours_cpu_ms"], 2)
+        out[f"world{world}"] = row
+    total = {k: sum(r[k] for r in out.values()) for k in ("ours_cpu_ms", "theirs_cpu_ms")}
+    out["three_frames"] = {**{k: round(v, 2) for k, v in total.items()},
+                           "theirs_over_ours_cpu": round(total["theirs_cpu_ms"] / total["ours_cpu_ms"], 2)}
+    return out
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3 if quick() else 15)
+    parser.add_argument("--against", metavar="DIR", help="also time the package workbook_main in DIR (see above)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     classifier = load_model(DEFAULT_MODEL)
@@ -71,22 +123,27 @@ def main(argv=None):
     recognize(clouds[1], classifier)  # warm up
     results = {}
     for world, cloud in clouds.items():
-        ours_t, base_t = [], []
+        ours_t, base_t, ours_c, base_c = [], [], [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            rec = recognize(cloud, classifier)
-            t1 = time.perf_counter()
-            labels, _ = baseline(cloud, classifier, config)
-            t2 = time.perf_counter()
-            ours_t.append(1000 * (t1 - t0))
-            base_t.append(1000 * (t2 - t1))
+            rec, wall, cpu = _timed(recognize, cloud, classifier)
+            ours_t.append(wall)
+            ours_c.append(cpu)
+            (labels, _), wall, cpu = _timed(baseline, cloud, classifier, config)
+            base_t.append(wall)
+            base_c.append(cpu)
         assert sorted(labels) == sorted(rec.labels)  # the same answer
-        results[f"world{world}"] = {"objects": len(rec.labels), "ours_ms": round(statistics.median(ours_t), 1),
-                                    "baseline_ms": round(statistics.median(base_t), 1)}
-        results[f"world{world}"]["ratio"] = round(statistics.median(base_t) / statistics.median(ours_t), 1)
-    total = {k: sum(r[f"{k}_ms"] for r in results.values()) for k in ("ours", "baseline")}
+        row = {"objects": len(rec.labels), "ours_ms": round(statistics.median(ours_t), 1),
+               "baseline_ms": round(statistics.median(base_t), 1),
+               "ours_cpu_ms": round(statistics.median(ours_c), 2), "baseline_cpu_ms": round(statistics.median(base_c), 2)}
+        row["ratio"] = round(statistics.median(base_t) / statistics.median(ours_t), 1)
+        row["cpu_ratio"] = round(statistics.median(base_c) / statistics.median(ours_c), 1)
+        results[f"world{world}"] = row
+    total = {k: sum(r[f"{k}_ms"] for r in results.values()) for k in ("ours", "baseline", "ours_cpu", "baseline_cpu")}
     out = {"benchmark": "recognition", "repeats": args.repeats, "results": results,
-           "overall_ratio": round(total["baseline"] / total["ours"], 1)}
+           "overall_ratio": round(total["baseline"] / total["ours"], 1),
+           "overall_cpu_ratio": round(total["baseline_cpu"] / total["ours_cpu"], 1)}
+    if args.against:
+        out["against"] = against(args.against, clouds, classifier, args.repeats)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -95,7 +152,12 @@ def main(argv=None):
         print(f"{world}: {r['objects']} objects, ours {r['ours_ms']:.1f} ms, baseline {r['baseline_ms']:.1f} ms, "
               f"ratio {r['ratio']}x")
     print(f"all three frames: ours {total['ours']:.1f} ms, baseline {total['baseline']:.1f} ms, "
-          f"ratio {out['overall_ratio']}x")
+          f"ratio {out['overall_ratio']}x; processor time: ours {total['ours_cpu']:.1f} ms, baseline "
+          f"{total['baseline_cpu']:.1f} ms, ratio {out['overall_cpu_ratio']}x")
+    for world, r in out.get("against", {}).items():
+        print(f"{world}: ours {r['ours_cpu_ms']:.1f} ms, {args.against} {r['theirs_cpu_ms']:.1f} ms processor, "
+              f"theirs / ours {r['theirs_over_ours_cpu']}x"
+              + (f" (wall {r['ours_wall_ms']:.1f} and {r['theirs_wall_ms']:.1f} ms)" if "ours_wall_ms" in r else ""))
     return 0
 
 
