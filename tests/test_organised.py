@@ -274,3 +274,14 @@ def test_the_old_outlier_name_grid_still_works_for_a_release_and_says_its_new_na
     assert params.outlier_method == "pixels"
     with pytest.raises(WorkbookError, match="expected pixels or kdtree"):
         PerceptionParams(outlier_method="image").validate()
+
+
+def test_each_pair_s_steps_are_its_points_difference_and_its_distance_their_length(rng=np.random.default_rng(10)):
+    cloud = two_surfaces(rng)
+    keep = rng.random(len(cloud)) < 0.7
+    for neighbours in (ImageNeighbours(cloud), ImageNeighbours(cloud).drop(keep), ImageNeighbours(cloud).drop(keep).reaching(3)):
+        i, j, d = neighbours.pairs
+        steps = neighbours.steps
+        assert steps.shape == (3, len(i)) and all(row.flags.c_contiguous for row in steps)
+        np.testing.assert_array_equal(steps, (cloud.points[j] - cloud.points[i]).T)   # the same bits
+        np.testing.assert_array_equal(d, np.sqrt(steps[0] * steps[0] + steps[1] * steps[1] + steps[2] * steps[2]))

@@ -143,7 +143,7 @@ class Comparator:
             raise WorkbookError(f"expected a whole number >= 0, got {self.seam_pairs}", field="segment_seam_pairs")
         return self
 
-    def agree(self, points, normals, lab, i, j, d, spacing=None, change=None) -> np.ndarray:
+    def agree(self, points, normals, lab, i, j, d, spacing=None, change=None, steps=None) -> np.ndarray:
         """(M,) True where the pair (i[m], j[m]) belongs together.
 
         points (N, 3) metres; normals (N, 3) unit; lab (N, 3) CIE Lab; i, j
@@ -152,12 +152,13 @@ class Comparator:
         (line_spacing, or the nearest neighbours off the grid); a pair up to
         SPACING_RATIO times that passes the gap test too (a surface seen at a
         grazing angle, a coarse voxel grid). `change` (M,): each pair's squared
-        Lab distance, if known (colour_change)."""
+        Lab distance, if known (colour_change). `steps` (3, M): points[j] -
+        points[i] by coordinate, if known (organised.ImageNeighbours.steps)."""
         # A coordinate at a time on contiguous columns (as organised.py does): several times faster
         # than gathering (M, 3) rows.
         ahead_of_i, ahead_of_j = np.zeros(len(i)), np.zeros(len(i))
-        for x, nx in zip(_columns(points), _columns(normals)):
-            step = x[j] - x[i]
+        for k, (x, nx) in enumerate(zip(_columns(points), _columns(normals))):
+            step = x[j] - x[i] if steps is None else steps[k]
             ahead_of_i += step * nx[i]
             ahead_of_j -= step * nx[j]
         ahead = np.maximum(ahead_of_i, ahead_of_j)
@@ -329,7 +330,8 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     lab = lab_colours(cloud.colors)
     points = neighbours.columns.T              # cloud.points, as the contiguous columns agree reads
     change = colour_change(lab, i, j) if t.seam_pairs else None   # both tests ask it of the pairs: once
-    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours), change=change)
+    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours), change=change,
+                     steps=neighbours.steps)
     joined, comp = t.seams(n, i, j, joined, lab, change)
     return t.segments(n, i, j, d, joined, comp=comp)
 

@@ -100,26 +100,42 @@ class ImageNeighbours:
         self.columns = np.ascontiguousarray(cloud.points.T)   # (3, N) metres
         self.kept = None                                       # (N,) bool after drop, else None (all)
         self._pairs = None
+        self._steps = None                                     # (3, M) with the pairs
         self._bounds = None                                    # where each direction's pairs begin and end
 
     @property
     def pairs(self) -> tuple:
         if self._pairs is None:
-            found_i, found_j, found_d = [], [], []
-            for drow, dcol in RING:
-                j = self.grid.neighbour(self.grid.offset(drow, dcol))
-                i = np.flatnonzero(j >= 0)
-                j = j[i]
-                squared = np.zeros(len(i))
-                for x in self.columns:
-                    step = x[j] - x[i]
-                    squared += step * step
-                found_i.append(i)
-                found_j.append(j)
-                found_d.append(np.sqrt(squared))
-            self._pairs = (np.concatenate(found_i), np.concatenate(found_j), np.concatenate(found_d))
-            self._bounds = np.cumsum([0] + [len(i) for i in found_i])
+            self._find_pairs()
         return self._pairs
+
+    @property
+    def steps(self) -> np.ndarray:
+        """(3, M) metres: x, y and z of points[j] - points[i] for each pair of
+        `pairs` (rows contiguous), found with the pairs' distances, so that the
+        comparator's tests read them instead of gathering the points again."""
+        if self._pairs is None:
+            self._find_pairs()
+        return self._steps
+
+    def _find_pairs(self):
+        """Every pair at neighbouring pixels along RING, its steps and distance, each coordinate once."""
+        found = []
+        for drow, dcol in RING:
+            j = self.grid.neighbour(self.grid.offset(drow, dcol))
+            i = np.flatnonzero(j >= 0)
+            found.append((i, j[i]))
+        self._bounds = np.cumsum([0] + [len(i) for i, _ in found])
+        steps = np.empty((3, int(self._bounds[-1])))
+        squared = np.zeros(steps.shape[1])
+        for (i, j), a, b in zip(found, self._bounds[:-1], self._bounds[1:]):
+            for x, step in zip(self.columns, steps[:, a:b]):
+                np.subtract(x[j], x[i], out=step)
+        for step in steps:
+            squared += step * step
+        self._steps = steps
+        self._pairs = (np.concatenate([i for i, _ in found]), np.concatenate([j for _, j in found]),
+                       np.sqrt(squared))
 
     @property
     def lines(self) -> tuple:
@@ -145,7 +161,7 @@ class ImageNeighbours:
         if self.grid.pad >= pad:
             return self
         wider = ImageNeighbours(self.cloud, pad)
-        wider._pairs, wider._bounds = self._pairs, self._bounds
+        wider._pairs, wider._steps, wider._bounds = self._pairs, self._steps, self._bounds
         if self.kept is not None:
             wider.grid.index[wider.grid.at[~self.kept]] = -1
             wider.kept = self.kept
@@ -175,6 +191,7 @@ class ImageNeighbours:
         i, j, d = self.pairs
         both = keep[i] & keep[j]
         self._pairs = (i[both], j[both], d[both])
+        self._steps = self._steps[:, both]
         self._bounds = np.array([np.count_nonzero(both[:end]) for end in self._bounds])   # kept pairs before each
         self.kept = keep if self.kept is None else self.kept & keep
         return self
