@@ -191,7 +191,7 @@ class ImageNeighbours:
         i, j, d = self.pairs
         both = keep[i] & keep[j]
         self._pairs = (i[both], j[both], d[both])
-        self._steps = self._steps[:, both]
+        self._steps = np.compress(both, self._steps, axis=1)   # rows stay contiguous (self._steps[:, both] would not)
         self._bounds = np.array([np.count_nonzero(both[:end]) for end in self._bounds])   # kept pairs before each
         self.kept = keep if self.kept is None else self.kept & keep
         return self
