@@ -238,22 +238,6 @@ def test_a_floating_capture_view_is_the_same_cluster_with_the_comparator(name):
     np.testing.assert_array_equal(ours["points"], euclid["points"])
 
 
-def test_the_ways_out_are_the_components_csgraph_finds(rng=np.random.default_rng(3)):
-    """The growing rounds' one way out of each small component, joined
-    without a graph (comparator._ways_out), give csgraph's components and
-    numbering, chains, trees and cycles (ties) included."""
-    from workbook.perception._comparator import _components, _ways_out
-    for trial in range(400):
-        n = int(rng.integers(1, 30 if trial % 2 else 600))
-        a = rng.permutation(n)[:int(rng.integers(0, n + 1))]
-        b = rng.integers(0, max(1, n // 5) if trial % 3 == 0 else n, len(a))   # few targets: many cycles
-        a, b = a[a != b], b[a != b]
-        np.testing.assert_array_equal(_ways_out(n, a, b), _components(n, a, b))
-    ring = np.arange(7)
-    np.testing.assert_array_equal(_ways_out(9, ring, np.roll(ring, -1)), [0] * 7 + [1, 2])   # a cycle of 7
-    assert len(_ways_out(0, ring[:0], ring[:0])) == 0
-
-
 class _Labelled:
     """A cluster or a cloud as merges_and_fragments reads it: ground-truth labels per point."""
 

@@ -41,3 +41,19 @@ def test_without_the_compiled_search_the_public_function_runs(monkeypatch):
 def test_the_compiled_search_is_in_use_on_this_scipy():
     # if SciPy moves its private routine the fallback keeps the answers, but the speed goes: say so here
     assert _graph._search is not None and _graph._trusted()
+
+
+def test_the_rounds_one_way_out_graphs_chains_trees_and_cycles(rng=np.random.default_rng(3)):
+    """The growing rounds give each small component one way out (comparator._merged): chains, trees and
+    cycles (ties) must come out as csgraph's public function numbers them."""
+    from workbook.perception._comparator import _merged
+    for trial in range(300):
+        n = int(rng.integers(1, 30 if trial % 2 else 600))
+        a = rng.permutation(n)[:int(rng.integers(0, n + 1))]
+        b = rng.integers(0, max(1, n // 5) if trial % 3 == 0 else n, len(a))   # few targets: many cycles
+        a, b = a[a != b], b[a != b]
+        got = _merged(n, a, b)
+        assert got.dtype == np.int64 and np.array_equal(got, _reference(n, a, b))
+    ring = np.arange(7)
+    assert _merged(9, ring, np.roll(ring, -1)).tolist() == [0] * 7 + [1, 2]   # a cycle of 7, two alone
+    assert len(_merged(0, ring[:0], ring[:0])) == 0

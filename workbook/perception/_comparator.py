@@ -229,7 +229,7 @@ class Comparator:
             leading = np.bincount(np.searchsorted(ways, code), np.concatenate([between, between])[way], len(ways))   # cut pairs
             order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
             chosen = ways[order][_run_starts(ways[order] // pieces)]
-            merged = _ways_out(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
+            merged = _merged(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
             piece, size = merged[piece], np.bincount(merged, size)
         whole = piece[region]                                   # the joined pairs' components, for segments
         return keep | (edge & (whole[i] == whole[j])), whole
@@ -258,7 +258,7 @@ class Comparator:
             order = np.flatnonzero(leaving)[np.lexsort((dist[leaving], small[b[leaving]], a[leaving]))]
             first = order[_run_starts(a[order])]
             # Every small component has one way out and a large one none, so no two large ones meet.
-            merged = _ways_out(len(sizes), a[first], b[first])
+            merged = _merged(len(sizes), a[first], b[first])
             group, sizes = merged[group], np.bincount(merged, sizes)
             a, b = merged[a], merged[b]
             apart = a != b
@@ -286,32 +286,20 @@ def _run_starts(keys: np.ndarray) -> np.ndarray:
     return np.concatenate([[True], keys[1:] != keys[:-1]])
 
 
+def _merged(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) int64 the components of n pieces or components that each take at
+    most one way out (a[m] to b[m]): the rounds' merge. csgraph's search
+    (graph.components), now without its checks, is about twice as fast here
+    as following the ways out by doubling, which this replaced (the same
+    numbering: each component's lowest node first)."""
+    return _components(n, a, b).astype(np.int64)
+
+
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """(n,) the connected component of each of n points joined by the pairs
     (i, j), numbered in the order of each component's lowest point
     (graph.components: SciPy's csgraph search, without its checks)."""
     return components(n, i, j)
-
-
-def _ways_out(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(n,) what `_components(n, a, b)` gives, numbered the same way, when
-    each of n nodes is some a[m] at most once (its one way out, to b[m] !=
-    a[m]), without building a graph: each node follows its ways out, twice
-    as far each time, noting the lowest node it passes; after 2**k >= n
-    steps it stands on the end of its path (a node with no way out) or on
-    the cycle it ends in, the same for every node of its component, and that
-    end's lowest node names the component. About a quarter of a csgraph
-    call on the few hundred components of a frame."""
-    to, low = np.arange(n), np.arange(n)
-    to[a] = b
-    for _ in range(max(n - 1, 0).bit_length()):   # a count: 2**k >= n
-        np.minimum(low, low[to], out=low)
-        to = to[to]
-    end = low[to]
-    _, first, inverse = np.unique(end, return_index=True, return_inverse=True)
-    number = np.empty(len(first), dtype=np.int64)
-    number[np.argsort(first)] = np.arange(len(first))   # in the order of each component's lowest node, as csgraph
-    return number[inverse.ravel()]
 
 
 def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
