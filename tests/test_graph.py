@@ -57,3 +57,47 @@ def test_the_rounds_one_way_out_graphs_chains_trees_and_cycles(rng=np.random.def
     ring = np.arange(7)
     assert _merged(9, ring, np.roll(ring, -1)).tolist() == [0] * 7 + [1, 2]   # a cycle of 7, two alone
     assert len(_merged(0, ring[:0], ring[:0])) == 0
+
+
+def _organised(rng, h=40, w=50, holes=0.2):
+    """A random organised cloud (a noisy plane seen from above) with `holes` of its pixels missing."""
+    from workbook.geometry import Cloud
+    pixels = np.flatnonzero(rng.random(h * w) > holes)
+    row, col = np.divmod(pixels, w)
+    points = np.stack([col * 0.003, row * 0.003, 1.0 + rng.normal(0, 0.001, len(pixels))], axis=1)
+    return Cloud(points, rng.random((len(pixels), 3)), pixels=pixels, image_shape=(h, w), viewpoint=np.zeros(3))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_line_components_are_the_joined_pairs_components(seed):
+    from workbook.perception import ImageNeighbours
+    rng = np.random.default_rng(seed)
+    cloud = _organised(rng, holes=0.1 * seed)
+    neighbours = ImageNeighbours(cloud, 2)
+    if seed % 2:
+        neighbours.drop(rng.random(len(cloud)) < 0.9)
+    i, j, _ = neighbours.pairs
+    joined = rng.random(len(i)) < (0.3 + 0.1 * seed)
+    got = _graph.line_components(len(cloud), i, j, joined, neighbours.lines)
+    want = _reference(len(cloud), i[joined], j[joined])
+    assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_the_comparator_s_segments_are_the_same_with_and_without_the_lines():
+    from workbook.perception import Comparator, ImageNeighbours
+    rng = np.random.default_rng(11)
+    cloud = _organised(rng, holes=0.15)
+    neighbours = ImageNeighbours(cloud, 2)
+    i, j, d = neighbours.pairs
+    joined = rng.random(len(i)) < 0.6
+    for t in (Comparator(), Comparator(seam_pairs=0), Comparator(min_points=5)):
+        lab = rng.random((len(cloud), 3)) * [100, 60, 60]
+        plain_joined, plain_comp = t.seams(len(cloud), i, j, joined, lab)
+        lined_joined, lined_comp = t.seams(len(cloud), i, j, joined, lab, lines=neighbours.lines)
+        assert np.array_equal(plain_joined, lined_joined)
+        assert (plain_comp is None and lined_comp is None) or np.array_equal(plain_comp, lined_comp)
+        plain = t.segments(len(cloud), i, j, d, plain_joined, comp=plain_comp)
+        lined = t.segments(len(cloud), i, j, d, lined_joined, comp=lined_comp, lines=neighbours.lines)
+        assert plain.dtype == lined.dtype and np.array_equal(plain, lined)
+        assert np.array_equal(t.segments(len(cloud), i, j, d, joined), t.segments(len(cloud), i, j, d, joined,
+                                                                                   lines=neighbours.lines))

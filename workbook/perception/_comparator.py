@@ -73,7 +73,7 @@ from scipy.spatial import cKDTree
 
 from ..geometry import Cloud
 from ..base import WorkbookError
-from ._graph import components
+from ._graph import components, line_components
 from ._organised import RING, ImageNeighbours, grid_normals
 
 SEAM_PIECE = 100           # raw points: the least a colour seam may cut off (a smaller piece is a printed patch)
@@ -170,7 +170,7 @@ class Comparator:
         ok[ask[change > self.colour ** 2]] = False
         return ok
 
-    def seams(self, n: int, i, j, joined, lab, change=None) -> tuple:
+    def seams(self, n: int, i, j, joined, lab, change=None, lines=None) -> tuple:
         """((M,) `joined` less the few pairs that leak across the line where
         two objects of different colours touch, (n,) the connected component
         of each point that those pairs make, or None where nothing changed).
@@ -193,7 +193,9 @@ class Comparator:
         with one neighbour. 0 turns the test off. lab (N, 3) CIE Lab; i, j
         (M,) the pairs of an organised cloud (image neighbours), as for
         `agree` (the k-d tree version does not use this test: see the
-        module doc); `change` as for `agree`."""
+        module doc); `change` as for `agree`. `lines`: the pairs' runs along
+        each image direction (ImageNeighbours.lines), if known: the components
+        are then found without compacting the pairs (graph.line_components)."""
         if self.seam_pairs == 0:
             return joined, None
         change = colour_change(lab, i, j) if change is None else change
@@ -201,7 +203,7 @@ class Comparator:
         if not edge.any():
             return joined, None
         keep = joined & ~edge
-        region = _components(n, i[keep], j[keep])
+        region = _components(n, i[keep], j[keep]) if lines is None else line_components(n, i, j, keep, lines)
         # From here on the work is on the regions, not the points: far fewer.
         a, b = region[i[edge]], region[j[edge]]
         apart = a != b
@@ -234,13 +236,15 @@ class Comparator:
         whole = piece[region]                                   # the joined pairs' components, for segments
         return keep | (edge & (whole[i] == whole[j])), whole
 
-    def segments(self, n: int, i, j, d, joined, weights=None, comp=None) -> np.ndarray:
+    def segments(self, n: int, i, j, d, joined, weights=None, comp=None, lines=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
         small ones grown into the larger one they touch (see the module doc).
         `weights` (n,): the raw points each point stands for (Cloud.weights;
         None: one each), so that `min_points` counts raw points. `comp` (n,):
-        the joined pairs' connected components if known (seams gives them)."""
-        comp = _components(n, i[joined], j[joined]) if comp is None else comp
+        the joined pairs' connected components if known (seams gives them);
+        `lines` as for `seams`."""
+        if comp is None:
+            comp = _components(n, i[joined], j[joined]) if lines is None else line_components(n, i, j, joined, lines)
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
         a, b, dist = comp[i[near]], comp[j[near]], d[near]
@@ -320,8 +324,8 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     change = colour_change(lab, i, j) if t.seam_pairs else None   # both tests ask it of the pairs: once
     joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours), change=change,
                      steps=neighbours.steps)
-    joined, comp = t.seams(n, i, j, joined, lab, change)
-    return t.segments(n, i, j, d, joined, comp=comp)
+    joined, comp = t.seams(n, i, j, joined, lab, change, neighbours.lines)
+    return t.segments(n, i, j, d, joined, comp=comp, lines=neighbours.lines)
 
 
 def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:

@@ -53,6 +53,32 @@ def components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     return labels
 
 
+def line_components(n: int, i: np.ndarray, j: np.ndarray, joined: np.ndarray, lines) -> np.ndarray:
+    """(n,) int32 what components(n, i[joined], j[joined]) gives, for pairs
+    that come in runs (`lines`, slices of i and j) along each of which every
+    node is some pair's i at most once and some pair's j at most once (an
+    image grid's neighbours, organised.ImageNeighbours): each node then has
+    one way out and one way in per run, so the compressed graph and its
+    transpose are a slot per node and run (the node itself where its pair is
+    not joined: a loop, which joins nothing), written without a sort or a
+    compaction of the pairs."""
+    if _search is None or len(lines) * n >= 2 ** 31 - 1:
+        return components(n, i[joined], j[joined])
+    k = len(lines)
+    own = np.arange(n, dtype=np.int32)
+    ahead, behind = np.empty((n, k), dtype=np.int32), np.empty((n, k), dtype=np.int32)
+    ahead[:] = own[:, None]
+    behind[:] = own[:, None]
+    to, back = np.where(joined, j, i), np.where(joined, i, j)
+    for c, line in enumerate(lines):
+        ahead[i[line], c] = to[line]
+        behind[j[line], c] = back[line]
+    indptr = np.arange(0, k * n + 1, k, dtype=np.int32)
+    labels = np.empty(n, dtype=np.int32)
+    _search(ahead.ravel(), indptr, behind.ravel(), indptr, labels)
+    return labels
+
+
 def _trusted() -> bool:
     """True if the compiled search gives the public function's labels on a random test graph."""
     rng = np.random.default_rng(0)
