@@ -205,7 +205,8 @@ class Comparator:
         keep = joined & ~edge
         region = _components(n, i[keep], j[keep]) if lines is None else line_components(n, i, j, keep, lines)
         # From here on the work is on the regions, not the points: far fewer.
-        a, b = region[i[edge]], region[j[edge]]
+        at = np.flatnonzero(edge)                               # the few edge pairs, found once
+        a, b = region[i[at]], region[j[at]]
         apart = a != b
         a, b = np.minimum(a, b)[apart], np.maximum(a, b)[apart]
         count = region.max() + 1
@@ -234,7 +235,9 @@ class Comparator:
             merged = _merged(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
             piece, size = merged[piece], np.bincount(merged, size)
         whole = piece[region]                                   # the joined pairs' components, for segments
-        return keep | (edge & (whole[i] == whole[j])), whole
+        joined = keep.copy()                                    # keep and edge are disjoint: only edges can change
+        joined[at] = whole[i[at]] == whole[j[at]]
+        return joined, whole
 
     def segments(self, n: int, i, j, d, joined, weights=None, comp=None, lines=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
