@@ -250,6 +250,7 @@ class Comparator:
             comp = _components(n, i[joined], j[joined]) if lines is None else line_components(n, i, j, joined, lines)
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
+        near = np.flatnonzero(near)                       # a few thousand pairs: their indices once
         a, b, dist = comp[i[near]], comp[j[near]], d[near]
         apart = a != b
         a, b, dist = a[apart], b[apart], dist[apart]
