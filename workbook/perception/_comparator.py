@@ -69,12 +69,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import open3d as o3d
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ..geometry import Cloud
 from ..base import WorkbookError
+from ._graph import components, line_components
 from ._organised import RING, ImageNeighbours, grid_normals
 
 SEAM_PIECE = 100           # raw points: the least a colour seam may cut off (a smaller piece is a printed patch)
@@ -144,7 +143,7 @@ class Comparator:
             raise WorkbookError(f"expected a whole number >= 0, got {self.seam_pairs}", field="segment_seam_pairs")
         return self
 
-    def agree(self, points, normals, lab, i, j, d, spacing=None, change=None) -> np.ndarray:
+    def agree(self, points, normals, lab, i, j, d, spacing=None, change=None, steps=None) -> np.ndarray:
         """(M,) True where the pair (i[m], j[m]) belongs together.
 
         points (N, 3) metres; normals (N, 3) unit; lab (N, 3) CIE Lab; i, j
@@ -153,12 +152,13 @@ class Comparator:
         (line_spacing, or the nearest neighbours off the grid); a pair up to
         SPACING_RATIO times that passes the gap test too (a surface seen at a
         grazing angle, a coarse voxel grid). `change` (M,): each pair's squared
-        Lab distance, if known (colour_change)."""
+        Lab distance, if known (colour_change). `steps` (3, M): points[j] -
+        points[i] by coordinate, if known (organised.ImageNeighbours.steps)."""
         # A coordinate at a time on contiguous columns (as organised.py does): several times faster
         # than gathering (M, 3) rows.
         ahead_of_i, ahead_of_j = np.zeros(len(i)), np.zeros(len(i))
-        for x, nx in zip(_columns(points), _columns(normals)):
-            step = x[j] - x[i]
+        for k, (x, nx) in enumerate(zip(_columns(points), _columns(normals))):
+            step = x[j] - x[i] if steps is None else steps[k]
             ahead_of_i += step * nx[i]
             ahead_of_j -= step * nx[j]
         ahead = np.maximum(ahead_of_i, ahead_of_j)
@@ -170,7 +170,7 @@ class Comparator:
         ok[ask[change > self.colour ** 2]] = False
         return ok
 
-    def seams(self, n: int, i, j, joined, lab, change=None) -> tuple:
+    def seams(self, n: int, i, j, joined, lab, change=None, lines=None) -> tuple:
         """((M,) `joined` less the few pairs that leak across the line where
         two objects of different colours touch, (n,) the connected component
         of each point that those pairs make, or None where nothing changed).
@@ -193,7 +193,9 @@ class Comparator:
         with one neighbour. 0 turns the test off. lab (N, 3) CIE Lab; i, j
         (M,) the pairs of an organised cloud (image neighbours), as for
         `agree` (the k-d tree version does not use this test: see the
-        module doc); `change` as for `agree`."""
+        module doc); `change` as for `agree`. `lines`: the pairs' runs along
+        each image direction (ImageNeighbours.lines), if known: the components
+        are then found without compacting the pairs (graph.line_components)."""
         if self.seam_pairs == 0:
             return joined, None
         change = colour_change(lab, i, j) if change is None else change
@@ -201,9 +203,10 @@ class Comparator:
         if not edge.any():
             return joined, None
         keep = joined & ~edge
-        region = _components(n, i[keep], j[keep])
+        region = _components(n, i[keep], j[keep]) if lines is None else line_components(n, i, j, keep, lines)
         # From here on the work is on the regions, not the points: far fewer.
-        a, b = region[i[edge]], region[j[edge]]
+        at = np.flatnonzero(edge)                               # the few edge pairs, found once
+        a, b = region[i[at]], region[j[at]]
         apart = a != b
         a, b = np.minimum(a, b)[apart], np.maximum(a, b)[apart]
         count = region.max() + 1
@@ -218,7 +221,7 @@ class Comparator:
         # rounds. A large piece takes no way out, so a patch between two objects joins one of them.
         a, b, between = a[~held], b[~held], between[~held]
         for _ in range(SEAM_ROUNDS):
-            p, q = np.r_[piece[a], piece[b]], np.r_[piece[b], piece[a]]   # the cut region pairs, both ways
+            p, q = np.concatenate([piece[a], piece[b]]), np.concatenate([piece[b], piece[a]])   # the cut region pairs, both ways
             small = size < SEAM_PIECE
             way = small[p] & (p != q)
             if not way.any():
@@ -226,23 +229,28 @@ class Comparator:
             pieces = len(size)
             code = p[way].astype(np.int64) * pieces + q[way]
             ways = np.unique(code)                                # each (piece, neighbour) once
-            leading = np.bincount(np.searchsorted(ways, code), np.r_[between, between][way], len(ways))   # cut pairs
+            leading = np.bincount(np.searchsorted(ways, code), np.concatenate([between, between])[way], len(ways))   # cut pairs
             order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
-            chosen = ways[order][np.r_[True, ways[order][1:] // pieces != ways[order][:-1] // pieces]]
-            merged = _ways_out(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
+            chosen = ways[order][_run_starts(ways[order] // pieces)]
+            merged = _merged(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
             piece, size = merged[piece], np.bincount(merged, size)
         whole = piece[region]                                   # the joined pairs' components, for segments
-        return keep | (edge & (whole[i] == whole[j])), whole
+        joined = keep.copy()                                    # keep and edge are disjoint: only edges can change
+        joined[at] = whole[i[at]] == whole[j[at]]
+        return joined, whole
 
-    def segments(self, n: int, i, j, d, joined, weights=None, comp=None) -> np.ndarray:
+    def segments(self, n: int, i, j, d, joined, weights=None, comp=None, lines=None) -> np.ndarray:
         """(n,) component of each of n points: the joined pairs' components,
         small ones grown into the larger one they touch (see the module doc).
         `weights` (n,): the raw points each point stands for (Cloud.weights;
         None: one each), so that `min_points` counts raw points. `comp` (n,):
-        the joined pairs' connected components if known (seams gives them)."""
-        comp = _components(n, i[joined], j[joined]) if comp is None else comp
+        the joined pairs' connected components if known (seams gives them);
+        `lines` as for `seams`."""
+        if comp is None:
+            comp = _components(n, i[joined], j[joined]) if lines is None else line_components(n, i, j, joined, lines)
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
+        near = np.flatnonzero(near)                       # a few thousand pairs: their indices once
         a, b, dist = comp[i[near]], comp[j[near]], d[near]
         apart = a != b
         a, b, dist = a[apart], b[apart], dist[apart]
@@ -256,9 +264,9 @@ class Comparator:
                 break
             # Each small component picks one neighbour: the nearest large one, else the nearest small one.
             order = np.flatnonzero(leaving)[np.lexsort((dist[leaving], small[b[leaving]], a[leaving]))]
-            first = order[np.r_[True, a[order[1:]] != a[order[:-1]]]]
+            first = order[_run_starts(a[order])]
             # Every small component has one way out and a large one none, so no two large ones meet.
-            merged = _ways_out(len(sizes), a[first], b[first])
+            merged = _merged(len(sizes), a[first], b[first])
             group, sizes = merged[group], np.bincount(merged, sizes)
             a, b = merged[a], merged[b]
             apart = a != b
@@ -280,38 +288,26 @@ def _columns(values: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.asarray(values, dtype=float).T)
 
 
+def _run_starts(keys: np.ndarray) -> np.ndarray:
+    """(M,) True where a run of equal values of (M,) `keys` begins (the first is always True).
+    np.concatenate, not np.r_: that one parses its arguments in Python, tens of microseconds a call."""
+    return np.concatenate([[True], keys[1:] != keys[:-1]])
+
+
+def _merged(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n,) int64 the components of n pieces or components that each take at
+    most one way out (a[m] to b[m]): the rounds' merge. csgraph's search
+    (graph.components), now without its checks, is about twice as fast here
+    as following the ways out by doubling, which this replaced (the same
+    numbering: each component's lowest node first)."""
+    return _components(n, a, b).astype(np.int64)
+
+
 def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """(n,) the connected component of each of n points joined by the pairs
-    (i, j) (SciPy's csgraph; numbered in the order of each component's
-    lowest point). The graph is built in csgraph's own format
-    (CSR, float64): the pairs sorted by i (a stable sort, which merges the
-    already sorted runs the image grid's and the k-d tree's pairs come in)."""
-    order = np.argsort(i, kind="stable")
-    start = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(i, minlength=n), out=start[1:])
-    graph = csr_matrix((np.ones(len(i)), np.asarray(j, dtype=np.int64)[order], start), shape=(n, n))
-    return connected_components(graph, directed=False)[1]
-
-
-def _ways_out(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(n,) what `_components(n, a, b)` gives, numbered the same way, when
-    each of n nodes is some a[m] at most once (its one way out, to b[m] !=
-    a[m]), without building a graph: each node follows its ways out, twice
-    as far each time, noting the lowest node it passes; after 2**k >= n
-    steps it stands on the end of its path (a node with no way out) or on
-    the cycle it ends in, the same for every node of its component, and that
-    end's lowest node names the component. About a quarter of a csgraph
-    call on the few hundred components of a frame."""
-    to, low = np.arange(n), np.arange(n)
-    to[a] = b
-    for _ in range(max(n - 1, 0).bit_length()):   # a count: 2**k >= n
-        np.minimum(low, low[to], out=low)
-        to = to[to]
-    end = low[to]
-    _, first, inverse = np.unique(end, return_index=True, return_inverse=True)
-    number = np.empty(len(first), dtype=np.int64)
-    number[np.argsort(first)] = np.arange(len(first))   # in the order of each component's lowest node, as csgraph
-    return number[inverse.ravel()]
+    (i, j), numbered in the order of each component's lowest point
+    (graph.components: SciPy's csgraph search, without its checks)."""
+    return components(n, i, j)
 
 
 def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
@@ -330,9 +326,10 @@ def organised_segments(cloud: Cloud, comparator: Comparator | None = None,
     lab = lab_colours(cloud.colors)
     points = neighbours.columns.T              # cloud.points, as the contiguous columns agree reads
     change = colour_change(lab, i, j) if t.seam_pairs else None   # both tests ask it of the pairs: once
-    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours), change=change)
-    joined, comp = t.seams(n, i, j, joined, lab, change)
-    return t.segments(n, i, j, d, joined, comp=comp)
+    joined = t.agree(points, normals, lab, i, j, d, spacing=line_spacing(neighbours), change=change,
+                     steps=neighbours.steps)
+    joined, comp = t.seams(n, i, j, joined, lab, change, neighbours.lines)
+    return t.segments(n, i, j, d, joined, comp=comp, lines=neighbours.lines)
 
 
 def line_spacing(neighbours: ImageNeighbours) -> np.ndarray:
