@@ -147,6 +147,7 @@ def test_capture_against_another_checkout_passes_on_the_same_data_and_fails_on_o
         assert not any(a["same_data"] for a in out["against"].values())
     else:
         assert run.returncode == 0, run.stderr
+        assert all(a["same_data"] for a in out["against"].values())
         check_the_three_captures(out, tmp_path / "cap")
 
 
@@ -159,4 +160,3 @@ def check_the_three_captures(out: dict, folder: Path) -> None:
     assert out["primitives"]["ratio"] == out["primitives"]["cpu_ratio"] == 1.0 and out["hand_written_texture"] == 2048
     assert all(t == [512, 512] for t in out["mesh_textures"]) and all(300 <= f <= 600 for f in out["mesh_faces"])
     assert (folder / "capture.json").is_file()
-        assert all(a["same_data"] for a in out["against"].values())
