@@ -20,6 +20,10 @@ from workbook.grading._grade import _imports_only
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT = 20, 120
+# CPU seconds a grading process may use in the class below: a solved notebook's kernel uses a few (its
+# imports and its exercises' calls, quick mode); the loop that ignores the interrupt is stopped by this
+# count (SIGXCPU) instead of holding a job slot until the notebook's time limit.
+CLASS_CPU_LIMIT = 40
 
 
 def _nb(name):
@@ -121,7 +125,7 @@ def _class_folder(root: Path) -> Path:
     def loop(nb):                 # the learner's function never returns
         _cell_of(nb, "ex03_fit_plane").source = "def my_fit_plane(points, distance, iterations, seed):\n    while True:\n        pass"
 
-    def deaf_loop(nb):            # ... and ignores the interrupt: only the notebook's time limit stops it
+    def deaf_loop(nb):            # ... and ignores the interrupt: only the CPU limit or the notebook's time limit stops it
         _cell_of(nb, "ex06_confusion_matrix").source = (
             "import signal\nsignal.signal(signal.SIGINT, signal.SIG_IGN)\n\n"
             "def my_confusion_matrix(y_true, y_pred, n_classes):\n    while True:\n        pass")
@@ -159,7 +163,8 @@ def test_grade_notebooks_grades_a_class(tmp_path):
     before = {p.name: digest(p) for p in sub.iterdir()}
     scores = tmp_path / "scores.csv"
     status, out = _run(["grade-notebooks", str(sub), "--csv", str(scores), "--json", "--jobs", "2",
-                        "--cell-timeout", str(CELL_TIMEOUT), "--notebook-timeout", str(NOTEBOOK_TIMEOUT)])
+                        "--cell-timeout", str(CELL_TIMEOUT), "--notebook-timeout", str(NOTEBOOK_TIMEOUT),
+                        "--cpu-limit", str(CLASS_CPU_LIMIT)])
     assert status == 0
     result = json.loads(out)                       # --json: stdout is JSON only
     rows = list(csv.DictReader(scores.open()))
