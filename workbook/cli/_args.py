@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from ..base import Backend, WorkbookError, excerpt, one_line, check_out_dir, check_out_file
+from .. import base   # base.Backend loads joblib on first use: not for --help and usage errors
+from ..base import WorkbookError, excerpt, one_line, check_out_dir, check_out_file
 
 DESCRIPTION = "`python -m workbook COMMAND`: the workbook's command line."
 
@@ -86,7 +87,7 @@ def _check_cluster_options(args) -> None:
             raise WorkbookError("only run --clutter N runs its scenes on Dask",
                                 field="--scheduler" if args.scheduler else "--local-cluster")
         return                                  # $DASK_SCHEDULER_ADDRESS is not for one world's run
-    Backend.from_options(getattr(args, "workers", -1), args.scheduler, args.local_cluster).validate()
+    base.Backend.from_options(getattr(args, "workers", -1), args.scheduler, args.local_cluster).validate()
 
 
 def cluster_options(p) -> None:
