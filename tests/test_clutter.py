@@ -208,9 +208,9 @@ def test_clutter_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster(
 def test_pick_records_are_the_same_on_1_worker_2_workers_and_a_local_cluster(close_slice):
     """run --clutter's records (placed, failures, what each pick did to its neighbours; they hold no
     timing) on the same scenes are identical whichever backend ran them (a 50-scene run that once
-    differed in 8 scenes had run older code: docs/evaluation.md, tests/test_run_same_code.py). The close slice's first scenes on 2 processes (the fixture)
-    against the same scenes on 1 process and on a Dask LocalCluster of 2 workers; two scenes in quick
-    mode, six in full mode."""
+    differed in 8 scenes had run older code: docs/evaluation.md, tests/test_run_same_code.py). The
+    close slice's first scenes on 2 processes (the fixture) against the same scenes on 1 process and on
+    a Dask LocalCluster of 2 workers; two scenes in quick mode, six in full mode."""
     from workbook.base import Backend
     scenes = 2 if quick() else 6
     on_two = [r for r in close_slice["records"] if r["scene"] < scenes]
