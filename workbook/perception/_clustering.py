@@ -60,12 +60,7 @@ def euclidean_clusters(points: np.ndarray, tolerance: float, min_size: int = 1,
     # An unbalanced tree builds faster and queries as fast on clouds this size.
     tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(tolerance, output_type="ndarray")
-    return filter_sizes(_components(n, pairs[:, 0], pairs[:, 1]), min_size, max_size)
-
-
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """(n,) the connected component of each of n points joined by the pairs (i, j) (SciPy's csgraph: graph.components)."""
-    return components(n, i, j)
+    return filter_sizes(components(n, pairs[:, 0], pairs[:, 1]), min_size, max_size)
 
 
 def grid_clusters(cloud, tolerance: float, neighbours=None) -> np.ndarray:
@@ -81,7 +76,7 @@ def grid_clusters(cloud, tolerance: float, neighbours=None) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     i, j, d = (neighbours.check(cloud) if neighbours is not None else ImageNeighbours(cloud)).pairs
     close = d <= tolerance
-    return _components(n, i[close], j[close])
+    return components(n, i[close], j[close])
 
 
 def filter_sizes(components: np.ndarray, min_size: int, max_size: int) -> np.ndarray:

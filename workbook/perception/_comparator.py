@@ -203,7 +203,8 @@ class Comparator:
         if not edge.any():
             return joined, None
         keep = joined & ~edge
-        region = _components(n, i[keep], j[keep]) if lines is None else line_components(n, i, j, keep, lines)
+        region = (components(n, i[keep], j[keep]) if lines is None
+                  else line_components(n, i, j, keep, lines))
         # From here on the work is on the regions, not the points: far fewer.
         at = np.flatnonzero(edge)                               # the few edge pairs, found once
         a, b = region[i[at]], region[j[at]]
@@ -213,7 +214,7 @@ class Comparator:
         pairs, between = np.unique(a.astype(np.int64) * count + b, return_counts=True)   # region pairs, edges each
         a, b = pairs // count, pairs % count
         held = between >= self.seam_pairs
-        piece = _components(count, a[held], b[held])           # each region's piece after the cuts
+        piece = components(count, a[held], b[held])           # each region's piece after the cuts
         size = np.bincount(piece, np.bincount(region))          # points per piece
         # A piece the cuts would leave smaller than SEAM_PIECE points is a printed patch (a label, a
         # stripe on a face seen at a slant, whose pairs noise cut too), not an object: it stays with
@@ -221,7 +222,7 @@ class Comparator:
         # rounds. A large piece takes no way out, so a patch between two objects joins one of them.
         a, b, between = a[~held], b[~held], between[~held]
         for _ in range(SEAM_ROUNDS):
-            p, q = np.concatenate([piece[a], piece[b]]), np.concatenate([piece[b], piece[a]])   # the cut region pairs, both ways
+            p, q = np.concatenate([piece[a], piece[b]]), np.concatenate([piece[b], piece[a]])   # cut pairs, both ways
             small = size < SEAM_PIECE
             way = small[p] & (p != q)
             if not way.any():
@@ -229,7 +230,8 @@ class Comparator:
             pieces = len(size)
             code = p[way].astype(np.int64) * pieces + q[way]
             ways = np.unique(code)                                # each (piece, neighbour) once
-            leading = np.bincount(np.searchsorted(ways, code), np.concatenate([between, between])[way], len(ways))   # cut pairs
+            leading = np.bincount(np.searchsorted(ways, code), np.concatenate([between, between])[way],
+                                  len(ways))                          # cut pairs
             order = np.lexsort((-leading, small[ways % pieces], ways // pieces))   # per piece: large first, most edges
             chosen = ways[order][_run_starts(ways[order] // pieces)]
             merged = _merged(pieces, chosen // pieces, chosen % pieces)   # one way out of each small piece
@@ -247,7 +249,8 @@ class Comparator:
         the joined pairs' connected components if known (seams gives them);
         `lines` as for `seams`."""
         if comp is None:
-            comp = _components(n, i[joined], j[joined]) if lines is None else line_components(n, i, j, joined, lines)
+            comp = (components(n, i[joined], j[joined]) if lines is None
+                    else line_components(n, i, j, joined, lines))
         near = (d <= self.tolerance) & ~joined
         # The rounds work on the components, not the points: the pairs between two of them, both ways.
         near = np.flatnonzero(near)                       # a few thousand pairs: their indices once
@@ -300,14 +303,7 @@ def _merged(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     (graph.components), now without its checks, is about twice as fast here
     as following the ways out by doubling, which this replaced (the same
     numbering: each component's lowest node first)."""
-    return _components(n, a, b).astype(np.int64)
-
-
-def _components(n: int, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """(n,) the connected component of each of n points joined by the pairs
-    (i, j), numbered in the order of each component's lowest point
-    (graph.components: SciPy's csgraph search, without its checks)."""
-    return components(n, i, j)
+    return components(n, a, b).astype(np.int64)
 
 
 def organised_segments(cloud: Cloud, comparator: Comparator | None = None,

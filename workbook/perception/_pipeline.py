@@ -279,7 +279,8 @@ def split_clusters(cloud: Cloud, labels: np.ndarray, k: int) -> list:
     order = clustered[np.argsort(labels[clustered], kind="stable")]
     together = cloud.select(order)
     bounds = np.cumsum(np.bincount(labels[clustered], minlength=k))[:-1]
-    return [together.select(slice(a, b)) for a, b in zip(np.concatenate([[0], bounds]), np.concatenate([bounds, [len(order)]]))]
+    starts, ends = np.concatenate([[0], bounds]), np.concatenate([bounds, [len(order)]])
+    return [together.select(slice(a, b)) for a, b in zip(starts, ends)]
 
 
 def method_that_ran(asked: str, on_grid: bool, viewpoint: bool) -> str:
