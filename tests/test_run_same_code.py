@@ -83,6 +83,8 @@ EDITING_TASK = textwrap.dedent('''
 RUN_EDITING = textwrap.dedent('''
     import json, os, sys, warnings
     warnings.filterwarnings("ignore", message=".*tasks which were still being processed")   # joblib's, on the refusal
+    # loky's, when LEAK_RESTART ends a worker that has been given its next task (the CLI, too, silences warnings)
+    warnings.filterwarnings("ignore", message=".*A worker stopped while some jobs were given to the executor")
     from workbook.base import Backend, WorkbookError
     import editing_task
     target, text, scenes = sys.argv[1], sys.argv[2], int(sys.argv[3])
