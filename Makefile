@@ -1,8 +1,9 @@
 # Tabletop Perception Workbook
 #   make demo   set up (venv, pinned packages, system library) and run the main job:
 #               the PR2 perceives, recognises and sorts worlds 1-3 (writes out/)
-#   make test   set up and run the unit tests and every notebook (quick mode), on TEST_JOBS
-#               processes (pytest-xdist; default 2, the reference machine's cores)
+#   make test   set up and run the unit tests on TEST_JOBS processes (pytest-xdist; default 2,
+#               the reference machine's cores), then every notebook (quick mode) in JupyterLab
+#               in headless Chromium (make test-unit, then make test-browser)
 #   make test-full  every notebook in full mode (WORKBOOK_QUICK unset), as a learner's
 #               Run All, and the retraining test (.ci/run runs both; the other full-mode
 #               tests, minutes each, are run by hand)
@@ -31,16 +32,23 @@ demo: setup
 
 TEST_JOBS ?= 2
 
-# --dist loadscope keeps each test module on one process, in order. Every notebook runs once here,
-# in quick mode, under nbclient (tests/test_notebook_claims.py: errors, the cells marked
-# NBVAL_CHECK_OUTPUT, the claims and the sliders), and once in make test-full, in full mode.
-# `pytest --nbval-lax notebooks` still runs them under nbval, by hand.
-# The hostile submissions (a fork bomb, endless loops up to their CPU limit) and the browser tests
-# (each Run All bounded at 420 s) run on their own afterwards, so that the first cannot take the
-# cores from the second's bounded waits.
+# make test runs in two parts. test-unit: every test module on TEST_JOBS processes (--dist loadscope
+# keeps each module on one process, in order). test-browser, after it, in one process: the hostile
+# submissions (a fork bomb, endless loops up to their CPU limit), then every notebook in quick mode
+# in JupyterLab in headless Chromium (tests/test_lab.py; each Run All bounded at 600 s). The
+# notebooks' claims are checked in full mode, in make test-full's run (tests/test_notebook_execution.py,
+# which checks them in quick mode when run by hand with WORKBOOK_QUICK=1);
+# `pytest --nbval-lax notebooks` runs the notebooks under nbval.
+.PHONY: test-unit test-browser
 test: setup
+	$(MAKE) --no-print-directory test-unit
+	$(MAKE) --no-print-directory test-browser
+
+test-unit: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests \
 	  --ignore=tests/test_notebook_execution.py --ignore=tests/test_grading_hostile.py --ignore=tests/test_lab.py
+
+test-browser: setup
 	WORKBOOK_QUICK=1 $(PY) -m pytest tests/test_grading_hostile.py tests/test_lab.py
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),

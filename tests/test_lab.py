@@ -49,6 +49,18 @@ for (let i = 0; i < cells.length; i++) {
 return {status: nb.sessionContext.session ? nb.sessionContext.session.kernel.status : 'none', cells: rows};
 """
 
+# The same notebook's kernel status and whether every code cell has run, without the outputs (cheap to poll).
+DONE_JS = """
+const nb = window.jupyterapp.shell.currentWidget;
+const cells = nb.content.model.cells;
+let ran = true;
+for (let i = 0; i < cells.length; i++) {
+  const c = cells.get(i);
+  if (c.type === 'code' && c.executionCount === null) ran = false;
+}
+return {status: nb.sessionContext.session ? nb.sessionContext.session.kernel.status : 'none', ran: ran};
+"""
+
 
 def _free_port() -> int:
     with socket.socket() as s:
@@ -101,8 +113,10 @@ def lab(tmp_path_factory):
         log.close()
 
 
-def _wait(predicate, seconds: float, what: str, every: float = 0.5):
-    """Poll `predicate` until it returns something true; fail naming `what`."""
+def _wait(predicate, seconds: float, what: str, every: float = 0.2):
+    """Poll `predicate` until it returns something true; fail naming `what`. A poll
+    costs the browser a few milliseconds, and each wait ends on its condition
+    at most `every` seconds late."""
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         value = predicate()
@@ -123,11 +137,11 @@ def _run_all(browser, base: str, name: str) -> dict:
     _start_run_all(browser, name)
 
     def finished():
-        state = browser.execute_script(OUTPUTS_JS)
-        done = state["status"] == "idle" and all(c["count"] is not None for c in state["cells"])
-        return state if done else None
+        state = browser.execute_script(DONE_JS)
+        return state["status"] == "idle" and state["ran"]
     try:
-        state = _wait(finished, RUN_ALL_SECONDS, f"Run All of {name}", every=1.0)
+        _wait(finished, RUN_ALL_SECONDS, f"Run All of {name}")
+        state = browser.execute_script(OUTPUTS_JS)
     except pytest.fail.Exception:
         state = browser.execute_script(OUTPUTS_JS)
         waiting = [c["index"] for c in state["cells"] if c["count"] is None]
@@ -314,12 +328,12 @@ def _move_every_slider(browser, name: str) -> int:
             moved = now["now"] != before["now"] and now["readout"] != before["readout"]
             return now if moved and now["view"] != before["view"] else None
         try:
-            _wait(changed, 120, f"{name}'s slider {i} ({before['name']!r}) to change its cell", every=1.0)
+            _wait(changed, 120, f"{name}'s slider {i} ({before['name']!r}) to change its cell")
         except pytest.fail.Exception:
             now = browser.execute_script(VIEW_JS, i)
             pytest.fail(f"{name}: slider {i} ({before['name']!r}) moved from {before['readout']} to {now['readout']} "
                         f"(range {before['min']} to {before['max']}) but its cell still shows {now['view'][:200]!r}")
-        _wait(lambda: browser.execute_script(OUTPUTS_JS)["status"] == "idle", 120, f"{name}'s kernel after slider {i}")
+        _wait(lambda: browser.execute_script(DONE_JS)["status"] == "idle", 120, f"{name}'s kernel after slider {i}")
     state = browser.execute_script(OUTPUTS_JS)
     _check_outputs(state, name)
     return count

@@ -14,8 +14,14 @@ notebook again, and each notebook may run only once per mode (CI time);
 inserted cells read the variables at the point where the prose states them,
 even where a later cell reuses the name.
 
-`make test` runs this file in quick mode; in full mode (`make test-full`)
-tests/test_notebook_execution.py checks the same claims in its own run."""
+tests/test_notebook_execution.py runs each notebook and checks its claims
+(`collect`): in full mode in `make test-full`, as a learner's Run All; by hand
+with WORKBOOK_QUICK=1, in quick mode. This file holds the claims and the
+checks that need no run (`make test`): no assert in a learner's cell, quick
+mode chosen in the setup cell only, every claim naming a notebook. Every
+claim holds in both modes or says which (`mode`); none is quick-only, so the
+full-mode run checks each one. `make test` runs each notebook in quick mode
+in the browser (tests/test_lab.py)."""
 import json
 import re
 from dataclasses import dataclass
@@ -526,10 +532,13 @@ def test_every_claim_and_experiment_names_a_notebook():
     assert set(CLAIMS) | set(EXPERIMENTS) <= {p.stem for p in NOTEBOOKS}
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_the_notebook_s_claims_hold_and_its_sliders_answer_at_their_ends(path):
-    from test_notebook_execution import run_unattended
-    run_unattended(path)
+def test_no_claim_is_checked_in_quick_mode_only():
+    """CI checks the claims in full mode only (make test-full), so a claim
+    that holds in quick mode alone would never be checked there."""
+    quick_only = [(stem, c.check) for table in (CLAIMS, EXPERIMENTS) for stem, claims in table.items()
+                  for c in claims if c.mode not in ("both", "full")]
+    assert not quick_only, quick_only
+
 
 
 import test_notebook_11  # noqa: E402  (notebook 11's claims are in that file, which adds them to CLAIMS)

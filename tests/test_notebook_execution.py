@@ -7,9 +7,10 @@ except in the cells tagged raises-exception (the graders of exercise stubs),
 and the cells marked `# NBVAL_CHECK_OUTPUT` must print what is committed.
 
 `make test-full` runs this file with WORKBOOK_QUICK unset: every notebook
-in full mode, as a learner's Run All does. `make test` leaves it out (nbval
-runs the same notebooks there, in quick mode); with WORKBOOK_QUICK=1 it
-runs them with small sizes. In full mode each notebook that passes is saved,
+in full mode, as a learner's Run All does, with the claims and sliders of
+tests/test_notebook_claims.py checked in the same run. `make test` leaves it
+out (its browser test, tests/test_lab.py, runs the notebooks in quick mode);
+with WORKBOOK_QUICK=1 it runs them with small sizes. In full mode each notebook that passes is saved,
 outputs and all, in out/executed/, which `make docs` renders.
 
 Why a cell could hang: nbclient imitates an ipywidgets Output widget by

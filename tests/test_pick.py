@@ -363,8 +363,8 @@ def test_pick_and_place_on_the_first_six_clutter_scenes_puts_36_of_the_38_pickab
 
 @pytest.mark.skipif(quick(), reason="full mode only: pick-and-place on eight close clutter scenes takes minutes")
 def test_pick_and_place_on_the_first_eight_close_clutter_scenes_places_85_percent_and_knocks_no_neighbour_off():
-    # The CI slice of the close family (`make test-full`; the 50-scene figure is `run --clutter 50 --family
-    # close`: 206 of 238, 86.6%). Measured: 56 of the 59 objects recognised, 49 of them pickable, 46 placed
+    # The close family's first eight scenes, run by hand in full mode (CI's slice is in tests/test_clutter.py;
+    # the 50-scene figure is `run --clutter 50 --family close`: 206 of 238, 86.6%). Measured: 56 of the 59 objects recognised, 49 of them pickable, 46 placed
     # (93.9%), no neighbour knocked off or toppled. Asserted: the perception's counts exactly, and the issue's
     # figures for the physics (at least 85% placed, no neighbour knocked off the table).
     summary = run_clutter_picks(8, seed=0, workers=2, family="close")

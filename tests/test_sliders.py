@@ -2,9 +2,8 @@
 them: the function behind it must then show a result or one sentence, never
 raise. This module holds the code that drives them inside a notebook's own
 kernel, after Run All (so a slider whose resources a later cell closed fails
-here too), and the check of what it reports; tests/test_notebook_claims.py
-(quick mode) and tests/test_notebook_execution.py (full mode) run it in the
-one execution each notebook gets.
+here too), and the check of what it reports; tests/test_notebook_execution.py
+runs it in the one execution each notebook gets (full mode in make test-full).
 
 `workbook.view.live` is wrapped, before the notebook's first cell, to record
 each (function, shown widgets, controls) it is given; at the end, for every
