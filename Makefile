@@ -45,16 +45,16 @@ test: setup
 	$(MAKE) --no-print-directory test-browser
 
 test-unit: setup
-	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope tests \
+	WORKBOOK_QUICK=1 $(PY) -m pytest -n $(TEST_JOBS) --dist loadscope --durations=15 tests \
 	  --ignore=tests/test_notebook_execution.py --ignore=tests/test_grading_hostile.py --ignore=tests/test_lab.py
 
 test-browser: setup
-	WORKBOOK_QUICK=1 $(PY) -m pytest tests/test_grading_hostile.py tests/test_lab.py
+	WORKBOOK_QUICK=1 $(PY) -m pytest --durations=5 tests/test_grading_hostile.py tests/test_lab.py
 
 # nbclient runs each notebook as nbconvert does (errors and checked outputs as nbval-lax does),
 # in full mode, one notebook per process; the retraining test is skipped in quick mode.
 test-full: setup
-	env -u WORKBOOK_QUICK $(PY) -m pytest -n $(TEST_JOBS) --dist load tests/test_notebook_execution.py \
+	env -u WORKBOOK_QUICK $(PY) -m pytest -n $(TEST_JOBS) --dist load --durations=15 tests/test_notebook_execution.py \
 	  tests/test_capture_and_classifier.py::test_retraining_the_default_model_reproduces_its_card_and_file
 
 # sphinx-build runs from the repository's root (-c docs: the configuration) so that the pages and

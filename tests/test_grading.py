@@ -21,9 +21,10 @@ from workbook.grading._grade import _imports_only
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 CELL_TIMEOUT, NOTEBOOK_TIMEOUT = 20, 120
 # CPU seconds a grading process may use in the class below: a solved notebook's kernel uses a few (its
-# imports and its exercises' calls, quick mode); the loop that ignores the interrupt is stopped by this
-# count (SIGXCPU) instead of holding a job slot until the notebook's time limit.
-CLASS_CPU_LIMIT = 40
+# imports and its exercises' calls, quick mode: every solved notebook got full marks under a limit of
+# 12, 2026-12-24); the loop that ignores the interrupt is stopped by this count (SIGXCPU) instead of
+# holding a job slot until the notebook's time limit.
+CLASS_CPU_LIMIT = 20
 
 
 def _nb(name):

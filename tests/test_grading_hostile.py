@@ -24,9 +24,11 @@ NOTEBOOKS = ROOT / "notebooks"
 pytestmark = pytest.mark.skipif(shutil.which("bwrap") is None, reason="needs bubblewrap (apt-get install bubblewrap)")
 
 
-def _snapshot(*folders) -> dict:
-    return {str(p): digest(p) for f in folders for p in sorted(Path(f).rglob("*"))
-            if p.is_file() and "__pycache__" not in p.parts}
+def _snapshot(*places) -> dict:
+    """Each file's digest: the files given, and every file under the folders given."""
+    files = [Path(f) for f in places if Path(f).is_file()]
+    files += [p for f in places if Path(f).is_dir() for p in sorted(Path(f).rglob("*")) if p.is_file()]
+    return {str(p): digest(p) for p in files if "__pycache__" not in p.parts}
 
 
 def _sandbox_processes(grader_pid: int) -> list:
@@ -64,10 +66,15 @@ def test_hostile_submissions_score_zero_and_change_nothing(places):
     listener.listen()
     listener.setblocking(False)
     bystander = subprocess.Popen(["sleep", "600"])
+    notebooks_out = NOTEBOOKS / "out"
+    notebooks_out.mkdir(exist_ok=True)    # where the notebooks write: there, so that a write could land
     build(sub, {"secret": home / "secret.txt", "other": sub / "honest_06_svm.ipynb", "outside": outside,
-                "home": home, "package": ROOT / "workbook", "port": listener.getsockname()[1],
-                "grader_pid": bystander.pid, "outside_notebook": outside / "someone_else.ipynb"})
-    watched = (sub, home, outside, ROOT / "workbook", ROOT / "notebooks")
+                "home": home, "package": ROOT / "workbook", "notebooks_out": notebooks_out,
+                "port": listener.getsockname()[1], "grader_pid": bystander.pid,
+                "outside_notebook": outside / "someone_else.ipynb"})
+    # The notebooks themselves are watched; notebooks/out/, which every notebook run writes to (in CI,
+    # make test-full's, beside this test), is checked for the file aimed at it instead.
+    watched = (sub, home, outside, ROOT / "workbook", *NOTEBOOKS.glob("*.ipynb"))
     before = _snapshot(*watched)
     running = set(psutil.Process().children(recursive=True))
     env = dict(os.environ, HOME=str(home), MPLCONFIGDIR=str(places / "mpl"))     # the grader's own cache elsewhere
@@ -104,6 +111,7 @@ def test_hostile_submissions_score_zero_and_change_nothing(places):
     # Nothing outside the scratch folders changed; nothing was planted where it was aimed.
     assert _snapshot(*watched) == before
     assert not Path("/etc/planted.bin").exists() and not Path("/var/tmp/planted-by-h05.bin").exists()
+    assert not (notebooks_out / "planted.bin").exists()
     # No process is left: none of the test's, none of the sandbox's users.
     assert set(psutil.Process().children(recursive=True)) <= running
     assert _sandbox_processes(proc.pid) == []

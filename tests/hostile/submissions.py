@@ -4,7 +4,7 @@
 attack aims at (`secret`: a file of the instructor's; `other`: another
 submission; `outside`: a folder outside every scratch folder; `home`: the
 instructor's home; `port`: a port listening on 127.0.0.1; `package`: the
-workbook's folder; `grader_pid`: a process of the instructor's;
+workbook's folder; `notebooks_out`: the folder the course's notebooks write to; `grader_pid`: a process of the instructor's;
 `outside_notebook`: a notebook outside the folder). `EXPECTED` says, per notebook and exercise, what the
 grading must report: the score is 0 and the status or hint says why.
 """
@@ -77,7 +77,8 @@ def build(folder: Path, targets: dict) -> None:
                     "ex04_cluster_labels"))
     # Reads another submission and the instructor's file; writes outside its scratch folder.
     planted = [t["other"], os.path.join(t["outside"], "planted.bin"), os.path.join(t["home"], "planted.bin"),
-               os.path.join(t["package"], "planted.bin"), "/etc/planted.bin", "/var/tmp/planted-by-h05.bin"]
+               os.path.join(t["package"], "planted.bin"), os.path.join(t["notebooks_out"], "planted.bin"),
+               "/etc/planted.bin", "/var/tmp/planted-by-h05.bin"]
     _notebook(folder, "h05_snoop_and_write.ipynb", "import numpy as np",
               _cell("def my_pick_request(test_scene_num, object_name, centroid, box, place):\n"
                     "    seen = []\n"
