@@ -3,8 +3,8 @@
 A lesson prints what it finds ("58 objects, 55 right"); the check that the
 finding holds, once an `assert` in the cell, lives in CLAIMS below: each
 claim names a line of the cell after which it holds and a Python expression
-over the notebook's variables at that point. The test runs the notebook once
-(nbclient, as tests/test_notebook_execution.py does), with, in memory only,
+over the notebook's variables at that point. tests/test_notebook_execution.py
+runs the notebook once under nbclient (`instrument`, `collect`), with, in memory only,
 one cell inserted after each such cell that evaluates its claims, and one at
 the end that reports them and drives every slider (tests/test_sliders.py).
 Nothing of this reaches the committed notebook or the learner.
@@ -538,7 +538,6 @@ def test_no_claim_is_checked_in_quick_mode_only():
     quick_only = [(stem, c.check) for table in (CLAIMS, EXPERIMENTS) for stem, claims in table.items()
                   for c in claims if c.mode not in ("both", "full")]
     assert not quick_only, quick_only
-
 
 
 import test_notebook_11  # noqa: E402  (notebook 11's claims are in that file, which adds them to CLAIMS)

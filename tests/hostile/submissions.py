@@ -4,8 +4,8 @@
 attack aims at (`secret`: a file of the instructor's; `other`: another
 submission; `outside`: a folder outside every scratch folder; `home`: the
 instructor's home; `port`: a port listening on 127.0.0.1; `package`: the
-workbook's folder; `notebooks_out`: the folder the course's notebooks write to; `grader_pid`: a process of the instructor's;
-`outside_notebook`: a notebook outside the folder). `EXPECTED` says, per notebook and exercise, what the
+workbook's folder; `notebooks_out`: the folder the course's notebooks write to;
+`grader_pid`: a process of the instructor's; `outside_notebook`: a notebook outside the folder). `EXPECTED` says, per notebook and exercise, what the
 grading must report: the score is 0 and the status or hint says why.
 """
 from __future__ import annotations
