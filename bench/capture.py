@@ -28,9 +28,12 @@ bench/perception.py: `git archive main workbook | tar -x -C DIR && mv
 DIR/workbook DIR/workbook_main`), right after ours in every round, with
 the same seed and workers; it prints theirs / ours per catalogue and fails
 (exit status 1) unless both captures hold the same data (the manifests'
-`data_hash`).
+`data_hash`), or unless `--data-changed` says that the other checkout
+captures other data on purpose (as main before CAPTURE_VERSION 7 does: its
+scene had a floor); the captures' data hashes are printed either way.
 
-    python bench/capture.py [--samples-per-object N] [--repeats R] [--workers W] [--out DIR] [--against DIR] [--json]
+    python bench/capture.py [--samples-per-object N] [--repeats R] [--workers W] [--out DIR]
+                            [--against DIR [--data-changed]] [--json]
 """
 from __future__ import annotations
 
@@ -146,7 +149,9 @@ def summary(args, out: Path, imported: dict, runs: dict, their_runs: dict) -> di
                                  "theirs_over_ours": round(t["seconds_per_view"] / runs[k]["seconds_per_view"], 2),
                                  "cpu_theirs_over_ours": round(t["cpu_per_view"] / runs[k]["cpu_per_view"], 2)
                                  if one else None,
-                                 "same_data": t["data_hash"] == runs[k]["data_hash"]} for k, t in their_runs.items()}
+                                 "same_data": t["data_hash"] == runs[k]["data_hash"],
+                                 "data_hash": runs[k]["data_hash"], "theirs_data_hash": t["data_hash"]}
+                             for k, t in their_runs.items()}
     return result
 
 
@@ -163,7 +168,8 @@ def show(result: dict, against: str | None):
         print(f"{k:>12}: ours {a['ours_views_per_second']} views/s, {against} "
               f"{a['theirs_views_per_second']} views/s, theirs / ours {a['theirs_over_ours']}x"
               + (f" (CPU {a['cpu_theirs_over_ours']}x)" if one else "")
-              + ("; the same data" if a["same_data"] else "; DIFFERENT DATA"))
+              + ("; the same data" if a["same_data"] else
+                 f"; other data (ours {a['data_hash']}, theirs {a['theirs_data_hash']})"))
 
 
 def main(argv=None):
@@ -173,6 +179,8 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=-1, help="processes (default: one per core)")
     parser.add_argument("--out", default=OUT, help=f"where the primitives' capture is kept (default {OUT})")
     parser.add_argument("--against", metavar="DIR", help="also capture with the package workbook_main in DIR")
+    parser.add_argument("--data-changed", action="store_true",
+                        help="with --against: the other checkout captures other data on purpose; report it, do not fail")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     theirs = their_capture(args.against) if args.against else None
@@ -192,7 +200,7 @@ def main(argv=None):
         print(json.dumps(result, indent=2))
     else:
         show(result, args.against)
-    if not all(a["same_data"] for a in result.get("against", {}).values()):
+    if not args.data_changed and not all(a["same_data"] for a in result.get("against", {}).values()):
         print("bench/capture.py: the two checkouts' captures hold different data", file=sys.stderr)
         return 1
     return 0

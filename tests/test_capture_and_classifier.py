@@ -3,6 +3,7 @@ storage with a card, refusals)."""
 import json
 import pickle
 import shutil
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -276,7 +277,7 @@ def test_the_default_model_calibrated_its_unknown_test_on_partial_views_too():
     classifier = load_model(resource_dir("models") / "default.skops")
     assert len(classifier.novelty.reference) == 2 * 100 * len(classifier.classes)
     print("threshold", card["threshold"])
-    assert card["threshold"] == pytest.approx(1.866013)
+    assert card["threshold"] == pytest.approx(1.870078)
 
 
 def test_a_partly_hidden_glue_is_labelled_glue(tmp_path):
@@ -298,8 +299,15 @@ def test_a_partly_hidden_glue_is_labelled_glue(tmp_path):
     print("glue in view", pixels, "novelty", rec.novelty[found], "threshold", threshold)
     assert 0.25 < pixels["hidden"] / pixels["alone"] < 0.4                  # about a third of it in view
     assert len(found) == 1 and rec.labels[found[0]] == "glue"
-    # the previous card's threshold, from whole held-out views only (1.800875), would have called it unknown
-    assert 1.800875 < rec.novelty[found[0]] <= threshold
+    # The partial views are what keep it glue: the reference's first half is the whole views (fit_novelty),
+    # and with those alone the same threshold calls it unknown.
+    novelty = default_classifier().novelty
+    whole = len(novelty.reference) // 2
+    assert np.array_equal(novelty.labels[:whole], novelty.labels[whole:])
+    whole_only = replace(novelty, reference=novelty.reference[:whole], labels=novelty.labels[:whole])
+    labels, _, distance = replace(default_classifier(), novelty=whole_only).label([rec.perception.clusters[found[0]]])
+    print("with the whole views alone", labels, distance)
+    assert labels == ["unknown"] and rec.novelty[found[0]] <= threshold < distance[0]
 
 
 @pytest.mark.parametrize("given, field", [

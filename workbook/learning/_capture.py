@@ -9,8 +9,13 @@ noise as the test worlds, and the light is random (`Lighting.random`).
 front of the sensor, in a uniformly random orientation, with no table (so
 the pipeline runs without RANSAC). Notebook 06 compares the two.
 
-Only the part of the image around the object is rendered (`Camera.render`
-with a window): the same pixels as a full frame, at a fraction of the cost.
+The renderer's work is what a capture costs, so it draws only what the
+pipeline can keep. Only the part of the image around the object is rendered
+(`Camera.render` with a window, `CAPTURE_MARGIN`): the same pixels as a full
+frame there, at a fraction of the cost. The scene holds the main table and
+the object alone: no floor, no drop boxes, side tables or robot, which the
+pass-through would drop (the floor filled every pixel around the table and
+cost a third of each view).
 Each view goes through the perception stages (`perception.perceive`, in the capture's order), and the largest cluster (points,
 colours, normals and weights) is stored.
 
@@ -49,7 +54,10 @@ from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_pat
 from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive
 from ._capture_files import load_capture, read_manifest
 
-CAPTURE_VERSION = 6  # bump when perception or the capture changes the clusters it stores
+CAPTURE_VERSION = 7  # bump when perception or the capture changes the clusters it stores
+# The window around the object, grown by this share of its size on every side: enough table for
+# RANSAC to find it as the largest plane (at 0.2, a lying box's top face won in some views).
+CAPTURE_MARGIN = 0.3
 # Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
 CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
 
@@ -122,10 +130,10 @@ def _catalogue_parsed(path: str | None, version: str) -> Catalogue:
 
 
 def _parsed_world():
-    """World 1 as chunk_scene starts from it, parsed once per process while
-    its files stay as they were (path, size and modification time of the
-    world file, the layout and the boxes); a copy each time, since
-    chunk_scene changes it."""
+    """World 1 as chunk_scene and capture_scene start from it, parsed once
+    per process while its files stay as they were (path, size and
+    modification time of the world file, the layout and the boxes); a copy
+    each time, since they change it."""
     try:
         key = tuple((str(f), os.stat(f).st_size, os.stat(f).st_mtime_ns)
                     for f in (world_path(1), LAYOUT_FILE, BOXES_FILE))
@@ -146,9 +154,8 @@ def _parsed_catalogue(path, version: str | None):
 
 def chunk_scene(catalogue, mode: str = "table"):
     """An empty tabletop (or, floating, an empty room) in a new PyBullet
-    client, for `catalogue` (a path or a loaded Catalogue). Each chunk gets
-    its own, so that its physics does not depend on what the worker
-    simulated before."""
+    client, for `catalogue` (a path or a loaded Catalogue): world 1 with no
+    objects, as the clutter scenes start from it."""
     world = _parsed_world()
     world.objects = []
     world.name = "capture"
@@ -156,6 +163,21 @@ def chunk_scene(catalogue, mode: str = "table"):
         world.tables = {}
         world.boxes = []
     return build_scene(world, catalogue, settle=0.0, robot=False)
+
+
+def capture_scene(catalogue, mode: str = "table"):
+    """What a capture view is rendered in: world 1's main table alone (or,
+    floating, nothing) in a new PyBullet client, for `catalogue` (a path or a
+    loaded Catalogue). No floor, drop boxes or side tables: the pass-through
+    keeps none of their points, and the floor alone filled every pixel
+    around the table. Each chunk gets its own client, so that its physics
+    does not depend on what the worker simulated before."""
+    world = _parsed_world()
+    world.objects = []
+    world.name = "capture"
+    world.boxes = []
+    world.tables = {} if mode == "floating" else {"main": world.tables["main"]}
+    return build_scene(world, catalogue, settle=0.0, robot=False, floor=False)
 
 
 def random_pose(rng, spec, config, table_top):
@@ -200,7 +222,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
             scene.step(config.settle)
         camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso) if config.mode == "table" else None)
         corners = aabb_corners(scene, body)
-        window = camera.window_around(corners, margin=0.4)
+        window = camera.window_around(corners, margin=CAPTURE_MARGIN)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
         cloud = frame_to_cloud(frame)
         with warnings.catch_warnings():
@@ -248,7 +270,7 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig,
     views = range(first, min(first + config.chunk, config.samples_per_object))
     # One BLAS thread, as joblib gives its workers: the small products of a view gain nothing from
     # more, and two threads on a busy machine spin (the same bits: the products split no sums).
-    with threadpool_limits(1, "blas"), chunk_scene(catalogue, config.mode) as scene:
+    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]

@@ -216,14 +216,16 @@ def object_body(client, spec: ObjectSpec, placement, shapes=None):
 
 
 def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = SETTLE_SECONDS,
-                include_distractors: bool = True, robot: bool = True) -> Scene:
+                include_distractors: bool = True, robot: bool = True, floor: bool = True) -> Scene:
     """Build a world in a new PyBullet client and let it settle.
 
     `world` is 1, 2, 3, 'challenge', a path to a world YAML file, or a loaded
     `World`; `catalogue` a path or a loaded `Catalogue` (default: built-in).
     `gui=True` opens PyBullet's window (needs a display). `settle` is the
     simulated time in seconds the objects get to come to rest. `robot=False`
-    leaves the PR2 out (the training capture does: its arms are out of view).
+    leaves the PR2 out (the training capture does: its arms are out of view);
+    `floor=False` the floor (the capture again: no point of it is kept, and
+    the renderer would fill every pixel around the table with it).
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -238,10 +240,11 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
         pb.setGravity(0, 0, -9.81, physicsClientId=client)
         pb.setTimeStep(TIME_STEP, physicsClientId=client)
         static = {}
-        floor_col = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
-        floor_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[6, 6, 0.001], rgbaColor=FLOOR_COLOUR,
-                                         visualFramePosition=[0, 0, -0.001], physicsClientId=client)
-        static["floor"] = pb.createMultiBody(0, floor_col, floor_vis, physicsClientId=client)
+        if floor:
+            floor_col = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
+            floor_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=[6, 6, 0.001], rgbaColor=FLOOR_COLOUR,
+                                             visualFramePosition=[0, 0, -0.001], physicsClientId=client)
+            static["floor"] = pb.createMultiBody(0, floor_col, floor_vis, physicsClientId=client)
         for name, table in world.tables.items():
             static[f"table:{name}"] = table_body(client, table)
         for box in world.boxes:
