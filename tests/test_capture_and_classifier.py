@@ -321,3 +321,38 @@ def test_capture_refuses_a_setting_given_twice_instead_of_choosing_one(tmp_path,
         capture(tmp_path / "out", progress=False, **given)
     assert caught.value.field == field
     assert not (tmp_path / "out").exists()      # refused before anything is written
+
+
+def test_the_capture_scene_leaves_out_only_what_the_pass_through_drops():
+    """capture_scene holds world 1's main table alone (chunk_scene, where the clutter scenes start, keeps the
+    floor, the boxes and the side tables). Rendered without noise, capture views hold the same points inside
+    the pass-through box in both, pixel for pixel, and no more points in all (fewer where the floor showed)."""
+    import pybullet as pb
+    from workbook.learning import CAPTURE_MARGIN, CAPTURE_PARAMS, capture_scene, chunk_scene, random_pose
+    from workbook.sim import NO_NOISE, Camera, aabb_corners, frame_to_cloud, object_body
+    from workbook.world import Placement
+    catalogue, config = load_catalogue(None), CaptureConfig(lying_fraction=0.5)
+    low, high = np.array(CAPTURE_PARAMS.box).T
+    fewer = []
+    with capture_scene(None) as lean, chunk_scene(None) as whole:
+        assert set(lean.static) == {"table:main"} and {"floor", "table:main", "box:left"} <= set(whole.static)
+        for k, name in enumerate(catalogue.names):
+            rng = np.random.default_rng(k)
+            origin, quat = random_pose(rng, catalogue[name], config, lean.world.tables["main"].height)
+            rpy = pb.getEulerFromQuaternion(quat)
+            torso, clouds = rng.uniform(*config.torso), []
+            for scene in (lean, whole):
+                body = object_body(scene.client, catalogue[name], Placement(name, (*origin, rpy[2], rpy[0], rpy[1])))
+                camera = Camera.from_scene(scene, torso=torso)
+                window = camera.window_around(aabb_corners(scene, body), margin=CAPTURE_MARGIN)
+                clouds.append(frame_to_cloud(camera.render(noise=NO_NOISE, window=window)))
+                pb.removeBody(body, physicsClientId=scene.client)
+            kept, full = clouds
+            inside = [np.all((c.points >= low) & (c.points <= high), axis=1) for c in (kept, full)]
+            assert len(kept) <= len(full) and inside[0].sum() > 100, name
+            fewer.append(len(kept) < len(full))
+            np.testing.assert_array_equal(kept.pixels[inside[0]], full.pixels[inside[1]])
+            np.testing.assert_array_equal(kept.points[inside[0]], full.points[inside[1]])
+            np.testing.assert_array_equal(kept.colors[inside[0]], full.colors[inside[1]])
+    print("views with fewer points in the capture scene", fewer)
+    assert sum(fewer) >= 2          # the floor showed around the table in some windows
