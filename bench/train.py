@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+from workbook.base import WorkbookError
 from workbook.learning import train
 
 
@@ -25,7 +27,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        card = train(args.data, Path(tmp) / "bench.skops")
+        try:
+            card = train(args.data, Path(tmp) / "bench.skops")
+        except WorkbookError as exc:   # no capture there, say: one line (run bench/capture.py first)
+            print(f"bench/train.py: {exc}", file=sys.stderr)
+            return 2
         seconds = time.perf_counter() - t0
     result = {"benchmark": "train", "views": card["capture"]["views"], "grid": len(card["grid"]),
               "seconds": round(seconds, 1), "cv_mean": card["cv"]["mean"], "cv_std": card["cv"]["std"]}

@@ -79,3 +79,11 @@ def test_the_camera_benchmark_against_another_checkout_fails_unless_frames_and_p
     out = json.loads(run.stdout)["against"]
     assert out["cloud_theirs_over_ours"] > 0 and out["render_theirs_over_ours"] > 0
     assert (run.returncode, out["same"]) == ((0, True) if noise == "0.015" else (1, False))
+
+
+def test_the_training_benchmark_without_a_capture_says_so_in_one_line(tmp_path, capsys):
+    """bench/train.py trains on a capture bench/capture.py made; where there is none it says so in one
+    line naming the folder (exit 2), not with a traceback."""
+    assert load_bench("train").main(["--data", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and str(tmp_path / "none") in err and "capture.json" in err
