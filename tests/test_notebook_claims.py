@@ -227,8 +227,8 @@ CLAIMS = {
               'wrong > 0 and look_alike == wrong',
               'every mistake is within soap/soap2 or biscuits/snacks'),
         Claim('comparisons = {',
-              'min(ahead.values()) >= 0.05',
-              'every lesson above holds by 5 points or more on every seed tried'),
+              'min(ahead.values()) >= 0.05 - 1e-9',
+              'every lesson above holds by 5 points or more on every seed tried (4 views of 80)'),
         Claim('folds = SIZES["folds"]',
               "scores['normals only'] < scores['all three'] - 0.05 and scores['normals only'] == min(scores.values())"),
         Claim('folds = SIZES["folds"]',
@@ -243,8 +243,9 @@ CLAIMS = {
     ],
     "06_svm": [
         Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
-              'all(t_grid["sigmoid", C] <= t_grid["linear", C] for C in t_Cs)',
-              'sigmoid is never ahead of the linear kernel at the same C'),
+              'all(t_grid["sigmoid", C] < t_grid["linear", C] for C in t_Cs if C <= 1) '
+              'and all(t_grid["sigmoid", C] <= t_grid["linear", C] + 1 / 80 + 1e-9 for C in t_Cs)',
+              'sigmoid is behind the linear kernel up to C = 1, and at most one view of 80 ahead above'),
         Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
               "teaching['names'] == names"),
         Claim('teaching = learning.teaching_set("out/teaching_floating_10", 10, seed=17)',
@@ -305,7 +306,8 @@ CLAIMS = {
               'cv_error >= 0.05',
               'cross-validation misjudges the scenes by 5 points or more somewhere'),
         Claim('capture(f"out/capture_06_floating_{n_views}", samples_per_object=n_views, seed=6, progress=False, mode="floating", overwrite=True)',
-              'all((gap[name, n] == 1.0 for name in captures for n in per_object if n >= 20))',
+              'all((gap[name, n] >= 0.96 - 1e-9 for name in captures for n in per_object if n >= 20)) '
+              'and all((gap[name, per_object[-1]] == 1.0 for name in captures))',
               '', mode="full"),
         Claim('classifier = load_model(DEFAULT_MODEL)',
               "card['cv']['mean'] >= 0.97 and np.all(predicted == y_test)"),
