@@ -200,7 +200,14 @@ def main(argv=None):
         print(json.dumps(result, indent=2))
     else:
         show(result, args.against)
-    if not args.data_changed and not all(a["same_data"] for a in result.get("against", {}).values()):
+    return verdict(result, args.data_changed)
+
+
+def verdict(result: dict, data_changed: bool) -> int:
+    """The exit status of a run whose summary is `result`: 1 (saying why) if
+    an --against capture holds other data and `data_changed` does not say it
+    should, else 0."""
+    if not data_changed and not all(a["same_data"] for a in result.get("against", {}).values()):
         print("bench/capture.py: the two checkouts' captures hold different data", file=sys.stderr)
         return 1
     return 0

@@ -17,6 +17,15 @@ from workbook.world import MAX_TEXTURE_SIDE, camera_texture
 BENCH = Path(__file__).resolve().parent.parent / "bench" / "capture.py"
 
 
+def load_capture_bench():
+    """bench/capture.py as a module (its functions, without running it)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("bench_capture", BENCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_a_texture_over_512_pixels_is_drawn_from_a_cached_512_pixel_copy_and_a_small_one_as_it_is(tmp_path,
                                                                                                   monkeypatch):
     monkeypatch.setenv("WORKBOOK_CACHE", str(tmp_path / "cache"))
@@ -127,35 +136,31 @@ def baseline_copy(root: Path, edit=None) -> Path:
     return root
 
 
-@pytest.mark.parametrize("changed, said", [(False, False), (True, False), (True, True)],
-                         ids=["same code", "another settle time", "another settle time, said"])
-def test_capture_against_another_checkout_passes_on_the_same_data_and_fails_on_other_data(tmp_path, changed, said):
+@pytest.mark.parametrize("changed", [False, True], ids=["same code", "another settle time"])
+def test_capture_against_another_checkout_passes_on_the_same_data_and_fails_on_other_data(tmp_path, changed):
     """bench/capture.py --against: the three captures side by side with a copy of this checkout (the
     same data: exit 0, and each capture as check_the_three_captures says), or with a copy whose
-    settling time differs (other data: exit 1; with --data-changed, exit 0 and both data hashes)."""
+    settling time differs, said with --data-changed (other data: exit 0 and both data hashes; unsaid,
+    the verdict is exit 1)."""
     edit = (lambda text: text.replace("settle: float = 0.25", "settle: float = 0.1")) if changed else None
     if changed:
         assert "settle: float = 0.25" in (REPO / "workbook" / "learning" / "_capture.py").read_text()
     base = baseline_copy(tmp_path / "base", edit)
     run = subprocess.run([sys.executable, str(BENCH), "--samples-per-object", "2", "--workers", "1",
                           "--out", str(tmp_path / "cap"), "--against", str(base), "--json"]
-                         + (["--data-changed"] if said else []),
+                         + (["--data-changed"] if changed else []),
                          capture_output=True, text=True, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert run.returncode == 0, run.stderr
     out = json.loads(run.stdout)
     assert set(out["against"]) == {"primitives", "meshes", "hand_written"}
     assert all(a["theirs_over_ours"] > 0 for a in out["against"].values())
+    check_the_three_captures(out, tmp_path / "cap")
+    same = [a["data_hash"] == a["theirs_data_hash"] for a in out["against"].values()]
+    assert [a["same_data"] for a in out["against"].values()] == same == [not changed] * 3
+    bench = load_capture_bench()
+    assert bench.verdict(out, data_changed=changed) == 0
     if changed:
-        assert not any(a["same_data"] for a in out["against"].values())
-        assert all(a["data_hash"] != a["theirs_data_hash"] for a in out["against"].values())
-        if said:
-            assert run.returncode == 0, run.stderr
-            check_the_three_captures(out, tmp_path / "cap")
-        else:
-            assert run.returncode == 1 and "different data" in run.stderr
-    else:
-        assert run.returncode == 0, run.stderr
-        assert all(a["same_data"] for a in out["against"].values())
-        check_the_three_captures(out, tmp_path / "cap")
+        assert bench.verdict(out, data_changed=False) == 1    # other data, unsaid: the benchmark fails
 
 
 def check_the_three_captures(out: dict, folder: Path) -> None:
