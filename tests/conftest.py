@@ -8,6 +8,16 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 
+def load_bench(name: str):
+    """bench/NAME.py as a module, its functions callable without running it."""
+    import importlib.util
+    path = Path(__file__).resolve().parent.parent / "bench" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def digest(path: Path) -> str:
     """A file's SHA-256, with its size: what a test compares when it asks for
     the same file byte for byte. Comparing the bytes themselves is as strict,

@@ -1,20 +1,17 @@
 """The benchmark scripts run, and each checks inside that ours and the baseline
 give the same answer (clusters, histograms, labels). Their timings are not
 tested: speed is shown by running them (make bench), not by tests."""
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+from conftest import load_bench
 
 BENCH = Path(__file__).resolve().parent.parent / "bench"
 
 
 def run_bench(name, capsys):
-    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--repeats", "1", "--json"]) == 0
+    assert load_bench(name).main(["--repeats", "1", "--json"]) == 0
     return json.loads(capsys.readouterr().out)
 
 
@@ -30,13 +27,6 @@ def test_the_benchmark_runs_and_compares_like_with_like(name, capsys):
         assert [r["objects"] for r in out["results"].values()] == [3, 5, 8]
     else:
         assert out["voxels"] == 4000 and {"ours_ms", "baseline_ms", "ratio"} <= set(out)
-
-
-def load_bench(name):
-    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_the_collision_benchmark_compares_like_with_like(capsys):

@@ -11,19 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from conftest import load_bench
 
 from workbook.world import MAX_TEXTURE_SIDE, camera_texture
 
 BENCH = Path(__file__).resolve().parent.parent / "bench" / "capture.py"
-
-
-def load_capture_bench():
-    """bench/capture.py as a module (its functions, without running it)."""
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("bench_capture", BENCH)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def test_a_texture_over_512_pixels_is_drawn_from_a_cached_512_pixel_copy_and_a_small_one_as_it_is(tmp_path,
@@ -157,7 +149,7 @@ def test_capture_against_another_checkout_passes_on_the_same_data_and_fails_on_o
     check_the_three_captures(out, tmp_path / "cap")
     same = [a["data_hash"] == a["theirs_data_hash"] for a in out["against"].values()]
     assert [a["same_data"] for a in out["against"].values()] == same == [not changed] * 3
-    bench = load_capture_bench()
+    bench = load_bench("capture")
     assert bench.verdict(out, data_changed=changed) == 0
     if changed:
         assert bench.verdict(out, data_changed=False) == 1    # other data, unsaid: the benchmark fails

@@ -1,20 +1,18 @@
 """bench/run.py --against: the main job of two checkouts side by side in one process, its timing printed
 only when both place every object and write the same files and reports (here on world 1 alone, to keep
 the test short; the benchmark itself runs worlds 1-3)."""
-import importlib.util
 import json
 import shutil
 from pathlib import Path
 
 import pytest
+from conftest import load_bench
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def load_run_bench():
-    spec = importlib.util.spec_from_file_location("bench_run_against", ROOT / "bench" / "run.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_bench("run")
     module.WORLDS = (1,)
     return module
 
