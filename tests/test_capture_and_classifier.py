@@ -70,9 +70,16 @@ def test_training_reuses_the_captured_grid_normals_and_refuses_other_grid_settin
 
 
 def test_the_same_seed_gives_the_same_capture_whatever_the_workers(small_capture, tmp_path):
+    """Two workers, or one running every chunk in this process in the one PyBullet client it empties for
+    each chunk: the same data. And the capture leaves that client closed."""
+    import pybullet as pb
+    def connected():
+        return {c for c in range(64) if pb.isConnected(c)}
     out, manifest = small_capture
+    before = connected()
     again = capture(tmp_path / "again", workers=1, progress=False, config=CaptureConfig(chunk=3, **SMALL))
     assert again["data_hash"] == manifest["data_hash"]
+    assert connected() == before
     other = capture(tmp_path / "other", workers=1, progress=False,
                     config=CaptureConfig(chunk=3, samples_per_object=6, seed=4))
     assert other["data_hash"] != manifest["data_hash"]

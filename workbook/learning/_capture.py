@@ -21,7 +21,9 @@ colours, normals and weights) is stored.
 
 Work is split into chunks of views of one object. Every view's randomness
 comes from its own seed, (seed, object, view), and every chunk simulates in
-a new PyBullet client, so a chunk's result does not depend on which worker
+an empty PyBullet client (each worker's own, reset for the chunk:
+`pb.resetSimulation`, which costs a millisecond where connecting a new client
+cost 20 and a view 14), so a chunk's result does not depend on which worker
 ran it or when. Chunks are written atomically as
 compressed `.npz` files under `DIR/chunks/`; a capture that was killed
 resumes by skipping the chunks already there. Chunks run in parallel with
@@ -165,19 +167,43 @@ def chunk_scene(catalogue, mode: str = "table"):
     return build_scene(world, catalogue, settle=0.0, robot=False)
 
 
-def capture_scene(catalogue, mode: str = "table"):
+def capture_scene(catalogue, mode: str = "table", client: int | None = None):
     """What a capture view is rendered in: world 1's main table alone (or,
-    floating, nothing) in a new PyBullet client, for `catalogue` (a path or a
-    loaded Catalogue). No floor, drop boxes or side tables: the pass-through
-    keeps none of their points, and the floor alone filled every pixel
-    around the table. Each chunk gets its own client, so that its physics
-    does not depend on what the worker simulated before."""
+    floating, nothing) in a new PyBullet client, or in `client` emptied
+    first (sim.build_scene), for `catalogue` (a path or a loaded Catalogue).
+    No floor, drop boxes or side tables: the pass-through keeps none of
+    their points, and the floor alone filled every pixel around the table.
+    Each chunk starts from an empty client, so that its physics does not
+    depend on what the worker simulated before."""
     world = _parsed_world()
     world.objects = []
     world.name = "capture"
     world.boxes = []
     world.tables = {} if mode == "floating" else {"main": world.tables["main"]}
-    return build_scene(world, catalogue, settle=0.0, robot=False, floor=False)
+    return build_scene(world, catalogue, settle=0.0, robot=False, floor=False, client=client)
+
+
+_KEPT = {}   # os.getpid() -> the PyBullet client this process captures in (a forked child makes its own)
+
+
+def _kept_client() -> int:
+    """This process's capture client: connected on first use, then lent to
+    each chunk's scene, which empties it first."""
+    client = _KEPT.get(os.getpid())
+    if client is None or not pb.isConnected(client):
+        client = pb.connect(pb.DIRECT)
+        if client < 0:
+            raise WorkbookError("PyBullet could not connect")
+        _KEPT[os.getpid()] = client
+    return client
+
+
+def release_client() -> None:
+    """Disconnect this process's capture client, if it has one (capture does,
+    when its chunks ran in this process; a worker's goes with the worker)."""
+    client = _KEPT.pop(os.getpid(), None)
+    if client is not None and pb.isConnected(client):
+        pb.disconnect(client)
 
 
 def random_pose(rng, spec, config, table_top):
@@ -259,7 +285,8 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
 def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig,
                  catalogue_version: str | None = None) -> dict:
     """The arrays of chunk `index` of object `name` (views [index*chunk,
-    (index+1)*chunk)), computed in a new PyBullet client and written nowhere:
+    (index+1)*chunk)), computed in this process's PyBullet client, emptied
+    first (see capture_scene), and written nowhere:
     the task a worker runs. `catalogue_path` None is the built-in catalogue;
     `catalogue_version` its catalogue_hash, if known: then a worker parses it
     once for all its chunks (else once per chunk)."""
@@ -270,7 +297,7 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig,
     views = range(first, min(first + config.chunk, config.samples_per_object))
     # One BLAS thread, as joblib gives its workers: the small products of a view gain nothing from
     # more, and two threads on a busy machine spin (the same bits: the products split no sums).
-    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode) as scene:
+    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode, _kept_client()) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]
@@ -361,12 +388,15 @@ def capture(out, samples_per_object: int | None = None, seed: int | None = None,
     t0 = time.perf_counter()
     if tasks:
         path = worker_path(catalogue.path)
-        with backend.session() as run:
-            for k, arrays in run(chunk_arrays, [(path, name, i, c, config, identity["catalogue_hash"])
-                                                for name, i, c in tasks],
-                                 desc="capture", unit="chunk", progress=progress):
-                atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
-                             lambda tmp: np.savez_compressed(tmp, **arrays))
+        try:
+            with backend.session() as run:
+                for k, arrays in run(chunk_arrays, [(path, name, i, c, config, identity["catalogue_hash"])
+                                                    for name, i, c in tasks],
+                                     desc="capture", unit="chunk", progress=progress):
+                    atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
+                                 lambda tmp: np.savez_compressed(tmp, **arrays))
+        finally:
+            release_client()   # one worker runs the chunks here: its client goes with the capture
     seconds = time.perf_counter() - t0
     data = load_capture(out)
     manifest = {**identity, "complete": True, "views": int(len(data["labels"])),

@@ -49,6 +49,7 @@ class Scene:
     labels: list = field(default_factory=list)
     robot: Robot | None = None   # the PR2, or None if built without it
     hooks: list = field(default_factory=list)   # called after every physics step (e.g. a recorder)
+    owns_client: bool = True   # False: built in a client lent to build_scene, which close() leaves connected
 
     def __enter__(self):
         return self
@@ -57,7 +58,7 @@ class Scene:
         self.close()
 
     def close(self):
-        if self.client is not None and pb.isConnected(self.client):
+        if self.owns_client and self.client is not None and pb.isConnected(self.client):
             pb.disconnect(self.client)
         self.client = None
 
@@ -216,7 +217,8 @@ def object_body(client, spec: ObjectSpec, placement, shapes=None):
 
 
 def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = SETTLE_SECONDS,
-                include_distractors: bool = True, robot: bool = True, floor: bool = True) -> Scene:
+                include_distractors: bool = True, robot: bool = True, floor: bool = True,
+                client: int | None = None) -> Scene:
     """Build a world in a new PyBullet client and let it settle.
 
     `world` is 1, 2, 3, 'challenge', a path to a world YAML file, or a loaded
@@ -226,6 +228,9 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
     leaves the PR2 out (the training capture does: its arms are out of view);
     `floor=False` the floor (the capture again: no point of it is kept, and
     the renderer would fill every pixel around the table with it).
+    `client`: a connected DIRECT client to build in instead, emptied first
+    (`pb.resetSimulation`, which leaves it as a new client starts, without
+    the 20 ms of connecting one); the scene's `close` leaves it connected.
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -233,9 +238,13 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
         catalogue = load_catalogue(catalogue)
     distractors = load_catalogue(world.distractors) if world.distractors else None
     world.check_names(catalogue, distractors)
-    client = pb.connect(pb.GUI if gui else pb.DIRECT)
-    if client < 0:
-        raise WorkbookError("PyBullet could not connect" + (" a GUI (is there a display?)" if gui else ""))
+    owned = client is None
+    if owned:
+        client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if client < 0:
+            raise WorkbookError("PyBullet could not connect" + (" a GUI (is there a display?)" if gui else ""))
+    else:
+        pb.resetSimulation(physicsClientId=client)
     try:
         pb.setGravity(0, 0, -9.81, physicsClientId=client)
         pb.setTimeStep(TIME_STEP, physicsClientId=client)
@@ -261,9 +270,10 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
             specs[placement.name] = spec
             bodies[placement.name] = object_body(client, spec, placement)
         scene = Scene(client=client, world=world, catalogue=catalogue, specs=specs, bodies=bodies,
-                      static=static, labels=list(bodies), robot=robot_model)
+                      static=static, labels=list(bodies), robot=robot_model, owns_client=owned)
         scene.step(settle)
         return scene
     except BaseException:
-        pb.disconnect(client)
+        if owned:
+            pb.disconnect(client)
         raise
