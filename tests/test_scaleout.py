@@ -126,10 +126,13 @@ def test_capture_cli_on_a_local_cluster_gives_the_data_hash_of_the_local_run(tmp
 
 
 def test_an_interrupted_capture_on_a_local_cluster_resumes_to_the_same_hash(tmp_path):
-    config = CaptureConfig(samples_per_object=6, seed=2)   # one chunk per object: 8 tasks
+    # Two chunks of 25 views per object: 16 tasks of about a third of a second, so that the interrupt
+    # lands while some are left (with 8 chunks of 6 views, all of them were sometimes done first).
+    config = CaptureConfig(samples_per_object=50, seed=2)
+    tasks = 16
     expected = capture(tmp_path / "local", config=config, progress=False)["data_hash"]
     out, mark = tmp_path / "dask", uuid.uuid4().hex
-    args = [sys.executable, "-m", "workbook", "capture", "--samples-per-object", "6", "--seed", "2",
+    args = [sys.executable, "-m", "workbook", "capture", "--samples-per-object", "50", "--seed", "2",
             "--json", "--out", str(out), "--local-cluster", "2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env={**os.environ, "WORKBOOK_TEST_MARK": mark})
@@ -140,13 +143,13 @@ def test_an_interrupted_capture_on_a_local_cluster_resumes_to_the_same_hash(tmp_
     proc.send_signal(signal.SIGINT)   # Ctrl-C
     proc.communicate(timeout=120)
     kept = len(chunks(out))
-    assert proc.returncode != 0 and 2 <= kept < 8, (proc.returncode, kept)
+    assert proc.returncode != 0 and 2 <= kept < tasks, (proc.returncode, kept)
     assert gone(processes_marked(mark)), "worker processes left after the interrupt"
     resumed = cli(*args[3:], env={"WORKBOOK_TEST_MARK": mark})
     assert resumed.returncode == 0, resumed.stderr
     assert json.loads(resumed.stdout)["data_hash"] == expected
     manifest = json.loads((out / "capture.json").read_text())
-    assert manifest["chunks_this_run"] == 8 - kept and manifest["complete"]
+    assert manifest["chunks_this_run"] == tasks - kept and manifest["complete"]
 
 
 def test_clutter_20_scenes_on_a_local_cluster_gives_the_same_report(tmp_path):

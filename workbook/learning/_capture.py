@@ -49,7 +49,8 @@ import pybullet as pb
 from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
-from ..sim import Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, object_body, object_shapes
+from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, close_process_client, object_body,
+                   object_shapes, process_client)
 from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
                      world_path)
 from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
@@ -183,29 +184,6 @@ def capture_scene(catalogue, mode: str = "table", client: int | None = None):
     return build_scene(world, catalogue, settle=0.0, robot=False, floor=False, client=client)
 
 
-_KEPT = {}   # os.getpid() -> the PyBullet client this process captures in (a forked child makes its own)
-
-
-def _kept_client() -> int:
-    """This process's capture client: connected on first use, then lent to
-    each chunk's scene, which empties it first."""
-    client = _KEPT.get(os.getpid())
-    if client is None or not pb.isConnected(client):
-        client = pb.connect(pb.DIRECT)
-        if client < 0:
-            raise WorkbookError("PyBullet could not connect")
-        _KEPT[os.getpid()] = client
-    return client
-
-
-def release_client() -> None:
-    """Disconnect this process's capture client, if it has one (capture does,
-    when its chunks ran in this process; a worker's goes with the worker)."""
-    client = _KEPT.pop(os.getpid(), None)
-    if client is not None and pb.isConnected(client):
-        pb.disconnect(client)
-
-
 def random_pose(rng, spec, config, table_top):
     """(position of the origin (3,) metres, world frame; quaternion (4,) x, y,
     z, w) of a random resting pose of object `spec` on a table whose top is
@@ -297,7 +275,7 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig,
     views = range(first, min(first + config.chunk, config.samples_per_object))
     # One BLAS thread, as joblib gives its workers: the small products of a view gain nothing from
     # more, and two threads on a busy machine spin (the same bits: the products split no sums).
-    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode, _kept_client()) as scene:
+    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode, process_client()) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]
@@ -396,7 +374,7 @@ def capture(out, samples_per_object: int | None = None, seed: int | None = None,
                     atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
                                  lambda tmp: np.savez_compressed(tmp, **arrays))
         finally:
-            release_client()   # one worker runs the chunks here: its client goes with the capture
+            close_process_client()   # with one worker the chunks ran here: its client goes with the capture
     seconds = time.perf_counter() - t0
     data = load_capture(out)
     manifest = {**identity, "complete": True, "views": int(len(data["labels"])),

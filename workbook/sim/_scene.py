@@ -10,6 +10,7 @@ centre of mass PyBullet reports (`ObjectSpec.com` in the object's frame).
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -100,6 +101,29 @@ class Scene:
             pb.stepSimulation(physicsClientId=self.client)
             for hook in self.hooks:
                 hook()
+
+
+_SPARE = {}   # os.getpid() -> this process's spare client (a forked child connects its own)
+
+
+def process_client() -> int:
+    """This process's spare DIRECT client, connected on first use, for
+    `build_scene(client=...)` to build in again and again (the capture's
+    chunks: emptying it costs a millisecond, connecting a new one 25)."""
+    client = _SPARE.get(os.getpid())
+    if client is None or not pb.isConnected(client):
+        client = pb.connect(pb.DIRECT)
+        if client < 0:
+            raise WorkbookError("PyBullet could not connect")
+        _SPARE[os.getpid()] = client
+    return client
+
+
+def close_process_client() -> None:
+    """Disconnect this process's spare client, if it has one."""
+    client = _SPARE.pop(os.getpid(), None)
+    if client is not None and pb.isConnected(client):
+        pb.disconnect(client)
 
 
 def _quat(roll=0.0, pitch=0.0, yaw=0.0):
