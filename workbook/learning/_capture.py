@@ -25,7 +25,9 @@ an empty PyBullet client (each worker's own, reset for the chunk:
 `pb.resetSimulation`, which costs a millisecond where connecting a new client
 cost 20 and a view 14), so a chunk's result does not depend on which worker
 ran it or when. Chunks are written atomically as
-compressed `.npz` files under `DIR/chunks/`; a capture that was killed
+`.npz` files under `DIR/chunks/`, uncompressed (zlib took 57 ms a chunk in
+the process that writes them, beside the workers, to save a quarter of about
+1 MB of float32s; the data hash is the arrays', not the files'); a capture that was killed
 resumes by skipping the chunks already there. Chunks run in parallel with
 joblib, or on a Dask cluster (`scaleout.Backend`: `--scheduler`,
 `--local-cluster`); a worker computes a chunk's arrays (`chunk_arrays`) and
@@ -256,7 +258,7 @@ def capture_chunk(catalogue_path, name, obj_index, index, config: CaptureConfig,
     path = _chunk_path(Path(out), name, index)
     if not path.exists():
         arrays = chunk_arrays(catalogue_path, name, obj_index, index, config)
-        atomic_write(path, lambda tmp: np.savez_compressed(tmp, **arrays))
+        atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
     return str(path)
 
 
@@ -372,7 +374,7 @@ def capture(out, samples_per_object: int | None = None, seed: int | None = None,
                                                     for name, i, c in tasks],
                                      desc="capture", unit="chunk", progress=progress):
                     atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
-                                 lambda tmp: np.savez_compressed(tmp, **arrays))
+                                 lambda tmp: np.savez(tmp, **arrays))
         finally:
             close_process_client()   # with one worker the chunks ran here: its client goes with the capture
     seconds = time.perf_counter() - t0
