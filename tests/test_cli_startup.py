@@ -18,14 +18,17 @@ from workbook.cli import build_parser, COMMANDS
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("open3d", "sklearn", "matplotlib")
 
+# A library counts as loaded once its code ran: Open3D is put in sys.modules unexecuted
+# (workbook._lazy.lazy_module) and becomes a plain module on first use.
 PROBE = """
-import json, sys
+import json, sys, types
 from workbook.cli import main
 try:
     rc = main(sys.argv[1:])
 except SystemExit as exc:
     rc = exc.code
-print(json.dumps({"rc": rc, "loaded": sorted(m for m in %r if m in sys.modules)}), file=sys.__stderr__)
+loaded = sorted(m for m in %r if type(sys.modules.get(m)) is types.ModuleType)
+print(json.dumps({"rc": rc, "loaded": loaded}), file=sys.__stderr__)
 """ % (HEAVY,)
 
 
@@ -63,9 +66,34 @@ def test_help_and_usage_errors_answer_without_the_heavy_libraries(argv, rc):
 
 
 def test_a_command_loads_what_it_needs_and_not_the_other_commands_modules(tmp_path):
-    """The probe sees a heavy library once a command that needs it runs (catalogue: Open3D, for the
-    meshes), and a command loads only its own module: catalogue leaves scikit-learn and Matplotlib
-    to the commands that learn and draw."""
-    got = probe("catalogue", "--json")
+    """The probe sees a heavy library once a command that needs it runs (perceive: Matplotlib, for its
+    figure), and a command loads only its own module: perceive leaves scikit-learn to the commands
+    that learn, and Open3D unexecuted (the image grid's pipeline never calls it); the built-in
+    catalogue, of primitives, needs none of them."""
+    got = probe("perceive", "--world", "1", "--json", "--out", str(tmp_path / "out"))
     assert got["rc"] == 0
-    assert got["loaded"] == ["open3d"]
+    assert got["loaded"] == ["matplotlib"]
+    got = probe("catalogue", "--json")
+    assert got["rc"] == 0 and got["loaded"] == []
+
+
+OPEN3D_ON_USE = """
+import json, sys, types
+import numpy as np
+import workbook.learning._capture, workbook.perception._pipeline   # a capture worker's imports, the pipeline's
+before = type(sys.modules["open3d"]) is types.ModuleType
+from workbook.geometry import Cloud
+from workbook.perception import kdtree_normals
+normals = kdtree_normals(Cloud(np.random.default_rng(0).random((50, 3)), np.zeros((50, 3))), 0.5)
+print(json.dumps({"before": before, "after": type(sys.modules["open3d"]) is types.ModuleType,
+                  "unit": bool(np.allclose(np.linalg.norm(normals, axis=1), 1.0))}))
+"""
+
+
+def test_open3d_loads_when_first_called_not_when_the_perception_is_imported():
+    """A capture worker imports the capture and the perception and never calls Open3D (about a second
+    of import in each process): it stays unexecuted until a function calls it, which then works."""
+    done = subprocess.run([sys.executable, "-c", OPEN3D_ON_USE], cwd=ROOT, capture_output=True, text=True,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.splitlines()[-1]) == {"before": False, "after": True, "unit": True}

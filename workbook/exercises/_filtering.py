@@ -4,10 +4,13 @@ other points lie within `radius` of it."""
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 from scipy.spatial import cKDTree
 
 from ._core import case_seed, ExerciseFailed, as_array, passed, refuse_reference, solutions_for
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 
 def _radius_case(seed: int):

@@ -25,9 +25,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import open3d as o3d
 
 from ..base import WorkbookError, excerpt, atomic_write, read_bytes, regular_file
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 def all_finite(values: np.ndarray) -> bool:
     """True if no value of the array is NaN or infinite. The usual case costs

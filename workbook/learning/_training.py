@@ -18,7 +18,6 @@ from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
-import open3d
 import scipy
 import skops
 import sklearn
@@ -106,7 +105,7 @@ def data_hash(X, y) -> str:
 def library_versions() -> dict:
     """The versions of the libraries a model's numbers depend on."""
     return {"numpy": np.__version__, "scipy": scipy.__version__, "scikit-learn": sklearn.__version__,
-            "skops": skops.__version__, "open3d": open3d.__version__, "pybullet": version("pybullet")}
+            "skops": skops.__version__, "open3d": version("open3d"), "pybullet": version("pybullet")}   # open3d's without importing it
 
 
 # --- the study ---------------------------------------------------------------------------

@@ -22,12 +22,15 @@ sizes are counted). `centroids` gives each cluster's mean.
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
 from scipy.spatial import cKDTree
 
 from ..base import WorkbookError
 from ._graph import components
 from ._organised import ImageNeighbours
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 
 def _relabel_by_size(labels: np.ndarray, keep: np.ndarray) -> np.ndarray:

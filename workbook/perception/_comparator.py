@@ -68,13 +68,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 from scipy.spatial import cKDTree
 
 from ..geometry import Cloud
 from ..base import WorkbookError
 from ._graph import components, line_components
 from ._organised import RING, ImageNeighbours, grid_normals
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 SEAM_PIECE = 100           # raw points: the least a colour seam may cut off (a smaller piece is a printed patch)
 SEAM_ROUNDS = 3            # rounds of such patches joining a neighbour (a count, never a time)

@@ -37,13 +37,16 @@ import json
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
-import open3d as o3d
 
 from ..geometry import Cloud, all_finite
 from ._clustering import centroids
 from ..base import WorkbookError
 from ._neighbourhood import Neighbourhood
 from ._organised import grid_normals, is_organised
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 FEATURES_VERSION = 2  # bump when the feature code changes what it computes
 

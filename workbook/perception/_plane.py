@@ -15,10 +15,13 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 
 from ..geometry import Cloud
 from ..base import WorkbookError
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 
 @dataclass

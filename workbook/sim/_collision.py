@@ -10,12 +10,15 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import open3d as o3d
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from ..world import ObjectSpec
 from ..geometry import footprint, rpy_matrix
+
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
 
 
 def mesh_collision(client: int, spec: ObjectSpec, frame_pos, frame_quat) -> int:
