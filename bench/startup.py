@@ -1,4 +1,4 @@
-"""Benchmark: how long `python -m workbook --help` and `run --help` take.
+"""Benchmark: how long `python -m workbook --help` and `run --help` take, and a capture worker's imports.
 
 Side by side in one process, alternating, each in a fresh interpreter:
 
@@ -6,10 +6,16 @@ Side by side in one process, alternating, each in a fresh interpreter:
   `workbook.cli` before the commands' modules load;
 * baseline: the same help after importing `workbook.cli` first,
   that is, what every command pays to start and what `--help` cost when the
-  command modules were imported at the top of `workbook.cli`.
+  command modules were imported at the top of `workbook.cli` (since
+  `cli._dispatch` imports only the command that runs, `workbook.cli` loads
+  none of them, and the two are the same work);
+* a capture worker's imports (`workbook.learning._capture`, which brings the
+  scene, the catalogue and the perception) as they are, Open3D left
+  unexecuted until called (workbook._lazy.lazy_module), against the same
+  after `import open3d`, as every such module imported it before.
 
-Prints the median milliseconds of each and the ratio. Both print the same
-help text (checked).
+Prints the median milliseconds of each and the ratio. Both sides of a help
+row print the same help text (checked).
 
     python bench/startup.py [--repeats N] [--json]
 """
@@ -28,6 +34,8 @@ from workbook import quick
 
 ROOT = Path(__file__).resolve().parents[1]
 EAGER = "import sys, runpy, workbook.cli; sys.argv[0] = 'workbook'; runpy.run_module('workbook', run_name='__main__')"
+WORKER = "import workbook.learning._capture"
+WORKER_EAGER = "import open3d, workbook.learning._capture"
 
 
 def timed(argv: list) -> tuple:
@@ -57,12 +65,22 @@ def main(argv=None):
         ours, base = statistics.median(ours_t), statistics.median(base_t)
         rows.append({"command": " ".join(command), "ours_ms": round(ours), "baseline_ms": round(base),
                      "ratio": round(base / ours, 1)})
+    ours_t, base_t = [], []
+    for _ in range(args.repeats):
+        ours_t.append(timed(["-c", WORKER])[0])
+        base_t.append(timed(["-c", WORKER_EAGER])[0])
+    ours, base = statistics.median(ours_t), statistics.median(base_t)
+    rows.append({"command": "a capture worker's imports", "ours_ms": round(ours), "baseline_ms": round(base),
+                 "ratio": round(base / ours, 1)})
     if args.json:
         print(json.dumps({"benchmark": "startup", "repeats": args.repeats, "rows": rows}, indent=2))
     else:
-        for r in rows:
+        for r in rows[:-1]:
             print(f"python -m workbook {r['command']}: {r['ours_ms']} ms, after importing the commands "
                   f"{r['baseline_ms']} ms, ratio {r['ratio']}x")
+        r = rows[-1]
+        print(f"{r['command']}: {r['ours_ms']} ms, with Open3D imported first {r['baseline_ms']} ms, "
+              f"ratio {r['ratio']}x")
     return 0
 
 

@@ -126,13 +126,14 @@ def test_capture_cli_on_a_local_cluster_gives_the_data_hash_of_the_local_run(tmp
 
 
 def test_an_interrupted_capture_on_a_local_cluster_resumes_to_the_same_hash(tmp_path):
-    # Two chunks of 25 views per object: 16 tasks of about a third of a second, so that the interrupt
-    # lands while some are left (with 8 chunks of 6 views, all of them were sometimes done first).
-    config = CaptureConfig(samples_per_object=50, seed=2)
-    tasks = 16
+    # Six chunks of 25 views per object: 48 tasks of about a third of a second, so that the interrupt
+    # lands while many are left (with 16, a loaded machine once let them all finish in one burst of
+    # results before the poll below saw two).
+    config = CaptureConfig(samples_per_object=150, seed=2)
+    tasks = 48
     expected = capture(tmp_path / "local", config=config, progress=False)["data_hash"]
     out, mark = tmp_path / "dask", uuid.uuid4().hex
-    args = [sys.executable, "-m", "workbook", "capture", "--samples-per-object", "50", "--seed", "2",
+    args = [sys.executable, "-m", "workbook", "capture", "--samples-per-object", "150", "--seed", "2",
             "--json", "--out", str(out), "--local-cluster", "2"]
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env={**os.environ, "WORKBOOK_TEST_MARK": mark})

@@ -787,7 +787,8 @@ def test_a_value_that_is_not_json_is_never_printed_as_json(monkeypatch, capfd):
 
 def _start_capture(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-m", "workbook", "capture", "--samples-per-object", "60", "--out",
+    # 2 400 views: far more than are done before the signal (480 were all done in the 5 s this once waited)
+    proc = subprocess.Popen([sys.executable, "-m", "workbook", "capture", "--samples-per-object", "300", "--out",
                              str(tmp_path / "cap"), "--workers", "2", "--json"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
@@ -798,7 +799,10 @@ def _start_capture(tmp_path):
         if len(workers) == 2 and (tmp_path / "cap" / "chunks").is_dir():
             break
         time.sleep(0.1)
-    time.sleep(5)   # the workers are busy with a chunk each
+    for _ in range(1200):   # a first chunk written: the workers are busy with the next ones
+        if any((tmp_path / "cap" / "chunks").glob("*.npz")):
+            break
+        time.sleep(0.1)
     return proc, parent.children(recursive=True)
 
 
