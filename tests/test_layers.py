@@ -28,7 +28,7 @@ LAYER_PLAN = ["base", "geometry", "world", "sim", "view", "perception", "learnin
 # Modules of the package itself, outside every subpackage, and what each may import.
 TOP_MODULES = {"__init__": "the version, quick() and the one error type, from base",
                "__main__": "`python -m workbook`, which is the command line",
-               "_lazy": "the lazy-name table every subpackage's __init__ uses",
+               "_lazy": "the lazy-name table every subpackage's __init__ uses, and Open3D loaded on first use",
                "_moved": "the old module paths, for one release"}
 # Public modules inside a subpackage (every other module's name starts with `_`).
 PUBLIC_MODULES = {"exercises.solutions": "the file an instructor leaves out of the copy handed to learners",

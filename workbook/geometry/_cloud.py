@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from ..base import WorkbookError, excerpt, atomic_write, read_bytes, regular_file
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
+
 
 def all_finite(values: np.ndarray) -> bool:
     """True if no value of the array is NaN or infinite. The usual case costs

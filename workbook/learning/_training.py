@@ -103,9 +103,10 @@ def data_hash(X, y) -> str:
 
 
 def library_versions() -> dict:
-    """The versions of the libraries a model's numbers depend on."""
+    """The versions of the libraries a model's numbers depend on (Open3D's and PyBullet's from
+    their packages' metadata, without importing them)."""
     return {"numpy": np.__version__, "scipy": scipy.__version__, "scikit-learn": sklearn.__version__,
-            "skops": skops.__version__, "open3d": version("open3d"), "pybullet": version("pybullet")}   # open3d's without importing it
+            "skops": skops.__version__, "open3d": version("open3d"), "pybullet": version("pybullet")}
 
 
 # --- the study ---------------------------------------------------------------------------

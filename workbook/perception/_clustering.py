@@ -27,7 +27,6 @@ from scipy.spatial import cKDTree
 from ..base import WorkbookError
 from ._graph import components
 from ._organised import ImageNeighbours
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)

@@ -74,7 +74,6 @@ from ..geometry import Cloud
 from ..base import WorkbookError
 from ._graph import components, line_components
 from ._organised import RING, ImageNeighbours, grid_normals
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)

@@ -43,7 +43,6 @@ from ._clustering import centroids
 from ..base import WorkbookError
 from ._neighbourhood import Neighbourhood
 from ._organised import grid_normals, is_organised
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)

@@ -18,7 +18,6 @@ import numpy as np
 
 from ..geometry import Cloud
 from ..base import WorkbookError
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)

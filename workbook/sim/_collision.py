@@ -15,7 +15,6 @@ from scipy.spatial.transform import Rotation
 
 from ..world import ObjectSpec
 from ..geometry import footprint, rpy_matrix
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)

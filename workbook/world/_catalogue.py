@@ -32,7 +32,6 @@ from PIL import Image
 from ..base import (DEFAULT_CATALOGUE, NAME_RULE, FileContext, WorkbookError, checked_path, excerpt, load_yaml,
     parse_colour, parse_number, parse_vector, regular_file, resource_dir, valid_name)
 from ..geometry import rpy_matrix
-
 from .._lazy import lazy_module
 
 o3d = lazy_module("open3d")   # loaded on first use (see _lazy.lazy_module)
