@@ -10,9 +10,9 @@ Side by side in one process, alternating, each in a fresh interpreter:
   `cli._dispatch` imports only the command that runs, `workbook.cli` loads
   none of them, and the two are the same work);
 * a capture worker's imports (`workbook.learning._capture`, which brings the
-  scene, the catalogue and the perception) as they are, Open3D left
-  unexecuted until called (workbook._lazy.lazy_module), against the same
-  after `import open3d`, as every such module imported it before.
+  scene, the catalogue and the perception) as they are, Open3D not imported
+  until called (workbook._lazy.lazy_module), against the same after
+  `import open3d`, as every such module imported it before.
 
 Prints the median milliseconds of each and the ratio. Both sides of a help
 row print the same help text (checked).

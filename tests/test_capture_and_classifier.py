@@ -85,6 +85,24 @@ def test_the_same_seed_gives_the_same_capture_whatever_the_workers(small_capture
     assert other["data_hash"] != manifest["data_hash"]
 
 
+def test_a_chunk_in_the_reused_client_is_the_chunk_in_a_new_one():
+    """A worker's chunks share its thread's spare PyBullet client, emptied for each: a chunk made there
+    after chunks of other objects and of the floating mode has the bits of the same chunk made in a
+    client connected for it."""
+    from workbook.learning import chunk_arrays
+    from workbook.sim import close_spare_client
+    config = CaptureConfig(samples_per_object=3, chunk=3, seed=5)
+    close_spare_client()
+    fresh = chunk_arrays(None, "snacks", 6, 0, config)
+    chunk_arrays(None, "book", 3, 0, config)
+    chunk_arrays(None, "glue", 4, 0, replace(config, mode="floating"))
+    again = chunk_arrays(None, "snacks", 6, 0, config)
+    close_spare_client()
+    assert len(fresh["views"]) == 3 and set(fresh) == set(again)
+    for key in fresh:
+        assert np.array_equal(fresh[key], again[key]), key
+
+
 def test_a_killed_capture_resumes_where_it_stopped(small_capture, tmp_path):
     out, manifest = small_capture
     copy = tmp_path / "resumed"

@@ -18,17 +18,14 @@ from workbook.cli import build_parser, COMMANDS
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("open3d", "sklearn", "matplotlib")
 
-# A library counts as loaded once its code ran: Open3D is put in sys.modules unexecuted
-# (workbook._lazy.lazy_module) and becomes a plain module on first use.
 PROBE = """
-import json, sys, types
+import json, sys
 from workbook.cli import main
 try:
     rc = main(sys.argv[1:])
 except SystemExit as exc:
     rc = exc.code
-loaded = sorted(m for m in %r if type(sys.modules.get(m)) is types.ModuleType)
-print(json.dumps({"rc": rc, "loaded": loaded}), file=sys.__stderr__)
+print(json.dumps({"rc": rc, "loaded": sorted(m for m in %r if m in sys.modules)}), file=sys.__stderr__)
 """ % (HEAVY,)
 
 
@@ -78,22 +75,24 @@ def test_a_command_loads_what_it_needs_and_not_the_other_commands_modules(tmp_pa
 
 
 OPEN3D_ON_USE = """
-import json, sys, types
+import json, sys
 import numpy as np
-import workbook.learning._capture, workbook.perception._pipeline   # a capture worker's imports, the pipeline's
-before = type(sys.modules["open3d"]) is types.ModuleType
+from workbook.learning import CaptureConfig, chunk_arrays
+arrays = chunk_arrays(None, "biscuits", 0, 0, CaptureConfig(samples_per_object=2, chunk=2))   # a capture worker's task
+before = "open3d" in sys.modules
 from workbook.geometry import Cloud
 from workbook.perception import kdtree_normals
 normals = kdtree_normals(Cloud(np.random.default_rng(0).random((50, 3)), np.zeros((50, 3))), 0.5)
-print(json.dumps({"before": before, "after": type(sys.modules["open3d"]) is types.ModuleType,
+print(json.dumps({"views": len(arrays["views"]), "before": before, "after": "open3d" in sys.modules,
                   "unit": bool(np.allclose(np.linalg.norm(normals, axis=1), 1.0))}))
 """
 
 
 def test_open3d_loads_when_first_called_not_when_the_perception_is_imported():
-    """A capture worker imports the capture and the perception and never calls Open3D (about a second
-    of import in each process): it stays unexecuted until a function calls it, which then works."""
+    """A capture worker's task on the built-in catalogue (primitives) imports the capture, the scene and
+    the perception and never calls Open3D (about a second of import in each process): it is not
+    imported until a function calls it, which then works."""
     done = subprocess.run([sys.executable, "-c", OPEN3D_ON_USE], cwd=ROOT, capture_output=True, text=True,
                           env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout.splitlines()[-1]) == {"before": False, "after": True, "unit": True}
+    assert json.loads(done.stdout.splitlines()[-1]) == {"views": 2, "before": False, "after": True, "unit": True}

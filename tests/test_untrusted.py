@@ -800,7 +800,7 @@ def _start_capture(tmp_path):
             break
         time.sleep(0.1)
     for _ in range(1200):   # a first chunk written: the workers are busy with the next ones
-        if any((tmp_path / "cap" / "chunks").glob("*.npz")):
+        if any(not p.name.startswith(".") for p in (tmp_path / "cap" / "chunks").glob("*.npz")):   # not a temporary
             break
         time.sleep(0.1)
     return proc, parent.children(recursive=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import sys
+import types
 
 
 def attach(package: str, table: dict):
@@ -29,21 +30,27 @@ def attach(package: str, table: dict):
     return __getattr__, __dir__, names
 
 
+class _OnFirstUse(types.ModuleType):
+    """Stands for a module not imported yet: reading an attribute imports it
+    (`importlib.import_module`, under the import system's own lock, so two
+    threads cannot see it half made, and a failed import leaves nothing
+    behind to fail differently next time) and reads the attribute there."""
+
+    def __getattr__(self, attr: str):
+        name = object.__getattribute__(self, "__name__")
+        return getattr(sys.modules.get(name) or importlib.import_module(name), attr)
+
+
 def lazy_module(name: str):
-    """The module `name`, executed when one of its attributes is first read
-    (the standard library's importlib.util.LazyLoader), or the module itself
-    if it is loaded already. For Open3D, whose import takes about a second
-    (half of it its visualisation's web framework) in every process that
-    imports the perception, while most processes (a capture worker, a
-    command on the image grid's pipeline) never call it. A missing module
-    raises ModuleNotFoundError here, as `import` would."""
+    """The module `name` if it is imported already, else a stand-in that
+    imports it when one of its attributes is first read. For Open3D, whose
+    import takes about a second (half of it its visualisation's web
+    framework) in every process that imports the perception, while many
+    never call it: a capture worker on the built-in catalogue, the image
+    grid's pipeline, a command that only loads a model. The stand-in is not
+    put in `sys.modules`: `import open3d` elsewhere imports the real thing."""
     if name in sys.modules:
         return sys.modules[name]
-    spec = importlib.util.find_spec(name)
-    if spec is None:
+    if importlib.util.find_spec(name) is None:
         raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-    spec.loader = importlib.util.LazyLoader(spec.loader)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
+    return _OnFirstUse(name)

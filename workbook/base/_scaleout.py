@@ -8,7 +8,8 @@ machine (joblib, the default) or a Dask cluster (`dask.distributed`).
 
 A task is a module-level function of the package and plain arguments
 (numbers, strings, a frozen config), and its result depends on nothing else:
-each one builds its own PyBullet client in whichever worker runs it and takes
+each one starts from an empty PyBullet world (a client of its own, or the
+worker thread's spare one emptied) in whichever worker runs it and takes
 its randomness from its own seed. So the results are the same, bit for bit,
 whichever backend runs them, on how many workers, in whatever order they
 finish; `run` yields (task index, result) as they finish and the callers put

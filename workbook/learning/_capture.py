@@ -21,10 +21,10 @@ colours, normals and weights) is stored.
 
 Work is split into chunks of views of one object. Every view's randomness
 comes from its own seed, (seed, object, view), and every chunk simulates in
-an empty PyBullet client (each worker's own, reset for the chunk:
-`pb.resetSimulation`, which costs a millisecond where connecting a new client
-cost 20 and a view 14), so a chunk's result does not depend on which worker
-ran it or when. Chunks are written atomically as
+an empty PyBullet client (each worker thread's own, emptied for the chunk:
+`pb.resetSimulation`, which costs a millisecond where connecting and
+disconnecting a new client cost about 25 and a view 12), so a chunk's result
+does not depend on which worker ran it or when. Chunks are written atomically as
 `.npz` files under `DIR/chunks/`, uncompressed (zlib took 57 ms a chunk in
 the process that writes them, beside the workers, to save a quarter of about
 1 MB of float32s; the data hash is the arrays', not the files'); a capture that was killed
@@ -51,8 +51,8 @@ import pybullet as pb
 from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
-from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, close_process_client, object_body,
-                   object_shapes, process_client)
+from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, close_spare_client, object_body,
+                   object_shapes, spare_client)
 from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
                      world_path)
 from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
@@ -277,7 +277,7 @@ def chunk_arrays(catalogue_path, name, obj_index, index, config: CaptureConfig,
     views = range(first, min(first + config.chunk, config.samples_per_object))
     # One BLAS thread, as joblib gives its workers: the small products of a view gain nothing from
     # more, and two threads on a busy machine spin (the same bits: the products split no sums).
-    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode, process_client()) as scene:
+    with threadpool_limits(1, "blas"), capture_scene(catalogue, config.mode, spare_client()) as scene:
         shapes = object_shapes(scene.client, spec)
         got = [capture_view(scene, spec, config, [config.seed, obj_index, v], shapes=shapes) for v in views]
     kept = [(v, g) for v, g in zip(views, got) if g is not None]
@@ -376,7 +376,7 @@ def capture(out, samples_per_object: int | None = None, seed: int | None = None,
                     atomic_write(_chunk_path(out, tasks[k][0], tasks[k][2]),
                                  lambda tmp: np.savez(tmp, **arrays))
         finally:
-            close_process_client()   # with one worker the chunks ran here: its client goes with the capture
+            close_spare_client()   # with one worker the chunks ran here: its client goes with the capture
     seconds = time.perf_counter() - t0
     data = load_capture(out)
     manifest = {**identity, "complete": True, "views": int(len(data["labels"])),

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from importlib.metadata import version
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,9 @@ from ._classifier import (C_VALUES, DEFAULT_C, DEFAULT_KERNEL, KERNELS, PARTIAL_
     fit_novelty, folds, make_model, save_model)
 from ..base import WorkbookError, atomic_write
 from ..perception import FeatureConfig, features_of
+from .._lazy import lazy_module
+
+o3d = lazy_module("open3d")   # imported only if its version is not in the package metadata
 
 
 # --- data --------------------------------------------------------------------------------
@@ -106,7 +109,18 @@ def library_versions() -> dict:
     """The versions of the libraries a model's numbers depend on (Open3D's and PyBullet's from
     their packages' metadata, without importing them)."""
     return {"numpy": np.__version__, "scipy": scipy.__version__, "scikit-learn": sklearn.__version__,
-            "skops": skops.__version__, "open3d": version("open3d"), "pybullet": version("pybullet")}
+            "skops": skops.__version__, "open3d": _open3d_version(), "pybullet": version("pybullet")}
+
+
+def _open3d_version() -> str:
+    """Open3D's version from its package's metadata (the open3d or the open3d-cpu distribution),
+    else from the module itself (which imports it)."""
+    for distribution in ("open3d", "open3d-cpu"):
+        try:
+            return version(distribution)
+        except PackageNotFoundError:
+            continue
+    return o3d.__version__
 
 
 # --- the study ---------------------------------------------------------------------------

@@ -11,6 +11,7 @@ centre of mass PyBullet reports (`ObjectSpec.com` in the object's frame).
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -103,27 +104,30 @@ class Scene:
                 hook()
 
 
-_SPARE = {}   # os.getpid() -> this process's spare client (a forked child connects its own)
+_SPARE = threading.local()   # .client, .pid: this thread's spare client (a forked child connects its own)
 
 
-def process_client() -> int:
-    """This process's spare DIRECT client, connected on first use, for
-    `build_scene(client=...)` to build in again and again (the capture's
-    chunks: emptying it costs a millisecond, connecting a new one 25)."""
-    client = _SPARE.get(os.getpid())
-    if client is None or not pb.isConnected(client):
+def spare_client() -> int:
+    """This thread's spare DIRECT client (one per thread, so that two tasks
+    a Dask worker runs in two threads never share one), connected on first
+    use, for `build_scene(client=...)` to build in again and again (the
+    capture's chunks: emptying it costs a millisecond, connecting and
+    disconnecting a new one about 25)."""
+    client = getattr(_SPARE, "client", None)
+    if client is None or _SPARE.pid != os.getpid() or not pb.isConnected(client):
         client = pb.connect(pb.DIRECT)
         if client < 0:
             raise WorkbookError("PyBullet could not connect")
-        _SPARE[os.getpid()] = client
+        _SPARE.client, _SPARE.pid = client, os.getpid()
     return client
 
 
-def close_process_client() -> None:
-    """Disconnect this process's spare client, if it has one."""
-    client = _SPARE.pop(os.getpid(), None)
-    if client is not None and pb.isConnected(client):
+def close_spare_client() -> None:
+    """Disconnect this thread's spare client, if it has one."""
+    client = getattr(_SPARE, "client", None)
+    if client is not None and _SPARE.pid == os.getpid() and pb.isConnected(client):
         pb.disconnect(client)
+    _SPARE.client = None
 
 
 def _quat(roll=0.0, pitch=0.0, yaw=0.0):
@@ -243,7 +247,7 @@ def object_body(client, spec: ObjectSpec, placement, shapes=None):
 def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = SETTLE_SECONDS,
                 include_distractors: bool = True, robot: bool = True, floor: bool = True,
                 client: int | None = None) -> Scene:
-    """Build a world in a new PyBullet client and let it settle.
+    """Build a world in a new PyBullet client (or in `client`) and let it settle.
 
     `world` is 1, 2, 3, 'challenge', a path to a world YAML file, or a loaded
     `World`; `catalogue` a path or a loaded `Catalogue` (default: built-in).
@@ -252,9 +256,11 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
     leaves the PR2 out (the training capture does: its arms are out of view);
     `floor=False` the floor (the capture again: no point of it is kept, and
     the renderer would fill every pixel around the table with it).
-    `client`: a connected DIRECT client to build in instead, emptied first
-    (`pb.resetSimulation`, which leaves it as a new client starts, without
-    the 20 ms of connecting one); the scene's `close` leaves it connected.
+    `client`: a connected DIRECT client to build in instead (spare_client),
+    emptied first (`pb.resetSimulation`: no bodies, shapes or constraints
+    are left; gravity and the time step are set again here, as in a new
+    client; engine settings made by other code, and the numbering of
+    textures, carry over); the scene's `close` leaves it connected.
     """
     if not isinstance(world, World):
         world = load_world(world)
@@ -263,6 +269,8 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
     distractors = load_catalogue(world.distractors) if world.distractors else None
     world.check_names(catalogue, distractors)
     owned = client is None
+    if gui and not owned:
+        raise WorkbookError("a GUI needs a new client of its own: leave client out", field="client")
     if owned:
         client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if client < 0:
