@@ -3,6 +3,7 @@ storage with a card, refusals)."""
 import json
 import pickle
 import shutil
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -348,12 +349,59 @@ def test_capture_refuses_a_setting_given_twice_instead_of_choosing_one(tmp_path,
     assert not (tmp_path / "out").exists()      # refused before anything is written
 
 
+def test_the_known_table_plane_takes_away_what_ransac_takes_away():
+    """Capture version 8 takes the table away by its known plane (learning.above_table), not by RANSAC,
+    and renders a window of CAPTURE_MARGIN around the object. On noisy views of every object, a third of
+    them lying, rendered in version 7's wider window (FLOATING_MARGIN, where RANSAC finds the table): the
+    largest clusters of the known-plane path and of the full pipeline (with RANSAC) stand for as many raw
+    points to within 1% and have centroids within 2 mm, and the version-8 window holds the whole cluster
+    (none of its pixels on the window's edge). (Their voxel grids' points may differ more: the cubes start at
+    the cloud's lowest point, which one point of the rim moves.)"""
+    import pybullet as pb
+    from workbook.learning import (CAPTURE_MARGIN, CAPTURE_ORDER, CAPTURE_PARAMS, FLOATING_MARGIN, above_table,
+                                   capture_scene, random_pose)
+    from workbook.perception import perceive
+    from workbook.sim import Camera, aabb_corners, frame_to_cloud, object_body
+    from workbook.world import Placement
+    catalogue, config = load_catalogue(None), CaptureConfig(lying_fraction=0.35)
+    shares = []
+    with capture_scene(None) as scene:
+        top = scene.world.tables["main"].height
+        for k, name in enumerate(catalogue.names * 2):
+            rng = np.random.default_rng(100 + k)
+            origin, quat = random_pose(rng, catalogue[name], config, top)
+            rpy = pb.getEulerFromQuaternion(quat)
+            body = object_body(scene.client, catalogue[name], Placement(name, (*origin, rpy[2], rpy[0], rpy[1])))
+            scene.adopt({name: body}, {name: catalogue[name]})
+            scene.step(config.settle)
+            camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso))
+            corners = aabb_corners(scene, body)
+            wide = camera.window_around(corners, margin=FLOATING_MARGIN)
+            cloud = frame_to_cloud(camera.render(seed=k, window=wide))
+            pb.removeBody(body, physicsClientId=scene.client)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                full = max(perceive(cloud, CAPTURE_PARAMS).clusters, key=len)
+                known = max(perceive(above_table(cloud, top, CAPTURE_PARAMS.ransac_distance), CAPTURE_PARAMS,
+                                     order=CAPTURE_ORDER).clusters, key=len)
+            raw = full.weights.sum(), known.weights.sum()               # raw points before the voxel grid
+            shares.append(abs(raw[0] - raw[1]) / raw[0])
+            centre = [np.average(c.points, axis=0, weights=c.weights) for c in (full, known)]
+            assert np.linalg.norm(centre[0] - centre[1]) < 0.002, name
+            u0, v0, w, h = camera.window_around(corners, margin=CAPTURE_MARGIN)
+            v, u = np.divmod(known.pixels, camera.intrinsics.width)
+            assert (u > u0).all() and (u < u0 + w - 1).all() and (v > v0).all() and (v < v0 + h - 1).all(), name
+    print("raw points apart, per view", [round(float(s), 4) for s in shares])
+    assert max(shares) <= 0.01, shares
+
+
 def test_the_capture_scene_leaves_out_only_what_the_pass_through_drops():
     """capture_scene holds world 1's main table alone (chunk_scene, where the clutter scenes start, keeps the
-    floor, the boxes and the side tables). Rendered without noise, capture views hold the same points inside
-    the pass-through box in both, pixel for pixel, and no more points in all (fewer where the floor showed)."""
+    floor, the boxes and the side tables). Rendered without noise in windows wider than any capture's (a
+    margin of 1, the object's size on every side), capture views hold the same points inside the
+    pass-through box in both, pixel for pixel, and no more points in all (fewer where the floor showed)."""
     import pybullet as pb
-    from workbook.learning import CAPTURE_MARGIN, CAPTURE_PARAMS, capture_scene, chunk_scene, random_pose
+    from workbook.learning import CAPTURE_PARAMS, capture_scene, chunk_scene, random_pose
     from workbook.sim import NO_NOISE, Camera, aabb_corners, frame_to_cloud, object_body
     from workbook.world import Placement
     catalogue, config = load_catalogue(None), CaptureConfig(lying_fraction=0.5)
@@ -369,7 +417,7 @@ def test_the_capture_scene_leaves_out_only_what_the_pass_through_drops():
             for scene in (lean, whole):
                 body = object_body(scene.client, catalogue[name], Placement(name, (*origin, rpy[2], rpy[0], rpy[1])))
                 camera = Camera.from_scene(scene, torso=torso)
-                window = camera.window_around(aabb_corners(scene, body), margin=CAPTURE_MARGIN)
+                window = camera.window_around(aabb_corners(scene, body), margin=1.0)
                 clouds.append(frame_to_cloud(camera.render(noise=NO_NOISE, window=window)))
                 pb.removeBody(body, physicsClientId=scene.client)
             kept, full = clouds

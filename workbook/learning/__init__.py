@@ -5,7 +5,7 @@ The public names are imported from the private modules below on first use.
 from .._lazy import attach
 
 __getattr__, __dir__, __all__ = attach(__name__, {
-    '_capture': ['CAPTURE_MARGIN', 'CAPTURE_PARAMS', 'CAPTURE_VERSION', 'CaptureConfig', 'capture', 'capture_chunk', 'capture_scene', 'capture_settings', 'capture_view', 'chunk_arrays', 'chunk_scene', 'random_pose'],
+    '_capture': ['CAPTURE_MARGIN', 'CAPTURE_ORDER', 'CAPTURE_PARAMS', 'CAPTURE_VERSION', 'CaptureConfig', 'FLOATING_MARGIN', 'above_table', 'capture', 'capture_chunk', 'capture_scene', 'capture_settings', 'capture_view', 'chunk_arrays', 'chunk_scene', 'random_pose'],
     '_capture_files': ['CHUNK_ARRAYS', 'MAX_CHUNK_BYTES', 'MAX_CHUNK_UNPACKED', 'MAX_MANIFEST_BYTES', 'chunk_files', 'load_capture', 'read_chunk', 'read_manifest'],
     '_card': ['CARD_SUFFIX', 'MAX_CARD_BYTES', 'MAX_CLASSES', 'MAX_MODEL_BYTES', 'MAX_MODEL_UNPACKED', 'MAX_NOVELTY_BYTES', 'MAX_SCHEMA_BYTES', 'MODEL_NODES', 'TRUSTED_TYPES', 'card_path', 'model_binding', 'normalised_zip', 'novelty_path', 'read_card', 'read_model_files', 'write_model_files', 'write_npz'],
     '_classifier': ['C_VALUES', 'Classifier', 'DEFAULT_C', 'DEFAULT_KERNEL', 'KERNELS', 'NOVELTY_QUANTILE', 'NOVELTY_REFERENCE', 'NoveltyTest', 'PARTIAL_FRACTION', 'UNKNOWN', 'colour_part', 'cross_validate', 'fit_novelty', 'folds', 'load_model', 'make_model', 'nearest_reference', 'save_model', 'svm_margins'],

@@ -11,13 +11,26 @@ the pipeline runs without RANSAC). Notebook 06 compares the two.
 
 The renderer's work is what a capture costs, so it draws only what the
 pipeline can keep. Only the part of the image around the object is rendered
-(`Camera.render` with a window, `CAPTURE_MARGIN`): the same pixels as a full
-frame there, at a fraction of the cost. The scene holds the main table and
-the object alone: no floor, no drop boxes, side tables or robot, which the
+(`Camera.render` with a window): the same pixels as a full frame there, at
+a fraction of the cost. The scene holds the main table and the object
+alone: no floor, no drop boxes, side tables or robot, which the
 pass-through would drop (the floor filled every pixel around the table and
 cost a third of each view).
-Each view goes through the perception stages (`perception.perceive`, in the capture's order), and the largest cluster (points,
-colours, normals and weights) is stored.
+
+The table's plane is known here, so it is not looked for (version 8). A
+scene's perception finds the table with RANSAC, which needs the table to
+be most of what it sees: a capture window had to reach 30% of the
+object's size beyond it on every side (at 20%, a lying box's top face won
+in some views), and the table filled most of each window. The capture
+takes away the points within `ransac_distance` of the table's top, the
+points RANSAC takes away in a scene (checked: the same cluster within a
+few points, tests/test_capture_and_classifier.py), and renders the object's
+bounding box with a margin of `CAPTURE_MARGIN` (5%): two fifths of the pixels
+of version 7's window, which made a view about 1.4 times faster to capture.
+A floating view, with no table, keeps `FLOATING_MARGIN` (30%).
+The points then go through the other perception stages
+(`perception.perceive`: pass-through, outlier filter, voxel grid), and the
+largest cluster (points, colours, normals and weights) is stored.
 
 Work is split into chunks of views of one object. Every view's randomness
 comes from its own seed, (seed, object, view), and every chunk simulates in
@@ -56,13 +69,17 @@ from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, 
 from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
                      world_path)
 from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
-from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, STAGES, perceive
+from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, perceive
 from ._capture_files import load_capture, read_manifest
 
-CAPTURE_VERSION = 7  # bump when perception or the capture changes the clusters it stores
-# The window around the object, grown by this share of its size on every side: enough table for
-# RANSAC to find it as the largest plane (at 0.2, a lying box's top face won in some views).
-CAPTURE_MARGIN = 0.3
+CAPTURE_VERSION = 8  # bump when perception or the capture changes the clusters it stores
+# The window around the object's bounding box, grown by this share of its size on every side. On the
+# table (whose plane is known: no RANSAC), a thin ring, so that the object's outline never lies on the
+# window's edge; floating, as version 7 rendered every view (its data is unchanged).
+CAPTURE_MARGIN = 0.05
+FLOATING_MARGIN = 0.3
+# The stages a view goes through once the table is taken away (table) or where there is none (floating).
+CAPTURE_ORDER = ("pass_through", "outlier", "voxel")
 # Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
 CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
 
@@ -207,19 +224,22 @@ def random_pose(rng, spec, config, table_top):
 
 
 def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
-    """One view: place the object, settle, render around it, segment.
+    """One view: place the object, settle, render around it, take the table
+    away by its known plane (see the module doc), segment.
     Returns a dict of arrays (the largest cluster) or None if nothing was found."""
     rng = np.random.default_rng(np.random.SeedSequence(seed_words))
     features = config.features()
-    order = STAGES
+    params = params or CAPTURE_PARAMS
     if config.mode == "floating":
         quat = Rotation.random(random_state=rng).as_quat()
         centre = np.array([rng.uniform(*config.region_x), rng.uniform(*config.region_y), 0.8])
         R = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
         origin = centre - R @ np.array([0.0, 0.0, spec.height / 2])
-        order = ("pass_through", "voxel", "outlier")
+        order, margin, top = ("pass_through", "voxel", "outlier"), FLOATING_MARGIN, None
     else:
-        origin, quat = random_pose(rng, spec, config, scene.world.tables["main"].height)
+        top = scene.world.tables["main"].height
+        origin, quat = random_pose(rng, spec, config, top)
+        order, margin = CAPTURE_ORDER, CAPTURE_MARGIN
     rpy = pb.getEulerFromQuaternion(quat)
     body = object_body(scene.client, spec, Placement(spec.name, (*origin, rpy[2], rpy[0], rpy[1])), shapes)
     try:
@@ -228,13 +248,15 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
             scene.step(config.settle)
         camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso) if config.mode == "table" else None)
         corners = aabb_corners(scene, body)
-        window = camera.window_around(corners, margin=CAPTURE_MARGIN)
+        window = camera.window_around(corners, margin=margin)
         frame = camera.render(lighting=Lighting.random(rng), seed=int(rng.integers(2**31)), window=window)
         cloud = frame_to_cloud(frame)
+        if top is not None:
+            cloud = above_table(cloud, top, params.ransac_distance)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             try:
-                result = perceive(cloud, params or CAPTURE_PARAMS, GridNormals(features), order)
+                result = perceive(cloud, params, GridNormals(features), order)
             except WorkbookError:
                 return None
         if not result.clusters:
@@ -247,6 +269,13 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
                 "viewpoint": np.asarray(cluster.viewpoint, dtype=np.float32), "purity": purity}
     finally:
         pb.removeBody(body, physicsClientId=scene.client)
+
+
+def above_table(cloud, top: float, distance: float):
+    """The points of `cloud` more than `distance` metres above a level table
+    top at height `top` (metres, world frame): what RANSAC leaves of a
+    capture view, with the plane known (still organised: a sub-cloud)."""
+    return cloud.select(cloud.points[:, 2] > top + distance)
 
 
 def _chunk_path(out: Path, name: str, index: int) -> Path:
