@@ -254,10 +254,10 @@ def test_correct_labels_of_worlds_1_to_3_have_margins_clearly_above_wrong_ones(r
     come from pieces of those same clusters: for 20 seeds, each cluster cut
     by a vertical plane of random direction to 10-40% of its points, as a
     neighbour hiding most of it would leave it (learning.partial_views).
-    Measured (the model of capture version 7): whole clusters 0.795 to
-    1.12; of the 320 pieces 35 called unknown and 30 of the other 285
-    labelled wrong, median margin 0.38, 22 of them below every whole
-    cluster's; under 0.5, 18 of 38 pieces wrong; at 0.75 or more, 8 of 204."""
+    Measured (the model of capture version 8): whole clusters 0.752 to
+    1.135; of the 320 pieces 38 called unknown and 21 of the other 282
+    labelled wrong, median margin 0.48, 14 of them below every whole
+    cluster's; under 0.5, 11 of 35 pieces wrong; at 0.75 or more, 7 of 203."""
     from workbook.learning import partial_views
     classifier = default_classifier()
     whole, pieces = [], []

@@ -25,8 +25,8 @@ in some views), and the table filled most of each window. The capture
 takes away the points within `ransac_distance` of the table's top, the
 points RANSAC takes away in a scene (checked: the same cluster within a
 few points, tests/test_capture_and_classifier.py), and renders the object's
-bounding box with a margin of `CAPTURE_MARGIN` (5%): two fifths of the pixels
-of version 7's window, which made a view about 1.4 times faster to capture.
+bounding box with a margin of `CAPTURE_MARGIN` (5%): 48% of the pixels of
+version 7's window on average (8 300 against 17 500 over 400 poses).
 A floating view, with no table, keeps `FLOATING_MARGIN` (30%).
 The points then go through the other perception stages
 (`perception.perceive`: pass-through, outlier filter, voxel grid), and the
