@@ -9,44 +9,29 @@ noise as the test worlds, and the light is random (`Lighting.random`).
 front of the sensor, in a uniformly random orientation, with no table (so
 the pipeline runs without RANSAC). Notebook 06 compares the two.
 
-The renderer's work is what a capture costs, so it draws only what the
-pipeline can keep. Only the part of the image around the object is rendered
-(`Camera.render` with a window): the same pixels as a full frame there, at
-a fraction of the cost. The scene holds the main table and the object
-alone: no floor, no drop boxes, side tables or robot, which the
-pass-through would drop (the floor filled every pixel around the table and
-cost a third of each view).
-
-The table's plane is known here, so it is not looked for (version 8). A
-scene's perception finds the table with RANSAC, which needs the table to
-be most of what it sees: a capture window had to reach 30% of the
-object's size beyond it on every side (at 20%, a lying box's top face won
-in some views), and the table filled most of each window. The capture
-takes away the points within `ransac_distance` of the table's top, the
-points RANSAC takes away in a scene (checked: the same cluster within a
-few points, tests/test_capture_and_classifier.py), and renders the object's
-bounding box with a margin of `CAPTURE_MARGIN` (5%): 48% of the pixels of
-version 7's window on average (8 300 against 17 500 over 400 poses).
-A floating view, with no table, keeps `FLOATING_MARGIN` (30%).
-The points then go through the other perception stages
-(`perception.perceive`: pass-through, outlier filter, voxel grid), and the
-largest cluster (points, colours, normals and weights) is stored.
+A view renders only what the pipeline can keep (docs/classifier.md says
+why, and what each version changed): the main table and the object alone,
+in a window around the object (`Camera.render`, the same pixels as a full
+frame there). The table's height is known, so its points (within
+`ransac_distance` of its top, what RANSAC takes away in a scene) are taken
+away by `above_table` and the window needs only `CAPTURE_MARGIN` (5%) of
+the object's size around it (version 8; RANSAC needed 30% of table);
+floating views keep `FLOATING_MARGIN`. The other stages of
+`perception.perceive` follow, and the largest cluster (points, colours,
+normals and weights) is stored.
 
 Work is split into chunks of views of one object. Every view's randomness
 comes from its own seed, (seed, object, view), and every chunk simulates in
-an empty PyBullet client (each worker thread's own, emptied for the chunk:
-`pb.resetSimulation`, which costs a millisecond where connecting and
-disconnecting a new client cost about 25 and a view 12), so a chunk's result
-does not depend on which worker ran it or when. Chunks are written atomically as
-`.npz` files under `DIR/chunks/`, uncompressed (zlib took 57 ms a chunk in
-the process that writes them, beside the workers, to save a quarter of about
-1 MB of float32s; the data hash is the arrays', not the files'); a capture that was killed
-resumes by skipping the chunks already there. Chunks run in parallel with
-joblib, or on a Dask cluster (`scaleout.Backend`: `--scheduler`,
-`--local-cluster`); a worker computes a chunk's arrays (`chunk_arrays`) and
-the caller writes them as each comes back. A worker parses world 1 and the
-catalogue once for all its chunks (the catalogue once per catalogue_hash)
-and runs them with one BLAS thread; neither changes a stored byte.
+an empty PyBullet client (each worker thread's own, emptied by
+`pb.resetSimulation`, a millisecond against 25 for a new client), so a
+chunk's result does not depend on which worker ran it or when. Chunks are
+written atomically, uncompressed (zlib cost 57 ms a chunk; the data hash is
+the arrays'), as `.npz` files under `DIR/chunks/`; a killed capture resumes
+by skipping those already there. Chunks run with joblib or on a Dask
+cluster (`scaleout.Backend`); a worker computes a chunk's arrays
+(`chunk_arrays`), parsing world 1 and the catalogue once for all its chunks
+(the catalogue once per catalogue_hash) and running them with one BLAS
+thread (neither changes a stored byte), and the caller writes them.
 """
 from __future__ import annotations
 
@@ -73,13 +58,11 @@ from ..perception import FeatureConfig, GridNormals, cluster_normals, Perception
 from ._capture_files import load_capture, read_manifest
 
 CAPTURE_VERSION = 8  # bump when perception or the capture changes the clusters it stores
-# The window around the object's bounding box, grown by this share of its size on every side. On the
-# table (whose plane is known: no RANSAC), a thin ring, so that the object's outline never lies on the
-# window's edge; floating, as version 7 rendered every view (its data is unchanged).
+# The window around the object's bounding box, grown by this share of its size on every side: on the table
+# a thin ring, so that the outline never lies on the window's edge; floating, as version 7 (the same data).
 CAPTURE_MARGIN = 0.05
 FLOATING_MARGIN = 0.3
-# The stages a view goes through once the table is taken away (table) or where there is none (floating).
-CAPTURE_ORDER = ("pass_through", "outlier", "voxel")
+CAPTURE_ORDER = ("pass_through", "outlier", "voxel")   # a table view's stages once above_table has run
 # Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
 CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
 
