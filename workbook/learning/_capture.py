@@ -54,7 +54,7 @@ from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, 
 from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
                      world_path)
 from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
-from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, perceive
+from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, pass_through, perceive
 from ._capture_files import load_capture, read_manifest
 
 CAPTURE_VERSION = 8  # bump when perception or the capture changes the clusters it stores
@@ -255,10 +255,10 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
 
 
 def above_table(cloud, top: float, distance: float):
-    """The points of `cloud` more than `distance` metres above a level table
+    """The points of `cloud` at least `distance` metres above a level table
     top at height `top` (metres, world frame): what RANSAC leaves of a
     capture view, with the plane known (still organised: a sub-cloud)."""
-    return cloud.select(cloud.points[:, 2] > top + distance)
+    return pass_through(cloud, "z", top + distance, np.inf)
 
 
 def _chunk_path(out: Path, name: str, index: int) -> Path:
