@@ -10,15 +10,13 @@ front of the sensor, in a uniformly random orientation, with no table (so
 the pipeline runs without RANSAC). Notebook 06 compares the two.
 
 A view renders only what the pipeline can keep (docs/classifier.md says
-why, and what each version changed): the main table and the object alone,
-in a window around the object (`Camera.render`, the same pixels as a full
-frame there). The table's height is known, so its points (within
-`ransac_distance` of its top, what RANSAC takes away in a scene) are taken
-away by `above_table` and the window needs only `CAPTURE_MARGIN` (5%) of
-the object's size around it (version 8; RANSAC needed 30% of table);
-floating views keep `FLOATING_MARGIN`. The other stages of
-`perception.perceive` follow, and the largest cluster (points, colours,
-normals and weights) is stored.
+why, and what each version changed): the object alone, in a window of
+`CAPTURE_MARGIN` (5%) of its size around it (`Camera.render`, the same
+pixels as a full frame there; floating, `FLOATING_MARGIN`). The main table
+holds it up but is never drawn (version 9), and what is within
+`ransac_distance` of its known top, what RANSAC takes away in a scene, is
+taken away by `above_table`. The other stages of `perception.perceive`
+follow, and the largest cluster (points, colours, normals, weights) is kept.
 
 Work is split into chunks of views of one object. Every view's randomness
 comes from its own seed, (seed, object, view), and every chunk simulates in
@@ -50,18 +48,16 @@ from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
 from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, close_spare_client, object_body,
-                   object_shapes, spare_client)
+                   object_shapes, spare_client, table_body)
 from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
                      world_path)
 from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
 from ..perception import FeatureConfig, GridNormals, cluster_normals, PerceptionParams, pass_through, perceive
 from ._capture_files import load_capture, read_manifest
 
-CAPTURE_VERSION = 8  # bump when perception or the capture changes the clusters it stores
-# The window around the object's bounding box, grown by this share of its size on every side: on the table
-# a thin ring, so that the outline never lies on the window's edge; floating, as version 7 (the same data).
-CAPTURE_MARGIN = 0.05
-FLOATING_MARGIN = 0.3
+CAPTURE_VERSION = 9  # bump when perception or the capture changes the clusters it stores
+CAPTURE_MARGIN = 0.05   # of the object's size, around its bounding box: its outline never on the window's edge
+FLOATING_MARGIN = 0.3   # floating views' (their data as in version 7)
 CAPTURE_ORDER = ("pass_through", "outlier", "voxel")   # a table view's stages once above_table has run
 # Grid clustering, as the default model was captured (the comparator gives the same cluster in ~98% of views).
 CAPTURE_PARAMS = PerceptionParams(cluster_method="grid")
@@ -75,7 +71,8 @@ class CaptureConfig:
     range of the torso joint per view (it lowers the camera up to 19 cm, as a
     higher table or a nearer one would look: the challenge world's side
     tables stand at two heights). lying_fraction: share of views with the
-    object lying on a side. settle: simulated seconds of physics."""
+    object lying on a side. settle: simulated seconds of physics at most
+    (it stops once the object is still: `sim.Scene.step_until_still`)."""
 
     samples_per_object: int = 500
     seed: int = 0
@@ -171,19 +168,22 @@ def chunk_scene(catalogue, mode: str = "table"):
 
 
 def capture_scene(catalogue, mode: str = "table", client: int | None = None):
-    """What a capture view is rendered in: world 1's main table alone (or,
-    floating, nothing) in a new PyBullet client, or in `client` emptied
-    first (sim.build_scene), for `catalogue` (a path or a loaded Catalogue).
-    No floor, drop boxes or side tables: the pass-through keeps none of
-    their points, and the floor alone filled every pixel around the table.
-    Each chunk starts from an empty client, so that its physics does not
-    depend on what the worker simulated before."""
+    """What a capture view is rendered in: world 1's main table alone, unseen
+    (sim.table_body), or, floating, nothing, in a new PyBullet client or in
+    `client` emptied first (sim.build_scene), for `catalogue` (a path or a
+    loaded Catalogue). Each chunk starts from an empty client, so that its
+    physics does not depend on what the worker simulated before."""
     world = _parsed_world()
     world.objects = []
     world.name = "capture"
     world.boxes = []
-    world.tables = {} if mode == "floating" else {"main": world.tables["main"]}
-    return build_scene(world, catalogue, settle=0.0, robot=False, floor=False, client=client)
+    main = world.tables["main"]
+    world.tables = {}
+    scene = build_scene(world, catalogue, settle=0.0, robot=False, floor=False, client=client)
+    if mode == "table":
+        world.tables = {"main": main}
+        scene.static["table:main"] = table_body(scene.client, main, visible=False)
+    return scene
 
 
 def random_pose(rng, spec, config, table_top):
@@ -228,7 +228,7 @@ def capture_view(scene, spec, config, seed_words, params=None, shapes=None):
     try:
         scene.adopt({spec.name: body}, {spec.name: spec})
         if config.mode == "table":
-            scene.step(config.settle)
+            scene.step_until_still(config.settle, [body])
         camera = Camera.from_scene(scene, torso=rng.uniform(*config.torso) if config.mode == "table" else None)
         corners = aabb_corners(scene, body)
         window = camera.window_around(corners, margin=margin)

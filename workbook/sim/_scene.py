@@ -10,6 +10,7 @@ centre of mass PyBullet reports (`ObjectSpec.com` in the object's frame).
 """
 from __future__ import annotations
 
+import math
 import os
 import threading
 from dataclasses import dataclass, field
@@ -30,6 +31,8 @@ TABLE_COLOUR = (0.62, 0.47, 0.33, 1.0)
 FLOOR_COLOUR = (0.55, 0.55, 0.57, 1.0)
 TABLE_TOP_THICKNESS = 0.04
 LEG_SIZE = 0.05
+# Still, for Scene.step_until_still: under STILL_SPEED m/s and STILL_SPIN rad/s for STILL_STEPS steps in a row.
+STILL_SPEED, STILL_SPIN, STILL_STEPS = 0.005, 0.05, 4
 
 
 @dataclass
@@ -103,6 +106,21 @@ class Scene:
             for hook in self.hooks:
                 hook()
 
+    def step_until_still(self, seconds: float, bodies) -> int:
+        """Advance the physics (as `step`) until each of `bodies` (ids) has
+        been still for STILL_STEPS steps in a row (its speed and spin under
+        STILL_SPEED and STILL_SPIN), or for `seconds` at most: a count of
+        steps, never the clock. Returns the number of steps taken."""
+        limit, still = int(round(seconds / TIME_STEP)), 0
+        for taken in range(1, limit + 1):
+            self.step_n(1)
+            velocities = [pb.getBaseVelocity(b, physicsClientId=self.client) for b in bodies]
+            moving = any(math.hypot(*v) >= STILL_SPEED or math.hypot(*w) >= STILL_SPIN for v, w in velocities)
+            still = 0 if moving else still + 1
+            if still >= STILL_STEPS:
+                return taken
+        return limit
+
 
 _SPARE = threading.local()   # .client, .pid: this thread's spare client (a forked child connects its own)
 
@@ -142,22 +160,24 @@ def _box(client, half, colour, position=(0, 0, 0)):
     return col, vis
 
 
-def _static_compound(client, parts, base_position, yaw=0.0, colour=TABLE_COLOUR):
-    """One static body made of boxes: `parts` is a list of (half extents, centre)."""
+def _static_compound(client, parts, base_position, yaw=0.0, colour=TABLE_COLOUR, visible=True):
+    """One static body made of boxes: `parts` is a list of (half extents, centre);
+    not `visible`: collision shapes alone (the renderer draws nothing of it)."""
     halves = [list(h) for h, _ in parts]
     centres = [list(c) for _, c in parts]
     n = len(parts)
     col = pb.createCollisionShapeArray([pb.GEOM_BOX] * n, halfExtents=halves,
                                        collisionFramePositions=centres, physicsClientId=client)
-    vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=halves,
-                                    visualFramePositions=centres, rgbaColors=[list(colour)] * n,
-                                    physicsClientId=client)
+    rgba = list(colour) if visible else [*colour[:3], 0.0]
+    vis = pb.createVisualShapeArray([pb.GEOM_BOX] * n, halfExtents=halves, visualFramePositions=centres,
+                                    rgbaColors=[rgba] * n, physicsClientId=client)
     return pb.createMultiBody(0, col, vis, basePosition=base_position, baseOrientation=_quat(yaw=yaw),
                               physicsClientId=client)
 
 
-def table_body(client, table) -> int:
-    """A static body for a `worlds.Table` (its top and four legs) in `client`; returns its id."""
+def table_body(client, table, visible: bool = True) -> int:
+    """A static body for a `worlds.Table` (its top and four legs) in `client`;
+    returns its id. Not `visible`: it collides but is never rendered."""
     sx, sy = table.size
     h, t = table.height, TABLE_TOP_THICKNESS
     parts = [((sx / 2, sy / 2, t / 2), (0, 0, h - t / 2))]
@@ -165,7 +185,7 @@ def table_body(client, table) -> int:
     for dx in (-1, 1):
         for dy in (-1, 1):
             parts.append((leg_half, (dx * (sx / 2 - LEG_SIZE), dy * (sy / 2 - LEG_SIZE), (h - t) / 2)))
-    return _static_compound(client, parts, (*table.centre, 0.0), table.yaw)
+    return _static_compound(client, parts, (*table.centre, 0.0), table.yaw, visible=visible)
 
 
 def drop_box_panels(box) -> dict:
