@@ -29,9 +29,9 @@ DIR/workbook DIR/workbook_main`), right after ours in every round, with
 the same seed and workers; it prints theirs / ours per catalogue and fails
 (exit status 1) unless both captures hold the same data (the manifests'
 `data_hash`), or unless `--data-changed` says that the other checkout
-captures other data on purpose (as main before CAPTURE_VERSION 8 does: it
-looked for the table with RANSAC in a wider window); the captures' data
-hashes are printed either way.
+captures other data on purpose (as main before CAPTURE_VERSION 9 does: it
+drew the table, and settled each view for its full 0.25 s); the captures'
+data hashes are printed either way.
 
     python bench/capture.py [--samples-per-object N] [--repeats R] [--workers W] [--out DIR]
                             [--against DIR [--data-changed]] [--json]
