@@ -498,7 +498,7 @@ def test_a_capture_view_settles_until_the_object_is_still():
             name = catalogue.names[k % 8]
             body = _placed(scene, catalogue[name], config, np.random.default_rng(k))
             taken.append(scene.step_until_still(config.settle, [body]))
-            (p, q), _ = pb.getBasePositionAndOrientation(body, physicsClientId=scene.client), None
+            p, q = pb.getBasePositionAndOrientation(body, physicsClientId=scene.client)
             scene.step_n(limit - taken[-1])
             p1, q1 = pb.getBasePositionAndOrientation(body, physicsClientId=scene.client)
             pb.removeBody(body, physicsClientId=scene.client)
