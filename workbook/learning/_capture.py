@@ -48,7 +48,7 @@ from scipy.spatial.transform import Rotation
 from threadpoolctl import threadpool_limits
 
 from ..sim import (Camera, Lighting, frame_to_cloud, aabb_corners, build_scene, close_spare_client, object_body,
-                   object_shapes, spare_client, table_body)
+                   object_shapes, spare_client)
 from ..world import (BOXES_FILE, LAYOUT_FILE, Catalogue, load_catalogue, catalogue_hash, Placement, load_world,
                      world_path)
 from ..base import WorkbookError, excerpt, Backend, exit_with_parent, worker_path, atomic_write, atomic_write_text, check_out_dir
@@ -169,7 +169,7 @@ def chunk_scene(catalogue, mode: str = "table"):
 
 def capture_scene(catalogue, mode: str = "table", client: int | None = None):
     """What a capture view is rendered in: world 1's main table alone, unseen
-    (sim.table_body), or, floating, nothing, in a new PyBullet client or in
+    (build_scene's tables_visible), or, floating, nothing, in a new PyBullet client or in
     `client` emptied first (sim.build_scene), for `catalogue` (a path or a
     loaded Catalogue). Each chunk starts from an empty client, so that its
     physics does not depend on what the worker simulated before."""
@@ -177,13 +177,9 @@ def capture_scene(catalogue, mode: str = "table", client: int | None = None):
     world.objects = []
     world.name = "capture"
     world.boxes = []
-    main = world.tables["main"]
-    world.tables = {}
-    scene = build_scene(world, catalogue, settle=0.0, robot=False, floor=False, client=client)
-    if mode == "table":
-        world.tables = {"main": main}
-        scene.static["table:main"] = table_body(scene.client, main, visible=False)
-    return scene
+    world.tables = {} if mode == "floating" else {"main": world.tables["main"]}
+    return build_scene(world, catalogue, settle=0.0, robot=False, floor=False, tables_visible=False,
+                       client=client)
 
 
 def random_pose(rng, spec, config, table_top):

@@ -162,7 +162,8 @@ def _box(client, half, colour, position=(0, 0, 0)):
 
 def _static_compound(client, parts, base_position, yaw=0.0, colour=TABLE_COLOUR, visible=True):
     """One static body made of boxes: `parts` is a list of (half extents, centre);
-    not `visible`: collision shapes alone (the renderer draws nothing of it)."""
+    not `visible`: its colour fully transparent, which the renderer skips (a body
+    with no visual shape at all would be drawn from its collision shapes)."""
     halves = [list(h) for h, _ in parts]
     centres = [list(c) for _, c in parts]
     n = len(parts)
@@ -266,7 +267,7 @@ def object_body(client, spec: ObjectSpec, placement, shapes=None):
 
 def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = SETTLE_SECONDS,
                 include_distractors: bool = True, robot: bool = True, floor: bool = True,
-                client: int | None = None) -> Scene:
+                tables_visible: bool = True, client: int | None = None) -> Scene:
     """Build a world in a new PyBullet client (or in `client`) and let it settle.
 
     `world` is 1, 2, 3, 'challenge', a path to a world YAML file, or a loaded
@@ -275,7 +276,9 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
     simulated time in seconds the objects get to come to rest. `robot=False`
     leaves the PR2 out (the training capture does: its arms are out of view);
     `floor=False` the floor (the capture again: no point of it is kept, and
-    the renderer would fill every pixel around the table with it).
+    the renderer would fill every pixel around the table with it);
+    `tables_visible=False` tables that collide but are never drawn (the
+    capture again: the pipeline takes away every point of the table).
     `client`: a connected DIRECT client to build in instead (spare_client),
     emptied first (`pb.resetSimulation`: no bodies, shapes or constraints
     are left; gravity and the time step are set again here, as in a new
@@ -307,7 +310,7 @@ def build_scene(world=3, catalogue=None, *, gui: bool = False, settle: float = S
                                              visualFramePosition=[0, 0, -0.001], physicsClientId=client)
             static["floor"] = pb.createMultiBody(0, floor_col, floor_vis, physicsClientId=client)
         for name, table in world.tables.items():
-            static[f"table:{name}"] = table_body(client, table)
+            static[f"table:{name}"] = table_body(client, table, visible=tables_visible)
         for box in world.boxes:
             static[f"box:{box.name}"] = drop_box_body(client, box)
         robot_model = None
